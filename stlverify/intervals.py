@@ -1,0 +1,293 @@
+"""Outward-rounded interval arithmetic on numpy arrays.
+
+An :class:`Interval` holds two arrays ``lo <= hi`` of any common shape.  Every operation
+returns an enclosure that is sound in IEEE double precision:
+
+* correctly rounded operations (``+ - * / sqrt``) are widened by one ulp each way with
+  ``nextafter``, which contains the exact result because round-to-nearest is off by at
+  most half an ulp;
+* sums and dot products of ``k`` terms are widened by the a-posteriori bound
+  ``gamma_k * sum |terms| + k * tiny`` (Higham, Accuracy and Stability, 2nd ed., eq. 3.5,
+  plus underflow), so the order numpy adds in does not matter;
+* ``exp``, ``log``, ``sin`` and ``cos`` are not correctly rounded by libm; they are widened
+  by ``TRANSCENDENTAL_ULPS`` ulps, a documented margin well above the error of glibc and
+  numpy's SIMD kernels (at most 4 ulp).
+
+The class is deliberately small: the certifier builds its bounds from these operations,
+and tests check them against mpmath at higher precision.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Union
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["Interval", "TRANSCENDENTAL_ULPS", "point_matmul"]
+
+TRANSCENDENTAL_ULPS = 8
+_U = np.finfo(float).eps / 2.0  # unit round-off
+_TINY = np.finfo(float).smallest_subnormal
+_INF = np.inf
+
+Scalar = Union[float, int]
+
+
+def _down(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.nextafter(x, -_INF)
+
+
+def _up(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.nextafter(x, _INF)
+
+
+def _down_ulps(x: NDArray[np.float64], k: int) -> NDArray[np.float64]:
+    with np.errstate(invalid="ignore", over="ignore"):
+        y = x - k * np.spacing(np.abs(x))
+    return _down(np.where(np.isfinite(x), y, x))
+
+
+def _up_ulps(x: NDArray[np.float64], k: int) -> NDArray[np.float64]:
+    with np.errstate(invalid="ignore", over="ignore"):
+        y = x + k * np.spacing(np.abs(x))
+    return _up(np.where(np.isfinite(x), y, x))
+
+
+def _gamma(k: int) -> float:
+    ku = k * _U
+    return float(_up(np.float64(ku / (1.0 - ku)))) if k > 0 else 0.0
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Interval:
+    """An array of closed intervals ``[lo, hi]``.
+
+    Parameters
+    ----------
+    lo, hi : array_like
+        Lower and upper bounds, broadcast to one shape; ``lo <= hi`` elementwise
+        (``nan`` is not allowed; infinite bounds are).
+    """
+
+    lo: NDArray[np.float64]
+    hi: NDArray[np.float64]
+
+    def __init__(self, lo: ArrayLike, hi: ArrayLike | None = None) -> None:
+        lo_a = np.asarray(lo, dtype=float)
+        hi_a = lo_a if hi is None else np.asarray(hi, dtype=float)
+        lo_a, hi_a = np.broadcast_arrays(lo_a, hi_a)
+        object.__setattr__(self, "lo", np.array(lo_a, dtype=float))
+        object.__setattr__(self, "hi", np.array(hi_a, dtype=float))
+
+    # -- construction ----------------------------------------------------------
+    @classmethod
+    def point(cls, x: ArrayLike) -> "Interval":
+        """The degenerate interval ``[x, x]``."""
+        return cls(x, x)
+
+    @classmethod
+    def around(cls, centre: ArrayLike, radius: ArrayLike) -> "Interval":
+        """The box ``centre +- radius``, rounded outward."""
+        c = np.asarray(centre, dtype=float)
+        r = np.asarray(radius, dtype=float)
+        return cls(_down(c - r), _up(c + r))
+
+    @classmethod
+    def hull(cls, *parts: "Interval") -> "Interval":
+        """Smallest interval containing all ``parts``."""
+        lo = np.minimum.reduce([p.lo for p in parts])
+        hi = np.maximum.reduce([p.hi for p in parts])
+        return cls(lo, hi)
+
+    # -- inspection ------------------------------------------------------------
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.lo.shape
+
+    @property
+    def mid(self) -> NDArray[np.float64]:
+        return 0.5 * self.lo + 0.5 * self.hi
+
+    @property
+    def rad(self) -> NDArray[np.float64]:
+        """A radius ``r`` with ``[lo, hi]`` inside ``mid +- r``."""
+        m = self.mid
+        return _up(np.maximum(self.hi - m, m - self.lo))
+
+    @property
+    def mag(self) -> NDArray[np.float64]:
+        """Magnitude: the largest ``|x|`` over the interval."""
+        return np.maximum(np.abs(self.lo), np.abs(self.hi))
+
+    @property
+    def mig(self) -> NDArray[np.float64]:
+        """Mignitude: the smallest ``|x|`` over the interval."""
+        return np.where((self.lo <= 0) & (self.hi >= 0), 0.0, np.minimum(np.abs(self.lo), np.abs(self.hi)))
+
+    def contains(self, x: ArrayLike) -> NDArray[np.bool_]:
+        """Elementwise ``lo <= x <= hi``."""
+        xa = np.asarray(x, dtype=float)
+        return (self.lo <= xa) & (xa <= self.hi)
+
+    def __getitem__(self, key: object) -> "Interval":
+        return Interval(self.lo[key], self.hi[key])  # type: ignore[index]
+
+    def __len__(self) -> int:
+        return len(self.lo)
+
+    def __repr__(self) -> str:
+        return f"Interval(lo={self.lo!r}, hi={self.hi!r})"
+
+    # -- arithmetic --------------------------------------------------------------
+    def __neg__(self) -> "Interval":
+        return Interval(-self.hi, -self.lo)
+
+    def __add__(self, other: "Interval | ArrayLike") -> "Interval":
+        o = _as_interval(other)
+        with np.errstate(invalid="ignore"):
+            return Interval(_down(self.lo + o.lo), _up(self.hi + o.hi))
+
+    __radd__ = __add__
+
+    def __sub__(self, other: "Interval | ArrayLike") -> "Interval":
+        o = _as_interval(other)
+        with np.errstate(invalid="ignore"):
+            return Interval(_down(self.lo - o.hi), _up(self.hi - o.lo))
+
+    def __rsub__(self, other: "Interval | ArrayLike") -> "Interval":
+        return _as_interval(other) - self
+
+    def __mul__(self, other: "Interval | ArrayLike") -> "Interval":
+        o = _as_interval(other)
+        with np.errstate(invalid="ignore"):
+            cands = np.stack(
+                np.broadcast_arrays(self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi)
+            )
+        # 0 * inf is nan; the true product of a zero bound with anything finite is 0.
+        cands = np.where(np.isnan(cands), 0.0, cands)
+        return Interval(_down(cands.min(axis=0)), _up(cands.max(axis=0)))
+
+    __rmul__ = __mul__
+
+    def reciprocal(self) -> "Interval":
+        """``1 / x``; ``[-inf, inf]`` where the interval contains zero."""
+        straddles = (self.lo <= 0) & (self.hi >= 0)
+        with np.errstate(divide="ignore"):
+            lo = np.where(straddles, -_INF, _down(1.0 / self.hi))
+            hi = np.where(straddles, _INF, _up(1.0 / self.lo))
+        return Interval(lo, hi)
+
+    def __truediv__(self, other: "Interval | ArrayLike") -> "Interval":
+        return self * _as_interval(other).reciprocal()
+
+    def __rtruediv__(self, other: "Interval | ArrayLike") -> "Interval":
+        return _as_interval(other) * self.reciprocal()
+
+    def sqr(self) -> "Interval":
+        """``x**2`` (tighter than ``x * x``: no dependency loss)."""
+        lo2 = self.lo * self.lo
+        hi2 = self.hi * self.hi
+        straddles = (self.lo <= 0) & (self.hi >= 0)
+        lo = np.where(straddles, 0.0, _down(np.minimum(lo2, hi2)))
+        return Interval(np.maximum(lo, 0.0), _up(np.maximum(lo2, hi2)))
+
+    def sqrt(self) -> "Interval":
+        """Square root of the non-negative part (``lo`` is clipped at 0)."""
+        return Interval(np.maximum(_down(np.sqrt(np.maximum(self.lo, 0.0))), 0.0),
+                        _up(np.sqrt(np.maximum(self.hi, 0.0))))
+
+    def abs(self) -> "Interval":
+        return Interval(self.mig, self.mag)
+
+    def exp(self) -> "Interval":
+        with np.errstate(over="ignore"):
+            lo = np.maximum(_down_ulps(np.exp(self.lo), TRANSCENDENTAL_ULPS), 0.0)
+            hi = _up_ulps(np.exp(self.hi), TRANSCENDENTAL_ULPS)
+        return Interval(lo, hi)
+
+    def log(self) -> "Interval":
+        """Natural logarithm; ``-inf`` lower bound where ``lo <= 0``."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lo = np.where(self.lo > 0, _down_ulps(np.log(np.maximum(self.lo, _TINY)), TRANSCENDENTAL_ULPS), -_INF)
+            hi = np.where(self.hi > 0, _up_ulps(np.log(np.maximum(self.hi, _TINY)), TRANSCENDENTAL_ULPS), -_INF)
+        return Interval(lo, hi)
+
+    def cos(self) -> "Interval":
+        return _periodic(self, np.cos, peak=0.0)
+
+    def sin(self) -> "Interval":
+        return _periodic(self, np.sin, peak=np.pi / 2)
+
+    def sum(self, axis: int | None = None) -> "Interval":
+        """Sum along ``axis`` with the a-posteriori rounding bound."""
+        k = self.lo.size if axis is None else self.lo.shape[axis]
+        g = _gamma(max(k - 1, 0))
+        with np.errstate(invalid="ignore"):
+            slo = self.lo.sum(axis=axis)
+            shi = self.hi.sum(axis=axis)
+            elo = g * np.abs(self.lo).sum(axis=axis) + k * _TINY
+            ehi = g * np.abs(self.hi).sum(axis=axis) + k * _TINY
+        return Interval(_down(slo - _up(elo)), _up(shi + _up(ehi)))
+
+    def intersect(self, other: "Interval | ArrayLike") -> "Interval":
+        """Intersection (the caller knows both contain the true value)."""
+        o = _as_interval(other)
+        return Interval(np.maximum(self.lo, o.lo), np.minimum(self.hi, o.hi))
+
+
+def _as_interval(x: "Interval | ArrayLike") -> Interval:
+    return x if isinstance(x, Interval) else Interval.point(x)
+
+
+def _periodic(x: Interval, fn: "np.ufunc", *, peak: float) -> Interval:
+    """Enclosure of ``cos`` (peak 0) or ``sin`` (peak pi/2) over ``x``.
+
+    The function reaches +1 at ``peak + 2 k pi`` and -1 at ``peak + pi + 2 k pi``.  The
+    membership tests are done on an interval padded by 4 ulps of its bounds, so a crest
+    that floating point puts just outside is still counted (which only widens the result).
+    """
+    two_pi = 2.0 * np.pi
+    with np.errstate(invalid="ignore"):
+        pad = 4 * np.spacing(np.maximum(np.abs(x.lo), np.abs(x.hi))) + 1e-300
+        lo = x.lo - pad
+        hi = x.hi + pad
+        wide = ~np.isfinite(lo) | ~np.isfinite(hi) | (hi - lo >= two_pi)
+        lo_f = np.where(wide, 0.0, lo)
+        hi_f = np.where(wide, 0.0, hi)
+        k_max = np.ceil((lo_f - peak) / two_pi)
+        has_max = peak + k_max * two_pi <= hi_f
+        k_min = np.ceil((lo_f - peak - np.pi) / two_pi)
+        has_min = peak + np.pi + k_min * two_pi <= hi_f
+        a = fn(np.where(wide, 0.0, x.lo))
+        b = fn(np.where(wide, 0.0, x.hi))
+    vlo = _down_ulps(np.minimum(a, b), TRANSCENDENTAL_ULPS)
+    vhi = _up_ulps(np.maximum(a, b), TRANSCENDENTAL_ULPS)
+    vlo = np.where(has_min | wide, -1.0, np.maximum(vlo, -1.0))
+    vhi = np.where(has_max | wide, 1.0, np.minimum(vhi, 1.0))
+    return Interval(vlo, vhi)
+
+
+def point_matmul(a: ArrayLike, x: Interval) -> Interval:
+    """Enclosure of ``a @ x`` for a float matrix ``a`` and an interval vector or matrix.
+
+    Midpoint-radius form: ``a @ mid +- (|a| @ rad + rounding)``, exact up to the rounding
+    term for a point matrix, which is the case for every plant and predicate matrix here.
+
+    Parameters
+    ----------
+    a : array_like, shape (m, k)
+    x : Interval, shape (k,) or (k, p)
+    """
+    am = np.asarray(a, dtype=float)
+    k = am.shape[-1]
+    m = x.mid
+    r = x.rad
+    with np.errstate(invalid="ignore"):
+        centre = am @ m
+        absa = np.abs(am)
+        radius = absa @ r
+        err = _gamma(k + 1) * (absa @ np.abs(m) + radius) + (k + 1) * _TINY
+        total = _up(_up(radius) + _up(err))
+    return Interval(_down(centre - total), _up(centre + total))
