@@ -40,6 +40,9 @@ RESERVED = frozenset(
 )
 
 
+_DEG = 180.0 / math.pi
+
+
 def format_number(x: float) -> str:
     """Shortest text that parses back to exactly ``x`` (integers without ``.0``)."""
     if math.isinf(x):
@@ -156,6 +159,8 @@ class Term:
             return ref
         if self.coef == -1.0:
             return f"-{ref}"
+        if abs(self.coef) == _DEG:  # deg(x) parses to exactly this coefficient
+            return f"{'-' if self.coef < 0 else ''}deg({ref})"
         return f"{format_number(self.coef)}*{ref}"
 
 

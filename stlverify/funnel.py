@@ -81,8 +81,9 @@ class FunnelChoices:
 class Design:
     """A designed funnel with the notes on what was chosen automatically and why."""
 
-    funnel: Funnel
+    funnel: Funnel | None
     chi: float
+    t_star: float  # absolute time
     notes: tuple[str, ...] = field(default=())
 
 
@@ -94,7 +95,7 @@ R_FRACTION = 0.5
 T_STAR_FRACTION = 0.8
 
 
-def design(op: str, a: float, b: float, *, start: float, rho0: float, rho_opt: float,
+def design(op: str, a: float, b: float, *, start: float, rho0: float | None, rho_opt: float,
            choices: FunnelChoices, where: str = "funnel") -> Design:
     """Choose and check the funnel of ``F[a,b] psi`` or ``G[a,b] psi`` (paper (6) to (11)).
 
@@ -106,8 +107,10 @@ def design(op: str, a: float, b: float, *, start: float, rho0: float, rho_opt: f
     start : float
         Time the phase starts (the funnel's ``t = 0``); ``a``, ``b`` and ``t_star`` are
         absolute and converted to phase time here.
-    rho0 : float
-        ``rho^psi(x)`` at the phase's initial state.
+    rho0 : float or None
+        ``rho^psi(x)`` at the phase's initial state; ``None`` when that state is not known
+        yet (a later phase, designed at its switching time): then only the conditions that
+        do not depend on it are checked and ``Design.funnel`` is ``None``.
     rho_opt : float
         ``sup rho^psi``.
     choices : FunnelChoices
@@ -120,7 +123,7 @@ def design(op: str, a: float, b: float, *, start: float, rho0: float, rho_opt: f
         Naming the condition of the paper that fails and the values involved.
     """
     notes: list[str] = []
-    low = max(0.0, rho0)
+    low = max(0.0, rho0) if rho0 is not None else 0.0
     if not rho_opt > low:
         raise FunnelError(
             f"{where}: rho_opt = {rho_opt:.6g} <= max(0, rho(x0)) = {low:.6g}, so condition (7) leaves no room "
@@ -140,6 +143,9 @@ def design(op: str, a: float, b: float, *, start: float, rho0: float, rho_opt: f
         raise FunnelError(f"{where}: t_star = {t_abs:g} comes before the phase starts at t = {start:g}; "
                           "the previous phase ends too late for this one")
     # (7) rho_max and chi
+    if rho0 is None and choices.rho_max == AUTO:
+        notes.append("rho_max, r, gamma0, gamma_inf and l: auto, chosen from the state at the switching time")
+        return Design(None, math.nan, t_abs, tuple(notes))
     if choices.rho_max == AUTO:
         rho_max = low + RHO_MAX_FRACTION * (rho_opt - low)
         notes.append(f"rho_max = {rho_max:.6g} (auto: max(0, rho0) + {RHO_MAX_FRACTION} (rho_opt - max(0, rho0)))")
@@ -158,6 +164,8 @@ def design(op: str, a: float, b: float, *, start: float, rho0: float, rho_opt: f
         r = float(choices.r)
     if not (0 < r < rho_max):
         raise FunnelError(f"{where}: r = {r:g} must lie in (0, rho_max) = (0, {rho_max:g}) (condition (8))")
+    if rho0 is None:
+        return Design(None, chi, t_abs, tuple(notes))
     if t_star == 0 and not rho0 > r:
         raise FunnelError(f"{where}: t_star is the phase start, so rho(x0) = {rho0:.6g} must exceed r = {r:g} "
                           "(the paper's condition after (11)); choose a later t_star or a smaller r")
@@ -207,4 +215,4 @@ def design(op: str, a: float, b: float, *, start: float, rho0: float, rho_opt: f
         if not (decay >= l_min * (1 - 1e-12) and decay >= 0):
             raise FunnelError(f"{where}: decay l = {decay:g} is below {l_min:.6g}, the value condition (11) requires "
                               "for the funnel to reach r by t_star")
-    return Design(Funnel(rho_max, r, gamma0, gamma_inf, decay, t_star), chi, tuple(notes))
+    return Design(Funnel(rho_max, r, gamma0, gamma_inf, decay, t_star), chi, t_abs, tuple(notes))

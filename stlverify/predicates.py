@@ -184,7 +184,7 @@ class Ball(Predicate):
 
     @property
     def nonsmooth(self) -> str | None:
-        return f"where {self.expr} = 0 (the centre of the ball), where ||.|| has no gradient"
+        return f"at {self.expr} = 0, the centre, where the norm has no gradient"
 
     def smooth_equivalent(self) -> Formula:
         return SquaredBall(self.expr, self.radius**2)
@@ -248,7 +248,7 @@ class Band(Predicate):
 
     @property
     def nonsmooth(self) -> str | None:
-        return f"where {self.expr} = 0 (the middle of the band), where |.| has no derivative"
+        return f"at {self.expr} = 0, the middle of the band, where abs has no derivative"
 
     def smooth_equivalent(self) -> Formula:
         up = AffineExpr(self.expr.negated().terms, (self.radius - self.expr.offset[0],), self.expr.n)

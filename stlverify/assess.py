@@ -1,0 +1,149 @@
+"""What ``stlverify spec`` reports: the task, Assumptions 1 to 4, rho_opt and the funnels.
+
+:func:`assess` runs the paper's checks on a validated :class:`~stlverify.spec.Spec` and
+returns an :class:`Assessment`; a failed assumption or funnel condition raises the
+matching error (:class:`~stlverify.errors.PlantError` for Assumption 1,
+:class:`~stlverify.errors.AssumptionError` for 3 and 4, :class:`~stlverify.errors.FunnelError`
+for conditions (6) to (11)).  Non-C^1 predicates are not an error: they are flagged, and
+the rho_opt of their smooth equivalent is reported beside the one as written.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .convex import rho_opt, superlevel_bounds
+from .errors import AssumptionError
+from .formula import And, Formula
+from .funnel import Design, design
+from .plants import check_assumption1
+from .semantics import SoftMin, leaves
+from .spec import Spec
+from .task import Phase
+
+__all__ = ["Assessment", "PhaseReport", "assess", "control_psi"]
+
+
+def smooth_equivalent(psi: Formula) -> Formula:
+    """psi with every non-C^1 predicate replaced by its smooth equivalent."""
+    parts = tuple(p.smooth_equivalent() for p in leaves(psi))
+    return parts[0] if len(parts) == 1 else And(parts)
+
+
+def control_psi(phase: Phase, mode: str) -> Formula:
+    """The psi the controller uses: as written, or its smooth equivalent."""
+    return smooth_equivalent(phase.psi) if mode == "smooth_equivalent" else phase.psi
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PhaseReport:
+    index: int
+    phase: Phase
+    psi: Formula  # as the controller uses it
+    window: tuple[float, float]
+    start: float
+    end: float
+    rho_opt: float
+    argmax: np.ndarray
+    nonsmooth: tuple[str, ...]
+    rho_opt_smooth: float | None  # rho_opt of the smooth equivalent, if psi is not C^1
+    box: tuple[np.ndarray, np.ndarray]
+    rho0: float | None
+    design: Design
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Assessment:
+    spec: Spec
+    lambda_min: float
+    phases: tuple[PhaseReport, ...]
+
+    def to_json(self) -> dict[str, Any]:
+        s = self.spec
+        return {
+            "spec": s.source,
+            "sha256": s.digest,
+            "state": {c.name: c.dim for c in s.space.components},
+            "plant": s.plant.describe(),
+            "task": {"formula": str(s.formula), "class": s.task.kind, "eta": s.eta,
+                     "predicates": s.controller.predicates},
+            "assumptions": {
+                "1": {"holds": True, "lambda_min_ggT": self.lambda_min},
+                "2": {"holds": True, "eta": s.eta},
+                "3": {"holds": True, "rho_opt": [p.rho_opt for p in self.phases]},
+                "4.1": {"holds": True},
+                "4.2": {"holds": True},
+                "predicates_C1": {"holds": not any(p.nonsmooth for p in self.phases),
+                                  "not_C1": [w for p in self.phases for w in p.nonsmooth]},
+            },
+            "controller": {"gain": s.controller.gain, "delta_u": s.controller.delta_u},
+            "phases": [_phase_json(p) for p in self.phases],
+        }
+
+
+def _phase_json(p: PhaseReport) -> dict[str, Any]:
+    f = p.design.funnel
+    return {
+        "index": p.index,
+        "operator": str(p.phase),
+        "psi": str(p.psi),
+        "window": list(p.window),
+        "start": p.start,
+        "end": p.end,
+        "rho_opt": p.rho_opt,
+        "argmax": p.argmax.tolist(),
+        "not_C1": list(p.nonsmooth),
+        "rho_opt_smooth_equivalent": p.rho_opt_smooth,
+        "superlevel_box": {"lower": p.box[0].tolist(), "upper": p.box[1].tolist()},
+        "rho_x0": p.rho0,
+        "funnel": None if f is None else {
+            "rho_max": f.rho_max, "r": f.r, "gamma0": f.gamma0, "gamma_inf": f.gamma_inf,
+            "decay": f.decay, "t_star": p.design.t_star, "t_star_phase": f.t_star, "chi": p.design.chi},
+        "notes": list(p.design.notes),
+    }
+
+
+def assess(spec: Spec) -> Assessment:
+    """Check Assumptions 1 to 4 and design the funnels of ``spec``.
+
+    The first phase is designed from the spec's initial state; later phases start from a
+    state known only at their switching time, so only the conditions that do not depend
+    on it are checked here.
+    """
+    lam = check_assumption1(spec.plant)
+    reports: list[PhaseReport] = []
+    previous_t_star = 0.0
+    start = 0.0
+    for k, (phase, choices) in enumerate(zip(spec.task.phases, spec.controller.phases), start=1):
+        where = f"{spec.source}: phase {k} ({phase})"
+        psi = control_psi(phase, spec.controller.predicates)
+        rho = SoftMin(psi, spec.eta)
+        opt = rho_opt(rho)
+        if not math.isfinite(opt.value):
+            raise AssumptionError(f"{where}: rho^psi is unbounded above, so its superlevel sets are unbounded "
+                                  "(Assumption 4.2): add predicates that confine every state component")
+        if not opt.value > 0:
+            raise AssumptionError(f"{where}: rho_opt = {opt.value:.6g} <= 0 (Assumption 3): psi cannot be satisfied "
+                                  f"robustly with eta = {spec.eta:g}; relax the predicates or raise eta")
+        box = superlevel_bounds(rho)
+        if box is None:  # pragma: no cover - rho_opt > 0 makes the set non-empty
+            raise AssumptionError(f"{where}: the set rho >= 0 is empty")
+        unbounded = [lab for lab, lo, hi in zip(spec.space.labels(), *box) if not (math.isfinite(lo) and math.isfinite(hi))]
+        if unbounded:
+            raise AssumptionError(f"{where}: the set rho^psi(x) >= 0 is unbounded in {', '.join(unbounded)} "
+                                  "(Assumption 4.2): add predicates that confine these components")
+        nonsmooth = tuple(f"{p}: not C^1 {p.nonsmooth}" for p in leaves(psi) if p.nonsmooth)
+        rho_s = rho_opt(SoftMin(smooth_equivalent(psi), spec.eta)).value if nonsmooth else None
+        a, b = phase.window(previous_t_star)
+        rho0 = float(rho.value(spec.x0)) if k == 1 else None
+        d = design(phase.op, a, b, start=start, rho0=rho0, rho_opt=opt.value, choices=choices, where=where)
+        t_star_abs = d.t_star
+        end = t_star_abs if phase.op == "F" else b
+        reports.append(PhaseReport(k, phase, psi, (a, b), start, end, opt.value, opt.argmax, nonsmooth, rho_s,
+                                   box, rho0, d))
+        previous_t_star, start = t_star_abs, end
+    return Assessment(spec, lam, tuple(reports))
