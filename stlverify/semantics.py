@@ -47,7 +47,7 @@ class Signal:
             raise TraceError("the trace holds NaN or infinite values; every sample must be a finite number")
         if t.size > 1 and not np.all(np.diff(t) > 0):
             k = int(np.argmin(np.diff(t) > 0)) + 1
-            raise TraceError(f"times must be strictly increasing; sample {k} (t = {t[k]!r}) does not follow t = {t[k - 1]!r}")
+            raise TraceError(f"times must be strictly increasing; sample {k} (t = {float(t[k])!r}) does not follow t = {float(t[k - 1])!r}")
         object.__setattr__(self, "times", t)
         object.__setattr__(self, "states", x)
 
@@ -82,8 +82,13 @@ def _sliding(v: NDArray[np.float64], w: int, op: np.ufunc, ident: float) -> NDAr
     return op(suffix[:n], prefix[w - 1 : w - 1 + n])
 
 
+def time_tolerance(t: NDArray[np.float64]) -> float:
+    """Window ends within this of a sample time reach it (absorbs ``0.1 * 3 != 0.3``)."""
+    return 1e-9 * max(1.0, float(np.max(np.abs(t))))
+
+
 def _window_indices(t: NDArray[np.float64], bounds: Bounds) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    tol = 1e-9 * max(1.0, float(np.max(np.abs(t))))
+    tol = time_tolerance(t)
     lo = np.searchsorted(t, t + bounds.a - tol, side="left")
     hi = np.searchsorted(t, t + bounds.b + tol, side="right") if math.isfinite(bounds.b) else np.full(t.size, t.size)
     return lo, hi  # window is [lo, hi), possibly empty
@@ -94,8 +99,11 @@ def _window_reduce(v: NDArray[np.float64], t: NDArray[np.float64], bounds: Bound
     n = v.size
     dt = _uniform_step(t)
     if dt is not None:
-        ka = int(math.ceil(bounds.a / dt - 1e-9))
-        kb = n if not math.isfinite(bounds.b) else int(math.floor(bounds.b / dt + 1e-9))
+        tol = time_tolerance(t) / dt
+        ka = int(math.ceil(bounds.a / dt - tol))
+        kb = n if not math.isfinite(bounds.b) else int(math.floor(bounds.b / dt + tol))
+        if kb < ka:  # no sample falls in any window, e.g. [1,1] on a grid of step 2
+            return np.full(n, ident)
         shifted = np.full(n, ident)
         if ka < n:
             shifted[: n - ka] = v[ka:]
