@@ -1,0 +1,95 @@
+import math
+
+import mpmath
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+
+from stlverify.intervals import Interval, point_matmul
+
+mpmath.mp.prec = 200
+
+finite = st.floats(-1e6, 1e6, allow_nan=False)
+small = st.floats(-50, 50, allow_nan=False)
+
+
+@st.composite
+def interval_and_point(draw, elems=finite, width=st.floats(0, 10)):
+    lo = draw(elems)
+    w = draw(st.one_of(st.just(0.0), st.just(1e-12), width))
+    hi = lo + w
+    t = draw(st.floats(0, 1))
+    x = min(max(lo + t * (hi - lo), lo), hi)
+    return Interval(lo, hi), x
+
+
+def _contains(iv, exact):
+    lo, hi = mpmath.mpf(float(iv.lo)), mpmath.mpf(float(iv.hi))
+    return lo <= exact <= hi
+
+
+@given(interval_and_point(), interval_and_point())
+def test_arithmetic_encloses_the_exact_result(a, b):
+    (ia, x), (ib, y) = a, b
+    X, Y = mpmath.mpf(x), mpmath.mpf(y)
+    assert _contains(ia + ib, X + Y)
+    assert _contains(ia - ib, X - Y)
+    assert _contains(ia * ib, X * Y)
+    assert _contains(ia.sqr(), X * X)
+    assert _contains(ia.abs(), abs(X))
+    if not (ib.lo <= 0 <= ib.hi):
+        assert _contains(ia / ib, X / Y)
+
+
+@given(interval_and_point(elems=small, width=st.floats(0, 20)))
+def test_transcendentals_enclose_mpmath_values(a):
+    iv, x = a
+    X = mpmath.mpf(x)
+    assert _contains(iv.exp(), mpmath.exp(X))
+    assert _contains(iv.cos(), mpmath.cos(X))
+    assert _contains(iv.sin(), mpmath.sin(X))
+    if x > 0:
+        assert _contains(iv.log(), mpmath.log(X))
+    if x >= 0:
+        assert _contains(iv.sqrt(), mpmath.sqrt(X))
+
+
+@pytest.mark.parametrize("centre", [0.0, math.pi / 2, math.pi, 2 * math.pi, 1e3 * math.pi, -math.pi / 2])
+def test_cos_and_sin_reach_their_crests_inside_tiny_boxes(centre):
+    iv = Interval.around(centre, 1e-12)
+    for fn, mfn in ((Interval.cos, mpmath.cos), (Interval.sin, mpmath.sin)):
+        e = fn(iv)
+        for t in np.linspace(float(iv.lo), float(iv.hi), 7):
+            assert _contains(e, mfn(mpmath.mpf(t)))
+        assert -1.0 <= float(e.lo) <= float(e.hi) <= 1.0
+
+
+@given(st.lists(interval_and_point(elems=st.floats(-1e3, 1e3)), min_size=1, max_size=12))
+def test_sum_encloses_exact_sum(parts):
+    iv = Interval(np.array([p[0].lo for p in parts]), np.array([p[0].hi for p in parts]))
+    exact = mpmath.fsum(mpmath.mpf(p[1]) for p in parts)
+    assert _contains(iv.sum(), exact)
+
+
+@given(st.integers(1, 5), st.integers(1, 5), st.data())
+def test_point_matmul_encloses_exact_products(m, k, data):
+    a = np.array(data.draw(st.lists(st.lists(st.floats(-100, 100), min_size=k, max_size=k), min_size=m, max_size=m)))
+    lo = np.array(data.draw(st.lists(st.floats(-100, 100), min_size=k, max_size=k)))
+    w = np.array(data.draw(st.lists(st.floats(0, 5), min_size=k, max_size=k)))
+    x = Interval(lo, lo + w)
+    t = np.array(data.draw(st.lists(st.floats(0, 1), min_size=k, max_size=k)))
+    pt = np.clip(lo + t * w, x.lo, x.hi)
+    out = point_matmul(a, x)
+    for i in range(m):
+        exact = mpmath.fsum(mpmath.mpf(a[i, j]) * mpmath.mpf(pt[j]) for j in range(k))
+        assert mpmath.mpf(out.lo[i]) <= exact <= mpmath.mpf(out.hi[i])
+
+
+def test_reciprocal_of_an_interval_containing_zero_is_unbounded():
+    r = Interval(-1.0, 2.0).reciprocal()
+    assert r.lo == -np.inf and r.hi == np.inf
+
+
+def test_zero_times_infinite_bound_is_zero_not_nan():
+    p = Interval(0.0, 0.0) * Interval(-np.inf, np.inf)
+    assert float(p.lo) <= 0.0 <= float(p.hi) and not np.isnan(p.lo) and not np.isnan(p.hi)

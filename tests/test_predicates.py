@@ -1,0 +1,89 @@
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings, strategies as st
+
+from stlverify.formula import StateSpace
+from stlverify.intervals import Interval
+from stlverify.parser import parse
+from stlverify.predicates import Ball, Band, SquaredBall
+
+from .formula_strategies import SPACE, predicates
+
+point = st.lists(st.floats(-6, 6), min_size=4, max_size=4).map(np.array)
+
+
+def _kink_distance(p, x):
+    if isinstance(p, (Ball, Band)):
+        return float(np.linalg.norm(p.expr(x)))
+    return np.inf
+
+
+def _fd(fun, x, h=1e-6):
+    out = []
+    for j in range(x.size):
+        e = np.zeros_like(x)
+        e[j] = h
+        out.append((fun(x + e) - fun(x - e)) / (2 * h))
+    return np.stack(out, axis=-1)
+
+
+@settings(max_examples=300)
+@given(predicates(), point)
+def test_gradient_and_hessian_match_central_differences(p, x):
+    assume(_kink_distance(p, x) > 1e-2)
+    np.testing.assert_allclose(p.gradient(x), _fd(lambda z: float(p.value(z)), x), rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(p.hessian(x), _fd(lambda z: p.gradient(z), x), rtol=1e-5, atol=1e-5)
+
+
+@st.composite
+def boxes(draw):
+    c = np.array(draw(st.lists(st.floats(-6, 6), min_size=4, max_size=4)))
+    r = np.array(draw(st.lists(st.sampled_from([0.0, 1e-12, 1e-6, 0.01, 0.3, 2.0]), min_size=4, max_size=4)))
+    return Interval.around(c, r)
+
+
+@settings(max_examples=300)
+@given(predicates(), boxes(), st.data())
+def test_enclosures_contain_value_gradient_and_hessian_at_points_of_the_box(p, box, data):
+    enc = p.enclose(box)
+    pts = [box.lo, box.hi, box.mid]
+    for _ in range(5):
+        t = np.array(data.draw(st.lists(st.floats(0, 1), min_size=4, max_size=4)))
+        pts.append(np.clip(box.lo + t * (box.hi - box.lo), box.lo, box.hi))
+    for x in pts:
+        assert enc.value.contains(p.value(x)).all()
+        if _kink_distance(p, x) > 0:
+            assert enc.gradient.contains(p.gradient(x)).all()
+            assert enc.hessian.contains(p.hessian(x)).all()
+
+
+def test_band_enclosure_is_unbounded_only_where_the_box_meets_the_kink():
+    sp = StateSpace.from_dims({"x": 1})
+    band = parse("abs(x - 1) < 2", sp)
+    away = band.enclose(Interval(np.array([2.0]), np.array([3.0])))
+    assert np.all(np.isfinite(away.hessian.lo)) and np.all(np.abs(away.hessian.mag) < 1e-300)
+    assert float(away.gradient.lo[0]) <= -1.0 <= float(away.gradient.hi[0]) < -1.0 + 1e-14
+    meets = band.enclose(Interval(np.array([0.5]), np.array([1.5])))
+    assert meets.hessian.hi[0, 0] == np.inf
+
+
+@settings(max_examples=200)
+@given(predicates(), point)
+def test_smooth_equivalent_has_the_same_satisfaction_set(p, x):
+    from stlverify.semantics import SoftMin
+
+    eq = p.smooth_equivalent()
+    h = float(p.value(x))
+    assume(abs(h) > 1e-6)
+    exact_eq = float(SoftMin(eq, 1.0).exact(x))
+    assert (h >= 0) == (exact_eq >= 0)
+
+
+def test_kinds_flag_where_they_are_not_c1():
+    sp = StateSpace.from_dims({"p": 2, "q": 2, "a": 1})
+    assert parse("norm(p - [1, 2]) < 3", sp).nonsmooth == "at p - [1, 2] = 0, the centre, where the norm has no gradient"
+    assert parse("norm(p - q) < 3", sp).kind == "distance"
+    assert parse("abs(a) < 1", sp).nonsmooth == "at a = 0, the middle of the band, where abs has no derivative"
+    assert parse("norm(p)^2 < 1", sp).nonsmooth is None
+    assert parse("a >= 1", sp).nonsmooth is None
+    assert isinstance(parse("norm(p - [1, 2]) < 3", sp).smooth_equivalent(), SquaredBall)
