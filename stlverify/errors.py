@@ -51,7 +51,7 @@ class ParseError(SpecError):
         before = text[: self.position]
         self.line = before.count("\n") + 1
         self.column = self.position - (before.rfind("\n") + 1) + 1
-        line_text = text.splitlines()[self.line - 1] if text.strip() else ""
+        line_text = text.split("\n")[self.line - 1]
         prefix = f"{where}: " if where else ""
         caret = " " * (self.column - 1) + "^"
         super().__init__(

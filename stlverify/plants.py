@@ -243,6 +243,13 @@ class Unicycle(Plant):
         return Interval(np.array([[c.lo, 0.0], [s.lo, 0.0], [0.0, 1.0]], dtype=float),
                         np.array([[c.hi, 0.0], [s.hi, 0.0], [0.0, 1.0]], dtype=float))
 
+    def enclose_dg_dx(self, box: Interval) -> Interval:
+        c, s = box[2].cos(), box[2].sin()
+        lo, hi = np.zeros((3, 2, 3)), np.zeros((3, 2, 3))
+        lo[0, 0, 2], hi[0, 0, 2] = -s.hi, -s.lo
+        lo[1, 0, 2], hi[1, 0, 2] = c.lo, c.hi
+        return Interval(lo, hi)
+
     def gram_lambda_min(self) -> float:
         return 0.0
 
