@@ -127,7 +127,8 @@ def design(op: str, a: float, b: float, *, start: float, rho0: float | None, rho
     if not rho_opt > low:
         raise FunnelError(
             f"{where}: rho_opt = {rho_opt:.6g} <= max(0, rho(x0)) = {low:.6g}, so condition (7) leaves no room "
-            "for rho_max" + ("" if rho_opt > 0 else "; Assumption 3 needs rho_opt > 0"))
+            "for rho_max" + ("; Assumption 3 needs rho_opt > 0" if rho_opt <= 0 else
+                             ": the state already attains the optimum, so no funnel below rho_opt contains it"))
     # (6) t*
     if choices.t_star == AUTO:
         t_abs = a if op == "G" else max(a + T_STAR_FRACTION * (b - a), min(start, b))

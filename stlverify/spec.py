@@ -131,7 +131,10 @@ class _Section:
         return v
 
     def sub(self, key: str, *, required: bool = True) -> "_Section | None":
-        v = self.raw(key, required=required)
+        name = f"{self.path}.{key}" if self.path else key
+        if required and key not in self.data:
+            raise SpecError(f"{self.src}: the [{name}] section is missing; see docs/spec-format.md for its keys")
+        v = self.raw(key, required=False)
         if v is None:
             return None
         return _Section(self.src, f"{self.path}.{key}" if self.path else key, v)
