@@ -58,6 +58,13 @@ def _rho_expr(rho: SoftMin, x: cp.Variable) -> cp.Expression:
 
 
 _OK = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+
+
+def _solve(prob: cp.Problem, what: str) -> None:
+    try:
+        prob.solve()
+    except (cp.error.SolverError, ArithmeticError, ValueError) as e:
+        raise AssumptionError(f"the conic solver failed on {what} ({e}); check the predicates for extreme values") from None
 _UNBOUNDED = (cp.UNBOUNDED, cp.UNBOUNDED_INACCURATE)
 
 
@@ -76,7 +83,7 @@ def rho_opt(rho: SoftMin) -> Optimum:
     n = rho.leaves[0].expr.n
     x = cp.Variable(n)
     prob = cp.Problem(cp.Maximize(_rho_expr(rho, x)))
-    prob.solve()
+    _solve(prob, f"rho_opt of '{rho.psi}'")
     if prob.status in _UNBOUNDED:
         return Optimum(math.inf, None, math.inf, prob.status)
     if prob.status not in _OK or x.value is None:
@@ -103,7 +110,7 @@ def superlevel_bounds(rho: SoftMin, level: float = 0.0) -> tuple[NDArray[np.floa
             e = np.zeros(n)
             e[j] = sign
             c.value = e
-            prob.solve()
+            _solve(prob, f"the superlevel set of '{rho.psi}'")
             if prob.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
                 return None
             if prob.status in _UNBOUNDED:

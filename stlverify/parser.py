@@ -174,11 +174,17 @@ class _Parser:
         t2 = self.tok
         if t2.kind == "num":
             self.i += 1
-            return sign * _num_value(t2.text)
+            return sign * self.num(t2)
         if allow_inf and t2.kind == "name" and t2.text == "inf":
             self.i += 1
             return sign * math.inf
         raise self.error(f"expected a number, found {self.found()}", t)
+
+    def num(self, t: _Tok) -> float:
+        try:
+            return _num_value(t.text)
+        except ValueError:
+            raise self.error(f"the number {t.text} is too large for a double; use a smaller value", t) from None
 
     # -- formulas -----------------------------------------------------------------------
     def parse(self) -> Formula:
@@ -356,7 +362,7 @@ class _Parser:
             op = self.tok
             self.i += 1
             p = self.tok
-            if not (p.kind == "num" and _num_value(p.text) == 2.0):
+            if not (p.kind == "num" and p.text in ("2", "2.0", "2.")):
                 raise self.error("only the power ^2 is supported, after norm(...)", p)
             self.i += 1
             if not (isinstance(v, _Norm) and not v.squared):
@@ -368,7 +374,7 @@ class _Parser:
         t = self.tok
         if t.kind == "num":
             self.i += 1
-            return _Lin((), (_num_value(t.text),))
+            return _Lin((), (self.num(t),))
         if t.kind == "op" and t.text == "[":
             self.i += 1
             vals = [self.number()]
@@ -415,9 +421,10 @@ class _Parser:
 
 
 def _num_value(text: str) -> float:
-    if text.endswith("deg"):
-        return float(text[:-3]) * math.pi / 180.0
-    return float(text)
+    v = float(text[:-3]) * math.pi / 180.0 if text.endswith("deg") else float(text)
+    if not math.isfinite(v):
+        raise ValueError(text)
+    return v
 
 
 def parse(text: str, space: StateSpace, *, definitions: Mapping[str, Formula] | None = None,

@@ -118,3 +118,8 @@ def test_arbitrary_unicode_raises_only_parse_errors(text):
 def test_deep_nesting_is_a_parse_error_not_a_crash():
     with pytest.raises(ParseError, match="nested too deeply"):
         parse("!" * 5000 + "th1 >= 0", PAPER)
+
+
+def test_numbers_beyond_double_range_are_parse_errors():
+    with pytest.raises(ParseError, match="the number 1e400 is too large for a double"):
+        parse("th1 >= 1e400", PAPER)
