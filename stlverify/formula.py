@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Iterator, Mapping, Sequence
+from typing import ClassVar, Iterator, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,6 +27,7 @@ __all__ = [
     "Not",
     "And",
     "Or",
+    "Temporal",
     "Eventually",
     "Always",
     "Until",
@@ -318,33 +319,33 @@ class Or(Formula):
 
 
 @dataclass(frozen=True, slots=True)
-class Eventually(Formula):
-    """``F[a,b] child``."""
+class Temporal(Formula):
+    """Base of ``F[a,b] child`` and ``G[a,b] child``."""
 
     bounds: Bounds
     child: Formula
+    symbol: ClassVar[str] = "?"
 
     @property
     def children(self) -> tuple[Formula, ...]:
         return (self.child,)
 
     def _text(self, parent_prec: int) -> str:
-        return f"F{self.bounds} " + self.child._text(4)
+        return f"{self.symbol}{self.bounds} " + self.child._text(4)
 
 
 @dataclass(frozen=True, slots=True)
-class Always(Formula):
-    """``G[a,b] child``."""
+class Eventually(Temporal):
+    """``F[a,b] child``: robustness is the max over the window."""
 
-    bounds: Bounds
-    child: Formula
+    symbol: ClassVar[str] = "F"
 
-    @property
-    def children(self) -> tuple[Formula, ...]:
-        return (self.child,)
 
-    def _text(self, parent_prec: int) -> str:
-        return f"G{self.bounds} " + self.child._text(4)
+@dataclass(frozen=True, slots=True)
+class Always(Temporal):
+    """``G[a,b] child``: robustness is the min over the window."""
+
+    symbol: ClassVar[str] = "G"
 
 
 @dataclass(frozen=True, slots=True)
