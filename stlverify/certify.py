@@ -1,0 +1,348 @@
+"""Certified Lipschitz bounds of the control law, the triggering threshold and Zeno bounds.
+
+Over the trigger box ``Z = {x : |x_j - x_ij| <= d_j} x [t_i, t_i + d_t]`` the Jacobian of
+``u(x, t) = -k eps(xi) g(x)^T grad rho(x)`` in ``z = (x, t)`` is (DESIGN.md section 3)::
+
+    J_x = -k [ eps'(xi)/gamma * v grad_rho^T + eps * (g^T hess_rho + C) ],  v = g^T grad rho,
+    J_t = -k * (gamma'/gamma) * v / (1 + xi),              C[:, j] = (dg/dx_j)^T grad rho.
+
+Every factor is enclosed soundly in floating point (:mod:`stlverify.intervals`):
+
+1. each predicate's value, gradient and Hessian by its own enclosure; ``rho`` by the
+   monotonicity of the soft-min in each ``h_i`` (``rho`` in ``[softmin(h_lo), softmin(h_hi)]``);
+   this proves ``-1 < xi < 0`` on all of ``Z`` or the box is refused;
+2. the scalar factors in closed form from the ``xi`` range (``eps`` increasing, ``eps'`` convex
+   with minimum 4 at -1/2, ``1/(1+xi)`` decreasing, ``gamma'/gamma`` monotone in t);
+3. soft-max weights from the differences ``h_j - h_i``; ``grad rho`` and ``hess rho`` (pairwise
+   form) in interval arithmetic; ``g`` and ``dg/dx`` from the plant's enclosures;
+4. ``J`` in interval arithmetic, and ``L_z`` its exact interval inf-norm (max row sum of
+   magnitudes), so ``||u(z) - u(z')||_inf <= L_z ||z - z'||_inf`` on the convex box.
+
+:func:`certify` then searches the box size for the largest certified
+``delta_i = min(delta_u / L_z, d_x, d_t)`` (``L_z`` is non-decreasing in the box), or, with
+``aniso=True``, per-component thresholds ``delta_ij`` proportional to each component's speed
+bound with ``sum_j mag(J_kj) delta_ij + mag(J_kt) delta_it <= delta_u`` for every row ``k``.
+It never returns an uncertified number: where no box can be certified it raises
+:class:`CertificationError` saying why.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .control import OutsideFunnelError, PhaseLaw
+from .errors import StlVerifyError
+from .intervals import Interval
+
+__all__ = ["CertificationError", "LawEnclosure", "Certificate", "enclose_law", "certify", "CERT_SCHEMA"]
+
+Array = NDArray[np.float64]
+CERT_SCHEMA = 1
+
+
+class CertificationError(StlVerifyError, ValueError):
+    """No positive threshold can be certified at this state and time; the message says why."""
+
+
+# -- enclosures ------------------------------------------------------------------------------
+def _softmin_enclosure(h: Array, eta: float) -> Interval:
+    """Sound enclosure of ``-(1/eta) ln sum exp(-eta h_i)`` at the point ``h``."""
+    m = float(np.min(h))
+    s = ((Interval.point(h) - m) * (-eta)).exp().sum()
+    return Interval.point(m) - s.log() / Interval.point(eta)
+
+
+def _rho_enclosures(law: PhaseLaw, box: Interval) -> tuple[Interval, Interval, Interval]:
+    """``rho``, ``grad rho`` and ``hess rho`` over ``box``."""
+    eta = law.rho.eta
+    encs = [p.enclose(box) for p in law.rho.leaves]
+    h = Interval(np.array([e.value.lo for e in encs], dtype=float), np.array([e.value.hi for e in encs], dtype=float))
+    grads = Interval(np.stack([e.gradient.lo for e in encs]), np.stack([e.gradient.hi for e in encs]))
+    hess = Interval(np.stack([e.hessian.lo for e in encs]), np.stack([e.hessian.hi for e in encs]))
+    rho = Interval(_softmin_enclosure(h.lo, eta).lo, _softmin_enclosure(h.hi, eta).hi)
+    n_leaves = h.shape[0]
+    if n_leaves == 1:
+        return rho, grads[0], hess[0]
+    # w_i = 1 / sum_j exp(-eta (h_j - h_i)) is increasing in every difference h_j - h_i
+    diff = Interval(h.lo[None, :] - h.hi[:, None], h.hi[None, :] - h.lo[:, None]) + 0.0  # rounds outward
+    diff = Interval(np.where(np.eye(n_leaves, dtype=bool), 0.0, diff.lo), np.where(np.eye(n_leaves, dtype=bool), 0.0, diff.hi))
+    w = (diff * (-eta)).exp().sum(axis=1).reciprocal().intersect(Interval(0.0, 1.0))
+    grad = (w[:, None] * grads).sum(axis=0)
+    out = (w[:, None, None] * hess).sum(axis=0)
+    iu, ju = np.triu_indices(n_leaves, k=1)
+    d = grads[iu] - grads[ju]  # (P, n)
+    ww = w[iu] * w[ju]
+    cov = (ww[:, None, None] * (d[:, :, None] * d[:, None, :])).sum(axis=0)
+    return rho, grad, out - cov * eta
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class LawEnclosure:
+    """Every intermediate bound over one box, and ``L_z``."""
+
+    rho: Interval
+    xi: Interval
+    gamma: Interval
+    eps: Interval
+    deps: Interval
+    inv_1p_xi: Interval
+    dlog_gamma: Interval
+    grad_rho: Interval
+    hess_rho: Interval
+    g: Interval
+    dg: Interval
+    jacobian: Interval  # (m, n + 1), last column d/dt
+    row_mag: Array  # (m, n + 1): upper bounds of |J_kj| over the box
+
+    @property
+    def lipschitz(self) -> float:
+        """``L_z``: exact interval inf-norm, rounded up."""
+        m = self.row_mag
+        return float(Interval(m, m).sum(axis=1).hi.max())
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for name in ("rho", "xi", "gamma", "eps", "deps", "inv_1p_xi", "dlog_gamma", "grad_rho", "hess_rho",
+                     "g", "dg", "jacobian"):
+            iv = getattr(self, name)
+            out[name] = {"lo": iv.lo.tolist(), "hi": iv.hi.tolist()}
+        return out
+
+
+def _scalar_factors(law: PhaseLaw, rho: Interval, tau_lo: float, tau_hi: float) -> tuple[Interval, ...] | str:
+    f = law.funnel
+    span = Interval.point(f.gamma0 - f.gamma_inf) + 0.0
+
+    def gamma_at(tau: float) -> Interval:
+        return span * (Interval.point(-f.decay * tau) + 0.0).exp() + f.gamma_inf
+
+    g0, g1 = gamma_at(tau_lo), gamma_at(tau_hi)
+    gamma = Interval.hull(g0, g1)  # gamma is non-increasing in t
+    if not float(gamma.lo) > 0:
+        return "gamma is not positive on the box"
+    e = rho - f.rho_max
+    if not float(e.hi) < 0:
+        return f"rho can reach rho_max = {f.rho_max:g} on the box (rho <= {float(rho.hi):.6g}): xi may reach 0"
+    xi = e / gamma
+    if not float(xi.lo) > -1:
+        return f"xi can reach -1 on the box (xi >= {float(xi.lo):.6g}): the state may touch the funnel's lower edge"
+    eps = (xi + 1.0).log() - (-xi).log()
+    a, b = Interval.point(xi.lo), Interval.point(xi.hi)
+    qa, qb = (a + 1.0) * (-a), (b + 1.0) * (-b)  # q = (1 + xi)(-xi) is concave, max 1/4 at -1/2
+    q_lo = min(float(qa.lo), float(qb.lo))
+    q_hi = 0.25 if float(xi.lo) <= -0.5 <= float(xi.hi) else max(float(qa.hi), float(qb.hi))
+    deps = Interval(q_lo, q_hi).reciprocal()
+    inv = (xi + 1.0).reciprocal()
+    # gamma'/gamma = -l phi(t), phi = a e^{-lt} / (a e^{-lt} + b) non-increasing in t
+    d0 = (span * (Interval.point(-f.decay * tau_lo) + 0.0).exp()) * (-f.decay) / g0
+    d1 = (span * (Interval.point(-f.decay * tau_hi) + 0.0).exp()) * (-f.decay) / g1
+    dlog = Interval.hull(d0, d1)
+    return xi, gamma, eps, deps, inv, dlog
+
+
+def enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float) -> LawEnclosure | str:
+    """Enclose every factor of ``J`` over ``box x [t_lo, t_hi]`` (absolute times).
+
+    Returns the :class:`LawEnclosure`, or a string saying why the box cannot be certified
+    (``xi`` may leave (-1, 0), or a predicate's kink lies in the box).
+    """
+    rho, grad, hess = _rho_enclosures(law, box)
+    sc = _scalar_factors(law, rho, t_lo - law.start, t_hi - law.start)
+    if isinstance(sc, str):
+        return sc
+    xi, gamma, eps, deps, inv, dlog = sc
+    if not (np.all(np.isfinite(hess.lo)) and np.all(np.isfinite(hess.hi))):
+        return "the box meets a point where a predicate is not twice differentiable (a kink), so hess rho is unbounded"
+    plant = law.plant
+    g = plant.enclose_g(box)
+    dg = plant.enclose_dg_dx(box)
+    v = (g * grad[:, None]).sum(axis=0)  # (m,)
+    gth = (g[:, :, None] * hess[:, None, :]).sum(axis=0)  # (m, n)
+    c = (dg * grad[:, None, None]).sum(axis=0)  # (m, n)
+    k = law.gain
+    jx = ((deps / gamma) * (v[:, None] * grad[None, :]) + eps * (gth + c)) * (-k)
+    jt = (dlog * v * inv) * (-k)
+    jac = Interval(np.column_stack([jx.lo, jt.lo]), np.column_stack([jx.hi, jt.hi]))
+    mag = jac.mag
+    if not np.all(np.isfinite(mag)):
+        return "the Jacobian enclosure is unbounded on the box"
+    return LawEnclosure(rho, xi, gamma, eps, deps, inv, dlog, grad, hess, g, dg, jac, mag)
+
+
+# -- the certificate -----------------------------------------------------------------------------
+@dataclass(frozen=True, slots=True, eq=False)
+class Certificate:
+    """A certified threshold at ``z_i = (x_i, t_i)`` and everything needed to recheck it."""
+
+    spec_sha256: str
+    phase: int
+    x: Array
+    t: float
+    box_lo: Array  # the certified box in x
+    box_hi: Array
+    t_hi: float  # the certified box in t is [t, t_hi]
+    u_hat: Array
+    lipschitz: float
+    delta: float  # isotropic threshold (the min over components for aniso)
+    delta_x: Array  # per-component thresholds (all equal to delta if isotropic)
+    delta_t: float
+    speed: Array  # v_ij: bounds of |x_j'| over the trigger region
+    tau: float
+    noise_bound: float
+    method: str
+    seconds: float
+    funnel: dict[str, float]
+    design_state: Array
+    enclosure: LawEnclosure = field(repr=False)
+
+    @property
+    def aniso(self) -> bool:
+        return self.method.startswith("aniso")
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "schema": CERT_SCHEMA,
+            "kind": "stlverify-certificate",
+            "spec_sha256": self.spec_sha256,
+            "phase": self.phase,
+            "z": {"x": self.x.tolist(), "t": self.t},
+            "box": {"x_lo": self.box_lo.tolist(), "x_hi": self.box_hi.tolist(), "t_lo": self.t, "t_hi": self.t_hi},
+            "u_hat": self.u_hat.tolist(),
+            "lipschitz": self.lipschitz,
+            "delta": self.delta,
+            "delta_x": self.delta_x.tolist(),
+            "delta_t": self.delta_t,
+            "speed": self.speed.tolist(),
+            "tau": self.tau,
+            "noise_bound": self.noise_bound,
+            "method": self.method,
+            "seconds": self.seconds,
+            "funnel": self.funnel,
+            "design_state": self.design_state.tolist(),
+            "bounds": self.enclosure.to_json(),
+            "row_mag": self.enclosure.row_mag.tolist(),
+        }
+
+    def dumps(self) -> str:
+        return json.dumps(self.to_json(), indent=1)
+
+    def digest(self) -> str:
+        return hashlib.sha256(self.dumps().encode()).hexdigest()
+
+
+def _funnel_json(law: PhaseLaw) -> dict[str, float]:
+    f = law.funnel
+    return {"rho_max": f.rho_max, "r": f.r, "gamma0": f.gamma0, "gamma_inf": f.gamma_inf, "decay": f.decay,
+            "t_star": f.t_star, "start": law.start}
+
+
+def speed_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float) -> Array:
+    """``v_j >= sup |f_j(x) + (g(x) u_hat)_j| + W`` over ``box`` (the trigger region)."""
+    plant = law.plant
+    xdot = plant.enclose_f(box) + (plant.enclose_g(box) * Interval.point(u_hat)[None, :]).sum(axis=1)
+    return (Interval.point(xdot.mag) + noise_bound).hi
+
+
+def _box(x: Array, d: Array) -> Interval:
+    return Interval.around(x, d)
+
+
+def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: bool = False,
+            noise_bound: float = 0.0, spec_sha256: str = "", phase: int = 1,
+            design_state: ArrayLike | None = None, max_evals: int = 24, rel_tol: float = 0.02) -> Certificate:
+    """The largest certified threshold at ``(x, t)`` that the box search finds.
+
+    Parameters
+    ----------
+    law : PhaseLaw
+    x : array_like, shape (n,)
+    t : float
+        Absolute time.
+    delta_u : float
+        The bound ``||u - u_hat||_inf <= delta_u`` to certify.
+    aniso : bool
+        Per-component thresholds (beyond the paper) instead of the paper's single one.
+    noise_bound : float
+        ``W`` with ``||w||_inf <= W``, for the Zeno bound.
+
+    Raises
+    ------
+    CertificationError
+        Outside the funnel, or where no positive box can be certified.
+    """
+    started = time.perf_counter()
+    xa = np.asarray(x, dtype=float)
+    try:
+        j0 = law.jacobian(xa, t)
+        u_hat = law.u(xa, t)
+    except OutsideFunnelError as e:
+        raise CertificationError(f"cannot certify at t = {t:g}: {e}") from None
+    if not (np.all(np.isfinite(j0)) and np.all(np.isfinite(u_hat))):
+        raise CertificationError(f"the law or its Jacobian is not finite at t = {t:g} (eps saturated or a kink)")
+    l0 = float(np.abs(j0).sum(axis=1).max())
+    n = xa.size
+    s0 = delta_u / l0 if l0 > 0 else 1.0
+    if aniso:
+        # weights: how fast each component moves, over a box of the isotropic scale
+        w = speed_bound(law, _box(xa, np.full(n, s0)), u_hat, noise_bound)
+        w = np.maximum(w, 1e-6 * max(float(w.max()), 1e-300))
+        w = w / w.max()
+        weights = np.append(w, 1.0)
+        # with d_j = c w_j / v-scale, row k needs c * sum_j M_kj w_j <= delta_u; start at the point value
+        c0 = delta_u / max(float((np.abs(j0) * weights).sum(axis=1).max()), 1e-300)
+    else:
+        weights = np.ones(n + 1)
+        c0 = s0
+
+    best: tuple[float, float, LawEnclosure] | None = None  # (certified scale, eval scale, enclosure)
+    reason = ""
+    c = c0
+    lo_ok, hi_bad = 0.0, math.inf
+    for _ in range(max_evals):
+        d = c * weights
+        enc = enclose_law(law, _box(xa, d[:n]), t, t + d[n])
+        if isinstance(enc, str):
+            reason = enc
+            hi_bad = min(hi_bad, c)
+            c = 0.5 * (lo_ok + c) if lo_ok > 0 else 0.25 * c
+            continue
+        load = float(Interval(enc.row_mag * weights, enc.row_mag * weights).sum(axis=1).hi.max())
+        cap = delta_u / load  # largest scale the bound at this box allows
+        certified = min(cap, c)
+        if best is None or certified > best[0]:
+            best = (certified, c, enc)
+        if cap >= c:
+            lo_ok = max(lo_ok, c)
+            nxt = cap if hi_bad == math.inf else 0.5 * (c + min(cap, hi_bad))
+        else:
+            hi_bad = min(hi_bad, c)
+            nxt = max(cap, 0.5 * (lo_ok + c))
+        if abs(nxt - c) <= rel_tol * c:
+            break
+        c = nxt
+    if best is None:
+        raise CertificationError(f"no box around the state at t = {t:g} can be certified: {reason}")
+    scale, box_scale, enc = best
+    d_box = box_scale * weights
+    thresholds = scale * weights
+    box = _box(xa, d_box[:n])
+    region = _box(xa, thresholds[:n])
+    speed = speed_bound(law, region, u_hat, noise_bound)
+    with np.errstate(divide="ignore"):
+        per_comp = np.where(speed > 0, thresholds[:n] / speed, np.inf)
+    tau = float(min(thresholds[n], per_comp.min()))
+    lz = enc.lipschitz
+    method = ("aniso" if aniso else "iso") + "-interval"
+    return Certificate(spec_sha256, phase, xa.copy(), float(t), box.lo, box.hi, float(t + d_box[n]), u_hat,
+                       lz, float(thresholds.min()) if aniso else float(scale), thresholds[:n].copy(),
+                       float(thresholds[n]), speed, tau, float(noise_bound), method,
+                       time.perf_counter() - started, _funnel_json(law),
+                       np.asarray(design_state if design_state is not None else xa, dtype=float), enc)

@@ -1,0 +1,113 @@
+"""The continuous prescribed-performance law of one phase (paper eq. (14), with a gain).
+
+``u(x, t) = -k eps(xi(x, t)) g(x)^T grad rho(x)`` with ``xi = (rho(x) - rho_max) / gamma(t - start)``.
+:class:`PhaseLaw` evaluates it and its Jacobian in ``z = (x, t)`` pointwise; the certifier
+bounds the same Jacobian over a box, and tests compare the two.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import StlVerifyError
+from .funnel import Funnel
+from .plants import Plant
+from .semantics import SoftMin
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .assess import Assessment
+
+__all__ = ["PhaseLaw", "OutsideFunnelError", "phase_law"]
+
+Array = NDArray[np.float64]
+
+
+class OutsideFunnelError(StlVerifyError, ValueError):
+    """The law is evaluated where ``xi`` is not in (-1, 0): eps is undefined there."""
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PhaseLaw:
+    """The control law of one phase.
+
+    Parameters
+    ----------
+    rho : SoftMin
+        Smooth robustness of the phase's psi.
+    funnel : Funnel
+        Its funnel; times are relative to ``start``.
+    plant : Plant
+    gain : float
+        ``k``.
+    start : float
+        Absolute time at which the phase (and its funnel clock) starts.
+    """
+
+    rho: SoftMin
+    funnel: Funnel
+    plant: Plant
+    gain: float
+    start: float = 0.0
+
+    def xi(self, x: ArrayLike, t: float) -> float:
+        return float(self.funnel.xi(self.rho.value(np.asarray(x, dtype=float)), t - self.start))
+
+    def u(self, x: ArrayLike, t: float) -> Array:
+        """``u(x, t)``, shape (m,); raises :class:`OutsideFunnelError` outside the funnel."""
+        xa = np.asarray(x, dtype=float)
+        xi = self.xi(xa, t)
+        if not -1.0 < xi < 0.0:
+            raise OutsideFunnelError(f"xi = {xi:.6g} at t = {t:g}: the state is outside the funnel (-1 < xi < 0)")
+        return self._u(xa, xi)
+
+    def _u(self, x: Array, xi: float) -> Array:
+        eps = float(Funnel.eps(xi))
+        return -self.gain * eps * (self.plant.g(x).T @ self.rho.gradient(x))
+
+    def jacobian(self, x: ArrayLike, t: float) -> Array:
+        """``du/dz`` with ``z = (x, t)``: shape (m, n + 1), the last column ``du/dt``."""
+        xa = np.asarray(x, dtype=float)
+        tau = t - self.start
+        f = self.funnel
+        xi = self.xi(xa, t)
+        if not -1.0 < xi < 0.0:
+            raise OutsideFunnelError(f"xi = {xi:.6g} at t = {t:g}: the state is outside the funnel (-1 < xi < 0)")
+        grad = self.rho.gradient(xa)
+        hess = self.rho.hessian(xa)
+        g = self.plant.g(xa)
+        dg = self.plant.dg_dx(xa)  # (n, m, n)
+        gamma = float(f.gamma(tau))
+        v = g.T @ grad
+        c = np.einsum("imj,i->mj", dg, grad)
+        eps = float(Funnel.eps(xi))
+        deps = float(Funnel.deps(xi))
+        jx = -self.gain * (deps / gamma * np.outer(v, grad) + eps * (g.T @ hess + c))
+        jt = -self.gain * (float(f.dgamma(tau)) / gamma) * v / (1.0 + xi)
+        return np.column_stack([jx, jt])
+
+
+def phase_law(assessment: "Assessment", k: int, x_start: ArrayLike) -> PhaseLaw:
+    """The law of phase ``k`` (1-based), its funnel designed from ``x_start`` at the phase start.
+
+    For phase 1 with the spec's initial state this is the funnel ``stlverify spec`` reports;
+    for later phases ``x_start`` is the state at the switching time.
+    """
+    from .funnel import design
+
+    spec = assessment.spec
+    if not 1 <= k <= len(assessment.phases):
+        raise StlVerifyError(f"phase {k} does not exist: the task has {len(assessment.phases)} phase(s)")
+    rep = assessment.phases[k - 1]
+    rho = SoftMin(rep.psi, spec.eta)
+    x0 = np.asarray(x_start, dtype=float)
+    if x0.shape != (spec.space.dim,):
+        raise StlVerifyError(f"the state has {x0.size} values but the spec's state has {spec.space.dim} "
+                             f"({', '.join(spec.space.labels())})")
+    d = design(rep.phase.op, rep.window[0], rep.window[1], start=rep.start, rho0=float(rho.value(x0)),
+               rho_opt=rep.rho_opt, choices=spec.controller.phases[k - 1], where=f"{spec.source}: phase {k}")
+    assert d.funnel is not None
+    return PhaseLaw(rho, d.funnel, spec.plant, spec.controller.gain, rep.start)
