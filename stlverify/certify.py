@@ -77,11 +77,32 @@ def _rho_enclosures(law: PhaseLaw, box: Interval) -> tuple[Interval, Interval, I
     w = (diff * (-eta)).exp().sum(axis=1).reciprocal().intersect(Interval(0.0, 1.0))
     grad = (w[:, None] * grads).sum(axis=0)
     out = (w[:, None, None] * hess).sum(axis=0)
-    iu, ju = np.triu_indices(n_leaves, k=1)
+    return rho, grad, out - _hessian_covariance(w, grads) * eta
+
+
+# The next four functions are the seams where the mutation tests plant faults; each is one
+# term of J or of hess rho, named after what it is.
+def _hessian_covariance(w: Interval, grads: Interval) -> Interval:
+    """``sum_{i<j} w_i w_j (g_i - g_j)(g_i - g_j)^T``."""
+    iu, ju = np.triu_indices(w.shape[0], k=1)
     d = grads[iu] - grads[ju]  # (P, n)
     ww = w[iu] * w[ju]
-    cov = (ww[:, None, None] * (d[:, :, None] * d[:, None, :])).sum(axis=0)
-    return rho, grad, out - cov * eta
+    return (ww[:, None, None] * (d[:, :, None] * d[:, None, :])).sum(axis=0)
+
+
+def _dg_term(dg: Interval, grad: Interval) -> Interval:
+    """``C[:, j] = (dg/dx_j)^T grad rho``, shape (m, n)."""
+    return (dg * grad[:, None, None]).sum(axis=0)
+
+
+def _xi_gain(eps: Interval, deps: Interval) -> Interval:
+    """The factor of ``v grad_rho^T / gamma`` in ``J_x``: ``eps'(xi)``."""
+    return deps
+
+
+def _time_column(dlog: Interval, v: Interval, inv: Interval, gain: float) -> Interval:
+    """``J_t = -k (gamma'/gamma) v / (1 + xi)``, shape (m,)."""
+    return (dlog * v * inv) * (-gain)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -166,10 +187,10 @@ def enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float) -> LawEn
     dg = plant.enclose_dg_dx(box)
     v = (g * grad[:, None]).sum(axis=0)  # (m,)
     gth = (g[:, :, None] * hess[:, None, :]).sum(axis=0)  # (m, n)
-    c = (dg * grad[:, None, None]).sum(axis=0)  # (m, n)
+    c = _dg_term(dg, grad)
     k = law.gain
-    jx = ((deps / gamma) * (v[:, None] * grad[None, :]) + eps * (gth + c)) * (-k)
-    jt = (dlog * v * inv) * (-k)
+    jx = ((_xi_gain(eps, deps) / gamma) * (v[:, None] * grad[None, :]) + eps * (gth + c)) * (-k)
+    jt = _time_column(dlog, v, inv, k)
     jac = Interval(np.column_stack([jx.lo, jt.lo]), np.column_stack([jx.hi, jt.hi]))
     mag = jac.mag
     if not np.all(np.isfinite(mag)):
@@ -336,8 +357,8 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     box = _box(xa, d_box[:n])
     region = _box(xa, thresholds[:n])
     speed = speed_bound(law, region, u_hat, noise_bound)
-    with np.errstate(divide="ignore"):
-        per_comp = np.where(speed > 0, thresholds[:n] / speed, np.inf)
+    with np.errstate(divide="ignore", over="ignore"):
+        per_comp = np.where(speed > 0, thresholds[:n] / np.maximum(speed, 1e-300), np.inf)
     tau = float(min(thresholds[n], per_comp.min()))
     lz = enc.lipschitz
     method = ("aniso" if aniso else "iso") + "-interval"

@@ -64,6 +64,22 @@ class PhaseLaw:
             raise OutsideFunnelError(f"xi = {xi:.6g} at t = {t:g}: the state is outside the funnel (-1 < xi < 0)")
         return self._u(xa, xi)
 
+    def u_many(self, xs: ArrayLike, ts: ArrayLike) -> Array:
+        """``u`` at each row of ``xs`` (N, n) and time of ``ts`` (N,): shape (N, m).
+
+        Rows outside the funnel give NaN (no exception: callers check with :meth:`xi_many`).
+        """
+        xa = np.asarray(xs, dtype=float)
+        xi = self.xi_many(xa, ts)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            eps = np.where((xi > -1.0) & (xi < 0.0), Funnel.eps(np.clip(xi, -1.0, 0.0)), np.nan)
+        v = np.einsum("kim,ki->km", self.plant.g_many(xa), self.rho.gradient(xa))
+        return -self.gain * eps[:, None] * v
+
+    def xi_many(self, xs: ArrayLike, ts: ArrayLike) -> Array:
+        xa = np.asarray(xs, dtype=float)
+        return self.funnel.xi(self.rho.value(xa), np.asarray(ts, dtype=float) - self.start)
+
     def _u(self, x: Array, xi: float) -> Array:
         eps = float(Funnel.eps(xi))
         return -self.gain * eps * (self.plant.g(x).T @ self.rho.gradient(x))

@@ -49,6 +49,14 @@ class Plant:
     def dg_dx(self, x: Array) -> Array:
         return np.zeros((self.n, self.m, self.n))
 
+    def f_many(self, xs: Array) -> Array:
+        """``f`` at each row of ``xs`` (N, n): shape (N, n)."""
+        return np.stack([self.f(x) for x in xs]) if len(xs) else np.zeros((0, self.n))
+
+    def g_many(self, xs: Array) -> Array:
+        """``g`` at each row of ``xs`` (N, n): shape (N, n, m)."""
+        return np.stack([self.g(x) for x in xs]) if len(xs) else np.zeros((0, self.n, self.m))
+
     def enclose_f(self, box: Interval) -> Interval:
         return Interval.point(np.zeros(self.n))
 
@@ -88,6 +96,12 @@ class SingleIntegrator(Plant):
 
     def g(self, x: Array) -> Array:
         return np.eye(self.n)
+
+    def f_many(self, xs: Array) -> Array:
+        return np.zeros_like(xs)
+
+    def g_many(self, xs: Array) -> Array:
+        return np.broadcast_to(np.eye(self.n), (len(xs), self.n, self.n)).copy()
 
     def enclose_g(self, box: Interval) -> Interval:
         return Interval.point(np.eye(self.n))
@@ -132,6 +146,12 @@ class LinearDrift(Plant):
 
     def g(self, x: Array) -> Array:
         return self.B.copy()
+
+    def f_many(self, xs: Array) -> Array:
+        return xs @ self.A.T
+
+    def g_many(self, xs: Array) -> Array:
+        return np.broadcast_to(self.B, (len(xs),) + self.B.shape).copy()
 
     def enclose_f(self, box: Interval) -> Interval:
         return point_matmul(self.A, box)
@@ -191,6 +211,15 @@ class Omnidirectional(Plant):
 
     def g(self, x: Array) -> Array:
         return _rotation(float(x[2])) @ self.base
+
+    def f_many(self, xs: Array) -> Array:
+        return np.zeros_like(xs)
+
+    def g_many(self, xs: Array) -> Array:
+        c, s = np.cos(xs[:, 2]), np.sin(xs[:, 2])
+        rot = np.zeros((len(xs), 3, 3))
+        rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1], rot[:, 2, 2] = c, -s, s, c, 1.0
+        return rot @ self.base
 
     def dg_dx(self, x: Array) -> Array:
         c, s = math.cos(float(x[2])), math.sin(float(x[2]))
@@ -294,6 +323,15 @@ class Stack(Plant):
         out = np.zeros((self.n, self.n))
         for sx, _, a in self._slices():
             out[sx, sx] = a.jac_f(x[sx])
+        return out
+
+    def f_many(self, xs: Array) -> Array:
+        return np.concatenate([a.f_many(xs[:, sx]) for sx, _, a in self._slices()], axis=1)
+
+    def g_many(self, xs: Array) -> Array:
+        out = np.zeros((len(xs), self.n, self.m))
+        for sx, su, a in self._slices():
+            out[:, sx, su] = a.g_many(xs[:, sx])
         return out
 
     def dg_dx(self, x: Array) -> Array:

@@ -1,0 +1,119 @@
+"""Hypothesis strategies that build valid objects by construction.
+
+Formulas are built around a known feasible point ``x_star`` (every predicate holds there
+with a margin), with a ball over the whole state first so Assumption 4.2 holds; funnels
+are designed by :func:`stlverify.funnel.design` from a state drawn away from ``x_star``.
+Nothing is filtered except the rare draw where floating point puts the state on the
+funnel's edge.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from hypothesis import assume, strategies as st
+
+from .control import PhaseLaw
+from .convex import rho_opt
+from .formula import AffineExpr, And, Formula, StateSpace, Term
+from .funnel import FunnelChoices, design
+from .plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator
+from .predicates import Affine, Ball, Band, SquaredBall
+from .semantics import SoftMin
+
+__all__ = ["plants", "formulas_around", "LawCase", "law_cases"]
+
+_coord = st.floats(-3, 3, allow_nan=False, allow_infinity=False)
+
+
+def plants(*, max_dim: int = 3) -> st.SearchStrategy[Plant]:
+    """Single integrators, linear plants with invertible ``B``, and the omnidirectional robot."""
+    if not (isinstance(max_dim, int) and max_dim >= 1):
+        raise ValueError(f"plants(max_dim={max_dim!r}): max_dim must be a positive integer")
+
+    @st.composite
+    def linear(draw: st.DrawFn) -> Plant:
+        n = draw(st.integers(1, max_dim))
+        a = np.array(draw(st.lists(st.floats(-1, 1), min_size=n * n, max_size=n * n))).reshape(n, n)
+        pert = np.array(draw(st.lists(st.floats(-0.3, 0.3), min_size=n * n, max_size=n * n))).reshape(n, n)
+        return LinearDrift(a, np.eye(n) + pert)  # |pert| < 1/n keeps B invertible
+
+    options = [st.integers(1, max_dim).map(SingleIntegrator), linear()]
+    if max_dim >= 3:
+        options.append(st.builds(Omnidirectional, L=st.floats(0.1, 0.5), R=st.floats(0.05, 0.5)))
+    return st.one_of(*options)
+
+
+@st.composite
+def formulas_around(draw: st.DrawFn, space: StateSpace, x_star: np.ndarray, *, max_predicates: int = 4) -> Formula:
+    """A conjunction of predicates that all hold at ``x_star`` with margin >= 0.25."""
+    comp = space.components[0]
+    n = space.dim
+
+    def whole(offset: np.ndarray) -> AffineExpr:
+        return AffineExpr((Term(1.0, comp),), tuple(float(o) for o in offset), n)
+
+    @st.composite
+    def ball(draw: st.DrawFn, squared: bool) -> Formula:
+        r = draw(st.floats(1.0, 4.0))
+        shift = np.array(draw(st.lists(st.floats(-1, 1), min_size=n, max_size=n))) * (r / (2 * np.sqrt(n)))
+        expr = whole(-(x_star + shift))
+        return SquaredBall(expr, r * r) if squared else Ball(expr, r)
+
+    @st.composite
+    def affine(draw: st.DrawFn) -> Formula:
+        a = np.array(draw(st.lists(st.floats(-2, 2), min_size=n, max_size=n)))
+        assume(np.abs(a).max() > 0.1)
+        margin = draw(st.floats(0.25, 2.0))
+        terms = tuple(Term(float(a[j]), comp, j) for j in range(n) if a[j] != 0.0) if n > 1 else (Term(float(a[0]), comp),)
+        return Affine(AffineExpr(terms, (margin - float(a @ x_star),), n))
+
+    @st.composite
+    def band(draw: st.DrawFn) -> Formula:
+        j = draw(st.integers(0, n - 1))
+        r = draw(st.floats(0.5, 3.0))
+        c = float(x_star[j]) + draw(st.floats(-0.5, 0.5)) * r
+        term = Term(1.0, comp, j) if n > 1 else Term(1.0, comp)
+        return Band(AffineExpr((term,), (-c,), n), r)
+
+    first = draw(st.one_of(ball(True), ball(False)))
+    rest = draw(st.lists(st.one_of(ball(True), affine(), ball(False), band()), max_size=max_predicates - 1))
+    return first if not rest else And((first, *rest))
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class LawCase:
+    """A phase law and a point ``(x, t)`` inside its funnel."""
+
+    law: PhaseLaw
+    x: np.ndarray
+    t: float
+    delta_u: float
+    noise_bound: float
+
+
+@st.composite
+def law_cases(draw: st.DrawFn, *, max_dim: int = 3) -> LawCase:
+    """Random plant, formula, funnel, gain and a state inside the funnel."""
+    plant = draw(plants(max_dim=max_dim))
+    n = plant.n
+    space = StateSpace.from_dims({"x": n})
+    x_star = np.array(draw(st.lists(_coord, min_size=n, max_size=n)))
+    psi = draw(formulas_around(space, x_star))
+    eta = draw(st.sampled_from([1.0, 2.0, 5.0]))
+    rho = SoftMin(psi, eta)
+    opt = rho_opt(rho).value
+    away = np.array(draw(st.lists(st.floats(-4, 4), min_size=n, max_size=n)))
+    x0 = x_star + away
+    rho0 = float(rho.value(x0))
+    assume(opt > max(0.0, rho0) + 1e-3)
+    horizon = draw(st.floats(1.0, 20.0))
+    d = design("F", 0.0, horizon, start=0.0, rho0=rho0, rho_opt=opt, choices=FunnelChoices())
+    assert d.funnel is not None
+    law = PhaseLaw(rho, d.funnel, plant, draw(st.floats(0.2, 50.0)), 0.0)
+    t = draw(st.floats(0.0, 1.0)) * d.funnel.t_star
+    x = x0 + np.array(draw(st.lists(st.floats(-0.3, 0.3), min_size=n, max_size=n)))
+    xi = law.xi(x, t)
+    assume(-0.99 < xi < -0.01)
+    return LawCase(law, x, float(t), draw(st.sampled_from([0.1, 1.0, 10.0])), draw(st.sampled_from([0.0, 0.1])))
