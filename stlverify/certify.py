@@ -42,7 +42,8 @@ from .control import OutsideFunnelError, PhaseLaw
 from .errors import StlVerifyError
 from .intervals import Interval
 
-__all__ = ["CertificationError", "LawEnclosure", "Certificate", "enclose_law", "certify", "CERT_SCHEMA"]
+__all__ = ["CertificationError", "LawEnclosure", "Certificate", "Verdict", "enclose_law", "certify", "verify",
+           "parse_certificate", "speed_bound", "CERT_SCHEMA"]
 
 Array = NDArray[np.float64]
 CERT_SCHEMA = 1
@@ -367,3 +368,96 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
                        float(thresholds[n]), speed, tau, float(noise_bound), method,
                        time.perf_counter() - started, _funnel_json(law),
                        np.asarray(design_state if design_state is not None else xa, dtype=float), enc)
+
+
+# -- rechecking a certificate ---------------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class Verdict:
+    holds: bool
+    reasons: tuple[str, ...]
+
+
+def _arr(data: dict[str, Any], key: str, n: int | None = None) -> Array:
+    v = data.get(key)
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise CertificationError(f"certificate field {key!r} is not a list of numbers") from None
+    if a.ndim != 1 or (n is not None and a.size != n) or not np.all(np.isfinite(a)):
+        raise CertificationError(f"certificate field {key!r} must hold {n if n is not None else 'some'} finite numbers")
+    return a
+
+
+def _num(data: dict[str, Any], key: str) -> float:
+    v = data.get(key)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise CertificationError(f"certificate field {key!r} must be a finite number, got {v!r}")
+    return float(v)
+
+
+def parse_certificate(data: object, n: int) -> dict[str, Any]:
+    """Validate the JSON form of a certificate; raise :class:`CertificationError` if malformed."""
+    if not isinstance(data, dict) or data.get("kind") != "stlverify-certificate":
+        raise CertificationError("not an stlverify certificate (no \"kind\": \"stlverify-certificate\")")
+    if data.get("schema") != CERT_SCHEMA:
+        raise CertificationError(f"certificate schema {data.get('schema')!r} is not the supported {CERT_SCHEMA}")
+    for key in ("z", "box", "funnel"):
+        if not isinstance(data.get(key), dict):
+            raise CertificationError(f"certificate field {key!r} is missing or not an object")
+    out = {
+        "x": _arr(data["z"], "x", n), "t": _num(data["z"], "t"),
+        "box_lo": _arr(data["box"], "x_lo", n), "box_hi": _arr(data["box"], "x_hi", n),
+        "t_hi": _num(data["box"], "t_hi"), "u_hat": _arr(data, "u_hat"),
+        "lipschitz": _num(data, "lipschitz"), "delta": _num(data, "delta"),
+        "delta_x": _arr(data, "delta_x", n), "delta_t": _num(data, "delta_t"), "tau": _num(data, "tau"),
+        "noise_bound": _num(data, "noise_bound"), "design_state": _arr(data, "design_state", n),
+        "funnel": data["funnel"], "phase": data.get("phase"), "spec_sha256": data.get("spec_sha256"),
+    }
+    if not isinstance(out["phase"], int) or isinstance(out["phase"], bool):
+        raise CertificationError("certificate field 'phase' must be an integer")
+    return out
+
+
+def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: str) -> Verdict:
+    """Recheck a parsed certificate from the spec's law and the stored box alone.
+
+    The stored bounds are not trusted: the enclosure is recomputed on the stored box, and
+    every claim (``L_z``, the thresholds, ``tau``) must follow from the recomputed one.
+    """
+    reasons: list[str] = []
+    if cert["spec_sha256"] != spec_sha256:
+        reasons.append("the certificate was made for another spec (sha256 differs)")
+    fun = law.funnel
+    mine = {"rho_max": fun.rho_max, "r": fun.r, "gamma0": fun.gamma0, "gamma_inf": fun.gamma_inf,
+            "decay": fun.decay, "t_star": fun.t_star, "start": law.start}
+    if any(not isinstance(cert["funnel"].get(k), (int, float)) or float(cert["funnel"][k]) != v for k, v in mine.items()):
+        reasons.append("the funnel in the certificate is not the one the spec designs from its design_state")
+    x, t = cert["x"], cert["t"]
+    lo, hi = cert["box_lo"], cert["box_hi"]
+    dx, dt = cert["delta_x"], cert["delta_t"]
+    if not (np.all(lo <= x - dx) and np.all(x + dx <= hi) and t + dt <= cert["t_hi"] and np.all(dx > 0) and dt > 0):
+        reasons.append("the trigger region is not inside the certified box (or a threshold is not positive)")
+    enc = enclose_law(law, Interval(lo, hi), t, cert["t_hi"])
+    if isinstance(enc, str):
+        return Verdict(False, tuple(reasons + [f"the box cannot be certified: {enc}"]))
+    lz = enc.lipschitz
+    if cert["lipschitz"] < lz:
+        reasons.append(f"claimed L_z = {cert['lipschitz']:.6g} is below the recomputed bound {lz:.6g}")
+    steps = np.append(dx, dt)
+    load = Interval(enc.row_mag * steps, enc.row_mag * steps).sum(axis=1).hi.max()
+    if not load <= delta_u:
+        reasons.append(f"the thresholds allow ||u - u_hat||_inf up to {float(load):.6g} > delta_u = {delta_u:g}")
+    if cert["delta"] > float(min(dx.min(), dt)):
+        reasons.append("claimed delta exceeds the per-component thresholds")
+    try:
+        u_hat = law.u(x, t)
+    except OutsideFunnelError as e:
+        return Verdict(False, tuple(reasons + [str(e)]))
+    if u_hat.shape != cert["u_hat"].shape or not np.allclose(u_hat, cert["u_hat"], rtol=1e-9, atol=1e-12):
+        reasons.append("u_hat is not u(x_i, t_i)")
+    speed = speed_bound(law, Interval.around(x, dx), u_hat, cert["noise_bound"])
+    with np.errstate(divide="ignore", over="ignore"):
+        tau = min(dt, float(np.where(speed > 0, dx / np.maximum(speed, 1e-300), np.inf).min()))
+    if cert["tau"] > tau:
+        reasons.append(f"claimed tau = {cert['tau']:.6g} exceeds the recomputed Zeno bound {tau:.6g}")
+    return Verdict(not reasons, tuple(reasons))

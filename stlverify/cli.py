@@ -125,6 +125,119 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_state(text: str, n: int, labels: list[str]) -> np.ndarray:
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        raise StlVerifyError(f"--state {text!r}: expected {n} comma-separated numbers ({', '.join(labels)})") from None
+    if len(vals) != n or not all(math.isfinite(v) for v in vals):
+        raise StlVerifyError(f"--state has {len(vals)} value(s) but the state has {n} ({', '.join(labels)})")
+    return np.array(vals)
+
+
+def _law_for(spec: Any, a: Assessment, phase: int | None, t: float, state: np.ndarray) -> tuple[int, Any, np.ndarray]:
+    from .control import phase_law
+
+    if phase is None:
+        phase = next((p.index for p in a.phases if p.start <= t < p.end), len(a.phases))
+    if not 1 <= phase <= len(a.phases):
+        raise StlVerifyError(f"--phase {phase}: the task has {len(a.phases)} phase(s)")
+    # phase 1 starts from the spec's initial state; a later phase from the given state,
+    # taken as the state at its switching time
+    design_state = spec.x0 if phase == 1 else state
+    return phase, phase_law(a, phase, design_state), design_state
+
+
+def _atomic_write(path: str, text: str) -> None:
+    import os
+    import tempfile
+
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".cert-", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _cmd_certify(args: argparse.Namespace) -> int:
+    from .certify import certify
+
+    spec = load_spec(args.spec)
+    a = assess(spec)
+    labels = spec.space.labels()
+    state = spec.x0 if args.state is None else _parse_state(args.state, spec.space.dim, labels)
+    t = float(args.time)
+    if not math.isfinite(t) or t < 0:
+        raise StlVerifyError(f"--time {args.time}: expected a finite time >= 0")
+    phase, law, design_state = _law_for(spec, a, args.phase, t, state)
+    cert = certify(law, state, t, delta_u=spec.controller.delta_u, aniso=args.aniso,
+                   noise_bound=spec.noise.bound, spec_sha256=spec.digest, phase=phase, design_state=design_state)
+    if args.out:
+        try:
+            _atomic_write(args.out, cert.dumps())
+        except OSError as e:
+            raise StlVerifyError(f"--out {args.out}: cannot write the certificate ({e})") from None
+    summary = {"delta": cert.delta, "lipschitz": cert.lipschitz, "tau": cert.tau, "seconds": cert.seconds,
+               "delta_x": dict(zip(labels, cert.delta_x.tolist())), "delta_t": cert.delta_t,
+               "speed": dict(zip(labels, cert.speed.tolist())), "phase": phase, "t": t,
+               "method": cert.method, "xi": [float(cert.enclosure.xi.lo), float(cert.enclosure.xi.hi)],
+               "certificate": args.out}
+    if args.json:
+        print(json.dumps(_jsonable(summary), indent=2))
+    else:
+        print(f"phase {phase} at t = {t:g}: {cert.method} certificate")
+        print(f"  L_z      {cert.lipschitz:.6g}   (xi in [{summary['xi'][0]:.4f}, {summary['xi'][1]:.4f}] on the box)")
+        if args.aniso:
+            for lab, d, v in zip(labels, cert.delta_x, cert.speed):
+                print(f"  delta    {lab:10s} {d:.4g}   (speed <= {v:.4g})")
+            print(f"  delta_t  {cert.delta_t:.4g}")
+        else:
+            print(f"  delta    {cert.delta:.6g}   = min(delta_u / L_z, dx, dt), delta_u = {spec.controller.delta_u:g}")
+        print(f"  tau      {cert.tau:.6g}   (no trigger before t + tau)")
+        print(f"  time     {cert.seconds * 1e3:.2f} ms")
+        if args.out:
+            print(f"  written  {args.out}")
+    return 0
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from .certify import CertificationError, parse_certificate, verify
+    from .control import phase_law
+
+    spec = load_spec(args.spec)
+    try:
+        with open(args.cert, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except FileNotFoundError:
+        raise StlVerifyError(f"{args.cert}: no such file") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise StlVerifyError(f"{args.cert}: not a readable JSON certificate ({e})") from None
+    try:
+        cert = parse_certificate(data, spec.space.dim)
+    except CertificationError as e:
+        raise StlVerifyError(f"{args.cert}: {e}") from None
+    a = assess(spec)
+    if not 1 <= cert["phase"] <= len(a.phases):
+        raise StlVerifyError(f"{args.cert}: phase {cert['phase']} does not exist in {spec.source}")
+    law = phase_law(a, cert["phase"], cert["design_state"])
+    verdict = verify(cert, law, delta_u=spec.controller.delta_u, spec_sha256=spec.digest)
+    if args.json:
+        print(json.dumps({"holds": verdict.holds, "reasons": list(verdict.reasons)}))
+    elif verdict.holds:
+        print(f"{args.cert}: the certificate holds for {spec.source}")
+    else:
+        print(f"{args.cert}: the certificate does NOT hold for {spec.source}:")
+        for r in verdict.reasons:
+            print(f"  - {r}")
+    return 0 if verdict.holds else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="stlverify", description="Verify event-triggered STL controllers.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -137,6 +250,20 @@ def build_parser() -> argparse.ArgumentParser:
     mp.add_argument("--formula", help="formula text instead of a spec; components are named by the CSV header")
     mp.add_argument("--json", action="store_true", help="print an object with the key 'robustness'")
     mp.set_defaults(run=_cmd_monitor)
+    cp_ = sub.add_parser("certify", help="certify the triggering threshold delta_i at a state and time")
+    cp_.add_argument("spec", help="spec file (TOML)")
+    cp_.add_argument("--state", help="comma-separated state (default: the spec's initial state)")
+    cp_.add_argument("--time", default="0", help="absolute time t_i (default 0)")
+    cp_.add_argument("--phase", type=int, help="phase number (default: the phase running at --time)")
+    cp_.add_argument("--aniso", action="store_true", help="one threshold per state component (beyond the paper)")
+    cp_.add_argument("--json", action="store_true", help="print delta, lipschitz, tau, seconds, ... as JSON")
+    cp_.add_argument("--out", help="write the certificate (JSON) here")
+    cp_.set_defaults(run=_cmd_certify)
+    vp = sub.add_parser("verify-cert", help="recheck a certificate from the spec and its box (exit 0 holds, 1 not)")
+    vp.add_argument("cert", help="certificate written by certify --out")
+    vp.add_argument("--spec", required=True, help="the spec it was made for")
+    vp.add_argument("--json", action="store_true")
+    vp.set_defaults(run=_cmd_verify)
     return p
 
 
