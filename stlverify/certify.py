@@ -28,6 +28,7 @@ It never returns an uncertified number: where no box can be certified it raises
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -40,7 +41,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from .control import OutsideFunnelError, PhaseLaw
 from .errors import StlVerifyError
-from .intervals import Interval
+from .intervals import Interval, point_matmul
+from .predicates import Affine
+from .semantics import SoftMin
 
 __all__ = ["CertificationError", "LawEnclosure", "Certificate", "Verdict", "enclose_law", "certify", "verify",
            "parse_certificate", "speed_bound", "CERT_SCHEMA"]
@@ -61,13 +64,40 @@ def _softmin_enclosure(h: Array, eta: float) -> Interval:
     return Interval.point(m) - s.log() / Interval.point(eta)
 
 
+@functools.lru_cache(maxsize=64)
+def _leaf_plan(rho: SoftMin) -> tuple[Array, Array, Array, tuple[int, ...]]:
+    """Affine leaves stacked once (their enclosure is one matrix product); the rest by index."""
+    aff = [i for i, p in enumerate(rho.leaves) if isinstance(p, Affine)]
+    others = tuple(i for i in range(len(rho.leaves)) if i not in aff)
+    n = rho.leaves[0].expr.n
+    mat = np.array([rho.leaves[i].expr.matrix[0] for i in aff]).reshape(len(aff), n)
+    shift = np.array([rho.leaves[i].expr.shift[0] for i in aff])
+    return np.array(aff, dtype=np.intp), mat, shift, others
+
+
+def _leaf_enclosures(rho: SoftMin, box: Interval) -> tuple[Interval, Interval, Interval]:
+    """Values (N,), gradients (N, n) and Hessians (N, n, n) of every leaf over ``box``."""
+    aff, mat, shift, others = _leaf_plan(rho)
+    n_leaves, n = len(rho.leaves), box.shape[0]
+    h_lo, h_hi = np.empty(n_leaves), np.empty(n_leaves)
+    g_lo, g_hi = np.empty((n_leaves, n)), np.empty((n_leaves, n))
+    hs_lo, hs_hi = np.zeros((n_leaves, n, n)), np.zeros((n_leaves, n, n))
+    if aff.size:
+        y = point_matmul(mat, box) + shift
+        h_lo[aff], h_hi[aff] = y.lo, y.hi
+        g_lo[aff], g_hi[aff] = mat, mat
+    for i in others:
+        e = rho.leaves[i].enclose(box)
+        h_lo[i], h_hi[i] = e.value.lo, e.value.hi
+        g_lo[i], g_hi[i] = e.gradient.lo, e.gradient.hi
+        hs_lo[i], hs_hi[i] = e.hessian.lo, e.hessian.hi
+    return Interval._new(h_lo, h_hi), Interval._new(g_lo, g_hi), Interval._new(hs_lo, hs_hi)
+
+
 def _rho_enclosures(law: PhaseLaw, box: Interval) -> tuple[Interval, Interval, Interval]:
     """``rho``, ``grad rho`` and ``hess rho`` over ``box``."""
     eta = law.rho.eta
-    encs = [p.enclose(box) for p in law.rho.leaves]
-    h = Interval(np.array([e.value.lo for e in encs], dtype=float), np.array([e.value.hi for e in encs], dtype=float))
-    grads = Interval(np.stack([e.gradient.lo for e in encs]), np.stack([e.gradient.hi for e in encs]))
-    hess = Interval(np.stack([e.hessian.lo for e in encs]), np.stack([e.hessian.hi for e in encs]))
+    h, grads, hess = _leaf_enclosures(law.rho, box)
     rho = Interval(_softmin_enclosure(h.lo, eta).lo, _softmin_enclosure(h.hi, eta).hi)
     n_leaves = h.shape[0]
     if n_leaves == 1:
@@ -176,6 +206,11 @@ def enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float) -> LawEn
     Returns the :class:`LawEnclosure`, or a string saying why the box cannot be certified
     (``xi`` may leave (-1, 0), or a predicate's kink lies in the box).
     """
+    with np.errstate(all="ignore"):
+        return _enclose_law(law, box, t_lo, t_hi)
+
+
+def _enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float) -> LawEnclosure | str:
     rho, grad, hess = _rho_enclosures(law, box)
     sc = _scalar_factors(law, rho, t_lo - law.start, t_hi - law.start)
     if isinstance(sc, str):
@@ -197,6 +232,41 @@ def enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float) -> LawEn
     if not np.all(np.isfinite(mag)):
         return "the Jacobian enclosure is unbounded on the box"
     return LawEnclosure(rho, xi, gamma, eps, deps, inv, dlog, grad, hess, g, dg, jac, mag)
+
+
+def enclose_refined(law: PhaseLaw, lo: Array, hi: Array, t_lo: float, t_hi: float, *, splits: int,
+                    weights: Array) -> tuple[LawEnclosure, Array] | str:
+    """Enclose over the box, then bisect ``splits`` times where it pays, for tighter magnitudes.
+
+    The box ``[lo, hi] x [t_lo, t_hi]`` is partitioned greedily: the piece with the largest
+    weighted load ``max_k sum_j M_kj w_j`` is cut in half along the column whose
+    ``width x sum_k M_kj`` is largest.  Every partition gives a sound bound, the elementwise
+    max of the pieces' magnitudes, so refining only tightens it.  Returns the enclosure of
+    the whole box (for the report) and the refined magnitudes ``(m, n + 1)``.
+    """
+    whole = enclose_law(law, Interval(lo, hi), t_lo, t_hi)
+    if isinstance(whole, str) or splits <= 0:
+        return whole if isinstance(whole, str) else (whole, whole.row_mag)
+    pieces: list[tuple[float, Array, Array, Array]] = []  # (load, lo, hi, row_mag) with t as last coord
+
+    def load(mag: Array) -> float:
+        return float((mag * weights).sum(axis=1).max())
+
+    zlo, zhi = np.append(lo, t_lo), np.append(hi, t_hi)
+    pieces.append((load(whole.row_mag), zlo, zhi, whole.row_mag))
+    for _ in range(splits):
+        pieces.sort(key=lambda p: p[0])
+        _, plo, phi, pmag = pieces.pop()
+        j = int(np.argmax((phi - plo) * pmag.sum(axis=0)))
+        cut = 0.5 * (plo[j] + phi[j])
+        for a, b in ((plo[j], cut), (cut, phi[j])):
+            qlo, qhi = plo.copy(), phi.copy()
+            qlo[j], qhi[j] = a, b
+            e = enclose_law(law, Interval(qlo[:-1], qhi[:-1]), float(qlo[-1]), float(qhi[-1]))
+            if isinstance(e, str):
+                return e
+            pieces.append((load(e.row_mag), qlo, qhi, e.row_mag))
+    return whole, np.maximum.reduce([p[3] for p in pieces])
 
 
 # -- the certificate -----------------------------------------------------------------------------
@@ -224,6 +294,8 @@ class Certificate:
     funnel: dict[str, float]
     design_state: Array
     enclosure: LawEnclosure = field(repr=False)
+    row_mag: Array = field(repr=False, default_factory=lambda: np.zeros((0, 0)))  # refined |J| bounds
+    splits: int = 0
 
     @property
     def aniso(self) -> bool:
@@ -250,7 +322,8 @@ class Certificate:
             "funnel": self.funnel,
             "design_state": self.design_state.tolist(),
             "bounds": self.enclosure.to_json(),
-            "row_mag": self.enclosure.row_mag.tolist(),
+            "row_mag": self.row_mag.tolist(),
+            "splits": self.splits,
         }
 
     def dumps(self) -> str:
@@ -277,9 +350,13 @@ def _box(x: Array, d: Array) -> Interval:
     return Interval.around(x, d)
 
 
+DEFAULT_SPLITS = 0
+
+
 def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: bool = False,
             noise_bound: float = 0.0, spec_sha256: str = "", phase: int = 1,
-            design_state: ArrayLike | None = None, max_evals: int = 24, rel_tol: float = 0.02) -> Certificate:
+            design_state: ArrayLike | None = None, splits: int = DEFAULT_SPLITS, max_evals: int = 24,
+            rel_tol: float = 0.05) -> Certificate:
     """The largest certified threshold at ``(x, t)`` that the box search finds.
 
     Parameters
@@ -324,35 +401,45 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
         weights = np.ones(n + 1)
         c0 = s0
 
-    best: tuple[float, float, LawEnclosure] | None = None  # (certified scale, eval scale, enclosure)
+    # Each evaluation at scale c brackets the optimum s* (where s = delta_u / L(s)): with
+    # cap = delta_u / L(c), s* lies between c and cap, because L is non-decreasing in the box.
+    # The certified value there is min(c, cap); stop once it is within rel_tol of the bracket.
+    best: tuple[float, float, LawEnclosure, Array] | None = None  # (certified, evaluated scale, enclosure, |J|)
     reason = ""
-    c = c0
-    lo_ok, hi_bad = 0.0, math.inf
+    lo_b, hi_b = 0.0, c0
+    c = 0.7 * c0  # L(s) > L0 for every box, so s* < c0
+    prev: tuple[float, float] | None = None  # (log c, g) of the last evaluation, g = log c - log cap
     for _ in range(max_evals):
         d = c * weights
-        enc = enclose_law(law, _box(xa, d[:n]), t, t + d[n])
-        if isinstance(enc, str):
-            reason = enc
-            hi_bad = min(hi_bad, c)
-            c = 0.5 * (lo_ok + c) if lo_ok > 0 else 0.25 * c
+        box_c = _box(xa, d[:n])
+        got = enclose_refined(law, box_c.lo, box_c.hi, t, t + d[n], splits=splits, weights=weights)
+        if isinstance(got, str):
+            reason = got
+            hi_b = min(hi_b, c)
+            c = math.sqrt(lo_b * c) if lo_b > 0 else 0.25 * c
+            prev = None
             continue
-        load = float(Interval(enc.row_mag * weights, enc.row_mag * weights).sum(axis=1).hi.max())
-        cap = delta_u / load  # largest scale the bound at this box allows
-        certified = min(cap, c)
-        if best is None or certified > best[0]:
-            best = (certified, c, enc)
-        if cap >= c:
-            lo_ok = max(lo_ok, c)
-            nxt = cap if hi_bad == math.inf else 0.5 * (c + min(cap, hi_bad))
-        else:
-            hi_bad = min(hi_bad, c)
-            nxt = max(cap, 0.5 * (lo_ok + c))
-        if abs(nxt - c) <= rel_tol * c:
+        enc, mag = got
+        load = float(Interval(mag * weights, mag * weights).sum(axis=1).hi.max())
+        cap = delta_u / load
+        lo_b, hi_b = max(lo_b, min(c, cap)), min(hi_b, max(c, cap))
+        if best is None or min(c, cap) > best[0]:
+            best = (min(c, cap), c, enc, mag)
+        if best[0] >= (1.0 - rel_tol) * hi_b:
             break
-        c = nxt
+        # secant on g(log s) = log s - log cap(s), kept inside the bracket
+        here = (math.log(c), math.log(c) - math.log(cap))
+        nxt = math.log(cap)  # the fixed-point step, used until there are two points
+        if prev is not None and here[1] != prev[1]:
+            nxt = here[0] - here[1] * (here[0] - prev[0]) / (here[1] - prev[1])
+        prev = here
+        lo_l, hi_l = math.log(max(lo_b, 1e-300)), math.log(hi_b)
+        if not (lo_l < nxt < hi_l) or lo_b == 0.0:
+            nxt = 0.5 * (lo_l + hi_l) if lo_b > 0 else min(nxt, hi_l)
+        c = math.exp(nxt)
     if best is None:
         raise CertificationError(f"no box around the state at t = {t:g} can be certified: {reason}")
-    scale, box_scale, enc = best
+    scale, box_scale, enc, mag = best
     d_box = box_scale * weights
     thresholds = scale * weights
     box = _box(xa, d_box[:n])
@@ -361,13 +448,13 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     with np.errstate(divide="ignore", over="ignore"):
         per_comp = np.where(speed > 0, thresholds[:n] / np.maximum(speed, 1e-300), np.inf)
     tau = float(min(thresholds[n], per_comp.min()))
-    lz = enc.lipschitz
-    method = ("aniso" if aniso else "iso") + "-interval"
+    lz = float(Interval(mag, mag).sum(axis=1).hi.max())
+    method = ("aniso" if aniso else "iso") + "-interval" + (f"-split{splits}" if splits else "")
     return Certificate(spec_sha256, phase, xa.copy(), float(t), box.lo, box.hi, float(t + d_box[n]), u_hat,
                        lz, float(thresholds.min()) if aniso else float(scale), thresholds[:n].copy(),
                        float(thresholds[n]), speed, tau, float(noise_bound), method,
                        time.perf_counter() - started, _funnel_json(law),
-                       np.asarray(design_state if design_state is not None else xa, dtype=float), enc)
+                       np.asarray(design_state if design_state is not None else xa, dtype=float), enc, mag, splits)
 
 
 # -- rechecking a certificate ---------------------------------------------------------------------
@@ -412,7 +499,10 @@ def parse_certificate(data: object, n: int) -> dict[str, Any]:
         "delta_x": _arr(data, "delta_x", n), "delta_t": _num(data, "delta_t"), "tau": _num(data, "tau"),
         "noise_bound": _num(data, "noise_bound"), "design_state": _arr(data, "design_state", n),
         "funnel": data["funnel"], "phase": data.get("phase"), "spec_sha256": data.get("spec_sha256"),
+        "splits": data.get("splits", 0),
     }
+    if not isinstance(out["splits"], int) or isinstance(out["splits"], bool) or not 0 <= out["splits"] <= 64:
+        raise CertificationError("certificate field 'splits' must be an integer from 0 to 64")
     if not isinstance(out["phase"], int) or isinstance(out["phase"], bool):
         raise CertificationError("certificate field 'phase' must be an integer")
     return out
@@ -437,14 +527,15 @@ def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: 
     dx, dt = cert["delta_x"], cert["delta_t"]
     if not (np.all(lo <= x - dx) and np.all(x + dx <= hi) and t + dt <= cert["t_hi"] and np.all(dx > 0) and dt > 0):
         reasons.append("the trigger region is not inside the certified box (or a threshold is not positive)")
-    enc = enclose_law(law, Interval(lo, hi), t, cert["t_hi"])
-    if isinstance(enc, str):
-        return Verdict(False, tuple(reasons + [f"the box cannot be certified: {enc}"]))
-    lz = enc.lipschitz
+    steps = np.append(dx, dt)
+    got = enclose_refined(law, lo, hi, t, cert["t_hi"], splits=cert["splits"], weights=steps / steps.max())
+    if isinstance(got, str):
+        return Verdict(False, tuple(reasons + [f"the box cannot be certified: {got}"]))
+    _, mag = got
+    lz = float(Interval(mag, mag).sum(axis=1).hi.max())
     if cert["lipschitz"] < lz:
         reasons.append(f"claimed L_z = {cert['lipschitz']:.6g} is below the recomputed bound {lz:.6g}")
-    steps = np.append(dx, dt)
-    load = Interval(enc.row_mag * steps, enc.row_mag * steps).sum(axis=1).hi.max()
+    load = Interval(mag * steps, mag * steps).sum(axis=1).hi.max()
     if not load <= delta_u:
         reasons.append(f"the thresholds allow ||u - u_hat||_inf up to {float(load):.6g} > delta_u = {delta_u:g}")
     if cert["delta"] > float(min(dx.min(), dt)):

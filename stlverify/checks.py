@@ -4,7 +4,9 @@ For now: :func:`check_certificate`, which tests a certificate of
 :mod:`stlverify.certify` by sampling the control law itself (no enclosure involved):
 difference quotients of ``u`` on the certified box never exceed ``L_z`` (nor the row-wise
 bounds ``sum_j mag(J_kj) |dz_j|``), and ``||u(z) - u_hat||_inf <= delta_u`` at random points
-and at every vertex of the trigger region.
+and at every vertex of the trigger region.  Sampled differences are credited the
+floating-point error of evaluating ``u`` (``_FLOAT_SLACK``), since the bounds are about the
+exact law; without that, differences of 1e-18 between near-equal values were reported.
 """
 
 from __future__ import annotations
@@ -15,12 +17,17 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ._mpeval import u_exact
 from .certify import Certificate
 from .control import PhaseLaw
 
 __all__ = ["CertificateCheck", "check_certificate"]
 
 Array = NDArray[np.float64]
+
+#: Relative error allowed for a floating-point evaluation of u (16 ulps; u is a short
+#: chain of dot products, exp and log, each accurate to a few ulps).
+_FLOAT_SLACK = 16 * np.finfo(float).eps
 
 
 @dataclass(frozen=True, slots=True)
@@ -34,6 +41,7 @@ class CertificateCheck:
     max_deviation: float  # max ||u(z) - u_hat||_inf over the trigger region's samples and vertices
     delta_u: float
     region_points: int
+    exact_reevaluations: int = 0  # pairs re-evaluated in mpmath because float u was inconclusive
 
     @property
     def holds(self) -> bool:
@@ -42,6 +50,25 @@ class CertificateCheck:
 
 def _u(law: PhaseLaw, z: Array) -> Array:
     return law.u_many(z[:, :-1], z[:, -1])
+
+
+def _u_scale(law: PhaseLaw, z: Array) -> Array:
+    """``k (|ln(1+xi)| + |ln(-xi)|) |g|^T sum_i w_i |grad h_i|``: the size of the terms summed
+    to get ``u``.
+
+    Rounding errors in ``u`` are relative to this, not to ``|u|``: near the optimum of rho
+    the weighted gradients cancel, and near xi = -1/2 the two logarithms of eps cancel, so
+    ``u`` is tiny while its absolute error is not.
+    """
+    xs, ts = z[:, :-1], z[:, -1]
+    rho = law.rho
+    w, _ = rho._weights(rho._h(xs))
+    grads = np.abs(np.stack([p.gradient(xs) for p in rho.leaves], axis=-2))
+    size = np.einsum("ki,kij->kj", w, grads)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        xi = np.clip(law.xi_many(xs, ts), -1.0, 0.0)
+        eps = np.abs(np.log1p(xi)) + np.abs(np.log(-xi))
+    return law.gain * eps[:, None] * np.einsum("kim,ki->km", np.abs(law.plant.g_many(xs)), size)
 
 
 def check_certificate(law: PhaseLaw, cert: Certificate, *, delta_u: float, pairs: int = 10_000,
@@ -71,12 +98,22 @@ def check_certificate(law: PhaseLaw, cert: Certificate, *, delta_u: float, pairs
     a2 = np.clip(base + h * sign, lo, hi)
     za = np.vstack([z1, a1])
     zb = np.vstack([z2, a2])
-    du = np.abs(_u(law, za) - _u(law, zb))
+    ua, ub = _u(law, za), _u(law, zb)
+    # u itself is evaluated in floating point, with a relative error of a few ulps; the
+    # bounds are about the exact u, so the sampled differences are credited that error.
+    du = np.maximum(np.abs(ua - ub) - _FLOAT_SLACK * (_u_scale(law, za) + _u_scale(law, zb)), 0.0)
     dz = np.abs(za - zb)
     dzn = dz.max(axis=1)
     ok = dzn > 0
+    row_bound = dz @ cert.row_mag.T  # (P, m)
+    # Double-precision u carries rounding error (near xi = -1/2 eps is tiny and its relative
+    # error large), so every sample that exceeds a bound after the float slack is
+    # re-evaluated exactly in mpmath; the verdict is about the exact law.
+    quot = np.where(ok, du.max(axis=1) / np.maximum(dzn, 1e-300), 0.0)
+    flagged = np.flatnonzero(((du - row_bound).max(axis=1) > 0) | (quot > cert.lipschitz))
+    for i in flagged:
+        du[i] = np.abs(u_exact(law, za[i]) - u_exact(law, zb[i]))
     quotient = float((du.max(axis=1)[ok] / dzn[ok]).max()) if ok.any() else 0.0
-    row_bound = dz @ cert.enclosure.row_mag.T  # (P, m)
     excess = float((du - row_bound).max())
     # the trigger region: |x_j - x_ij| <= delta_x_j, t in [t_i, t_i + delta_t]
     rlo = np.append(cert.x - cert.delta_x, cert.t)
@@ -86,5 +123,12 @@ def check_certificate(law: PhaseLaw, cert: Certificate, *, delta_u: float, pairs
         corners = np.array(list(itertools.product([0.0, 1.0], repeat=d)))
         pts.append(rlo + corners * (rhi - rlo))
     region = np.vstack(pts)
-    dev = float(np.abs(_u(law, region) - cert.u_hat).max())
-    return CertificateCheck(int(ok.sum()), quotient, cert.lipschitz, excess, dev, delta_u, region.shape[0])
+    ur = _u(law, region)
+    u_hat_scale = _u_scale(law, np.append(cert.x, cert.t)[None, :])[0]
+    devs = np.abs(ur - cert.u_hat) - _FLOAT_SLACK * (_u_scale(law, region) + u_hat_scale)
+    u_hat_exact = u_exact(law, np.append(cert.x, cert.t))
+    for i in np.flatnonzero(devs.max(axis=1) > delta_u):
+        devs[i] = np.abs(u_exact(law, region[i]) - u_hat_exact)
+    dev = float(devs.max())
+    return CertificateCheck(int(ok.sum()), quotient, cert.lipschitz, excess, dev, delta_u, region.shape[0],
+                            int(flagged.size))

@@ -83,6 +83,14 @@ class Interval:
 
     # -- construction ----------------------------------------------------------
     @classmethod
+    def _new(cls, lo: NDArray[np.float64], hi: NDArray[np.float64]) -> "Interval":
+        """Internal constructor for arrays already of one shape and dtype float (no copy)."""
+        self = object.__new__(cls)
+        object.__setattr__(self, "lo", np.asarray(lo))
+        object.__setattr__(self, "hi", np.asarray(hi))
+        return self
+
+    @classmethod
     def point(cls, x: ArrayLike) -> "Interval":
         """The degenerate interval ``[x, x]``."""
         return cls(x, x)
@@ -132,7 +140,7 @@ class Interval:
         return (self.lo <= xa) & (xa <= self.hi)
 
     def __getitem__(self, key: object) -> "Interval":
-        return Interval(self.lo[key], self.hi[key])  # type: ignore[index]
+        return Interval._new(self.lo[key], self.hi[key])  # type: ignore[index]
 
     def __len__(self) -> int:
         return len(self.lo)
@@ -142,32 +150,32 @@ class Interval:
 
     # -- arithmetic --------------------------------------------------------------
     def __neg__(self) -> "Interval":
-        return Interval(-self.hi, -self.lo)
+        return Interval._new(-self.hi, -self.lo)
 
     def __add__(self, other: "Interval | ArrayLike") -> "Interval":
         o = _as_interval(other)
-        with np.errstate(invalid="ignore"):
-            return Interval(_down(self.lo + o.lo), _up(self.hi + o.hi))
+        return Interval._new(_down(self.lo + o.lo), _up(self.hi + o.hi))
 
     __radd__ = __add__
 
     def __sub__(self, other: "Interval | ArrayLike") -> "Interval":
         o = _as_interval(other)
-        with np.errstate(invalid="ignore"):
-            return Interval(_down(self.lo - o.hi), _up(self.hi - o.lo))
+        return Interval._new(_down(self.lo - o.hi), _up(self.hi - o.lo))
 
     def __rsub__(self, other: "Interval | ArrayLike") -> "Interval":
         return _as_interval(other) - self
 
     def __mul__(self, other: "Interval | ArrayLike") -> "Interval":
         o = _as_interval(other)
-        with np.errstate(invalid="ignore"):
-            cands = np.stack(
-                np.broadcast_arrays(self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi)
-            )
-        # 0 * inf is nan; the true product of a zero bound with anything finite is 0.
-        cands = np.where(np.isnan(cands), 0.0, cands)
-        return Interval(_down(cands.min(axis=0)), _up(cands.max(axis=0)))
+        a, b, c, d = self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi
+        lo = np.minimum(np.minimum(a, b), np.minimum(c, d))
+        hi = np.maximum(np.maximum(a, b), np.maximum(c, d))
+        if np.isnan(lo).any() or np.isnan(hi).any():
+            # 0 * inf is nan; the true product of a zero bound with anything finite is 0.
+            cands = np.stack(np.broadcast_arrays(a, b, c, d))
+            cands = np.where(np.isnan(cands), 0.0, cands)
+            lo, hi = cands.min(axis=0), cands.max(axis=0)
+        return Interval._new(_down(lo), _up(hi))
 
     __rmul__ = __mul__
 
@@ -177,7 +185,7 @@ class Interval:
         with np.errstate(divide="ignore"):
             lo = np.where(straddles, -_INF, _down(1.0 / self.hi))
             hi = np.where(straddles, _INF, _up(1.0 / self.lo))
-        return Interval(lo, hi)
+        return Interval._new(lo, hi)
 
     def __truediv__(self, other: "Interval | ArrayLike") -> "Interval":
         return self * _as_interval(other).reciprocal()
@@ -191,28 +199,28 @@ class Interval:
         hi2 = self.hi * self.hi
         straddles = (self.lo <= 0) & (self.hi >= 0)
         lo = np.where(straddles, 0.0, _down(np.minimum(lo2, hi2)))
-        return Interval(np.maximum(lo, 0.0), _up(np.maximum(lo2, hi2)))
+        return Interval._new(np.maximum(lo, 0.0), _up(np.maximum(lo2, hi2)))
 
     def sqrt(self) -> "Interval":
         """Square root of the non-negative part (``lo`` is clipped at 0)."""
-        return Interval(np.maximum(_down(np.sqrt(np.maximum(self.lo, 0.0))), 0.0),
+        return Interval._new(np.maximum(_down(np.sqrt(np.maximum(self.lo, 0.0))), 0.0),
                         _up(np.sqrt(np.maximum(self.hi, 0.0))))
 
     def abs(self) -> "Interval":
-        return Interval(self.mig, self.mag)
+        return Interval._new(self.mig, self.mag)
 
     def exp(self) -> "Interval":
         with np.errstate(over="ignore"):
             lo = np.maximum(_down_ulps(np.exp(self.lo), TRANSCENDENTAL_ULPS), 0.0)
             hi = _up_ulps(np.exp(self.hi), TRANSCENDENTAL_ULPS)
-        return Interval(lo, hi)
+        return Interval._new(lo, hi)
 
     def log(self) -> "Interval":
         """Natural logarithm; ``-inf`` lower bound where ``lo <= 0``."""
         with np.errstate(divide="ignore", invalid="ignore"):
             lo = np.where(self.lo > 0, _down_ulps(np.log(np.maximum(self.lo, _TINY)), TRANSCENDENTAL_ULPS), -_INF)
             hi = np.where(self.hi > 0, _up_ulps(np.log(np.maximum(self.hi, _TINY)), TRANSCENDENTAL_ULPS), -_INF)
-        return Interval(lo, hi)
+        return Interval._new(lo, hi)
 
     def cos(self) -> "Interval":
         return _periodic(self, np.cos, peak=0.0)
@@ -224,21 +232,23 @@ class Interval:
         """Sum along ``axis`` with the a-posteriori rounding bound."""
         k = self.lo.size if axis is None else self.lo.shape[axis]
         g = _gamma(max(k - 1, 0))
-        with np.errstate(invalid="ignore"):
-            slo = self.lo.sum(axis=axis)
-            shi = self.hi.sum(axis=axis)
-            elo = g * np.abs(self.lo).sum(axis=axis) + k * _TINY
-            ehi = g * np.abs(self.hi).sum(axis=axis) + k * _TINY
-        return Interval(_down(slo - _up(elo)), _up(shi + _up(ehi)))
+        slo = self.lo.sum(axis=axis)
+        shi = self.hi.sum(axis=axis)
+        elo = g * np.abs(self.lo).sum(axis=axis) + k * _TINY
+        ehi = g * np.abs(self.hi).sum(axis=axis) + k * _TINY
+        return Interval._new(_down(slo - _up(elo)), _up(shi + _up(ehi)))
 
     def intersect(self, other: "Interval | ArrayLike") -> "Interval":
         """Intersection (the caller knows both contain the true value)."""
         o = _as_interval(other)
-        return Interval(np.maximum(self.lo, o.lo), np.minimum(self.hi, o.hi))
+        return Interval._new(np.maximum(self.lo, o.lo), np.minimum(self.hi, o.hi))
 
 
 def _as_interval(x: "Interval | ArrayLike") -> Interval:
-    return x if isinstance(x, Interval) else Interval.point(x)
+    if isinstance(x, Interval):
+        return x
+    a = np.asarray(x, dtype=float)
+    return Interval._new(a, a)
 
 
 def _periodic(x: Interval, fn: "np.ufunc", *, peak: float) -> Interval:
@@ -266,7 +276,7 @@ def _periodic(x: Interval, fn: "np.ufunc", *, peak: float) -> Interval:
     vhi = _up_ulps(np.maximum(a, b), TRANSCENDENTAL_ULPS)
     vlo = np.where(has_min | wide, -1.0, np.maximum(vlo, -1.0))
     vhi = np.where(has_max | wide, 1.0, np.minimum(vhi, 1.0))
-    return Interval(vlo, vhi)
+    return Interval._new(vlo, vhi)
 
 
 def point_matmul(a: ArrayLike, x: Interval) -> Interval:
@@ -294,13 +304,12 @@ def point_matmul(a: ArrayLike, x: Interval) -> Interval:
         lo_f = np.where(lo == -_INF, np.where(np.isfinite(hi), hi, 0.0), lo)
         hi_f = np.where(hi == _INF, np.where(np.isfinite(lo), lo, 0.0), hi)
         inner = point_matmul(am, Interval(lo_f, hi_f))
-        return Interval(np.where(out_lo_inf, -_INF, inner.lo), np.where(out_hi_inf, _INF, inner.hi))
+        return Interval._new(np.where(out_lo_inf, -_INF, inner.lo), np.where(out_hi_inf, _INF, inner.hi))
     m = x.mid
     r = x.rad
-    with np.errstate(invalid="ignore"):
-        centre = am @ m
-        absa = np.abs(am)
-        radius = absa @ r
-        err = _gamma(k + 1) * (absa @ np.abs(m) + radius) + (k + 1) * _TINY
-        total = _up(_up(radius) + _up(err))
-    return Interval(_down(centre - total), _up(centre + total))
+    centre = am @ m
+    absa = np.abs(am)
+    radius = absa @ r
+    err = _gamma(k + 1) * (absa @ np.abs(m) + radius) + (k + 1) * _TINY
+    total = _up(_up(radius) + _up(err))
+    return Interval._new(_down(centre - total), _up(centre + total))

@@ -1,0 +1,122 @@
+"""The control law evaluated in mpmath at high precision, as an exact reference.
+
+Used by :mod:`stlverify.checks` to re-evaluate the few samples that come within
+floating-point error of a certified bound: near ``xi = -1/2`` (where ``eps`` is tiny) the
+double-precision ``u`` has a relative error of 1e-7 or more, which is not a fault of the
+bound.  Every formula here restates the maths directly, independently of the numpy code.
+"""
+
+from __future__ import annotations
+
+from functools import singledispatch
+from typing import Any
+
+import mpmath
+import numpy as np
+
+from .control import PhaseLaw
+from .plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle
+from .predicates import Affine, Ball, Band, Predicate, SquaredBall
+
+__all__ = ["u_exact"]
+
+DPS = 40
+
+
+def _y(p: Predicate, x: list[Any]) -> list[Any]:
+    m, c = p.expr.matrix, p.expr.shift
+    return [mpmath.fsum(mpmath.mpf(float(m[k, j])) * x[j] for j in range(len(x)) if m[k, j] != 0.0)
+            + mpmath.mpf(float(c[k])) for k in range(len(c))]
+
+
+def _h_grad(p: Predicate, x: list[Any]) -> tuple[Any, list[Any]]:
+    y = _y(p, x)
+    m = p.expr.matrix
+    n = len(x)
+    if isinstance(p, Affine):
+        dy = [mpmath.mpf(1)]
+        h = y[0]
+    elif isinstance(p, Ball):
+        nrm = mpmath.sqrt(mpmath.fsum(v * v for v in y))
+        h = mpmath.mpf(p.radius) - nrm
+        dy = [-v / nrm if nrm != 0 else mpmath.mpf(0) for v in y]
+    elif isinstance(p, SquaredBall):
+        h = mpmath.mpf(p.radius_sq) - mpmath.fsum(v * v for v in y)
+        dy = [-2 * v for v in y]
+    elif isinstance(p, Band):
+        h = mpmath.mpf(p.radius) - abs(y[0])
+        dy = [-mpmath.sign(y[0])]
+    else:  # pragma: no cover - every kind is listed above
+        raise TypeError(type(p).__name__)
+    grad = [mpmath.fsum(mpmath.mpf(float(m[k, j])) * dy[k] for k in range(len(dy))) for j in range(n)]
+    return h, grad
+
+
+@singledispatch
+def _g(plant: Plant, x: list[Any]) -> Any:
+    raise TypeError(f"no exact form for {type(plant).__name__}")  # pragma: no cover
+
+
+@_g.register
+def _(plant: SingleIntegrator, x: list[Any]) -> Any:
+    return mpmath.eye(plant.n)
+
+
+@_g.register
+def _(plant: LinearDrift, x: list[Any]) -> Any:
+    return mpmath.matrix(plant.B.tolist())
+
+
+def _rot(th: Any) -> Any:
+    c, s = mpmath.cos(th), mpmath.sin(th)
+    return mpmath.matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+@_g.register
+def _(plant: Omnidirectional, x: list[Any]) -> Any:
+    return _rot(x[2]) * mpmath.matrix(plant.base.tolist())
+
+
+@_g.register
+def _(plant: Unicycle, x: list[Any]) -> Any:
+    return mpmath.matrix([[mpmath.cos(x[2]), 0], [mpmath.sin(x[2]), 0], [0, 1]])
+
+
+@_g.register
+def _(plant: Stack, x: list[Any]) -> Any:
+    out = mpmath.zeros(plant.n, plant.m)
+    i = k = 0
+    for a in plant.agents:
+        blk = _g(a, x[i:i + a.n])
+        for r in range(a.n):
+            for c in range(a.m):
+                out[i + r, k + c] = blk[r, c]
+        i, k = i + a.n, k + a.m
+    return out
+
+
+def u_exact(law: PhaseLaw, z: np.ndarray) -> np.ndarray:
+    """``u`` at ``z = (x, t)`` computed with ``DPS`` significant digits, rounded to double."""
+    with mpmath.workdps(DPS):
+        x = [mpmath.mpf(float(v)) for v in z[:-1]]
+        t = mpmath.mpf(float(z[-1]))
+        eta = mpmath.mpf(law.rho.eta)
+        hs, gs = zip(*(_h_grad(p, x) for p in law.rho.leaves))
+        hmin = min(hs)
+        e = [mpmath.exp(-eta * (h - hmin)) for h in hs]
+        s = mpmath.fsum(e)
+        rho = hmin - mpmath.log(s) / eta
+        w = [v / s for v in e]
+        grad = [mpmath.fsum(w[i] * gs[i][j] for i in range(len(w))) for j in range(len(x))]
+        f = law.funnel
+        tau = t - mpmath.mpf(law.start)
+        gamma = (mpmath.mpf(f.gamma0) - mpmath.mpf(f.gamma_inf)) * mpmath.exp(-mpmath.mpf(f.decay) * tau) \
+            + mpmath.mpf(f.gamma_inf)
+        xi = (rho - mpmath.mpf(f.rho_max)) / gamma
+        if not -1 < xi < 0:
+            return np.full(law.plant.m, np.nan)
+        eps = mpmath.log((1 + xi) / (-xi))
+        g = _g(law.plant, x)
+        u = [-mpmath.mpf(law.gain) * eps * mpmath.fsum(g[i, k] * grad[i] for i in range(len(x)))
+             for k in range(law.plant.m)]
+        return np.array([float(v) for v in u])
