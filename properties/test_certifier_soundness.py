@@ -25,7 +25,7 @@ def certificate_holds(case, *, aniso):
 
 
 @pytest.mark.parametrize("aniso", [False, True], ids=["iso", "aniso"])
-@settings(max_examples=40, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@settings(suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])  # examples: the profile
 @given(case=law_cases())
 def test_certified_threshold_is_sound(case, aniso):
     r = certificate_holds(case, aniso=aniso)

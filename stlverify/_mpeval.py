@@ -18,7 +18,7 @@ from .control import PhaseLaw
 from .plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle
 from .predicates import Affine, Ball, Band, Predicate, SquaredBall
 
-__all__ = ["u_exact"]
+__all__ = ["u_exact", "u_exact_mp", "rho_exact", "xi_exact"]
 
 DPS = 40
 
@@ -95,28 +95,42 @@ def _(plant: Stack, x: list[Any]) -> Any:
     return out
 
 
+def rho_exact(law: PhaseLaw, x: list[Any]) -> tuple[Any, list[Any]]:
+    """``rho`` and ``grad rho`` at ``x`` (a list of mpf), in the current mpmath precision."""
+    eta = mpmath.mpf(law.rho.eta)
+    hs, gs = zip(*(_h_grad(p, x) for p in law.rho.leaves))
+    hmin = min(hs)
+    e = [mpmath.exp(-eta * (h - hmin)) for h in hs]
+    s = mpmath.fsum(e)
+    rho = hmin - mpmath.log(s) / eta
+    w = [v / s for v in e]
+    return rho, [mpmath.fsum(w[i] * gs[i][j] for i in range(len(w))) for j in range(len(x))]
+
+
+def xi_exact(law: PhaseLaw, x: list[Any], t: Any) -> Any:
+    f = law.funnel
+    rho, _ = rho_exact(law, x)
+    tau = t - mpmath.mpf(law.start)
+    gamma = (mpmath.mpf(f.gamma0) - mpmath.mpf(f.gamma_inf)) * mpmath.exp(-mpmath.mpf(f.decay) * tau) \
+        + mpmath.mpf(f.gamma_inf)
+    return (rho - mpmath.mpf(f.rho_max)) / gamma
+
+
+def u_exact_mp(law: PhaseLaw, x: list[Any], t: Any) -> list[Any]:
+    """``u`` at ``(x, t)`` as mpf values (NaN outside the funnel)."""
+    _, grad = rho_exact(law, x)
+    xi = xi_exact(law, x, t)
+    if not -1 < xi < 0:
+        return [mpmath.nan] * law.plant.m
+    eps = mpmath.log((1 + xi) / (-xi))
+    g = _g(law.plant, x)
+    return [-mpmath.mpf(law.gain) * eps * mpmath.fsum(g[i, k] * grad[i] for i in range(len(x)))
+            for k in range(law.plant.m)]
+
+
 def u_exact(law: PhaseLaw, z: np.ndarray) -> np.ndarray:
     """``u`` at ``z = (x, t)`` computed with ``DPS`` significant digits, rounded to double."""
     with mpmath.workdps(DPS):
         x = [mpmath.mpf(float(v)) for v in z[:-1]]
         t = mpmath.mpf(float(z[-1]))
-        eta = mpmath.mpf(law.rho.eta)
-        hs, gs = zip(*(_h_grad(p, x) for p in law.rho.leaves))
-        hmin = min(hs)
-        e = [mpmath.exp(-eta * (h - hmin)) for h in hs]
-        s = mpmath.fsum(e)
-        rho = hmin - mpmath.log(s) / eta
-        w = [v / s for v in e]
-        grad = [mpmath.fsum(w[i] * gs[i][j] for i in range(len(w))) for j in range(len(x))]
-        f = law.funnel
-        tau = t - mpmath.mpf(law.start)
-        gamma = (mpmath.mpf(f.gamma0) - mpmath.mpf(f.gamma_inf)) * mpmath.exp(-mpmath.mpf(f.decay) * tau) \
-            + mpmath.mpf(f.gamma_inf)
-        xi = (rho - mpmath.mpf(f.rho_max)) / gamma
-        if not -1 < xi < 0:
-            return np.full(law.plant.m, np.nan)
-        eps = mpmath.log((1 + xi) / (-xi))
-        g = _g(law.plant, x)
-        u = [-mpmath.mpf(law.gain) * eps * mpmath.fsum(g[i, k] * grad[i] for i in range(len(x)))
-             for k in range(law.plant.m)]
-        return np.array([float(v) for v in u])
+        return np.array([float(v) for v in u_exact_mp(law, x, t)])

@@ -41,7 +41,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .control import OutsideFunnelError, PhaseLaw
 from .errors import StlVerifyError
-from .intervals import Interval, point_matmul
+from .intervals import TRANSCENDENTAL_ULPS, Interval, point_matmul
 from .predicates import Affine
 from .semantics import SoftMin
 
@@ -169,35 +169,79 @@ class LawEnclosure:
         return out
 
 
+# Scalar interval helpers on (lo, hi) pairs of Python floats: the funnel factors are a few
+# scalars, where numpy's per-call overhead would dominate.  Rounding as in intervals.py:
+# one ulp outward per correctly rounded operation, TRANSCENDENTAL_ULPS for exp and log.
+_dn, _upf = (lambda v: math.nextafter(v, -math.inf)), (lambda v: math.nextafter(v, math.inf))
+
+
+def _s_add(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+    return _dn(a[0] + b[0]), _upf(a[1] + b[1])
+
+
+def _s_mul(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+    c = (a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1])
+    return _dn(min(c)), _upf(max(c))
+
+
+def _s_div(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+    if b[0] <= 0.0 <= b[1]:
+        return -math.inf, math.inf
+    return _s_mul(a, (_dn(1.0 / b[1]), _upf(1.0 / b[0])))
+
+
+def _s_exp(a: tuple[float, float]) -> tuple[float, float]:
+    k = TRANSCENDENTAL_ULPS
+    lo, hi = math.exp(a[0]), math.exp(a[1])
+    return max(_dn(lo - k * math.ulp(lo)), 0.0), _upf(hi + k * math.ulp(hi))
+
+
+def _s_log(a: tuple[float, float]) -> tuple[float, float]:
+    k = TRANSCENDENTAL_ULPS
+    lo = math.log(a[0]) if a[0] > 0 else -math.inf
+    hi = math.log(a[1]) if a[1] > 0 else -math.inf
+    return (_dn(lo - k * math.ulp(lo)) if math.isfinite(lo) else lo), (_upf(hi + k * math.ulp(hi)) if math.isfinite(hi) else hi)
+
+
+def _iv(a: tuple[float, float]) -> Interval:
+    return Interval(a[0], a[1])
+
+
 def _scalar_factors(law: PhaseLaw, rho: Interval, tau_lo: float, tau_hi: float) -> tuple[Interval, ...] | str:
     f = law.funnel
-    span = Interval.point(f.gamma0 - f.gamma_inf) + 0.0
+    span = (f.gamma0, f.gamma0)
+    span = _s_add(span, (-f.gamma_inf, -f.gamma_inf))
+    decay = (-f.decay, -f.decay)
 
-    def gamma_at(tau: float) -> Interval:
-        return span * (Interval.point(-f.decay * tau) + 0.0).exp() + f.gamma_inf
+    def gamma_at(tau: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        ex = _s_mul(span, _s_exp(_s_mul(decay, (tau, tau))))
+        return ex, _s_add(ex, (f.gamma_inf, f.gamma_inf))
 
-    g0, g1 = gamma_at(tau_lo), gamma_at(tau_hi)
-    gamma = Interval.hull(g0, g1)  # gamma is non-increasing in t
-    if not float(gamma.lo) > 0:
+    (ex0, g0), (ex1, g1) = gamma_at(tau_lo), gamma_at(tau_hi)
+    gamma = (min(g0[0], g1[0]), max(g0[1], g1[1]))  # gamma is non-increasing in t
+    if not gamma[0] > 0:
         return "gamma is not positive on the box"
-    e = rho - f.rho_max
-    if not float(e.hi) < 0:
+    e = _s_add((float(rho.lo), float(rho.hi)), (-f.rho_max, -f.rho_max))
+    if not e[1] < 0:
         return f"rho can reach rho_max = {f.rho_max:g} on the box (rho <= {float(rho.hi):.6g}): xi may reach 0"
-    xi = e / gamma
-    if not float(xi.lo) > -1:
-        return f"xi can reach -1 on the box (xi >= {float(xi.lo):.6g}): the state may touch the funnel's lower edge"
-    eps = (xi + 1.0).log() - (-xi).log()
-    a, b = Interval.point(xi.lo), Interval.point(xi.hi)
-    qa, qb = (a + 1.0) * (-a), (b + 1.0) * (-b)  # q = (1 + xi)(-xi) is concave, max 1/4 at -1/2
-    q_lo = min(float(qa.lo), float(qb.lo))
-    q_hi = 0.25 if float(xi.lo) <= -0.5 <= float(xi.hi) else max(float(qa.hi), float(qb.hi))
-    deps = Interval(q_lo, q_hi).reciprocal()
-    inv = (xi + 1.0).reciprocal()
+    xi = _s_div(e, gamma)
+    if not xi[0] > -1:
+        return f"xi can reach -1 on the box (xi >= {xi[0]:.6g}): the state may touch the funnel's lower edge"
+    one_p = _s_add(xi, (1.0, 1.0))
+    neg = (-xi[1], -xi[0])
+    lp, ln = _s_log(one_p), _s_log(neg)
+    eps = (_dn(lp[0] - ln[1]), _upf(lp[1] - ln[0]))  # eps is increasing: exact range up to rounding
+    qa = _s_mul(_s_add((xi[0], xi[0]), (1.0, 1.0)), (-xi[0], -xi[0]))
+    qb = _s_mul(_s_add((xi[1], xi[1]), (1.0, 1.0)), (-xi[1], -xi[1]))
+    q_lo = min(qa[0], qb[0])  # q = (1 + xi)(-xi) is concave, max 1/4 at -1/2
+    q_hi = 0.25 if xi[0] <= -0.5 <= xi[1] else max(qa[1], qb[1])
+    deps = _s_div((1.0, 1.0), (q_lo, q_hi))
+    inv = _s_div((1.0, 1.0), one_p)
     # gamma'/gamma = -l phi(t), phi = a e^{-lt} / (a e^{-lt} + b) non-increasing in t
-    d0 = (span * (Interval.point(-f.decay * tau_lo) + 0.0).exp()) * (-f.decay) / g0
-    d1 = (span * (Interval.point(-f.decay * tau_hi) + 0.0).exp()) * (-f.decay) / g1
-    dlog = Interval.hull(d0, d1)
-    return xi, gamma, eps, deps, inv, dlog
+    d0 = _s_div(_s_mul(ex0, decay), g0)
+    d1 = _s_div(_s_mul(ex1, decay), g1)
+    dlog = (min(d0[0], d1[0]), max(d0[1], d1[1]))
+    return _iv(xi), _iv(gamma), _iv(eps), _iv(deps), _iv(inv), _iv(dlog)
 
 
 def enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float) -> LawEnclosure | str:
@@ -219,8 +263,7 @@ def _enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float) -> LawE
     if not (np.all(np.isfinite(hess.lo)) and np.all(np.isfinite(hess.hi))):
         return "the box meets a point where a predicate is not twice differentiable (a kink), so hess rho is unbounded"
     plant = law.plant
-    g = plant.enclose_g(box)
-    dg = plant.enclose_dg_dx(box)
+    g, dg = plant.enclose_g_dg(box)
     v = (g * grad[:, None]).sum(axis=0)  # (m,)
     gth = (g[:, :, None] * hess[:, None, :]).sum(axis=0)  # (m, n)
     c = _dg_term(dg, grad)

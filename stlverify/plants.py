@@ -66,6 +66,10 @@ class Plant:
     def enclose_dg_dx(self, box: Interval) -> Interval:
         return Interval.point(np.zeros((self.n, self.m, self.n)))
 
+    def enclose_g_dg(self, box: Interval) -> tuple[Interval, Interval]:
+        """``(enclose_g(box), enclose_dg_dx(box))``; models override it to share work."""
+        return self.enclose_g(box), self.enclose_dg_dx(box)
+
     def gram_lambda_min(self) -> float:
         """A lower bound of ``lambda_min(g(x) g(x)^T)`` valid for every ``x``."""
         raise NotImplementedError  # pragma: no cover
@@ -172,14 +176,6 @@ def _rotation(theta: float) -> Array:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def _rotation_interval(theta: Interval) -> Interval:
-    c, s = theta.cos(), theta.sin()
-    zero, one = Interval.point(0.0), Interval.point(1.0)
-    rows = [[c, -s, zero], [s, c, zero], [zero, zero, one]]
-    return Interval(np.array([[e.lo for e in r] for r in rows], dtype=float),
-                    np.array([[e.hi for e in r] for r in rows], dtype=float))
-
-
 def _interval_times_point(a: Interval, b: Array) -> Interval:
     """``a @ b`` for an interval matrix ``a`` and a float matrix ``b``."""
     t = point_matmul(b.T, Interval(a.lo.T, a.hi.T))
@@ -229,11 +225,22 @@ class Omnidirectional(Plant):
         return out
 
     def enclose_g(self, box: Interval) -> Interval:
-        return _interval_times_point(_rotation_interval(box[2]), self.base)
+        return self._g_from(box[2].cos(), box[2].sin())
+
+    def enclose_g_dg(self, box: Interval) -> tuple[Interval, Interval]:
+        c, s = box[2].cos(), box[2].sin()
+        return self._g_from(c, s), self._dg_from(c, s)
+
+    def _g_from(self, c: Interval, s: Interval) -> Interval:
+        lo = np.array([[c.lo, -s.hi, 0.0], [s.lo, c.lo, 0.0], [0.0, 0.0, 1.0]], dtype=float)
+        hi = np.array([[c.hi, -s.lo, 0.0], [s.hi, c.hi, 0.0], [0.0, 0.0, 1.0]], dtype=float)
+        return _interval_times_point(Interval(lo, hi), self.base)
 
     def enclose_dg_dx(self, box: Interval) -> Interval:
         th = box[2]
-        c, s = th.cos(), th.sin()
+        return self._dg_from(th.cos(), th.sin())
+
+    def _dg_from(self, c: Interval, s: Interval) -> Interval:
         zero = Interval.point(0.0)
         rows = [[-s, -c, zero], [c, -s, zero], [zero, zero, zero]]
         drot = Interval(np.array([[e.lo for e in r] for r in rows], dtype=float),
@@ -356,6 +363,11 @@ class Stack(Plant):
     def enclose_dg_dx(self, box: Interval) -> Interval:
         return self._block((self.n, self.m, self.n),
                            [((sx, su, sx), a.enclose_dg_dx(box[sx])) for sx, su, a in self._slices()])
+
+    def enclose_g_dg(self, box: Interval) -> tuple[Interval, Interval]:
+        parts = [(sx, su, *a.enclose_g_dg(box[sx])) for sx, su, a in self._slices()]
+        return (self._block((self.n, self.m), [((sx, su), g) for sx, su, g, _ in parts]),
+                self._block((self.n, self.m, self.n), [((sx, su, sx), dg) for sx, su, _, dg in parts]))
 
     def gram_lambda_min(self) -> float:
         return min(a.gram_lambda_min() for a in self.agents)

@@ -43,6 +43,9 @@ def test_enclosures_contain_f_g_and_dg_at_points_of_the_box(plant, data):
         assert ef.contains(plant.f(x)).all()
         assert eg.contains(plant.g(x)).all()
         assert edg.contains(plant.dg_dx(x)).all()
+    g2, dg2 = plant.enclose_g_dg(box)  # the shared-work form gives the same enclosures
+    np.testing.assert_array_equal(g2.lo, eg.lo)
+    np.testing.assert_array_equal(dg2.hi, edg.hi)
 
 
 def test_omnidirectional_robot_matches_the_paper():

@@ -1,0 +1,36 @@
+"""The paper's phase 1 (F[0,50] psi1) as a smooth scenario for the certifier benchmarks.
+
+psi1 as printed, with each heading band |deg(th) - 45| < 5 split into its two half-planes
+(DESIGN.md section 6 does the same): the printed band has a kink exactly at the heading the
+controller drives to, where no Lipschitz constant exists, so a trajectory that reaches it
+cannot be certified near the kink.  rho_max of psi2 is lowered to 3.0 because the split
+bands cap its rho_opt at 3.2049 (README).  The continuous law is integrated for 40 s.
+"""
+
+from __future__ import annotations
+
+import functools
+import re
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from stlverify import assess, loads_spec
+from stlverify.control import phase_law
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@functools.lru_cache(maxsize=1)
+def scenario():
+    text = (ROOT / "examples" / "paper_three_robots.toml").read_text()
+    text = re.sub(r"abs\(deg\((th\d)\) - 45\) < 5", r"deg(\1) - 45 < 5 & 45 - deg(\1) < 5", text)
+    text = text.replace("rho_max = 3.8 ", "rho_max = 3.0 ")
+    spec = loads_spec(text, source="paper phase 1, bands split")
+    law = phase_law(assess(spec), 1, spec.x0)
+    sol = solve_ivp(lambda t, x: spec.plant.g(x) @ law.u(x, t), (0.0, 40.0), spec.x0, method="LSODA",
+                    rtol=1e-8, atol=1e-8, dense_output=True)
+    assert sol.status == 0, sol.message
+    times = np.linspace(0.0, 40.0, 51)
+    return spec, law, times, np.array([sol.sol(t) for t in times])

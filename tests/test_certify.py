@@ -1,0 +1,163 @@
+import json
+from pathlib import Path
+
+import mpmath
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from stlverify import Interval, SingleIntegrator, SoftMin, StateSpace, parse
+from stlverify._mpeval import rho_exact, u_exact_mp, xi_exact
+from stlverify.certify import CertificationError, certify, enclose_law
+from stlverify.cli import main
+from stlverify.control import PhaseLaw
+from stlverify.funnel import Funnel
+from stlverify.strategies import law_cases
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "examples" / "paper_three_robots.toml"
+
+
+def _mp_contains(iv_lo, iv_hi, value):
+    return mpmath.mpf(float(iv_lo)) <= value <= mpmath.mpf(float(iv_hi))
+
+
+@settings(max_examples=40, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(case=law_cases(), width=st.sampled_from([1e-12, 1e-6, 1e-3]), data=st.data())
+def test_enclosures_contain_the_mpmath_values(case, width, data):
+    law = case.law
+    n = case.x.size
+    box = Interval.around(case.x, np.full(n, width))
+    enc = enclose_law(law, box, case.t, case.t + width)
+    if isinstance(enc, str):
+        return
+    with mpmath.workdps(40):
+        for _ in range(3):
+            s = np.array(data.draw(st.lists(st.floats(0, 1), min_size=n + 1, max_size=n + 1)))
+            x = np.clip(box.lo + s[:n] * (box.hi - box.lo), box.lo, box.hi)
+            t = case.t + s[n] * width
+            xm = [mpmath.mpf(float(v)) for v in x]
+            tm = mpmath.mpf(float(t))
+            rho, grad = rho_exact(law, xm)
+            assert _mp_contains(enc.rho.lo, enc.rho.hi, rho)
+            assert all(_mp_contains(enc.grad_rho.lo[j], enc.grad_rho.hi[j], grad[j]) for j in range(n))
+            xi = xi_exact(law, xm, tm)
+            assert _mp_contains(enc.xi.lo, enc.xi.hi, xi)
+            assert _mp_contains(enc.eps.lo, enc.eps.hi, mpmath.log((1 + xi) / (-xi)))
+            # the Jacobian, by 40-digit numerical differentiation of the exact law
+            for k in range(law.plant.m):
+                for j in range(n + 1):
+                    def uk(v, j=j, k=k):
+                        z = list(xm) + [tm]
+                        z[j] = v
+                        return u_exact_mp(law, z[:-1], z[-1])[k]
+                    dj = mpmath.diff(uk, (list(xm) + [tm])[j], h=mpmath.mpf(10) ** -15)
+                    assert _mp_contains(enc.jacobian.lo[k, j], enc.jacobian.hi[k, j], dj), (k, j, dj)
+
+
+def _line_law(xi_target_t: float | None = None):
+    sp = StateSpace.from_dims({"x": 1})
+    rho = SoftMin(parse("x >= 0 & 4 - x >= 0", sp), 1.0)  # rho_opt = 2 - ln 2 at x = 2
+    funnel = Funnel(rho_max=1.2, r=0.6, gamma0=3.0, gamma_inf=0.3, decay=0.5, t_star=4.0)
+    return PhaseLaw(rho, funnel, SingleIntegrator(1), 2.0, 0.0)
+
+
+@pytest.mark.parametrize("xi_target", [-1 + 1e-6, -0.999, -0.5, -1e-3, -1e-6])
+def test_certificates_near_the_funnel_edges_contain_the_exact_xi(xi_target):
+    law = _line_law()
+    t = 1.0
+    gamma = float(law.funnel.gamma(t))
+    # rho(x) = rho_max + xi * gamma, solved for x on the rising side (rho ~ x - e^{-x}... use bisection)
+    target = law.funnel.rho_max + xi_target * gamma
+    lo, hi = 0.0, 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if float(law.rho.value(np.array([mid]))) < target else (lo, mid)
+    x = np.array([0.5 * (lo + hi)])
+    cert = certify(law, x, t, delta_u=0.5)
+    assert cert.delta > 0
+    with mpmath.workdps(40):
+        for v in (cert.box_lo[0], cert.box_hi[0], x[0]):
+            for tt in (t, cert.t_hi):
+                xi = xi_exact(law, [mpmath.mpf(float(v))], mpmath.mpf(float(tt)))
+                assert -1 < xi < 0
+                assert _mp_contains(cert.enclosure.xi.lo, cert.enclosure.xi.hi, xi)
+
+
+def test_refuses_outside_the_funnel_and_says_why():
+    law = _line_law()
+    with pytest.raises(CertificationError) as e:
+        certify(law, np.array([3.9]), 3.0, delta_u=0.5)
+    assert str(e.value).startswith("cannot certify at t = 3: xi = ")
+    assert "the state is outside the funnel (-1 < xi < 0)" in str(e.value)
+
+
+def test_refuses_at_a_kink_where_no_box_can_be_certified():
+    sp = StateSpace.from_dims({"x": 1})
+    # the band's kink at x = 1 is not the optimum of rho (x = 0.75), so x = 1 is inside the funnel
+    rho = SoftMin(parse("abs(x - 1) < 2 & 2.5 - x >= 0", sp), 1.0)
+    law = PhaseLaw(rho, Funnel(1.05, 0.5, 3.0, 0.3, 0.5, 4.0), SingleIntegrator(1), 1.0, 0.0)
+    assert -1 < law.xi(np.array([1.0]), 0.5) < 0
+    with pytest.raises(CertificationError) as e:
+        certify(law, np.array([1.0]), 0.5, delta_u=0.5)
+    assert str(e.value) == ("no box around the state at t = 0.5 can be certified: the box meets a point where a "
+                            "predicate is not twice differentiable (a kink), so hess rho is unbounded")
+
+
+def test_pointwise_jacobian_lies_in_the_enclosure():
+    law = _line_law()
+    x, t = np.array([1.3]), 1.0
+    cert = certify(law, x, t, delta_u=0.5)
+    j = law.jacobian(x, t)
+    assert cert.enclosure.jacobian.contains(j).all()
+    assert cert.lipschitz >= np.abs(j).sum(axis=1).max()
+    assert cert.delta <= 0.5 / cert.lipschitz * (1 + 1e-12)
+
+
+def test_certify_cli_writes_a_certificate_that_verify_cert_accepts(tmp_path, capsys):
+    out = tmp_path / "c.json"
+    assert main(["certify", str(PAPER), "--json", "--out", str(out)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    for key in ("delta", "lipschitz", "tau", "seconds"):
+        assert isinstance(summary[key], float) and summary[key] > 0
+    assert summary["seconds"] < 5.0  # the certification's own time, not the process start-up
+    assert main(["verify-cert", str(out), "--spec", str(PAPER)]) == 0
+    assert "holds" in capsys.readouterr().out
+
+    data = json.loads(out.read_text())
+    data["lipschitz"] *= 0.5
+    data["delta"] *= 1.5
+    data["delta_x"] = [v * 1.5 for v in data["delta_x"]]
+    data["delta_t"] *= 1.5
+    bad = tmp_path / "tampered.json"
+    bad.write_text(json.dumps(data))
+    assert main(["verify-cert", str(bad), "--spec", str(PAPER)]) == 1
+    err = capsys.readouterr().out
+    assert "does NOT hold" in err and "is below the recomputed bound" in err
+
+
+def test_verify_cert_rejects_a_certificate_for_another_spec(tmp_path, capsys):
+    out = tmp_path / "c.json"
+    assert main(["certify", str(PAPER), "--aniso", "--out", str(out)]) == 0
+    other = tmp_path / "other.toml"
+    other.write_text(PAPER.read_text().replace("gain = 5000.0", "gain = 5001.0"))
+    capsys.readouterr()
+    assert main(["verify-cert", str(out), "--spec", str(other)]) == 1
+    assert "another spec" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("content, message", [
+    ("{", "not a readable JSON certificate"),
+    ('{"kind": "something"}', "not an stlverify certificate"),
+    ('{"kind": "stlverify-certificate", "schema": 99}', "certificate schema 99 is not the supported 1"),
+])
+def test_verify_cert_bad_input_exits_2(tmp_path, capsys, content, message):
+    f = tmp_path / "c.json"
+    f.write_text(content)
+    assert main(["verify-cert", str(f), "--spec", str(PAPER)]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_certify_cli_rejects_a_bad_state(capsys):
+    assert main(["certify", str(PAPER), "--state", "1,2"]) == 2
+    assert capsys.readouterr().err.startswith("error: --state has 2 value(s) but the state has 9 (p1[0], p1[1], th1")
