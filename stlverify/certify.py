@@ -399,7 +399,7 @@ DEFAULT_SPLITS = 0
 def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: bool = False,
             noise_bound: float = 0.0, spec_sha256: str = "", phase: int = 1,
             design_state: ArrayLike | None = None, splits: int = DEFAULT_SPLITS, max_evals: int = 24,
-            rel_tol: float = 0.05) -> Certificate:
+            rel_tol: float = 0.05, scale_hint: float | None = None) -> Certificate:
     """The largest certified threshold at ``(x, t)`` that the box search finds.
 
     Parameters
@@ -414,6 +414,11 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
         Per-component thresholds (beyond the paper) instead of the paper's single one.
     noise_bound : float
         ``W`` with ``||w||_inf <= W``, for the Zeno bound.
+    splits : int
+        Bisections of the box per evaluation (the tighter, slower tier; 0 by default, see
+        the README for the measured trade-off).
+    scale_hint : float, optional
+        Where to start the box search, e.g. the previous trigger's scale in a closed loop.
 
     Raises
     ------
@@ -451,6 +456,8 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     reason = ""
     lo_b, hi_b = 0.0, c0
     c = 0.7 * c0  # L(s) > L0 for every box, so s* < c0
+    if scale_hint is not None and 0 < scale_hint < c0:
+        c = scale_hint
     prev: tuple[float, float] | None = None  # (log c, g) of the last evaluation, g = log c - log cap
     for _ in range(max_evals):
         d = c * weights

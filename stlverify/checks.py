@@ -110,9 +110,13 @@ def check_certificate(law: PhaseLaw, cert: Certificate, *, delta_u: float, pairs
     # error large), so every sample that exceeds a bound after the float slack is
     # re-evaluated exactly in mpmath; the verdict is about the exact law.
     quot = np.where(ok, du.max(axis=1) / np.maximum(dzn, 1e-300), 0.0)
-    flagged = np.flatnonzero(((du - row_bound).max(axis=1) > 0) | (quot > cert.lipschitz))
-    for i in flagged:
+    over = np.maximum((du - row_bound).max(axis=1) / np.maximum(row_bound.max(axis=1), 1e-300),
+                      quot / max(cert.lipschitz, 1e-300) - 1.0)
+    flagged = np.flatnonzero(over > 0)
+    for i in flagged[np.argsort(-over[flagged])]:  # worst first
         du[i] = np.abs(u_exact(law, za[i]) - u_exact(law, zb[i]))
+        if (du[i] > row_bound[i]).any() or (ok[i] and du[i].max() / dzn[i] > cert.lipschitz):
+            break  # a violation of the exact law: the verdict is settled, the rest need not be resolved
     quotient = float((du.max(axis=1)[ok] / dzn[ok]).max()) if ok.any() else 0.0
     excess = float((du - row_bound).max())
     # the trigger region: |x_j - x_ij| <= delta_x_j, t in [t_i, t_i + delta_t]
@@ -129,6 +133,8 @@ def check_certificate(law: PhaseLaw, cert: Certificate, *, delta_u: float, pairs
     u_hat_exact = u_exact(law, np.append(cert.x, cert.t))
     for i in np.flatnonzero(devs.max(axis=1) > delta_u):
         devs[i] = np.abs(u_exact(law, region[i]) - u_hat_exact)
+        if devs[i].max() > delta_u:
+            break
     dev = float(devs.max())
     return CertificateCheck(int(ok.sum()), quotient, cert.lipschitz, excess, dev, delta_u, region.shape[0],
                             int(flagged.size))

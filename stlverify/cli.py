@@ -176,8 +176,11 @@ def _cmd_certify(args: argparse.Namespace) -> int:
     if not math.isfinite(t) or t < 0:
         raise StlVerifyError(f"--time {args.time}: expected a finite time >= 0")
     phase, law, design_state = _law_for(spec, a, args.phase, t, state)
+    if args.splits < 0 or args.splits > 64:
+        raise StlVerifyError(f"--splits {args.splits}: expected 0 to 64 bisections")
     cert = certify(law, state, t, delta_u=spec.controller.delta_u, aniso=args.aniso,
-                   noise_bound=spec.noise.bound, spec_sha256=spec.digest, phase=phase, design_state=design_state)
+                   noise_bound=spec.noise.bound, spec_sha256=spec.digest, phase=phase, design_state=design_state,
+                   splits=args.splits)
     if args.out:
         try:
             _atomic_write(args.out, cert.dumps())
@@ -256,6 +259,8 @@ def build_parser() -> argparse.ArgumentParser:
     cp_.add_argument("--time", default="0", help="absolute time t_i (default 0)")
     cp_.add_argument("--phase", type=int, help="phase number (default: the phase running at --time)")
     cp_.add_argument("--aniso", action="store_true", help="one threshold per state component (beyond the paper)")
+    cp_.add_argument("--splits", type=int, default=0,
+                     help="bisections of the box per bound (tighter L_z, slower; default 0)")
     cp_.add_argument("--json", action="store_true", help="print delta, lipschitz, tau, seconds, ... as JSON")
     cp_.add_argument("--out", help="write the certificate (JSON) here")
     cp_.set_defaults(run=_cmd_certify)
