@@ -16,19 +16,24 @@ from stlverify.strategies import law_cases
 PAIRS = 10_000
 
 
-def certificate_holds(case, *, aniso):
+def certificate_holds(case, *, aniso, **tier):
     try:
-        cert = certify(case.law, case.x, case.t, delta_u=case.delta_u, aniso=aniso, noise_bound=case.noise_bound)
+        cert = certify(case.law, case.x, case.t, delta_u=case.delta_u, aniso=aniso, noise_bound=case.noise_bound,
+                       **tier)
     except CertificationError:
         return None  # a refusal is sound by definition; test_refusals covers when it happens
     return check_certificate(case.law, cert, delta_u=case.delta_u, pairs=PAIRS)
 
 
-@pytest.mark.parametrize("aniso", [False, True], ids=["iso", "aniso"])
+TIERS = {"iso": dict(aniso=False), "aniso": dict(aniso=True),
+         "iso-split2-tangent": dict(aniso=False, splits=2, tangent=True)}
+
+
+@pytest.mark.parametrize("tier", sorted(TIERS))
 @settings(suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])  # examples: the profile
 @given(case=law_cases())
-def test_certified_threshold_is_sound(case, aniso):
-    r = certificate_holds(case, aniso=aniso)
+def test_certified_threshold_is_sound(case, tier):
+    r = certificate_holds(case, **TIERS[tier])
     if r is not None:
         assert r.max_quotient <= r.lipschitz, r
         assert r.max_row_excess <= 0.0, r

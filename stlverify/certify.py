@@ -102,13 +102,42 @@ def _rho_enclosures(law: PhaseLaw, box: Interval) -> tuple[Interval, Interval, I
     n_leaves = h.shape[0]
     if n_leaves == 1:
         return rho, grads[0], hess[0]
-    # w_i = 1 / sum_j exp(-eta (h_j - h_i)) is increasing in every difference h_j - h_i
-    diff = Interval(h.lo[None, :] - h.hi[:, None], h.hi[None, :] - h.lo[:, None]) + 0.0  # rounds outward
-    diff = Interval(np.where(np.eye(n_leaves, dtype=bool), 0.0, diff.lo), np.where(np.eye(n_leaves, dtype=bool), 0.0, diff.hi))
-    w = (diff * (-eta)).exp().sum(axis=1).reciprocal().intersect(Interval(0.0, 1.0))
+    w = _weights(h, eta)
     grad = (w[:, None] * grads).sum(axis=0)
     out = (w[:, None, None] * hess).sum(axis=0)
     return rho, grad, out - _hessian_covariance(w, grads) * eta
+
+
+def _weights(h: Interval, eta: float) -> Interval:
+    """Soft-max weights ``w_i = 1 / sum_j exp(-eta (h_j - h_i))``, increasing in each difference."""
+    n_leaves = h.shape[0]
+    eye = np.eye(n_leaves, dtype=bool)
+    diff = Interval(h.lo[None, :] - h.hi[:, None], h.hi[None, :] - h.lo[:, None]) + 0.0  # rounds outward
+    diff = Interval(np.where(eye, 0.0, diff.lo), np.where(eye, 0.0, diff.hi))
+    return (diff * (-eta)).exp().sum(axis=1).reciprocal().intersect(Interval(0.0, 1.0))
+
+
+def _rho_range(law: PhaseLaw, box: Interval, rho: Interval, grad: Interval) -> Interval:
+    """Tighten the monotone soft-min range of rho with two first-order bounds at the centre.
+
+    Concavity: ``rho(x) <= rho(c) + grad rho(c) . (x - c)``, so the upper bound is
+    ``rho(c) + |grad rho(c)| . r``; the mean-value form gives the lower bound
+    ``rho(c) - sup |grad rho| . r``.  ``rho(c)`` and ``grad rho(c)`` are enclosed on the point
+    box ``c``.  The monotone bound uses every leaf's extreme at once, which is loose when
+    leaves move against each other (the two halves of a split band); these are not.
+    """
+    c = Interval.point(box.mid)
+    r = Interval.point(box.rad)
+    hc, gc_leaves, _ = _leaf_enclosures(law.rho, c)
+    eta = law.rho.eta
+    rc = Interval(_softmin_enclosure(hc.lo, eta).lo, _softmin_enclosure(hc.hi, eta).hi)
+    if hc.shape[0] == 1:
+        gc = gc_leaves[0]
+    else:
+        gc = (_weights(hc, eta)[:, None] * gc_leaves).sum(axis=0)
+    upper = (rc + (Interval.point(gc.mag) * r).sum()).hi
+    lower = (rc - (Interval.point(grad.mag) * r).sum()).lo
+    return Interval(max(float(rho.lo), float(lower)), min(float(rho.hi), float(upper)))
 
 
 # The next four functions are the seams where the mutation tests plant faults; each is one
@@ -244,18 +273,25 @@ def _scalar_factors(law: PhaseLaw, rho: Interval, tau_lo: float, tau_hi: float) 
     return _iv(xi), _iv(gamma), _iv(eps), _iv(deps), _iv(inv), _iv(dlog)
 
 
-def enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float) -> LawEnclosure | str:
+def enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, *,
+                tangent: bool = False) -> LawEnclosure | str:
     """Enclose every factor of ``J`` over ``box x [t_lo, t_hi]`` (absolute times).
+
+    With ``tangent=True`` the range of rho is also bounded at the box centre by concavity
+    (above) and the mean-value form (below); measured on the paper's phase 1 it narrows the
+    ``L_z`` ratio from 1.32 to 1.30 (median) for 26 % more time, so it is off by default.
 
     Returns the :class:`LawEnclosure`, or a string saying why the box cannot be certified
     (``xi`` may leave (-1, 0), or a predicate's kink lies in the box).
     """
     with np.errstate(all="ignore"):
-        return _enclose_law(law, box, t_lo, t_hi)
+        return _enclose_law(law, box, t_lo, t_hi, tangent)
 
 
-def _enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float) -> LawEnclosure | str:
+def _enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, tangent: bool) -> LawEnclosure | str:
     rho, grad, hess = _rho_enclosures(law, box)
+    if tangent:
+        rho = _rho_range(law, box, rho, grad)
     sc = _scalar_factors(law, rho, t_lo - law.start, t_hi - law.start)
     if isinstance(sc, str):
         return sc
@@ -278,7 +314,7 @@ def _enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float) -> LawE
 
 
 def enclose_refined(law: PhaseLaw, lo: Array, hi: Array, t_lo: float, t_hi: float, *, splits: int,
-                    weights: Array) -> tuple[LawEnclosure, Array] | str:
+                    weights: Array, tangent: bool = False) -> tuple[LawEnclosure, Array] | str:
     """Enclose over the box, then bisect ``splits`` times where it pays, for tighter magnitudes.
 
     The box ``[lo, hi] x [t_lo, t_hi]`` is partitioned greedily: the piece with the largest
@@ -287,7 +323,7 @@ def enclose_refined(law: PhaseLaw, lo: Array, hi: Array, t_lo: float, t_hi: floa
     max of the pieces' magnitudes, so refining only tightens it.  Returns the enclosure of
     the whole box (for the report) and the refined magnitudes ``(m, n + 1)``.
     """
-    whole = enclose_law(law, Interval(lo, hi), t_lo, t_hi)
+    whole = enclose_law(law, Interval(lo, hi), t_lo, t_hi, tangent=tangent)
     if isinstance(whole, str) or splits <= 0:
         return whole if isinstance(whole, str) else (whole, whole.row_mag)
     pieces: list[tuple[float, Array, Array, Array]] = []  # (load, lo, hi, row_mag) with t as last coord
@@ -305,7 +341,7 @@ def enclose_refined(law: PhaseLaw, lo: Array, hi: Array, t_lo: float, t_hi: floa
         for a, b in ((plo[j], cut), (cut, phi[j])):
             qlo, qhi = plo.copy(), phi.copy()
             qlo[j], qhi[j] = a, b
-            e = enclose_law(law, Interval(qlo[:-1], qhi[:-1]), float(qlo[-1]), float(qhi[-1]))
+            e = enclose_law(law, Interval(qlo[:-1], qhi[:-1]), float(qlo[-1]), float(qhi[-1]), tangent=tangent)
             if isinstance(e, str):
                 return e
             pieces.append((load(e.row_mag), qlo, qhi, e.row_mag))
@@ -339,6 +375,7 @@ class Certificate:
     enclosure: LawEnclosure = field(repr=False)
     row_mag: Array = field(repr=False, default_factory=lambda: np.zeros((0, 0)))  # refined |J| bounds
     splits: int = 0
+    tangent: bool = False
 
     @property
     def aniso(self) -> bool:
@@ -367,6 +404,7 @@ class Certificate:
             "bounds": self.enclosure.to_json(),
             "row_mag": self.row_mag.tolist(),
             "splits": self.splits,
+            "tangent": self.tangent,
         }
 
     def dumps(self) -> str:
@@ -399,7 +437,7 @@ DEFAULT_SPLITS = 0
 def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: bool = False,
             noise_bound: float = 0.0, spec_sha256: str = "", phase: int = 1,
             design_state: ArrayLike | None = None, splits: int = DEFAULT_SPLITS, max_evals: int = 24,
-            rel_tol: float = 0.05, scale_hint: float | None = None) -> Certificate:
+            rel_tol: float = 0.05, scale_hint: float | None = None, tangent: bool = False) -> Certificate:
     """The largest certified threshold at ``(x, t)`` that the box search finds.
 
     Parameters
@@ -462,7 +500,7 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     for _ in range(max_evals):
         d = c * weights
         box_c = _box(xa, d[:n])
-        got = enclose_refined(law, box_c.lo, box_c.hi, t, t + d[n], splits=splits, weights=weights)
+        got = enclose_refined(law, box_c.lo, box_c.hi, t, t + d[n], splits=splits, weights=weights, tangent=tangent)
         if isinstance(got, str):
             reason = got
             hi_b = min(hi_b, c)
@@ -499,12 +537,14 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
         per_comp = np.where(speed > 0, thresholds[:n] / np.maximum(speed, 1e-300), np.inf)
     tau = float(min(thresholds[n], per_comp.min()))
     lz = float(Interval(mag, mag).sum(axis=1).hi.max())
-    method = ("aniso" if aniso else "iso") + "-interval" + (f"-split{splits}" if splits else "")
+    method = ("aniso" if aniso else "iso") + "-interval" + (f"-split{splits}" if splits else "") \
+        + ("-tangent" if tangent else "")
     return Certificate(spec_sha256, phase, xa.copy(), float(t), box.lo, box.hi, float(t + d_box[n]), u_hat,
                        lz, float(thresholds.min()) if aniso else float(scale), thresholds[:n].copy(),
                        float(thresholds[n]), speed, tau, float(noise_bound), method,
                        time.perf_counter() - started, _funnel_json(law),
-                       np.asarray(design_state if design_state is not None else xa, dtype=float), enc, mag, splits)
+                       np.asarray(design_state if design_state is not None else xa, dtype=float), enc, mag, splits,
+                       tangent)
 
 
 # -- rechecking a certificate ---------------------------------------------------------------------
@@ -549,8 +589,10 @@ def parse_certificate(data: object, n: int) -> dict[str, Any]:
         "delta_x": _arr(data, "delta_x", n), "delta_t": _num(data, "delta_t"), "tau": _num(data, "tau"),
         "noise_bound": _num(data, "noise_bound"), "design_state": _arr(data, "design_state", n),
         "funnel": data["funnel"], "phase": data.get("phase"), "spec_sha256": data.get("spec_sha256"),
-        "splits": data.get("splits", 0),
+        "splits": data.get("splits", 0), "tangent": data.get("tangent", False),
     }
+    if not isinstance(out["tangent"], bool):
+        raise CertificationError("certificate field 'tangent' must be true or false")
     if not isinstance(out["splits"], int) or isinstance(out["splits"], bool) or not 0 <= out["splits"] <= 64:
         raise CertificationError("certificate field 'splits' must be an integer from 0 to 64")
     if not isinstance(out["phase"], int) or isinstance(out["phase"], bool):
@@ -578,7 +620,8 @@ def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: 
     if not (np.all(lo <= x - dx) and np.all(x + dx <= hi) and t + dt <= cert["t_hi"] and np.all(dx > 0) and dt > 0):
         reasons.append("the trigger region is not inside the certified box (or a threshold is not positive)")
     steps = np.append(dx, dt)
-    got = enclose_refined(law, lo, hi, t, cert["t_hi"], splits=cert["splits"], weights=steps / steps.max())
+    got = enclose_refined(law, lo, hi, t, cert["t_hi"], splits=cert["splits"], weights=steps / steps.max(),
+                          tangent=cert["tangent"])
     if isinstance(got, str):
         return Verdict(False, tuple(reasons + [f"the box cannot be certified: {got}"]))
     _, mag = got

@@ -180,7 +180,7 @@ def _cmd_certify(args: argparse.Namespace) -> int:
         raise StlVerifyError(f"--splits {args.splits}: expected 0 to 64 bisections")
     cert = certify(law, state, t, delta_u=spec.controller.delta_u, aniso=args.aniso,
                    noise_bound=spec.noise.bound, spec_sha256=spec.digest, phase=phase, design_state=design_state,
-                   splits=args.splits)
+                   splits=args.splits, tangent=args.tangent)
     if args.out:
         try:
             _atomic_write(args.out, cert.dumps())
@@ -261,6 +261,8 @@ def build_parser() -> argparse.ArgumentParser:
     cp_.add_argument("--aniso", action="store_true", help="one threshold per state component (beyond the paper)")
     cp_.add_argument("--splits", type=int, default=0,
                      help="bisections of the box per bound (tighter L_z, slower; default 0)")
+    cp_.add_argument("--tangent", action="store_true",
+                     help="also bound rho by concavity and the mean-value form at the box centre (slower)")
     cp_.add_argument("--json", action="store_true", help="print delta, lipschitz, tau, seconds, ... as JSON")
     cp_.add_argument("--out", help="write the certificate (JSON) here")
     cp_.set_defaults(run=_cmd_certify)

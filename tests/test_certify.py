@@ -23,12 +23,12 @@ def _mp_contains(iv_lo, iv_hi, value):
 
 
 @settings(max_examples=40, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-@given(case=law_cases(), width=st.sampled_from([1e-12, 1e-6, 1e-3]), data=st.data())
-def test_enclosures_contain_the_mpmath_values(case, width, data):
+@given(case=law_cases(), width=st.sampled_from([1e-12, 1e-6, 1e-3]), tangent=st.booleans(), data=st.data())
+def test_enclosures_contain_the_mpmath_values(case, width, tangent, data):
     law = case.law
     n = case.x.size
     box = Interval.around(case.x, np.full(n, width))
-    enc = enclose_law(law, box, case.t, case.t + width)
+    enc = enclose_law(law, box, case.t, case.t + width, tangent=tangent)
     if isinstance(enc, str):
         return
     with mpmath.workdps(40):
@@ -134,6 +134,15 @@ def test_certify_cli_writes_a_certificate_that_verify_cert_accepts(tmp_path, cap
     assert main(["verify-cert", str(bad), "--spec", str(PAPER)]) == 1
     err = capsys.readouterr().out
     assert "does NOT hold" in err and "is below the recomputed bound" in err
+
+
+def test_tangent_tier_round_trips_through_verify_cert(tmp_path, capsys):
+    out = tmp_path / "c.json"
+    state = "12,11,0.3,31,41,0.2,68,22,0.25"
+    assert main(["certify", str(PAPER), "--state", state, "--time", "2", "--tangent", "--splits", "2",
+                 "--out", str(out)]) == 0
+    assert json.loads(out.read_text())["method"] == "iso-interval-split2-tangent"
+    assert main(["verify-cert", str(out), "--spec", str(PAPER)]) == 0
 
 
 def test_verify_cert_rejects_a_certificate_for_another_spec(tmp_path, capsys):
