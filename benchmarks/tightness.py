@@ -5,6 +5,7 @@ random points and by L-BFGS-B from the three best of them: a lower bound on the 
 supremum, so the ratios are upper bounds on the overestimation.  Run::
 
     python -m benchmarks.tightness            # default tier and the bisection tier
+    python -m benchmarks.tightness 0 tangent  # the tangent bound on rho
 """
 
 from __future__ import annotations
@@ -39,20 +40,22 @@ def sampled_sup(law, cert, rng):
     return best
 
 
-def measure(splits: int, seed: int = 0) -> dict[str, float]:
+def measure(splits: int, seed: int = 0, *, tangent: bool = False) -> dict[str, float]:
     spec, law, times, states = scenario()
     rng = np.random.default_rng(seed)
     ratios, deltas = [], []
     for x, t in zip(states, times):
-        cert = certify(law, x, float(t), delta_u=50.0, splits=splits)
+        cert = certify(law, x, float(t), delta_u=50.0, splits=splits, tangent=tangent)
         ratios.append(cert.lipschitz / sampled_sup(law, cert, rng))
         deltas.append(cert.delta)
     r = np.array(ratios)
-    return {"splits": splits, "states": int(r.size), "median": float(np.median(r)), "max": float(r.max()),
+    return {"splits": splits, "tangent": tangent, "states": int(r.size), "median": float(np.median(r)), "max": float(r.max()),
             "mean_delta": float(np.mean(deltas))}
 
 
 if __name__ == "__main__":
-    tiers = [int(a) for a in sys.argv[1:]] or [0, 8]
+    args = sys.argv[1:]
+    use_tangent = "tangent" in args
+    tiers = [int(a) for a in args if a != "tangent"] or [0, 8]
     for s in tiers:
-        print(json.dumps(measure(s)))
+        print(json.dumps(measure(s, tangent=use_tangent)))
