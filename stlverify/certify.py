@@ -432,6 +432,7 @@ def _box(x: Array, d: Array) -> Interval:
 
 
 DEFAULT_SPLITS = 0
+_THRESHOLD_MARGIN = 64 * np.finfo(float).eps
 
 
 def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: bool = False,
@@ -509,7 +510,9 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
             continue
         enc, mag = got
         load = float(Interval(mag * weights, mag * weights).sum(axis=1).hi.max())
-        cap = delta_u / load
+        # rounded down, with room for the rounding of the thresholds cap * w_j and of the
+        # products M_kj * delta_j when the bound is rechecked
+        cap = math.nextafter(delta_u / load * (1.0 - _THRESHOLD_MARGIN), 0.0)
         lo_b, hi_b = max(lo_b, min(c, cap)), min(hi_b, max(c, cap))
         if best is None or min(c, cap) > best[0]:
             best = (min(c, cap), c, enc, mag)
@@ -535,7 +538,7 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     speed = speed_bound(law, region, u_hat, noise_bound)
     with np.errstate(divide="ignore", over="ignore"):
         per_comp = np.where(speed > 0, thresholds[:n] / np.maximum(speed, 1e-300), np.inf)
-    tau = float(min(thresholds[n], per_comp.min()))
+    tau = math.nextafter(float(min(thresholds[n], per_comp.min())), 0.0)  # a lower bound: round down
     lz = float(Interval(mag, mag).sum(axis=1).hi.max())
     method = ("aniso" if aniso else "iso") + "-interval" + (f"-split{splits}" if splits else "") \
         + ("-tangent" if tangent else "")
