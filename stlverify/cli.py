@@ -116,9 +116,11 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
         trace_path = args.inputs[1]
     rho = float(robustness(formula, signal)[0])
     if args.json:
-        print(json.dumps(_jsonable({"robustness": rho, "satisfied": rho > 0, "formula": str(formula),
-                                    "trace": trace_path, "samples": len(signal),
-                                    "t0": float(signal.times[0]), "t_end": float(signal.times[-1])})))
+        out = {"robustness": rho, "satisfied": rho > 0, "formula": str(formula), "trace": trace_path,
+               "samples": len(signal), "t0": float(signal.times[0]), "t_end": float(signal.times[-1])}
+        if math.isinf(rho):  # JSON has no infinity: robustness is null and this says which
+            out["robustness_infinite"] = "+inf" if rho > 0 else "-inf"
+        print(json.dumps(_jsonable(out)))
     else:
         verdict = "satisfied" if rho > 0 else "violated" if rho < 0 else "on the boundary"
         print(f"robustness at t = {signal.times[0]:g}: {rho:.10g}  ({verdict}; {len(signal)} samples)")
@@ -256,7 +258,7 @@ def build_parser() -> argparse.ArgumentParser:
     cp_ = sub.add_parser("certify", help="certify the triggering threshold delta_i at a state and time")
     cp_.add_argument("spec", help="spec file (TOML)")
     cp_.add_argument("--state", help="comma-separated state (default: the spec's initial state)")
-    cp_.add_argument("--time", default="0", help="absolute time t_i (default 0)")
+    cp_.add_argument("--time", type=float, default=0.0, help="absolute time t_i (default 0)")
     cp_.add_argument("--phase", type=int, help="phase number (default: the phase running at --time)")
     cp_.add_argument("--aniso", action="store_true", help="one threshold per state component (beyond the paper)")
     cp_.add_argument("--splits", type=int, default=0,

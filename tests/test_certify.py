@@ -170,3 +170,34 @@ def test_verify_cert_bad_input_exits_2(tmp_path, capsys, content, message):
 def test_certify_cli_rejects_a_bad_state(capsys):
     assert main(["certify", str(PAPER), "--state", "1,2"]) == 2
     assert capsys.readouterr().err.startswith("error: --state has 2 value(s) but the state has 9 (p1[0], p1[1], th1")
+
+
+json_values = st.recursive(
+    st.one_of(st.none(), st.booleans(), st.integers(-3, 3), st.floats(allow_nan=True), st.text(max_size=4)),
+    lambda c: st.one_of(st.lists(c, max_size=4), st.dictionaries(st.sampled_from(["x", "t", "lo"]), c, max_size=3)),
+    max_leaves=8)
+
+
+@pytest.fixture(scope="module")
+def valid_cert(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cert") / "c.json"
+    assert main(["certify", str(PAPER), "--state", "12,11,0.3,31,41,0.2,68,22,0.25", "--time", "2",
+                 "--out", str(out)]) == 0
+    return json.loads(out.read_text())
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(key=st.sampled_from(["z", "box", "u_hat", "lipschitz", "delta", "delta_x", "delta_t", "tau", "phase",
+                            "design_state", "funnel", "splits", "tangent", "noise_bound", "schema"]),
+       value=json_values)
+def test_verify_cert_never_crashes_on_corrupted_fields(valid_cert, key, value, tmp_path_factory):
+    data = dict(valid_cert)
+    data[key] = value
+    f = tmp_path_factory.mktemp("fuzz") / "c.json"
+    f.write_text(json.dumps(data))
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        code = main(["verify-cert", str(f), "--spec", str(PAPER)])
+    assert code in (0, 1, 2)

@@ -109,3 +109,16 @@ def test_console_script_runs_the_main_job():
                           capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     assert math.isclose(json.loads(proc.stdout)["phases"][1]["rho_opt"], 3.8947, abs_tol=1e-4)
+
+
+def test_monitor_json_reports_infinite_robustness_explicitly(tmp_path, capsys):
+    _write_csv(tmp_path / "tr.csv", ["time", "x"], [[0.0, 1.0], [1.0, 2.0]])
+    out = _json(capsys, ["monitor", "--formula", "G[5,9] x >= 0", str(tmp_path / "tr.csv"), "--json"])
+    assert out["robustness"] is None and out["robustness_infinite"] == "+inf" and out["satisfied"] is True
+
+
+def test_certify_rejects_a_non_numeric_time(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["certify", str(PAPER), "--time", "soon"])
+    assert e.value.code == 2
+    assert "invalid float value: 'soon'" in capsys.readouterr().err
