@@ -26,7 +26,8 @@ def certificate_holds(case, *, aniso, **tier):
 
 
 TIERS = {"iso": dict(aniso=False), "aniso": dict(aniso=True),
-         "iso-split2-tangent": dict(aniso=False, splits=2, tangent=True)}
+         "iso-split2-tangent": dict(aniso=False, splits=2, tangent=True),  # the numpy reference engine
+         "iso-numpy": dict(aniso=False, engine="numpy")}
 
 
 @pytest.mark.parametrize("tier", sorted(TIERS))

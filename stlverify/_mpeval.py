@@ -18,7 +18,7 @@ from .control import PhaseLaw
 from .plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle
 from .predicates import Affine, Ball, Band, Predicate, SquaredBall
 
-__all__ = ["u_exact", "u_exact_mp", "rho_exact", "xi_exact"]
+__all__ = ["u_exact", "du_exact", "u_exact_mp", "rho_exact", "xi_exact"]
 
 DPS = 40
 
@@ -134,3 +134,15 @@ def u_exact(law: PhaseLaw, z: np.ndarray) -> np.ndarray:
         x = [mpmath.mpf(float(v)) for v in z[:-1]]
         t = mpmath.mpf(float(z[-1]))
         return np.array([float(v) for v in u_exact_mp(law, x, t)])
+
+
+def du_exact(law: PhaseLaw, za: np.ndarray, zb: np.ndarray) -> np.ndarray:
+    """``|u(za) - u(zb)|`` with the difference taken in ``DPS`` digits before rounding.
+
+    Rounding each ``u`` to double first would cost ``1e-16 |u|`` of each, which on a box
+    1e-11 wide is a relative error of 1e-7 in the difference.
+    """
+    with mpmath.workdps(DPS):
+        def at(z: np.ndarray) -> list[Any]:
+            return u_exact_mp(law, [mpmath.mpf(float(v)) for v in z[:-1]], mpmath.mpf(float(z[-1])))
+        return np.array([float(abs(a - b)) for a, b in zip(at(za), at(zb))])

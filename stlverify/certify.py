@@ -273,17 +273,67 @@ def _scalar_factors(law: PhaseLaw, rho: Interval, tau_lo: float, tau_hi: float) 
     return _iv(xi), _iv(gamma), _iv(eps), _iv(deps), _iv(inv), _iv(dlog)
 
 
+#: Bit mask of faults planted in the compiled kernel; only the mutation tests set it.
+_KERNEL_FAULTS = 0
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled(law: PhaseLaw) -> Any:
+    from ._kernel import compile_law
+
+    return compile_law(law)
+
+
+def _kernel_enclosure(law: PhaseLaw, compiled: Any, box: Interval, t_lo: float, t_hi: float) -> LawEnclosure | str:
+    from ._kernel import enclose
+
+    (status, rlo, rhi, glo, ghi, hlo, hhi, jlo, jhi, sc, gl, gh, dl, dh) = enclose(
+        law, compiled, box.lo, box.hi, t_lo, t_hi, _KERNEL_FAULTS)
+    if status == 1:
+        return f"rho can reach rho_max = {law.funnel.rho_max:g} on the box (rho <= {rhi:.6g}): xi may reach 0"
+    if status == 2:
+        return f"xi can reach -1 on the box (xi >= {sc[0]:.6g}): the state may touch the funnel's lower edge"
+    if status == 3:
+        return _KINK
+    if status == 4:
+        return "gamma is not positive on the box"
+    jac = Interval._new(jlo, jhi)
+    mag = jac.mag
+    if not np.all(np.isfinite(mag)):
+        return "the Jacobian enclosure is unbounded on the box"
+    return LawEnclosure(Interval(rlo, rhi), Interval(sc[0], sc[1]), Interval(sc[2], sc[3]), Interval(sc[4], sc[5]),
+                        Interval(sc[6], sc[7]), Interval(sc[8], sc[9]), Interval(sc[10], sc[11]),
+                        Interval._new(glo, ghi), Interval._new(hlo, hhi), Interval._new(gl, gh),
+                        Interval._new(dl, dh), jac, mag)
+
+
+_KINK = "the box meets a point where a predicate is not twice differentiable (a kink), so hess rho is unbounded"
+
+
 def enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, *,
-                tangent: bool = False) -> LawEnclosure | str:
+                tangent: bool = False, engine: str = "auto") -> LawEnclosure | str:
     """Enclose every factor of ``J`` over ``box x [t_lo, t_hi]`` (absolute times).
 
     With ``tangent=True`` the range of rho is also bounded at the box centre by concavity
     (above) and the mean-value form (below); measured on the paper's phase 1 it narrows the
     ``L_z`` ratio from 1.32 to 1.30 (median) for 26 % more time, so it is off by default.
 
+    ``engine``: ``"numpy"`` (the reference implementation in this module), ``"kernel"``
+    (the compiled twin in :mod:`stlverify._kernel`, about 40 times faster; it has no
+    tangent bound), or ``"auto"``: the kernel where it supports the law and no tangent bound
+    is asked for.
+
     Returns the :class:`LawEnclosure`, or a string saying why the box cannot be certified
     (``xi`` may leave (-1, 0), or a predicate's kink lies in the box).
     """
+    if engine not in ("auto", "numpy", "kernel"):
+        raise ValueError(f"engine={engine!r}: expected 'auto', 'numpy' or 'kernel'")
+    if engine != "numpy" and not tangent:
+        compiled = _compiled(law)
+        if compiled is not None:
+            return _kernel_enclosure(law, compiled, box, t_lo, t_hi)
+        if engine == "kernel":
+            raise ValueError("the compiled kernel does not support this law's plant or predicates")
     with np.errstate(all="ignore"):
         return _enclose_law(law, box, t_lo, t_hi, tangent)
 
@@ -297,7 +347,7 @@ def _enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, tangent
         return sc
     xi, gamma, eps, deps, inv, dlog = sc
     if not (np.all(np.isfinite(hess.lo)) and np.all(np.isfinite(hess.hi))):
-        return "the box meets a point where a predicate is not twice differentiable (a kink), so hess rho is unbounded"
+        return _KINK
     plant = law.plant
     g, dg = plant.enclose_g_dg(box)
     v = (g * grad[:, None]).sum(axis=0)  # (m,)
@@ -314,7 +364,7 @@ def _enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, tangent
 
 
 def enclose_refined(law: PhaseLaw, lo: Array, hi: Array, t_lo: float, t_hi: float, *, splits: int,
-                    weights: Array, tangent: bool = False) -> tuple[LawEnclosure, Array] | str:
+                    weights: Array, tangent: bool = False, engine: str = "auto") -> tuple[LawEnclosure, Array] | str:
     """Enclose over the box, then bisect ``splits`` times where it pays, for tighter magnitudes.
 
     The box ``[lo, hi] x [t_lo, t_hi]`` is partitioned greedily: the piece with the largest
@@ -323,7 +373,7 @@ def enclose_refined(law: PhaseLaw, lo: Array, hi: Array, t_lo: float, t_hi: floa
     max of the pieces' magnitudes, so refining only tightens it.  Returns the enclosure of
     the whole box (for the report) and the refined magnitudes ``(m, n + 1)``.
     """
-    whole = enclose_law(law, Interval(lo, hi), t_lo, t_hi, tangent=tangent)
+    whole = enclose_law(law, Interval(lo, hi), t_lo, t_hi, tangent=tangent, engine=engine)
     if isinstance(whole, str) or splits <= 0:
         return whole if isinstance(whole, str) else (whole, whole.row_mag)
     pieces: list[tuple[float, Array, Array, Array]] = []  # (load, lo, hi, row_mag) with t as last coord
@@ -341,7 +391,8 @@ def enclose_refined(law: PhaseLaw, lo: Array, hi: Array, t_lo: float, t_hi: floa
         for a, b in ((plo[j], cut), (cut, phi[j])):
             qlo, qhi = plo.copy(), phi.copy()
             qlo[j], qhi[j] = a, b
-            e = enclose_law(law, Interval(qlo[:-1], qhi[:-1]), float(qlo[-1]), float(qhi[-1]), tangent=tangent)
+            e = enclose_law(law, Interval(qlo[:-1], qhi[:-1]), float(qlo[-1]), float(qhi[-1]), tangent=tangent,
+                            engine=engine)
             if isinstance(e, str):
                 return e
             pieces.append((load(e.row_mag), qlo, qhi, e.row_mag))
@@ -438,7 +489,8 @@ _THRESHOLD_MARGIN = 64 * np.finfo(float).eps
 def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: bool = False,
             noise_bound: float = 0.0, spec_sha256: str = "", phase: int = 1,
             design_state: ArrayLike | None = None, splits: int = DEFAULT_SPLITS, max_evals: int = 24,
-            rel_tol: float = 0.05, scale_hint: float | None = None, tangent: bool = False) -> Certificate:
+            rel_tol: float = 0.05, scale_hint: float | None = None, tangent: bool = False,
+            engine: str = "auto") -> Certificate:
     """The largest certified threshold at ``(x, t)`` that the box search finds.
 
     Parameters
@@ -501,7 +553,8 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     for _ in range(max_evals):
         d = c * weights
         box_c = _box(xa, d[:n])
-        got = enclose_refined(law, box_c.lo, box_c.hi, t, t + d[n], splits=splits, weights=weights, tangent=tangent)
+        got = enclose_refined(law, box_c.lo, box_c.hi, t, t + d[n], splits=splits, weights=weights, tangent=tangent,
+                              engine=engine)
         if isinstance(got, str):
             reason = got
             hi_b = min(hi_b, c)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ._mpeval import u_exact
+from ._mpeval import du_exact
 from .certify import Certificate
 from .control import PhaseLaw
 
@@ -114,7 +114,7 @@ def check_certificate(law: PhaseLaw, cert: Certificate, *, delta_u: float, pairs
                       quot / max(cert.lipschitz, 1e-300) - 1.0)
     flagged = np.flatnonzero(over > 0)
     for i in flagged[np.argsort(-over[flagged])]:  # worst first
-        du[i] = np.abs(u_exact(law, za[i]) - u_exact(law, zb[i]))
+        du[i] = du_exact(law, za[i], zb[i])
         if (du[i] > row_bound[i]).any() or (ok[i] and du[i].max() / dzn[i] > cert.lipschitz):
             break  # a violation of the exact law: the verdict is settled, the rest need not be resolved
     quotient = float((du.max(axis=1)[ok] / dzn[ok]).max()) if ok.any() else 0.0
@@ -130,9 +130,9 @@ def check_certificate(law: PhaseLaw, cert: Certificate, *, delta_u: float, pairs
     ur = _u(law, region)
     u_hat_scale = _u_scale(law, np.append(cert.x, cert.t)[None, :])[0]
     devs = np.abs(ur - cert.u_hat) - _FLOAT_SLACK * (_u_scale(law, region) + u_hat_scale)
-    u_hat_exact = u_exact(law, np.append(cert.x, cert.t))
+    z_i = np.append(cert.x, cert.t)
     for i in np.flatnonzero(devs.max(axis=1) > delta_u):
-        devs[i] = np.abs(u_exact(law, region[i]) - u_hat_exact)
+        devs[i] = du_exact(law, region[i], z_i)
         if devs[i].max() > delta_u:
             break
     dev = float(devs.max())

@@ -22,26 +22,31 @@ def _zero_like(x: Interval) -> Interval:
     return Interval(np.zeros(x.shape), np.zeros(x.shape))
 
 
+# (numpy seam, replacement, bit of the compiled kernel's fault mask)
 MUTANTS = {
-    "drop the time column": ("_time_column", lambda dlog, v, inv, gain: _zero_like(v)),
-    "drop the dg/dx term": ("_dg_term", lambda dg, grad: _zero_like(dg.sum(axis=0))),
+    "drop the time column": ("_time_column", lambda dlog, v, inv, gain: _zero_like(v), 1),
+    "drop the dg/dx term": ("_dg_term", lambda dg, grad: _zero_like(dg.sum(axis=0)), 2),
     "drop the covariance term of the Hessian": ("_hessian_covariance",
-                                                lambda w, grads: _zero_like((grads[0][:, None] * grads[0][None, :]))),
-    "use eps where eps' belongs": ("_xi_gain", lambda eps, deps: eps),
+                                                lambda w, grads: _zero_like((grads[0][:, None] * grads[0][None, :])), 4),
+    "use eps where eps' belongs": ("_xi_gain", lambda eps, deps: eps, 8),
 }
 
 
+@pytest.mark.parametrize("engine", ["numpy", "kernel"])
 @pytest.mark.parametrize("name", sorted(MUTANTS))
-def test_soundness_property_kills_the_mutant(name, monkeypatch):
-    attr, fault = MUTANTS[name]
-    monkeypatch.setattr(cert_mod, attr, fault)
+def test_soundness_property_kills_the_mutant(name, engine, monkeypatch):
+    attr, fault, bit = MUTANTS[name]
+    if engine == "numpy":
+        monkeypatch.setattr(cert_mod, attr, fault)
+    else:
+        monkeypatch.setattr(cert_mod, "_KERNEL_FAULTS", bit)
 
     # no shrinking: a failure is all this needs to show
     @settings(max_examples=150, derandomize=True, database=None, deadline=None, phases=[Phase.generate],
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
     @given(case=law_cases())
     def prop(case):
-        r = certificate_holds(case, aniso=False)
+        r = certificate_holds(case, aniso=False, engine=engine)
         if r is not None:
             assert r.holds, r
 

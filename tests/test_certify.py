@@ -23,12 +23,13 @@ def _mp_contains(iv_lo, iv_hi, value):
 
 
 @settings(max_examples=40, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-@given(case=law_cases(), width=st.sampled_from([1e-12, 1e-6, 1e-3]), tangent=st.booleans(), data=st.data())
-def test_enclosures_contain_the_mpmath_values(case, width, tangent, data):
+@given(case=law_cases(), width=st.sampled_from([1e-12, 1e-6, 1e-3]), data=st.data(),
+       tier=st.sampled_from([dict(engine="kernel"), dict(engine="numpy"), dict(engine="numpy", tangent=True)]))
+def test_enclosures_contain_the_mpmath_values(case, width, tier, data):
     law = case.law
     n = case.x.size
     box = Interval.around(case.x, np.full(n, width))
-    enc = enclose_law(law, box, case.t, case.t + width, tangent=tangent)
+    enc = enclose_law(law, box, case.t, case.t + width, **tier)
     if isinstance(enc, str):
         return
     with mpmath.workdps(40):
@@ -53,6 +54,23 @@ def test_enclosures_contain_the_mpmath_values(case, width, tangent, data):
                         return u_exact_mp(law, z[:-1], z[-1])[k]
                     dj = mpmath.diff(uk, (list(xm) + [tm])[j], h=mpmath.mpf(10) ** -15)
                     assert _mp_contains(enc.jacobian.lo[k, j], enc.jacobian.hi[k, j], dj), (k, j, dj)
+
+
+@settings(max_examples=60, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(case=law_cases(), width=st.sampled_from([1e-9, 1e-4, 1e-2]))
+def test_compiled_kernel_agrees_with_the_numpy_reference(case, width):
+    law = case.law
+    box = Interval.around(case.x, np.full(case.x.size, width))
+    ref = enclose_law(law, box, case.t, case.t + width, engine="numpy")
+    fast = enclose_law(law, box, case.t, case.t + width, engine="kernel")
+    assert isinstance(ref, str) == isinstance(fast, str)
+    if isinstance(ref, str):
+        assert ref.split(" (")[0] == fast.split(" (")[0]
+        return
+    for name in ("rho", "xi", "eps", "deps", "inv_1p_xi", "dlog_gamma", "grad_rho", "hess_rho", "g", "dg", "jacobian"):
+        a, b = getattr(ref, name), getattr(fast, name)
+        scale = 1e-9 * (1.0 + np.maximum(np.abs(a.lo), np.abs(a.hi)))
+        assert np.all(np.abs(a.lo - b.lo) <= scale) and np.all(np.abs(a.hi - b.hi) <= scale), name
 
 
 def _line_law(xi_target_t: float | None = None):
