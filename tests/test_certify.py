@@ -67,10 +67,14 @@ def test_compiled_kernel_agrees_with_the_numpy_reference(case, width):
     if isinstance(ref, str):
         assert ref.split(" (")[0] == fast.split(" (")[0]
         return
+    # The kernel is never looser than the reference (it rounds each operation at its end
+    # points, where numpy's matrix products use a midpoint-radius form); its soundness is
+    # checked against mpmath in test_enclosures_contain_the_mpmath_values.
     for name in ("rho", "xi", "eps", "deps", "inv_1p_xi", "dlog_gamma", "grad_rho", "hess_rho", "g", "dg", "jacobian"):
         a, b = getattr(ref, name), getattr(fast, name)
-        scale = 1e-9 * (1.0 + np.maximum(np.abs(a.lo), np.abs(a.hi)))
-        assert np.all(np.abs(a.lo - b.lo) <= scale) and np.all(np.abs(a.hi - b.hi) <= scale), name
+        scale = 1e-12 * (1.0 + np.maximum(np.abs(a.lo), np.abs(a.hi)))
+        assert np.all(b.lo >= a.lo - scale) and np.all(b.hi <= a.hi + scale), name
+    assert fast.lipschitz <= ref.lipschitz * (1 + 1e-12)
 
 
 def _line_law(xi_target_t: float | None = None):
