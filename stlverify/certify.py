@@ -471,11 +471,41 @@ def _funnel_json(law: PhaseLaw) -> dict[str, float]:
             "t_star": f.t_star, "start": law.start}
 
 
-def speed_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float) -> Array:
-    """``v_j >= sup |f_j(x) + (g(x) u_hat)_j| + W`` over ``box`` (the trigger region)."""
+def speed_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float, *,
+                g_box: Interval | None = None) -> Array:
+    """``v_j >= sup |f_j(x) + (g(x) u_hat)_j| + W`` over ``box`` (the trigger region).
+
+    ``g_box``, if given, is an enclosure of ``g`` over ``box`` already at hand.
+    """
     plant = law.plant
-    xdot = plant.enclose_f(box) + (plant.enclose_g(box) * Interval.point(u_hat)[None, :]).sum(axis=1)
+    g = plant.enclose_g(box) if g_box is None else g_box
+    xdot = plant.enclose_f(box) + (g * Interval.point(u_hat)[None, :]).sum(axis=1)
     return (Interval.point(xdot.mag) + noise_bound).hi
+
+
+def _point_magnitudes(law: PhaseLaw, x: Array, t: float, engine: str) -> Array:
+    """``|J(z_i)|`` (m, n + 1), or an enclosure of it on the point box from the kernel.
+
+    Either gives the search an upper end ``delta_u / L(z_i)`` of its bracket: enclosures are
+    inclusion-isotone, so every box's ``L`` is at least the point box's.
+    """
+    if engine != "numpy":
+        compiled = _compiled(law)
+        if compiled is not None:
+            enc = _kernel_enclosure(law, compiled, Interval(x, x), t, t)
+            if not isinstance(enc, str):
+                return enc.row_mag
+    return np.abs(law.jacobian(x, t))
+
+
+def _region_g(law: PhaseLaw, region: Interval, t: float, engine: str) -> Interval | None:
+    if engine == "numpy":
+        return None
+    compiled = _compiled(law)
+    if compiled is None:
+        return None
+    enc = _kernel_enclosure(law, compiled, region, t, t)
+    return None if isinstance(enc, str) else enc.g
 
 
 def _box(x: Array, d: Array) -> Interval:
@@ -519,10 +549,10 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     started = time.perf_counter()
     xa = np.asarray(x, dtype=float)
     try:
-        j0 = law.jacobian(xa, t)
         u_hat = law.u(xa, t)
     except OutsideFunnelError as e:
         raise CertificationError(f"cannot certify at t = {t:g}: {e}") from None
+    j0 = _point_magnitudes(law, xa, float(t), "numpy" if tangent else engine)
     if not (np.all(np.isfinite(j0)) and np.all(np.isfinite(u_hat))):
         raise CertificationError(f"the law or its Jacobian is not finite at t = {t:g} (eps saturated or a kink)")
     l0 = float(np.abs(j0).sum(axis=1).max())
@@ -530,7 +560,8 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     s0 = delta_u / l0 if l0 > 0 else 1.0
     if aniso:
         # weights: how fast each component moves, over a box of the isotropic scale
-        w = speed_bound(law, _box(xa, np.full(n, s0)), u_hat, noise_bound)
+        wbox = _box(xa, np.full(n, s0))
+        w = speed_bound(law, wbox, u_hat, noise_bound, g_box=_region_g(law, wbox, float(t), engine))
         w = np.maximum(w, 1e-6 * max(float(w.max()), 1e-300))
         w = w / w.max()
         weights = np.append(w, 1.0)
@@ -588,7 +619,7 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     thresholds = scale * weights
     box = _box(xa, d_box[:n])
     region = _box(xa, thresholds[:n])
-    speed = speed_bound(law, region, u_hat, noise_bound)
+    speed = speed_bound(law, region, u_hat, noise_bound, g_box=_region_g(law, region, float(t), engine))
     with np.errstate(divide="ignore", over="ignore"):
         per_comp = np.where(speed > 0, thresholds[:n] / np.maximum(speed, 1e-300), np.inf)
     tau = math.nextafter(float(min(thresholds[n], per_comp.min())), 0.0)  # a lower bound: round down
@@ -695,7 +726,12 @@ def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: 
         return Verdict(False, tuple(reasons + [str(e)]))
     if u_hat.shape != cert["u_hat"].shape or not np.allclose(u_hat, cert["u_hat"], rtol=1e-9, atol=1e-12):
         reasons.append("u_hat is not u(x_i, t_i)")
-    speed = speed_bound(law, Interval.around(x, dx), u_hat, cert["noise_bound"])
+    region = Interval.around(x, dx)
+    # both engines' g enclosures are sound, so the smaller speed bound is too; certify used one of them
+    speed = speed_bound(law, region, u_hat, cert["noise_bound"])
+    g_fast = _region_g(law, region, t, "auto")
+    if g_fast is not None:
+        speed = np.minimum(speed, speed_bound(law, region, u_hat, cert["noise_bound"], g_box=g_fast))
     with np.errstate(divide="ignore", over="ignore"):
         tau = min(dt, float(np.where(speed > 0, dx / np.maximum(speed, 1e-300), np.inf).min()))
     if cert["tau"] > tau:
