@@ -301,8 +301,9 @@ def _kernel_enclosure(law: PhaseLaw, compiled: Any, box: Interval, t_lo: float, 
     mag = jac.mag
     if not np.all(np.isfinite(mag)):
         return "the Jacobian enclosure is unbounded on the box"
-    return LawEnclosure(Interval(rlo, rhi), Interval(sc[0], sc[1]), Interval(sc[2], sc[3]), Interval(sc[4], sc[5]),
-                        Interval(sc[6], sc[7]), Interval(sc[8], sc[9]), Interval(sc[10], sc[11]),
+    iv = Interval._new
+    return LawEnclosure(iv(rlo, rhi), iv(sc[0], sc[1]), iv(sc[2], sc[3]), iv(sc[4], sc[5]),
+                        iv(sc[6], sc[7]), iv(sc[8], sc[9]), iv(sc[10], sc[11]),
                         Interval._new(glo, ghi), Interval._new(hlo, hhi), Interval._new(gl, gh),
                         Interval._new(dl, dh), jac, mag)
 
