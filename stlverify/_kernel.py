@@ -490,3 +490,19 @@ def enclose(law: PhaseLaw, c: CompiledLaw, lo: np.ndarray, hi: np.ndarray, t_lo:
                    float(t_hi), c.kinds, c.dims, c.mats, c.shifts, c.params, float(law.rho.eta), f.rho_max,
                    f.gamma0, f.gamma_inf, f.decay, float(law.start), float(law.gain), c.bkind, c.boff, c.uoff,
                    c.bn, c.bm, c.bmat, c.m, faults)
+
+
+_READY = False
+
+
+def ensure_compiled() -> None:
+    """Compile (or load from numba's cache) the kernel once per process, outside any timing."""
+    global _READY
+    if _READY:
+        return
+    one = np.ones(1)
+    _kernel(np.zeros(1), one, 0.0, 0.0, np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64), np.ones((1, 1, 1)),
+            np.zeros((1, 1)), np.zeros(1), 1.0, 1.0, 2.0, 1.0, 0.0, 0.0, 1.0, np.zeros(1, dtype=np.int64),
+            np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64),
+            np.ones(1, dtype=np.int64), np.ones((1, 1, 1)), 1, 0)
+    _READY = True

@@ -547,6 +547,10 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     CertificationError
         Outside the funnel, or where no positive box can be certified.
     """
+    if engine != "numpy" and not tangent and _compiled(law) is not None:
+        from ._kernel import ensure_compiled
+
+        ensure_compiled()  # JIT compilation is start-up, not certification time
     started = time.perf_counter()
     xa = np.asarray(x, dtype=float)
     try:
