@@ -165,9 +165,9 @@ class Ball(Predicate):
     def _d2h(self, y: NDArray[np.float64]) -> NDArray[np.float64]:
         nrm = np.linalg.norm(y, axis=-1)[..., None, None]
         eye = np.eye(y.shape[-1])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            outer = y[..., :, None] * y[..., None, :]
-            h = -(eye / nrm - outer / nrm**3)
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            u = y[..., :, None] / nrm[..., 0]  # unit vector first: nrm**3 would underflow near the centre
+            h = -(eye - u * np.swapaxes(u, -1, -2)) / nrm
         return np.where(nrm > 0, h, 0.0)
 
     def _enclose_y(self, y: Interval) -> tuple[Interval, Interval, Interval]:

@@ -2,9 +2,10 @@
 
 Formulas are built around a known feasible point ``x_star`` (every predicate holds there
 with a margin), with a ball over the whole state first so Assumption 4.2 holds; funnels
-are designed by :func:`stlverify.funnel.design` from a state drawn away from ``x_star``.
-Nothing is filtered except the rare draw where floating point puts the state on the
-funnel's edge.
+are designed by :func:`stlverify.funnel.design` from a state drawn away from ``x_star``,
+and the time is chosen by inverting ``gamma`` so the state lies inside the funnel.  What
+is still filtered: an initial state that already attains ``rho_opt``, a near-zero affine
+gradient, and perturbed states whose funnel window is empty.
 """
 
 from __future__ import annotations
@@ -104,16 +105,39 @@ def law_cases(draw: st.DrawFn, *, max_dim: int = 3) -> LawCase:
     eta = draw(st.sampled_from([1.0, 2.0, 5.0]))
     rho = SoftMin(psi, eta)
     opt = rho_opt(rho).value
-    away = np.array(draw(st.lists(st.floats(-4, 4), min_size=n, max_size=n)))
-    x0 = x_star + away
+    # x0 at distance 1 to 4 from x_star, so it does not already attain rho_opt
+    direction = np.array(draw(st.lists(st.floats(-1, 1), min_size=n, max_size=n)))
+    norm = float(np.linalg.norm(direction))
+    direction = direction / norm if norm > 1e-6 else np.eye(n)[0]
+    x0 = x_star + direction * draw(st.floats(1.0, 4.0))
     rho0 = float(rho.value(x0))
     assume(opt > max(0.0, rho0) + 1e-3)
     horizon = draw(st.floats(1.0, 20.0))
     d = design("F", 0.0, horizon, start=0.0, rho0=rho0, rho_opt=opt, choices=FunnelChoices())
     assert d.funnel is not None
-    law = PhaseLaw(rho, d.funnel, plant, draw(st.floats(0.2, 50.0)), 0.0)
-    t = draw(st.floats(0.0, 1.0)) * d.funnel.t_star
-    x = x0 + np.array(draw(st.lists(st.floats(-0.3, 0.3), min_size=n, max_size=n)))
+    f = d.funnel
+    law = PhaseLaw(rho, f, plant, draw(st.floats(0.2, 50.0)), 0.0)
+    step = np.array(draw(st.lists(st.floats(-0.3, 0.3), min_size=n, max_size=n)))
+    for _ in range(40):  # shrink the perturbation until x is inside the funnel at t = 0
+        x = x0 + step
+        e = f.rho_max - float(rho.value(x))
+        if 0.0 < e < 0.98 * f.gamma0:
+            break
+        step = 0.5 * step
+    # choose t so that xi = -(rho_max - rho(x)) / gamma(t) lies in (-0.99, -0.01) by
+    # construction: gamma falls from gamma0 to gamma_inf, so invert it on that window
+    assume(e > 0.0)
+    g_hi, g_lo = min(e / 0.011, f.gamma0), max(e / 0.985, f.gamma_inf * (1 + 1e-9))
+    assume(g_lo < g_hi)
+
+    def time_of(gamma: float) -> float:
+        if f.decay == 0.0:
+            return 0.0 if gamma >= f.gamma0 else f.t_star
+        return float(-np.log((gamma - f.gamma_inf) / (f.gamma0 - f.gamma_inf)) / f.decay)
+
+    t_lo, t_hi = max(time_of(g_hi), 0.0), min(time_of(g_lo), f.t_star)
+    assume(t_lo <= t_hi)
+    t = t_lo + draw(st.floats(0.0, 1.0)) * (t_hi - t_lo)
     xi = law.xi(x, t)
-    assume(-0.99 < xi < -0.01)
+    assume(-0.99 < xi < -0.01)  # a guard against rounding at the ends of the window
     return LawCase(law, x, float(t), draw(st.sampled_from([0.1, 1.0, 10.0])), draw(st.sampled_from([0.0, 0.1])))
