@@ -52,7 +52,7 @@ def _render_spec(a: Assessment) -> str:
     s = a.spec
     lines = [
         f"spec     {s.source}  (sha256 {s.digest[:12]})",
-        f"state    " + ", ".join(f"{c.name}[{c.dim}]" if c.dim > 1 else c.name for c in s.space.components)
+        "state    " + ", ".join(f"{c.name}[{c.dim}]" if c.dim > 1 else c.name for c in s.space.components)
         + f"  (n = {s.space.dim})",
         f"plant    {s.plant.describe()}",
         f"task     {s.task.kind}, {len(s.task.phases)} phase(s), eta = {format_number(s.eta)}, "
@@ -62,7 +62,7 @@ def _render_spec(a: Assessment) -> str:
         "assumptions",
         f"  1    lambda_min(g g^T) = {a.lambda_min:.4g} > 0                      holds",
         f"  2    smooth conjunctions, eta = {format_number(s.eta)} > 0                        holds",
-        f"  3    rho_opt > 0: " + ", ".join(_fmt(p.rho_opt, 4) for p in a.phases).ljust(38) + "holds",
+        "  3    rho_opt > 0: " + ", ".join(_fmt(p.rho_opt, 4) for p in a.phases).ljust(38) + "holds",
         "  4.1  every psi concave                                      holds",
         "  4.2  {rho >= 0} bounded (2n convex programs)                holds",
     ]

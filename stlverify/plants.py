@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from typing import ClassVar, Sequence
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from .errors import PlantError
 from .intervals import Interval, point_matmul

@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .errors import FragmentError, TraceError
 from .formula import Always, And, Bounds, Eventually, Formula, Not, Or, TrueFormula, Until
-from .predicates import Affine, Predicate
+from .predicates import Predicate
 
 __all__ = ["Signal", "robustness", "SoftMin", "leaves"]
 

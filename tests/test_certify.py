@@ -48,7 +48,7 @@ def test_enclosures_contain_the_mpmath_values(case, width, tier, data):
             # the Jacobian, by 40-digit numerical differentiation of the exact law
             for k in range(law.plant.m):
                 for j in range(n + 1):
-                    def uk(v, j=j, k=k):
+                    def uk(v, j=j, k=k, xm=xm, tm=tm):
                         z = list(xm) + [tm]
                         z[j] = v
                         return u_exact_mp(law, z[:-1], z[-1])[k]

@@ -1,5 +1,4 @@
 import numpy as np
-import pytest
 from hypothesis import assume, given, settings, strategies as st
 
 from stlverify.formula import StateSpace
@@ -7,7 +6,7 @@ from stlverify.intervals import Interval
 from stlverify.parser import parse
 from stlverify.predicates import Ball, Band, SquaredBall
 
-from .formula_strategies import SPACE, predicates
+from .formula_strategies import predicates
 
 point = st.lists(st.floats(-6, 6), min_size=4, max_size=4).map(np.array)
 
