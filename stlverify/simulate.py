@@ -1,0 +1,217 @@
+"""Closed-loop runs of one phase with trigger events located in continuous time.
+
+This is the first slice of the simulator (issue 4): one phase, the continuous law or a
+zero-order hold with a triggering rule, and exact event location.  Between triggers the
+plant ``x' = f(x) + g(x) u_hat + w(t, x)`` is integrated by scipy's ``solve_ivp``; the rule
+``||x - x_i||_inf > delta_x`` (per component: ``|x_j - x_ij| > delta_j``) is two smooth
+event functions per component, ``delta_j -+ (x_j - x_ij)``, located by the integrator's
+root finder on its dense output; ``t - t_i > delta_t`` ends the integration span, so it is
+exact.  Noise jump times also end spans, so no step straddles a discontinuity.
+
+Controllers (the rule and where ``delta`` comes from):
+
+* :class:`Continuous`: ``u(x, t)`` inside the right-hand side, no sampling;
+* :class:`Certified`: the paper's rule with ``delta_i`` from :func:`stlverify.certify.certify`
+  at every trigger (``aniso=True``: per-component thresholds);
+* :class:`FixedThreshold`: a user-given ``delta`` (uncertified).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.integrate import solve_ivp
+
+from .certify import CertificationError, certify
+from .control import OutsideFunnelError, PhaseLaw
+from .noise import Noise, ZeroNoise
+
+__all__ = ["Continuous", "Certified", "FixedThreshold", "Segment", "PhaseRun", "run_phase"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class Continuous:
+    """The continuous law, integrated without sampling."""
+
+    name: str = "continuous"
+
+
+@dataclass(frozen=True, slots=True)
+class Certified:
+    """Zero-order hold with certified thresholds (paper eq. (13); ``aniso``: per component)."""
+
+    aniso: bool = False
+    splits: int = 0
+
+    @property
+    def name(self) -> str:
+        return "etc-aniso" if self.aniso else "etc"
+
+
+@dataclass(frozen=True, slots=True)
+class FixedThreshold:
+    """Zero-order hold with one user-given threshold for every component and for time."""
+
+    delta: float
+    name: str = "fixed"
+
+
+Controller = Continuous | Certified | FixedThreshold
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Segment:
+    """One hold interval ``[t0, t1)`` (or the whole run for the continuous law)."""
+
+    t0: float
+    t1: float
+    x0: Array
+    u_hat: Array | None  # None for the continuous law
+    delta_x: Array | None
+    delta_t: float | None
+    tau: float | None
+    cause: str  # why it ended: "state", "time", "end" or "failure"
+    sols: tuple[Any, ...] = field(repr=False, default=())  # dense outputs covering [t0, t1]
+
+    def state(self, t: float) -> Array:
+        for s in self.sols:
+            if s.t_min - 1e-12 <= t <= s.t_max + 1e-12:
+                return np.asarray(s(t), dtype=float)
+        raise ValueError(f"t = {t} is outside the segment [{self.t0}, {self.t1}]")
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PhaseRun:
+    """A run of one phase: its segments and how it ended."""
+
+    law: PhaseLaw
+    controller: str
+    segments: tuple[Segment, ...]
+    ok: bool
+    message: str
+
+    @property
+    def triggers(self) -> Array:
+        """Trigger times ``t_i`` (the first is the phase start)."""
+        return np.array([s.t0 for s in self.segments if s.u_hat is not None])
+
+    def state(self, t: float) -> Array:
+        for s in self.segments:
+            if s.t0 - 1e-12 <= t <= s.t1 + 1e-12:
+                return s.state(t)
+        raise ValueError(f"t = {t} is outside the run")
+
+    def grid(self, dt: float) -> tuple[Array, Array]:
+        """States on a dense grid of step at most ``dt``, including every segment's ends."""
+        ts: list[float] = []
+        for s in self.segments:
+            k = max(2, int(math.ceil((s.t1 - s.t0) / dt)) + 1)
+            ts.extend(np.linspace(s.t0, s.t1, k).tolist())
+        t = np.array(sorted(set(ts)))
+        return t, np.array([self.state(v) for v in t])
+
+
+def _rhs_hold(law: PhaseLaw, noise: Noise, u_hat: Array):  # noqa: ANN202 - a closure for solve_ivp
+    plant = law.plant
+
+    def rhs(t: float, x: Array) -> Array:
+        return plant.f(x) + plant.g(x) @ u_hat + noise(t, x)
+
+    return rhs
+
+
+def _events(x_i: Array, delta: Array) -> list[Any]:
+    evs = []
+    for j in range(x_i.size):
+        for sign in (1.0, -1.0):
+            def ev(t: float, x: Array, j: int = j, sign: float = sign) -> float:
+                return float(delta[j] - sign * (x[j] - x_i[j]))
+            ev.terminal = True  # type: ignore[attr-defined]
+            ev.direction = -1  # type: ignore[attr-defined]
+            evs.append(ev)
+    return evs
+
+
+def _spans(noise: Noise, t0: float, t1: float) -> list[tuple[float, float]]:
+    cuts = [t0, *noise.breakpoints(t0, t1).tolist(), t1]
+    return [(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+
+
+def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller: Controller,
+              delta_u: float, noise: Noise | None = None, rtol: float = 1e-9, atol: float = 1e-12,
+              max_triggers: int = 1_000_000) -> PhaseRun:
+    """Run ``law`` from ``(x0, t0)`` to ``t1`` under ``controller``.
+
+    A numerical failure or a state that leaves the funnel ends the run with ``ok=False`` and
+    a message saying where and why; it is never reported as a pass and never raises.
+    """
+    x = np.asarray(x0, dtype=float).copy()
+    w = noise if noise is not None else ZeroNoise(x.size)
+    segments: list[Segment] = []
+    if isinstance(controller, Continuous):
+        def rhs(t: float, z: Array) -> Array:
+            return law.plant.f(z) + law.plant.g(z) @ law._u(z, law.xi(z, t)) + w(t, z)
+
+        sols = []
+        for a, b in _spans(w, t0, t1):
+            sol = solve_ivp(rhs, (a, b), x, method="LSODA", rtol=rtol, atol=atol, dense_output=True)
+            if sol.status < 0 or not np.all(np.isfinite(sol.y)):
+                segments.append(Segment(t0, float(sol.t[-1]), np.asarray(x0, dtype=float), None, None, None, None,
+                                        "failure", tuple(sols + [sol.sol])))
+                return PhaseRun(law, controller.name, tuple(segments), False,
+                                f"the integrator failed at t = {sol.t[-1]:.6g}: {sol.message}")
+            sols.append(sol.sol)
+            x = sol.y[:, -1]
+        segments.append(Segment(t0, t1, np.asarray(x0, dtype=float), None, None, None, None, "end", tuple(sols)))
+        return PhaseRun(law, controller.name, tuple(segments), True, "reached the end of the phase")
+
+    t = t0
+    hint = None
+    while t < t1:
+        if len(segments) >= max_triggers:
+            return PhaseRun(law, controller.name, tuple(segments), False,
+                            f"more than {max_triggers} triggers before t = {t:.6g}")
+        try:
+            u_hat = law.u(x, t)
+        except OutsideFunnelError as e:
+            return PhaseRun(law, controller.name, tuple(segments), False, f"left the funnel at t = {t:.6g}: {e}")
+        tau = None
+        if isinstance(controller, Certified):
+            try:
+                cert = certify(law, x, t, delta_u=delta_u, aniso=controller.aniso, noise_bound=w.bound,
+                               splits=controller.splits, scale_hint=hint)
+            except CertificationError as e:
+                return PhaseRun(law, controller.name, tuple(segments), False, f"at t = {t:.6g}: {e}")
+            delta_x, delta_t, tau = cert.delta_x, cert.delta_t, cert.tau
+            hint = cert.delta_t
+        else:
+            delta_x, delta_t = np.full(x.size, controller.delta), controller.delta
+        end = min(t + delta_t, t1)
+        rhs = _rhs_hold(law, w, u_hat)
+        events = _events(x, delta_x)
+        sols: list[Any] = []
+        cause = "time" if end < t1 else "end"
+        z, tt = x, t
+        for a, b in _spans(w, t, end):
+            sol = solve_ivp(rhs, (a, b), z, method="RK45", rtol=rtol, atol=atol, dense_output=True, events=events)
+            if sol.status < 0 or not np.all(np.isfinite(sol.y)):
+                segments.append(Segment(t, float(sol.t[-1]), x, u_hat, delta_x, delta_t, tau, "failure",
+                                        tuple(sols + [sol.sol])))
+                return PhaseRun(law, controller.name, tuple(segments), False,
+                                f"the integrator failed at t = {sol.t[-1]:.6g}: {sol.message}")
+            sols.append(sol.sol)
+            z, tt = sol.y[:, -1], float(sol.t[-1])
+            if sol.status == 1:  # a state event
+                cause = "state"
+                break
+        segments.append(Segment(t, tt, x, u_hat, delta_x, delta_t, tau, cause, tuple(sols)))
+        x, t = np.asarray(z, dtype=float).copy(), tt
+        if cause == "end":
+            break
+    return PhaseRun(law, controller.name, tuple(segments), True, "reached the end of the phase")

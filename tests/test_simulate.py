@@ -1,0 +1,75 @@
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from stlverify import SingleIntegrator, SoftMin, StateSpace, parse
+from stlverify.control import PhaseLaw
+from stlverify.funnel import Funnel, FunnelChoices, design
+from stlverify.noise import PiecewiseConstant
+from stlverify.simulate import Certified, Continuous, FixedThreshold, run_phase
+
+
+def _line(gain=5.0):
+    sp = StateSpace.from_dims({"x": 1})
+    rho = SoftMin(parse("2*x - 1 >= 0", sp), 1.0)  # h = 2x - 1, unbounded above: fine for a short run
+    x0 = np.array([0.0])
+    d = design("F", 0.0, 5.0, start=0.0, rho0=float(rho.value(x0)), rho_opt=10.0, choices=FunnelChoices(rho_max=3.0))
+    return PhaseLaw(rho, d.funnel, SingleIntegrator(1), gain, 0.0), x0
+
+
+def test_trigger_time_equals_the_analytic_crossing():
+    law, x0 = _line(gain=5.0)
+    t0 = 1.0  # at t = 0 the auto funnel puts x0 at xi = -1/2, where u = 0
+    run = run_phase(law, x0, t0, 1.5, controller=FixedThreshold(0.05), delta_u=1.0)
+    first = run.segments[0]
+    u_hat = law.u(x0, t0)[0]
+    assert abs(u_hat) > 1.0  # so the state event comes before the time event
+    analytic = t0 + 0.05 / abs(u_hat)
+    assert first.cause == "state"
+    assert abs(first.t1 - analytic) <= 1e-9
+    assert abs(run.segments[1].x0[0] - x0[0] - np.sign(u_hat) * 0.05) <= 1e-12
+
+
+def test_certified_hold_keeps_u_within_delta_u_and_the_funnel():
+    sp = StateSpace.from_dims({"p": 2})
+    rho = SoftMin(parse("norm(p - [1, 2])^2 < 4 & p[0] - 0.5 >= 0", sp), 2.0)
+    x0 = np.array([-1.0, -0.5])
+    d = design("F", 0.0, 4.0, start=0.0, rho0=float(rho.value(x0)), rho_opt=0.95, choices=FunnelChoices())
+    law = PhaseLaw(rho, d.funnel, SingleIntegrator(2), 3.0, 0.0)
+    noise = PiecewiseConstant.seeded(2, 0.05, hold=0.3, horizon=4.0, seed=1)
+    for aniso in (False, True):
+        run = run_phase(law, x0, 0.0, 3.0, controller=Certified(aniso=aniso), delta_u=0.5, noise=noise)
+        assert run.ok, run.message
+        worst, margin = 0.0, np.inf
+        for s in run.segments:
+            ts = np.linspace(s.t0, s.t1, 25)
+            xs = np.array([s.state(t) for t in ts])
+            worst = max(worst, float(np.abs(law.u_many(xs, ts) - s.u_hat).max()))
+            margin = min(margin, float(law.funnel.margin(rho.value(xs), ts).min()))
+            gaps = np.diff([seg.t0 for seg in run.segments])
+        assert worst <= 0.5
+        assert margin > 0
+        taus = np.array([s.tau for s in run.segments[:-1]])
+        assert np.all(gaps >= taus - 1e-12)  # observed inter-event times respect the Zeno bound
+
+
+def test_continuous_run_matches_an_independent_integration_of_rho():
+    law, x0 = _line(gain=2.0)
+    run = run_phase(law, x0, 0.0, 4.0, controller=Continuous(), delta_u=1.0, rtol=1e-11, atol=1e-13)
+    assert run.ok
+    f = law.funnel
+
+    # for h = 2x - 1 and g = 1: rho' = 2 x' = -4 k eps((rho - rho_max) / gamma(t))
+    def rho_dot(t, r):
+        return [-4.0 * law.gain * float(Funnel.eps((r[0] - f.rho_max) / f.gamma(t)))]
+
+    ref = solve_ivp(rho_dot, (0.0, 4.0), [float(law.rho.value(x0))], method="DOP853", rtol=1e-12, atol=1e-14,
+                    dense_output=True)
+    for t in np.linspace(0, 4, 41):
+        assert abs(float(law.rho.value(run.state(t))) - ref.sol(t)[0]) <= 1e-7
+
+
+def test_a_run_that_leaves_the_funnel_is_reported_not_raised():
+    law, x0 = _line(gain=0.01)  # far too weak to follow the funnel
+    run = run_phase(law, x0, 0.0, 5.0, controller=FixedThreshold(0.5), delta_u=1.0)
+    assert not run.ok and run.message.startswith("left the funnel at t = ")
