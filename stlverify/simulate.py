@@ -30,7 +30,7 @@ from .certify import CertificationError, certify
 from .control import OutsideFunnelError, PhaseLaw
 from .noise import Noise, ZeroNoise
 
-__all__ = ["Continuous", "Certified", "FixedThreshold", "Segment", "PhaseRun", "run_phase"]
+__all__ = ["Continuous", "Certified", "FixedThreshold", "Segment", "PhaseRun", "TaskRun", "run_phase", "run_task"]
 
 Array = NDArray[np.float64]
 
@@ -215,3 +215,50 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
         if cause == "end":
             break
     return PhaseRun(law, controller.name, tuple(segments), True, "reached the end of the phase")
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class TaskRun:
+    """The hybrid strategy over all phases of a task (paper section IV)."""
+
+    phases: tuple[PhaseRun, ...]
+    ok: bool
+    message: str
+
+    @property
+    def triggers(self) -> Array:
+        return np.concatenate([p.triggers for p in self.phases]) if self.phases else np.zeros(0)
+
+    def state(self, t: float) -> Array:
+        for p in reversed(self.phases):
+            if p.segments and p.segments[0].t0 - 1e-12 <= t:
+                return p.state(t)
+        raise ValueError(f"t = {t} is before the run")
+
+
+def run_task(assessment: Any, *, controller: Controller, noise: Noise | None = None,
+             rtol: float = 1e-9, atol: float = 1e-12) -> TaskRun:
+    """Run every phase of the assessed spec in turn; each funnel is designed at its switch.
+
+    Phase k runs from its start to its end (``t_star`` for F, ``b`` for G, as
+    :func:`stlverify.assess.assess` reports), its funnel designed from the state reached at
+    the switch (time origin shifted to the switch).
+    """
+    from .control import phase_law
+    from .errors import StlVerifyError
+
+    spec = assessment.spec
+    x = spec.x0.copy()
+    runs: list[PhaseRun] = []
+    for rep in assessment.phases:
+        try:
+            law = phase_law(assessment, rep.index, x)
+        except StlVerifyError as e:
+            return TaskRun(tuple(runs), False, f"phase {rep.index} cannot be designed at t = {rep.start:g}: {e}")
+        run = run_phase(law, x, rep.start, rep.end, controller=controller, delta_u=spec.controller.delta_u,
+                        noise=noise, rtol=rtol, atol=atol)
+        runs.append(run)
+        if not run.ok:
+            return TaskRun(tuple(runs), False, f"phase {rep.index}: {run.message}")
+        x = run.state(rep.end)
+    return TaskRun(tuple(runs), True, "every phase reached its end")

@@ -73,3 +73,39 @@ def test_a_run_that_leaves_the_funnel_is_reported_not_raised():
     law, x0 = _line(gain=0.01)  # far too weak to follow the funnel
     run = run_phase(law, x0, 0.0, 5.0, controller=FixedThreshold(0.5), delta_u=1.0)
     assert not run.ok and run.message.startswith("left the funnel at t = ")
+
+
+TWO_PHASES = """
+[[system.plant]]
+model = "single_integrator"
+components = { p = 2 }
+
+[task]
+formula = "F[0,4] norm(p - [2, 0])^2 < 1 & G[5,8] norm(p - [0, 2])^2 < 1"
+eta = 2.0
+
+[controller]
+gain = 3.0
+delta_u = 0.5
+
+[initial]
+p = [0.0, 0.0]
+"""
+
+
+@pytest.mark.parametrize("controller", [Continuous(), Certified(aniso=True)], ids=["continuous", "etc-aniso"])
+def test_hybrid_run_satisfies_a_two_phase_task(controller):
+    from stlverify import assess, loads_spec, robustness
+    from stlverify.semantics import Signal
+    from stlverify.simulate import run_task
+
+    a = assess(loads_spec(TWO_PHASES))
+    run = run_task(a, controller=controller)
+    assert run.ok, run.message
+    ts = np.linspace(0.0, 8.0, 801)
+    xs = np.array([run.state(t) for t in ts])
+    rob = robustness(a.spec.formula, Signal(ts, xs))[0]
+    assert rob > 0  # theta satisfied, judged by the exact monitor on the run
+    # phase 1 (F[0,4], auto t* = 3.2) ends at 3.2; phase 2's funnel starts there, with
+    # t* = a = 5 in absolute time, i.e. 1.8 after the switch
+    assert run.phases[1].law.start == pytest.approx(3.2) and run.phases[1].law.funnel.t_star == pytest.approx(1.8)
