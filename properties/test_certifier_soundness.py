@@ -31,7 +31,7 @@ TIERS = {"iso": dict(aniso=False), "aniso": dict(aniso=True),
 
 
 @pytest.mark.parametrize("tier", sorted(TIERS))
-@settings(suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])  # examples: the profile
+@settings(suppress_health_check=[HealthCheck.too_slow])  # examples: the profile
 @given(case=law_cases())
 def test_certified_threshold_is_sound(case, tier):
     r = certificate_holds(case, **TIERS[tier])

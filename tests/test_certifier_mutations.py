@@ -43,7 +43,7 @@ def test_soundness_property_kills_the_mutant(name, engine, monkeypatch):
 
     # no shrinking: a failure is all this needs to show
     @settings(max_examples=150, derandomize=True, database=None, deadline=None, phases=[Phase.generate],
-              suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+              suppress_health_check=[HealthCheck.too_slow])
     @given(case=law_cases())
     def prop(case):
         r = certificate_holds(case, aniso=False, engine=engine)

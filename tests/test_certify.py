@@ -22,7 +22,7 @@ def _mp_contains(iv_lo, iv_hi, value):
     return mpmath.mpf(float(iv_lo)) <= value <= mpmath.mpf(float(iv_hi))
 
 
-@settings(max_examples=40, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@settings(max_examples=40, suppress_health_check=[HealthCheck.too_slow])
 @given(case=law_cases(), width=st.sampled_from([1e-12, 1e-6, 1e-3]), data=st.data(),
        tier=st.sampled_from([dict(engine="kernel"), dict(engine="numpy"), dict(engine="numpy", tangent=True)]))
 def test_enclosures_contain_the_mpmath_values(case, width, tier, data):
@@ -56,7 +56,7 @@ def test_enclosures_contain_the_mpmath_values(case, width, tier, data):
                     assert _mp_contains(enc.jacobian.lo[k, j], enc.jacobian.hi[k, j], dj), (k, j, dj)
 
 
-@settings(max_examples=60, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@settings(max_examples=60, suppress_health_check=[HealthCheck.too_slow])
 @given(case=law_cases(), width=st.sampled_from([1e-9, 1e-4, 1e-2]))
 def test_compiled_kernel_agrees_with_the_numpy_reference(case, width):
     law = case.law
