@@ -13,7 +13,8 @@ Controllers (the rule and where ``delta`` comes from):
 * :class:`Continuous`: ``u(x, t)`` inside the right-hand side, no sampling;
 * :class:`Certified`: the paper's rule with ``delta_i`` from :func:`stlverify.certify.certify`
   at every trigger (``aniso=True``: per-component thresholds);
-* :class:`FixedThreshold`: a user-given ``delta`` (uncertified).
+* :class:`FixedThreshold`: a user-given ``delta`` (uncertified);
+* :class:`Sampled`: certified ``delta_i`` checked only at 100 Hz, as in the paper's experiment.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from .certify import CertificationError, certify
 from .control import OutsideFunnelError, PhaseLaw
 from .noise import Noise, ZeroNoise
 
-__all__ = ["Continuous", "Certified", "FixedThreshold", "Segment", "PhaseRun", "TaskRun", "run_phase", "run_task"]
+__all__ = ["Continuous", "Certified", "FixedThreshold", "Sampled", "Segment", "PhaseRun", "TaskRun", "run_phase", "run_task"]
 
 Array = NDArray[np.float64]
 
@@ -62,7 +63,17 @@ class FixedThreshold:
     name: str = "fixed"
 
 
-Controller = Continuous | Certified | FixedThreshold
+@dataclass(frozen=True, slots=True)
+class Sampled:
+    """The paper's experiment: certified ``delta_i``, but the rule checked only every ``period``
+    seconds (100 Hz), so the state may overshoot its threshold between checks."""
+
+    period: float = 0.01
+    aniso: bool = False
+    name: str = "sampled"
+
+
+Controller = Continuous | Certified | FixedThreshold | Sampled
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -182,18 +193,28 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
         except OutsideFunnelError as e:
             return PhaseRun(law, controller.name, tuple(segments), False, f"left the funnel at t = {t:.6g}: {e}")
         tau = None
-        if isinstance(controller, Certified):
+        if isinstance(controller, (Certified, Sampled)):
             try:
                 cert = certify(law, x, t, delta_u=delta_u, aniso=controller.aniso, noise_bound=w.bound,
-                               splits=controller.splits, scale_hint=hint)
+                               splits=getattr(controller, "splits", 0), scale_hint=hint)
             except CertificationError as e:
                 return PhaseRun(law, controller.name, tuple(segments), False, f"at t = {t:.6g}: {e}")
             delta_x, delta_t, tau = cert.delta_x, cert.delta_t, cert.tau
             hint = cert.delta_t
         else:
             delta_x, delta_t = np.full(x.size, controller.delta), controller.delta
-        end = min(t + delta_t, t1)
         rhs = _rhs_hold(law, w, u_hat)
+        if isinstance(controller, Sampled):
+            seg = _sampled_hold(rhs, w, x, t, t1, u_hat, delta_x, delta_t, tau, controller.period, rtol, atol)
+            segments.append(seg)
+            if seg.cause == "failure":
+                return PhaseRun(law, controller.name, tuple(segments), False,
+                                f"the integrator failed at t = {seg.t1:.6g}")
+            x, t = seg.state(seg.t1), seg.t1
+            if seg.cause == "end":
+                break
+            continue
+        end = min(t + delta_t, t1)
         events = _events(x, delta_x)
         sols: list[Any] = []
         cause = "time" if end < t1 else "end"
@@ -215,6 +236,30 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
         if cause == "end":
             break
     return PhaseRun(law, controller.name, tuple(segments), True, "reached the end of the phase")
+
+
+def _sampled_hold(rhs: Any, w: Noise, x_i: Array, t_i: float, t1: float, u_hat: Array, delta_x: Array,
+                  delta_t: float, tau: float | None, period: float, rtol: float, atol: float) -> Segment:
+    """Hold ``u_hat`` and check the rule only at the sample times ``t_i + k period``."""
+    sols: list[Any] = []
+    z, t = x_i, t_i
+    k = 0
+    while True:
+        k += 1
+        nxt = min(t_i + k * period, t1)
+        for a, b in _spans(w, t, nxt):
+            sol = solve_ivp(rhs, (a, b), z, method="RK45", rtol=rtol, atol=atol, dense_output=True)
+            if sol.status < 0 or not np.all(np.isfinite(sol.y)):
+                return Segment(t_i, float(sol.t[-1]), x_i, u_hat, delta_x, delta_t, tau, "failure", tuple(sols))
+            sols.append(sol.sol)
+            z = sol.y[:, -1]
+        t = nxt
+        if t >= t1:
+            return Segment(t_i, t, x_i, u_hat, delta_x, delta_t, tau, "end", tuple(sols))
+        if np.any(np.abs(z - x_i) > delta_x):
+            return Segment(t_i, t, x_i, u_hat, delta_x, delta_t, tau, "state", tuple(sols))
+        if t - t_i > delta_t:
+            return Segment(t_i, t, x_i, u_hat, delta_x, delta_t, tau, "time", tuple(sols))
 
 
 @dataclass(frozen=True, slots=True, eq=False)

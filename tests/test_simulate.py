@@ -109,3 +109,20 @@ def test_hybrid_run_satisfies_a_two_phase_task(controller):
     # phase 1 (F[0,4], auto t* = 3.2) ends at 3.2; phase 2's funnel starts there, with
     # t* = a = 5 in absolute time, i.e. 1.8 after the switch
     assert run.phases[1].law.start == pytest.approx(3.2) and run.phases[1].law.funnel.t_star == pytest.approx(1.8)
+
+
+def test_sampled_rule_triggers_only_on_the_100_hz_grid_and_may_overshoot():
+    from stlverify.simulate import Sampled
+
+    law, x0 = _line(gain=5.0)
+    run = run_phase(law, x0, 1.0, 1.5, controller=Sampled(period=0.01), delta_u=1.0)
+    assert run.ok, run.message
+    t_i = run.triggers
+    assert np.allclose(np.round((t_i - 1.0) / 0.01), (t_i - 1.0) / 0.01, atol=1e-9)  # multiples of the period
+    # a state trigger is seen only at a sample, after the state has left its region: the
+    # exact rule (event location) triggers at the crossing itself, never later
+    over = [np.abs(s.state(s.t1) - s.x0).max() - s.delta_x.max() for s in run.segments if s.cause == "state"]
+    assert over and min(over) > 0
+    exact = run_phase(law, x0, 1.0, 1.5, controller=Certified(), delta_u=1.0)
+    assert exact.segments[0].t1 <= run.segments[0].t1
+    assert np.abs(exact.segments[0].state(exact.segments[0].t1) - x0).max() <= exact.segments[0].delta_x.max() + 1e-12
