@@ -46,7 +46,7 @@ from .predicates import Affine
 from .semantics import SoftMin
 
 __all__ = ["CertificationError", "LawEnclosure", "Certificate", "Verdict", "enclose_law", "certify", "verify",
-           "parse_certificate", "speed_bound", "CERT_SCHEMA"]
+           "parse_certificate", "speed_bound", "zeno_bound", "CERT_SCHEMA"]
 
 Array = NDArray[np.float64]
 CERT_SCHEMA = 1
@@ -509,6 +509,17 @@ def _region_g(law: PhaseLaw, region: Interval, t: float, engine: str) -> Interva
     return None if isinstance(enc, str) else enc.g
 
 
+def zeno_bound(delta_x: Array, delta_t: float, speed: Array) -> float:
+    """``tau_i = min(delta_t, min_j delta_j / v_j)``, rounded down: no trigger comes sooner.
+
+    With one threshold ``delta`` for all components this is the paper's Lemma 2 bound
+    ``delta min(1, 1 / v)`` with ``v = max_j v_j``.
+    """
+    with np.errstate(divide="ignore", over="ignore"):
+        per_comp = np.where(speed > 0, delta_x / np.maximum(speed, 1e-300), np.inf)
+    return math.nextafter(float(min(delta_t, float(per_comp.min()))), 0.0)
+
+
 def _box(x: Array, d: Array) -> Interval:
     return Interval.around(x, d)
 
@@ -625,9 +636,7 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     box = _box(xa, d_box[:n])
     region = _box(xa, thresholds[:n])
     speed = speed_bound(law, region, u_hat, noise_bound, g_box=_region_g(law, region, float(t), engine))
-    with np.errstate(divide="ignore", over="ignore"):
-        per_comp = np.where(speed > 0, thresholds[:n] / np.maximum(speed, 1e-300), np.inf)
-    tau = math.nextafter(float(min(thresholds[n], per_comp.min())), 0.0)  # a lower bound: round down
+    tau = zeno_bound(thresholds[:n], float(thresholds[n]), speed)
     lz = float(Interval(mag, mag).sum(axis=1).hi.max())
     method = ("aniso" if aniso else "iso") + "-interval" + (f"-split{splits}" if splits else "") \
         + ("-tangent" if tangent else "")
@@ -737,8 +746,7 @@ def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: 
     g_fast = _region_g(law, region, t, "auto")
     if g_fast is not None:
         speed = np.minimum(speed, speed_bound(law, region, u_hat, cert["noise_bound"], g_box=g_fast))
-    with np.errstate(divide="ignore", over="ignore"):
-        tau = min(dt, float(np.where(speed > 0, dx / np.maximum(speed, 1e-300), np.inf).min()))
+    tau = zeno_bound(dx, dt, speed)
     if cert["tau"] > tau:
         reasons.append(f"claimed tau = {cert['tau']:.6g} exceeds the recomputed Zeno bound {tau:.6g}")
     return Verdict(not reasons, tuple(reasons))

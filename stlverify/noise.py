@@ -37,7 +37,7 @@ class Noise:
     n: int
 
     def __call__(self, t: float, x: Array) -> Array:
-        raise NotImplementedError  # pragma: no cover
+        raise NotImplementedError  # pragma: no cover - abstract: every noise model defines it
 
     def breakpoints(self, t0: float, t1: float) -> Array:
         """Times in ``(t0, t1)`` where ``w`` jumps."""

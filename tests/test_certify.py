@@ -223,3 +223,12 @@ def test_verify_cert_never_crashes_on_corrupted_fields(valid_cert, key, value, t
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         code = main(["verify-cert", str(f), "--spec", str(PAPER)])
     assert code in (0, 1, 2)
+
+
+def test_zeno_bound_is_the_papers_lemma_2_form_for_one_threshold():
+    from stlverify.certify import zeno_bound
+
+    speed = np.array([0.5, 4.0, 2.0])
+    tau = zeno_bound(np.full(3, 0.1), 0.1, speed)
+    assert tau <= 0.1 * min(1.0, 1.0 / speed.max()) and tau == pytest.approx(0.025, rel=1e-15)
+    assert zeno_bound(np.full(3, 0.1), 0.1, np.zeros(3)) <= 0.1  # no motion: the time rule binds
