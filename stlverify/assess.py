@@ -10,6 +10,7 @@ the rho_opt of their smooth equivalent is reported beside the one as written.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -18,25 +19,61 @@ import numpy as np
 
 from .convex import rho_opt, superlevel_bounds
 from .errors import AssumptionError
-from .formula import And, Formula
+from .formula import And, Formula, Not, Or, Temporal, Until
 from .funnel import Design, design
 from .plants import check_assumption1
+from .predicates import Band, Predicate
 from .semantics import SoftMin, leaves
 from .spec import Spec
 from .task import Phase
 
-__all__ = ["Assessment", "PhaseReport", "assess", "control_psi"]
+__all__ = ["Assessment", "PhaseReport", "assess", "control_psi", "control_formula"]
 
 
-def smooth_equivalent(psi: Formula) -> Formula:
-    """psi with every non-C^1 predicate replaced by its smooth equivalent."""
-    parts = tuple(p.smooth_equivalent() for p in leaves(psi))
-    return parts[0] if len(parts) == 1 else And(parts)
+def smooth_equivalent(psi: Formula, *, bands_only: bool = False) -> Formula:
+    """psi with every non-C^1 predicate replaced by its smooth equivalent.
+
+    ``bands_only``: replace only the bands, by their two half-planes.  That keeps the exact
+    robustness (``r - |a| = min(r - a, r + a)``) and moves only the smooth one; balls keep
+    their norm (their one kink is at the centre).
+    """
+    parts: list[Formula] = []
+    for p in leaves(psi):
+        q = p.smooth_equivalent() if (not bands_only or isinstance(p, Band)) else p
+        parts.extend(q.args if isinstance(q, And) else (q,))
+    return parts[0] if len(parts) == 1 else And(tuple(parts))
+
+
+def control_formula(formula: Formula, mode: str) -> Formula:
+    """The task formula with every predicate replaced as :func:`control_psi` replaces it, so
+    its smooth robustness is the one the funnels bound (conjunctions stay flat, because the
+    soft-min of a nested conjunction differs from the flat one)."""
+    if mode == "as_written":
+        return formula
+
+    def walk(f: Formula) -> Formula:
+        if isinstance(f, Predicate):
+            return f.smooth_equivalent() if (mode == "smooth_equivalent" or isinstance(f, Band)) else f
+        if isinstance(f, (And, Or)):
+            parts: list[Formula] = []
+            for a in f.args:
+                b = walk(a)
+                parts.extend(b.args if isinstance(b, type(f)) else (b,))
+            return type(f)(tuple(parts))
+        if isinstance(f, (Not, Temporal)):
+            return dataclasses.replace(f, child=walk(f.child))
+        if isinstance(f, Until):
+            return dataclasses.replace(f, left=walk(f.left), right=walk(f.right))
+        return f
+
+    return walk(formula)
 
 
 def control_psi(phase: Phase, mode: str) -> Formula:
-    """The psi the controller uses: as written, or its smooth equivalent."""
-    return smooth_equivalent(phase.psi) if mode == "smooth_equivalent" else phase.psi
+    """The psi the controller uses: as written, bands split, or its smooth equivalent."""
+    if mode == "as_written":
+        return phase.psi
+    return smooth_equivalent(phase.psi, bands_only=(mode == "split_bands"))
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -54,6 +91,7 @@ class PhaseReport:
     box: tuple[np.ndarray, np.ndarray]
     rho0: float | None
     design: Design
+    rho_opt_written: float = math.nan  # rho_opt of psi as written (equal to rho_opt unless replaced)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -98,6 +136,7 @@ def _phase_json(p: PhaseReport) -> dict[str, Any]:
         "argmax": p.argmax.tolist(),
         "not_C1": list(p.nonsmooth),
         "rho_opt_smooth_equivalent": p.rho_opt_smooth,
+        "rho_opt_as_written": p.rho_opt_written,
         "superlevel_box": {"lower": p.box[0].tolist(), "upper": p.box[1].tolist()},
         "rho_x0": p.rho0,
         "funnel": None if f is None else {
@@ -138,12 +177,13 @@ def assess(spec: Spec) -> Assessment:
                                   "(Assumption 4.2): add predicates that confine these components")
         nonsmooth = tuple(f"{p}: not C^1 {p.nonsmooth}" for p in leaves(psi) if p.nonsmooth)
         rho_s = rho_opt(SoftMin(smooth_equivalent(psi), spec.eta)).value if nonsmooth else None
+        rho_w = opt.value if psi is phase.psi else rho_opt(SoftMin(phase.psi, spec.eta)).value
         a, b = phase.window(previous_t_star)
         rho0 = float(rho.value(spec.x0)) if k == 1 else None
         d = design(phase.op, a, b, start=start, rho0=rho0, rho_opt=opt.value, choices=choices, where=where)
         t_star_abs = d.t_star
         end = t_star_abs if phase.op == "F" else b
         reports.append(PhaseReport(k, phase, psi, (a, b), start, end, opt.value, opt.argmax, nonsmooth, rho_s,
-                                   box, rho0, d))
+                                   box, rho0, d, rho_w))
         previous_t_star, start = t_star_abs, end
     return Assessment(spec, lam, tuple(reports))

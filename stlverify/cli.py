@@ -10,6 +10,7 @@ import argparse
 import json
 import math
 import sys
+import time
 from typing import Any, Sequence
 
 import numpy as np
@@ -74,8 +75,9 @@ def _render_spec(a: Assessment) -> str:
         lines.append(f"phase {p.index}  {p.phase.op}{p.phase.bounds}  window [{_fmt(p.window[0])}, {_fmt(p.window[1])}], "
                      f"runs from t = {_fmt(p.start)} to {_fmt(p.end)}")
         lines.append(f"  psi      {p.psi}")
-        lines.append(f"  rho_opt  {p.rho_opt:.6g}" + ("" if p.rho_opt_smooth is None else
-                     f"   (smooth equivalent: {p.rho_opt_smooth:.6g})"))
+        notes = ([] if p.psi is p.phase.psi else [f"as written: {p.rho_opt_written:.6g}"]) + \
+            ([] if p.rho_opt_smooth is None else [f"smooth equivalent: {p.rho_opt_smooth:.6g}"])
+        lines.append(f"  rho_opt  {p.rho_opt:.6g}" + (f"   ({'; '.join(notes)})" if notes else ""))
         for w in p.nonsmooth:
             lines.append(f"  not C^1  {w}")
         f = p.design.funnel
@@ -243,6 +245,91 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     return 0 if verdict.holds else 1
 
 
+class _Progress:
+    """A one-line progress report on stderr for long runs (only on a terminal)."""
+
+    def __init__(self, ends: dict[int, float], enabled: bool) -> None:
+        self.ends, self.enabled, self.last = ends, enabled, 0.0
+        self.started = time.perf_counter()
+
+    def __call__(self, phase: int, t: float, triggers: int) -> None:
+        now = time.perf_counter()
+        if not self.enabled or now - self.last < 0.25 or now - self.started < 1.0:
+            return
+        self.last = now
+        end = self.ends.get(phase, t)
+        print(f"\r  phase {phase}: t = {t:8.3f} / {end:g} s, {triggers} triggers, {now - self.started:5.1f} s",
+              end="", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.enabled and time.perf_counter() - self.started >= 1.0:
+            print(file=sys.stderr)
+
+
+def _render_simulation(s: dict[str, Any], source: str) -> str:
+    rob = s["robustness"]
+    t0, t1 = s["horizon"]
+    lines = [f"simulate {source}  controller {s['controller']}  horizon [{t0:g}, {t1:g}] s",
+             f"  run        {'completed' if s['ok'] else 'FAILED'}: {s['message']}",
+             f"  theta      {'satisfied' if s['satisfied'] else 'NOT satisfied'}: rho^theta(x, 0) = {rob['exact']:.6g} exact, "
+             f"{rob['smooth']:.6g} smooth",
+             f"             min r_k = {s['r_min']:g} <= rho <= min rho_max,k = {s['rho_max_min']:g}: "
+             f"{'yes' if s['robustness_within_funnel_bounds'] else 'no'}"]
+    for p in s["phases"]:
+        extra = ""
+        if p["triggers"]:
+            extra = f", {p['triggers']} triggers"
+            if p["min_inter_event"] is not None:
+                extra += f", min inter-event {p['min_inter_event']:.3g} s"
+            if p["min_tau"] is not None:
+                extra += f" (tau >= {p['min_tau']:.3g} s: {'holds' if p['inter_event_at_least_tau'] else 'VIOLATED'})"
+        lines.append(f"  phase {p['index']}    [{p['start']:g}, {p['end']:g}] s: funnel margin >= {p['funnel_margin']:.4g} "
+                     f"(at t = {p['funnel_margin_time']:.4g}), ||u - u_hat|| <= {_fmt(p['max_deviation'], 4)}{extra}"
+                     + ("" if p["ok"] else f"  FAILED: {p['message']}"))
+    dev_ok = "within" if s["deviation_within_delta_u"] else "EXCEEDS"
+    lines.append(f"  deviation  max ||u - u_hat||_inf = {_fmt(s['max_deviation'], 5)} ({dev_ok} delta_u = {s['delta_u']:g})")
+    if s["reduction_percent"] is not None:
+        lines.append(f"  updates    {s['triggers']} triggers against {s['samples_100hz']} samples at 100 Hz: "
+                     f"{s['reduction_percent']:.1f} % fewer")
+    else:
+        lines.append(f"  updates    continuous law (no sampling); 100 Hz would take {s['samples_100hz']} samples")
+    lines.append(f"  time       {s['seconds']:.2f} s wall (integration and certification)")
+    return "\n".join(lines)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .simulate import controller_named, simulate
+    from .trace import summary
+
+    spec = load_spec(args.spec)
+    controller = controller_named(args.controller, threshold=args.threshold)
+    if not (math.isfinite(args.dt) and args.dt > 0):
+        raise StlVerifyError(f"--dt {args.dt}: expected a grid step > 0 in seconds")
+    a = assess(spec)
+    progress = _Progress({p.index: p.end for p in a.phases}, sys.stderr.isatty() and not args.quiet)
+    try:
+        tr = simulate(spec, controller, dt=args.dt, progress=progress)
+    finally:
+        progress.close()
+    s = summary(tr, spec)
+    s["spec"] = spec.source
+    if args.json:
+        try:
+            _atomic_write(args.json, json.dumps(_jsonable(s), indent=2) + "\n")
+        except OSError as e:
+            raise StlVerifyError(f"--json {args.json}: cannot write the summary ({e})") from None
+    if args.plot:
+        from .plots import plot_trace
+
+        s["plots"] = [str(p) for p in plot_trace(tr, spec, args.plot)]
+    print(_render_simulation(s, spec.source))
+    if args.plot:
+        print("  plots      " + ", ".join(s["plots"]))
+    if args.json:
+        print(f"  json       {args.json}")
+    return 0 if s["ok"] and s["satisfied"] else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="stlverify", description="Verify event-triggered STL controllers.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -273,6 +360,19 @@ def build_parser() -> argparse.ArgumentParser:
     vp.add_argument("--spec", required=True, help="the spec it was made for")
     vp.add_argument("--json", action="store_true")
     vp.set_defaults(run=_cmd_verify)
+    from .simulate import CONTROLLERS
+
+    sm = sub.add_parser("simulate", help="run the closed loop and judge it (exit 0: completed and theta satisfied)")
+    sm.add_argument("spec", help="spec file (TOML)")
+    sm.add_argument("--controller", default="etc-aniso", choices=CONTROLLERS,
+                    help="continuous law, certified trigger (etc: the paper's single threshold; etc-aniso: per "
+                         "component), a fixed uncertified threshold, or the paper's 100 Hz check (default etc-aniso)")
+    sm.add_argument("--threshold", type=float, help="the threshold of --controller fixed")
+    sm.add_argument("--dt", type=float, default=0.005, help="step of the dense grid the trace is judged on (s)")
+    sm.add_argument("--plot", metavar="DIR", help="write trajectories, funnels, inputs and inter-event PNGs here")
+    sm.add_argument("--json", metavar="OUT", help="write the summary as JSON here")
+    sm.add_argument("--quiet", action="store_true", help="no progress line")
+    sm.set_defaults(run=_cmd_simulate)
     return p
 
 

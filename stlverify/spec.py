@@ -27,7 +27,7 @@ from .task import Task, classify
 __all__ = ["Spec", "ControllerSpec", "NoiseSpec", "load_spec", "loads_spec"]
 
 NOISE_KINDS = ("zero", "piecewise_constant", "sinusoids", "worst_case")
-PREDICATE_MODES = ("as_written", "smooth_equivalent")
+PREDICATE_MODES = ("as_written", "split_bands", "smooth_equivalent")
 
 
 @dataclass(frozen=True, slots=True)

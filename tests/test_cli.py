@@ -21,10 +21,13 @@ def _json(capsys, argv):
 def test_spec_json_reports_rho_opt_of_the_printed_formulas(capsys):
     out = _json(capsys, ["spec", str(PAPER), "--json"])
     p1, p2 = out["phases"]
-    assert p1["rho_opt"] == pytest.approx(2.0614, abs=1e-4)   # paper: 1.86 (see README)
-    assert p2["rho_opt"] == pytest.approx(3.8947, abs=1e-4)   # paper: 3.89
+    assert p1["rho_opt_as_written"] == pytest.approx(2.0614, abs=1e-4)   # paper: 1.86 (see README)
+    assert p2["rho_opt_as_written"] == pytest.approx(3.8947, abs=1e-4)   # paper: 3.89
+    # the example's controller splits the bands (predicates = "split_bands")
+    assert p1["rho_opt"] == pytest.approx(1.9140, abs=1e-4)
+    assert p2["rho_opt"] == pytest.approx(3.2049, abs=1e-4)
     assert out["assumptions"]["predicates_C1"]["holds"] is False
-    assert len(out["assumptions"]["predicates_C1"]["not_C1"]) == 13
+    assert len(out["assumptions"]["predicates_C1"]["not_C1"]) == 7  # the balls' centres; the bands are split
     assert p1["rho_opt_smooth_equivalent"] == pytest.approx(3.2082, abs=1e-4)
     assert p1["funnel"]["rho_max"] == 1.8 and p1["funnel"]["r"] == 0.5 and p1["funnel"]["t_star"] == 40
     assert p2["funnel"] is None and p2["start"] == 40 and p2["end"] == 77.25
@@ -49,8 +52,8 @@ def test_paper_rho_opt_with_bands_split_as_design_md_suggests():
 def test_spec_text_report_names_assumptions_and_phases(capsys):
     assert main(["spec", str(PAPER)]) == 0
     out = capsys.readouterr().out
-    for needle in ["assumptions", "lambda_min(g g^T) = 0.0002667", "rho_opt  2.06136   (smooth equivalent: 3.20824)",
-                   "13 predicate(s) are not C^1", "phase 2  F[50,100]", "funnel   rho_max 1.8  r 0.5"]:
+    for needle in ["assumptions", "lambda_min(g g^T) = 0.0002667", "rho_opt  1.91396   (as written: 2.06136; smooth equivalent: 3.20824)",
+                   "7 predicate(s) are not C^1", "phase 2  F[50,100]", "funnel   rho_max 1.8  r 0.5"]:
         assert needle in out
 
 
@@ -108,7 +111,7 @@ def test_console_script_runs_the_main_job():
     proc = subprocess.run([sys.executable, "-m", "stlverify", "spec", str(PAPER), "--json"],
                           capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
-    assert math.isclose(json.loads(proc.stdout)["phases"][1]["rho_opt"], 3.8947, abs_tol=1e-4)
+    assert math.isclose(json.loads(proc.stdout)["phases"][1]["rho_opt_as_written"], 3.8947, abs_tol=1e-4)
 
 
 def test_monitor_json_reports_infinite_robustness_explicitly(tmp_path, capsys):
