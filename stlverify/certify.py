@@ -578,10 +578,11 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
         # weights: how fast each component moves, over a box of the isotropic scale
         wbox = _box(xa, np.full(n, s0))
         w = speed_bound(law, wbox, u_hat, noise_bound, g_box=_region_g(law, wbox, float(t), engine))
-        w = np.maximum(w, 1e-6 * max(float(w.max()), 1e-300))
-        w = w / w.max()
-        weights = np.append(w, 1.0)
-        # with d_j = c w_j / v-scale, row k needs c * sum_j M_kj w_j <= delta_u; start at the point value
+        # d_j = c v_j and d_t = c make every component reach its threshold at the same time c
+        # (time moves at speed 1); the floor keeps a still component's threshold positive
+        w = np.append(np.maximum(w, 1e-6 * max(float(w.max()), 1.0)), 1.0)
+        weights = w / w.max()
+        # with d_j = c w_j, row k needs c * sum_j M_kj w_j <= delta_u; start at the point value
         c0 = delta_u / max(float((np.abs(j0) * weights).sum(axis=1).max()), 1e-300)
     else:
         weights = np.ones(n + 1)
