@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -31,7 +31,8 @@ from .certify import CertificationError, certify
 from .control import OutsideFunnelError, PhaseLaw
 from .noise import Noise, ZeroNoise
 
-__all__ = ["Continuous", "Certified", "FixedThreshold", "Sampled", "Segment", "PhaseRun", "TaskRun", "run_phase", "run_task"]
+__all__ = ["Continuous", "Certified", "FixedThreshold", "Sampled", "Segment", "PhaseRun", "TaskRun", "run_phase", "run_task",
+           "CONTROLLERS", "controller_named", "simulate"]
 
 Array = NDArray[np.float64]
 
@@ -149,6 +150,23 @@ def _events(x_i: Array, delta: Array) -> list[Any]:
     return evs
 
 
+def _ivp(rhs: Any, span: tuple[float, float], y0: Array, *, method: str, rtol: float, atol: float,
+         events: list[Any] | None = None) -> Any:
+    """``solve_ivp`` with dense output; a step landing within rounding of an event's root
+    makes scipy's event bracketing fail (``brentq``: "f(a) and f(b) must have different
+    signs", scipy issues 15262 and 17066), so such a span is retried with smaller steps,
+    which moves the step ends off the root.  Raises ValueError if every retry fails."""
+    width = span[1] - span[0]
+    err: ValueError | None = None
+    for max_step in (math.inf, width / 7.0, width / 61.0):
+        try:
+            return solve_ivp(rhs, span, y0, method=method, rtol=rtol, atol=atol, dense_output=True,
+                             events=events, max_step=max_step)
+        except ValueError as e:  # only event bracketing and OdeSolution construction raise here
+            err = e
+    raise ValueError(f"event location failed on [{span[0]:.17g}, {span[1]:.17g}] after 3 step choices: {err}")
+
+
 def _spans(noise: Noise, t0: float, t1: float) -> list[tuple[float, float]]:
     cuts = [t0, *noise.breakpoints(t0, t1).tolist(), t1]
     return [(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
@@ -156,11 +174,12 @@ def _spans(noise: Noise, t0: float, t1: float) -> list[tuple[float, float]]:
 
 def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller: Controller,
               delta_u: float, noise: Noise | None = None, rtol: float = 1e-9, atol: float = 1e-12,
-              max_triggers: int = 1_000_000) -> PhaseRun:
+              max_triggers: int = 1_000_000, progress: Callable[[float, int], None] | None = None) -> PhaseRun:
     """Run ``law`` from ``(x0, t0)`` to ``t1`` under ``controller``.
 
     A numerical failure or a state that leaves the funnel ends the run with ``ok=False`` and
     a message saying where and why; it is never reported as a pass and never raises.
+    ``progress(t, triggers)``, if given, is called at every trigger.
     """
     x = np.asarray(x0, dtype=float).copy()
     w = noise if noise is not None else ZeroNoise(x.size)
@@ -185,6 +204,8 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
     t = t0
     hint = None
     while t < t1:
+        if progress is not None:
+            progress(t, len(segments))
         if len(segments) >= max_triggers:
             return PhaseRun(law, controller.name, tuple(segments), False,
                             f"more than {max_triggers} triggers before t = {t:.6g}")
@@ -220,7 +241,10 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
         cause = "time" if end < t1 else "end"
         z, tt = x, t
         for a, b in _spans(w, t, end):
-            sol = solve_ivp(rhs, (a, b), z, method="RK45", rtol=rtol, atol=atol, dense_output=True, events=events)
+            try:
+                sol = _ivp(rhs, (a, b), z, method="RK45", rtol=rtol, atol=atol, events=events)
+            except ValueError as e:
+                return PhaseRun(law, controller.name, tuple(segments), False, f"numerical failure at t = {a:.6g}: {e}")
             if sol.status < 0 or not np.all(np.isfinite(sol.y)):
                 segments.append(Segment(t, float(sol.t[-1]), x, u_hat, delta_x, delta_t, tau, "failure",
                                         tuple(sols + [sol.sol])))
@@ -281,13 +305,16 @@ class TaskRun:
         raise ValueError(f"t = {t} is before the run")
 
 
-def run_task(assessment: Any, *, controller: Controller, noise: Noise | None = None,
-             rtol: float = 1e-9, atol: float = 1e-12) -> TaskRun:
+def run_task(assessment: Any, *, controller: Controller,
+             noise: Noise | Callable[[PhaseLaw], Noise] | None = None, rtol: float = 1e-9, atol: float = 1e-12,
+             progress: Callable[[int, float, int], None] | None = None) -> TaskRun:
     """Run every phase of the assessed spec in turn; each funnel is designed at its switch.
 
     Phase k runs from its start to its end (``t_star`` for F, ``b`` for G, as
     :func:`stlverify.assess.assess` reports), its funnel designed from the state reached at
-    the switch (time origin shifted to the switch).
+    the switch (time origin shifted to the switch).  ``noise`` is one noise for the whole
+    run or a function of the phase's law (worst-case noise pushes against that phase's
+    ``grad rho``).  ``progress(phase, t, triggers)`` is called at every trigger.
     """
     from .control import phase_law
     from .errors import StlVerifyError
@@ -300,10 +327,61 @@ def run_task(assessment: Any, *, controller: Controller, noise: Noise | None = N
             law = phase_law(assessment, rep.index, x)
         except StlVerifyError as e:
             return TaskRun(tuple(runs), False, f"phase {rep.index} cannot be designed at t = {rep.start:g}: {e}")
+        w = noise(law) if callable(noise) and not isinstance(noise, Noise) else noise
+        tick = None if progress is None else (lambda t, k, i=rep.index: progress(i, t, k))
         run = run_phase(law, x, rep.start, rep.end, controller=controller, delta_u=spec.controller.delta_u,
-                        noise=noise, rtol=rtol, atol=atol)
+                        noise=w, rtol=rtol, atol=atol, progress=tick)
         runs.append(run)
         if not run.ok:
             return TaskRun(tuple(runs), False, f"phase {rep.index}: {run.message}")
         x = run.state(rep.end)
     return TaskRun(tuple(runs), True, "every phase reached its end")
+
+
+CONTROLLERS = ("continuous", "etc", "etc-aniso", "fixed", "sampled")
+
+
+def controller_named(name: str, *, threshold: float | None = None, period: float = 0.01) -> Controller:
+    """The controller a name on the command line stands for.
+
+    ``etc`` and ``etc-aniso`` are the certified rules; ``sampled`` is the paper's experiment
+    (certified anisotropic thresholds checked at 100 Hz); ``fixed`` needs ``threshold``.
+    """
+    from .errors import StlVerifyError
+
+    if name == "continuous":
+        return Continuous()
+    if name == "etc":
+        return Certified(aniso=False)
+    if name == "etc-aniso":
+        return Certified(aniso=True)
+    if name == "sampled":
+        return Sampled(period=period, aniso=True)
+    if name == "fixed":
+        if threshold is None or not (math.isfinite(threshold) and threshold > 0):
+            raise StlVerifyError("the fixed controller needs a threshold > 0: pass --threshold DELTA "
+                                 "(one delta for every state component and for time)")
+        return FixedThreshold(float(threshold))
+    raise StlVerifyError(f"unknown controller {name!r}: expected one of {', '.join(CONTROLLERS)}")
+
+
+def simulate(spec: Any, controller: Controller, *, dt: float = 0.005, rtol: float = 1e-9, atol: float = 1e-12,
+             progress: Callable[[int, float, int], None] | None = None) -> Any:
+    """Assess ``spec``, run its task under ``controller`` with the spec's noise and return
+    the :class:`~stlverify.trace.Trace` on a grid of step at most ``dt``."""
+    import time
+
+    from .assess import assess
+    from .noise import noise_from_spec
+    from .trace import trace
+
+    a = assess(spec)
+    horizon = a.phases[-1].end
+
+    def noise_for(law: PhaseLaw) -> Noise:
+        return noise_from_spec(spec.noise, spec.space.dim, horizon=horizon, gradient=law.rho.gradient)
+
+    started = time.perf_counter()
+    run = run_task(a, controller=controller, noise=noise_for, rtol=rtol, atol=atol, progress=progress)
+    seconds = time.perf_counter() - started
+    return trace(run, a, dt=dt, seconds=seconds)

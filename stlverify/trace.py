@@ -1,0 +1,244 @@
+"""What a closed-loop run leaves behind: a :class:`Trace` on a dense grid, and its summary.
+
+A :class:`~stlverify.simulate.TaskRun` holds the integrator's dense outputs; :func:`trace`
+samples them on a grid of step at most ``dt`` that also contains both ends of every hold
+interval, and records there everything the paper's guarantees are stated in: ``rho``,
+``gamma``, ``xi``, the funnel margin, ``u(x, t)``, the held ``u_hat`` and
+``||u - u_hat||_inf``.  A trigger instant appears twice, once as the end of the old hold
+(its left limit, where the deviation is largest) and once as the start of the new one.
+
+:func:`summary` judges a trace: exact and smooth ``rho^theta(x, 0)`` of the task formula on
+the sampled trajectory, satisfaction, the funnel margin per phase, the largest deviation
+against ``delta_u``, trigger counts against 100 Hz sampling, and any numerical failure.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .assess import control_formula
+from .funnel import Funnel
+from .semantics import Signal, robustness
+
+__all__ = ["PhaseTrace", "Trace", "trace", "summary", "EPS_SATURATION"]
+
+Array = NDArray[np.float64]
+
+#: ``xi`` closer than this to -1 or 0 leaves ``eps = ln((1 + xi) / -xi)`` with fewer than
+#: about three correct digits of ``1 + xi`` or ``xi`` in double precision: the law is then
+#: computed from rounding noise, which is reported as a numerical failure, not a pass.
+EPS_SATURATION = 1e-13
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PhaseTrace:
+    """One phase on the dense grid (times absolute; the funnel's clock starts at ``start``)."""
+
+    index: int
+    start: float
+    end: float
+    funnel: Funnel
+    t: Array
+    x: Array
+    rho: Array
+    gamma: Array
+    xi: Array
+    margin: Array
+    u: Array
+    u_hat: Array
+    deviation: Array  # ||u - u_hat||_inf at each grid point
+    triggers: Array  # t_i
+    delta: Array  # min_j delta_ij per trigger (NaN where uncertified)
+    delta_t: Array
+    tau: Array  # certified Zeno bound per trigger (NaN where none)
+    causes: tuple[str, ...]  # why each hold ended
+    ok: bool
+    message: str
+
+    @property
+    def min_margin(self) -> tuple[float, float]:
+        """``(margin, time)`` of the smallest funnel margin on the grid."""
+        if self.t.size == 0:
+            return math.nan, math.nan
+        k = int(np.nanargmin(self.margin)) if np.any(np.isfinite(self.margin)) else 0
+        return float(self.margin[k]), float(self.t[k])
+
+    @property
+    def max_deviation(self) -> tuple[float, float]:
+        """``(||u - u_hat||_inf, time)`` of the largest deviation on the grid."""
+        if self.t.size == 0 or not np.any(np.isfinite(self.deviation)):
+            return math.nan, math.nan
+        k = int(np.nanargmax(self.deviation))
+        return float(self.deviation[k]), float(self.t[k])
+
+    @property
+    def inter_event(self) -> Array:
+        """Observed times between consecutive triggers (the last hold ends at the phase end)."""
+        return np.diff(self.triggers)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Trace:
+    controller: str
+    phases: tuple[PhaseTrace, ...]
+    ok: bool
+    message: str
+    seconds: float  # wall time of the run (integration and certification)
+
+    @property
+    def triggers(self) -> Array:
+        return np.concatenate([p.triggers for p in self.phases]) if self.phases else np.zeros(0)
+
+    @property
+    def horizon(self) -> tuple[float, float]:
+        return (self.phases[0].start, float(self.phases[-1].t[-1])) if self.phases else (0.0, 0.0)
+
+    def signal(self) -> Signal:
+        """The sampled trajectory over all phases, strictly increasing in time."""
+        t = np.concatenate([p.t for p in self.phases])
+        x = np.concatenate([p.x for p in self.phases])
+        fin = np.all(np.isfinite(x), axis=1)  # a failed integration leaves unsampled rows
+        t, x = t[fin], x[fin]
+        keep = np.append(True, np.diff(t) > 0)  # a trigger's second sample repeats its time
+        return Signal(t[keep], x[keep])
+
+
+def _sample_segment(seg: Any, dt: float) -> tuple[Array, Array]:
+    k = max(8, int(math.ceil((seg.t1 - seg.t0) / dt)) + 1)
+    ts = np.linspace(seg.t0, seg.t1, k)
+    xs = np.full((k, seg.x0.size), np.nan)
+    for s in seg.sols:  # dense outputs in time order; a later one owns a shared end point
+        m = (ts >= s.t_min - 1e-12) & (ts <= s.t_max + 1e-12)
+        if np.any(m):
+            xs[m] = np.asarray(s(ts[m]), dtype=float).T.reshape(int(m.sum()), -1)
+    return ts, xs
+
+
+def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> PhaseTrace:
+    law = run.law
+    n, m = law.plant.n, law.plant.m
+    ts_l, xs_l, uh_l = [], [], []
+    trig, delta, delta_t, tau, causes = [], [], [], [], []
+    for seg in run.segments:
+        if seg.t1 <= seg.t0 and seg.cause != "failure":
+            continue
+        ts, xs = _sample_segment(seg, dt) if seg.t1 > seg.t0 else (np.array([seg.t0]), seg.x0[None, :].copy())
+        ts_l.append(ts)
+        xs_l.append(xs)
+        uh_l.append(np.full((ts.size, m), np.nan) if seg.u_hat is None else np.broadcast_to(seg.u_hat, (ts.size, m)))
+        causes.append(seg.cause)
+        if seg.u_hat is not None:
+            trig.append(seg.t0)
+            delta.append(float(np.min(seg.delta_x)) if seg.delta_x is not None else math.nan)
+            delta_t.append(seg.delta_t if seg.delta_t is not None else math.nan)
+            tau.append(seg.tau if seg.tau is not None else math.nan)
+    if ts_l:
+        t, x, u_hat = np.concatenate(ts_l), np.concatenate(xs_l), np.concatenate(uh_l)
+    else:
+        t, x, u_hat = np.zeros(0), np.zeros((0, n)), np.zeros((0, m))
+    f = law.funnel
+    rho = law.rho.value(x) if t.size else np.zeros(0)
+    tau_f = t - law.start
+    gamma = f.gamma(tau_f)
+    xi = f.xi(rho, tau_f)
+    margin = f.margin(rho, tau_f)
+    u = law.u_many(x, t) if t.size else np.zeros((0, m))
+    if np.all(np.isnan(u_hat)):  # the continuous law: u_hat is u itself
+        u_hat = u.copy()
+    with np.errstate(invalid="ignore"):
+        deviation = np.max(np.abs(u - u_hat), axis=1) if t.size else np.zeros(0)
+    ok, message = run.ok, run.message
+    if ok and t.size:
+        if not np.all(np.isfinite(x)):
+            k = int(np.argmin(np.all(np.isfinite(x), axis=1)))
+            ok, message = False, f"numerical failure: the state is not finite at t = {t[k]:.6g}"
+        elif np.any(margin <= 0):
+            k = int(np.argmin(margin))
+            ok, message = False, (f"left the funnel between samples at t = {t[k]:.6g} "
+                                  f"(margin {margin[k]:.3g}, rho {rho[k]:.6g}, xi {xi[k]:.6g})")
+        elif np.any(np.minimum(1.0 + xi, -xi) < EPS_SATURATION):
+            k = int(np.argmin(np.minimum(1.0 + xi, -xi)))
+            ok, message = False, (f"numerical failure: eps saturated in floating point at t = {t[k]:.6g} "
+                                  f"(xi = {xi[k]!r}, within {EPS_SATURATION:g} of the funnel's edge)")
+    return PhaseTrace(index, start, end, f, t, x, rho, gamma, xi, margin, u, u_hat, deviation,
+                      np.array(trig), np.array(delta), np.array(delta_t), np.array(tau), tuple(causes), ok, message)
+
+
+def trace(task_run: Any, assessment: Any, *, dt: float = 0.005, seconds: float = math.nan) -> Trace:
+    """Sample a :class:`~stlverify.simulate.TaskRun` on a dense grid (step at most ``dt``)."""
+    phases = []
+    for rep, run in zip(assessment.phases, task_run.phases):
+        phases.append(_phase_trace(rep.index, run, rep.start, rep.end, dt))
+    ok = task_run.ok and all(p.ok for p in phases)
+    message = task_run.message
+    if task_run.ok and not ok:
+        bad = next(p for p in phases if not p.ok)
+        message = f"phase {bad.index}: {bad.message}"
+    controller = task_run.phases[0].controller if task_run.phases else "?"
+    return Trace(controller, tuple(phases), ok, message, seconds)
+
+
+def summary(tr: Trace, spec: Any, *, sample_rate: float = 100.0) -> dict[str, Any]:
+    """The verdict on a trace as plain data (the ``simulate --json`` document)."""
+    sig = tr.signal()
+    exact = float(robustness(spec.formula, sig)[0])
+    # the smooth robustness of the formula the controller climbs (bands split if so
+    # configured): it is what the funnels bound by r_k and rho_max,k
+    smooth = float(robustness(control_formula(spec.formula, spec.controller.predicates), sig, eta=spec.eta)[0])
+    t0, t1 = tr.horizon
+    samples = int(round((t1 - t0) * sample_rate))
+    triggers = int(tr.triggers.size)
+    event_triggered = tr.controller != "continuous"
+    phases = []
+    for p in tr.phases:
+        mm, mt = p.min_margin
+        md, mdt = p.max_deviation
+        gaps = np.diff(p.triggers)  # observed inter-event times (the last hold ends at the phase end)
+        bound = p.tau[:-1] if p.tau.size > 1 else np.zeros(0)
+        known = np.isfinite(bound)
+        taus = p.tau[np.isfinite(p.tau)]
+        # t_(i+1) - t_i is computed from rounded times: allow the rounding of that difference
+        slack = 4.0 * np.spacing(np.abs(p.triggers[1:]) + 1.0)
+        zeno_ok = bool(np.all(gaps[known] >= bound[known] - slack[known])) if np.any(known) else None
+        phases.append({
+            "index": p.index, "start": p.start, "end": p.end, "ok": p.ok, "message": p.message,
+            "funnel": {"rho_max": p.funnel.rho_max, "r": p.funnel.r, "gamma0": p.funnel.gamma0,
+                       "gamma_inf": p.funnel.gamma_inf, "decay": p.funnel.decay},
+            "funnel_margin": mm, "funnel_margin_time": mt,
+            "max_deviation": md, "max_deviation_time": mdt,
+            "triggers": int(p.triggers.size),
+            "min_inter_event": float(gaps.min()) if gaps.size else None,
+            "min_tau": float(taus.min()) if taus.size else None,
+            "inter_event_at_least_tau": zeno_ok,
+            "rho_end": float(p.rho[-1]) if p.rho.size else None,
+        })
+    margins = [ph["funnel_margin"] for ph in phases]
+    devs = [ph["max_deviation"] for ph in phases if ph["max_deviation"] == ph["max_deviation"]]
+    delta_u = spec.controller.delta_u
+    r_min = min(p.funnel.r for p in tr.phases) if tr.phases else math.nan
+    rho_max_min = min(p.funnel.rho_max for p in tr.phases) if tr.phases else math.nan
+    return {
+        "controller": tr.controller,
+        "ok": tr.ok,
+        "message": tr.message,
+        # a run that did not reach its horizon is not judged satisfied on the part it has
+        "satisfied": bool(exact > 0 and tr.ok),
+        "robustness": {"exact": exact, "smooth": smooth},
+        "robustness_within_funnel_bounds": bool(r_min <= smooth <= rho_max_min) if tr.phases else False,
+        "r_min": r_min, "rho_max_min": rho_max_min,
+        "horizon": [t0, t1],
+        "triggers": triggers if event_triggered else 0,
+        "samples_100hz": samples,
+        "reduction_percent": (100.0 * (1.0 - triggers / samples) if samples and event_triggered else None),
+        "funnel_margin": min(margins) if margins else math.nan,
+        "max_deviation": max(devs) if devs else math.nan,
+        "delta_u": delta_u,
+        "deviation_within_delta_u": bool(max(devs) <= delta_u) if devs else False,
+        "seconds": tr.seconds,
+        "phases": phases,
+    }
