@@ -88,7 +88,7 @@ class Segment:
     delta_x: Array | None
     delta_t: float | None
     tau: float | None
-    cause: str  # why it ended: "state", "time", "end" or "failure"
+    cause: str  # why it ended: "state", "time", "end", "funnel" (left it) or "failure"
     sols: tuple[Any, ...] = field(repr=False, default=())  # dense outputs covering [t0, t1]
 
     def state(self, t: float) -> Array:
@@ -167,6 +167,33 @@ def _ivp(rhs: Any, span: tuple[float, float], y0: Array, *, method: str, rtol: f
     raise ValueError(f"event location failed on [{span[0]:.17g}, {span[1]:.17g}] after 3 step choices: {err}")
 
 
+def _funnel_event(law: PhaseLaw) -> Any:
+    """Zero where the state reaches either funnel edge (xi = -1 or xi = 0): terminal."""
+    def ev(t: float, x: Array) -> float:
+        xi = law.xi(x, t)
+        return float(min(1.0 + xi, -xi))
+    ev.terminal = True  # type: ignore[attr-defined]
+    ev.direction = -1  # type: ignore[attr-defined]
+    return ev
+
+
+def exit_diagnosis(law: PhaseLaw, x: Array, t: float, xdot: Array) -> str:
+    """Where and why the state left the funnel: which edge, and the rates that met there."""
+    f = law.funnel
+    tau = t - law.start
+    rho = float(law.rho.value(x))
+    gamma = float(f.gamma(tau))
+    drho = float(law.rho.gradient(x) @ xdot)
+    xi = (rho - f.rho_max) / gamma
+    if xi <= -0.5:
+        edge_rate = -float(f.dgamma(tau))
+        return (f"left the funnel through its lower edge at t = {t:.6g}: rho = {rho:.6g}, edge rho_max - gamma = "
+                f"{f.rho_max - gamma:.6g}; rho rose at {drho:.4g}/s while the edge rose at {edge_rate:.4g}/s "
+                f"(the input could not keep rho ahead of the shrinking funnel)")
+    return (f"left the funnel through its upper edge at t = {t:.6g}: rho = {rho:.6g} reached rho_max = {f.rho_max:g} "
+            f"(rising at {drho:.4g}/s)")
+
+
 def _spans(noise: Noise, t0: float, t1: float) -> list[tuple[float, float]]:
     cuts = [t0, *noise.breakpoints(t0, t1).tolist(), t1]
     return [(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
@@ -186,11 +213,18 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
     segments: list[Segment] = []
     if isinstance(controller, Continuous):
         def rhs(t: float, z: Array) -> Array:
-            return law.plant.f(z) + law.plant.g(z) @ law._u(z, law.xi(z, t)) + w(t, z)
+            # outside the funnel the law is undefined; the clip lets a step reach past the
+            # edge so that the exit event is located on it (nothing after the exit is used)
+            xi = min(max(law.xi(z, t), -1.0 + 1e-15), -1e-15)
+            return law.plant.f(z) + law.plant.g(z) @ law._u(z, xi) + w(t, z)
 
         sols = []
+        exit_ev = _funnel_event(law)
         for a, b in _spans(w, t0, t1):
-            sol = solve_ivp(rhs, (a, b), x, method="LSODA", rtol=rtol, atol=atol, dense_output=True)
+            try:
+                sol = _ivp(rhs, (a, b), x, method="LSODA", rtol=rtol, atol=atol, events=[exit_ev])
+            except ValueError as e:
+                return PhaseRun(law, controller.name, tuple(segments), False, f"numerical failure at t = {a:.6g}: {e}")
             if sol.status < 0 or not np.all(np.isfinite(sol.y)):
                 segments.append(Segment(t0, float(sol.t[-1]), np.asarray(x0, dtype=float), None, None, None, None,
                                         "failure", tuple(sols + [sol.sol])))
@@ -198,6 +232,12 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
                                 f"the integrator failed at t = {sol.t[-1]:.6g}: {sol.message}")
             sols.append(sol.sol)
             x = sol.y[:, -1]
+            if sol.status == 1:
+                te = float(sol.t[-1])
+                segments.append(Segment(t0, te, np.asarray(x0, dtype=float), None, None, None, None, "funnel",
+                                        tuple(sols)))
+                return PhaseRun(law, controller.name, tuple(segments), False,
+                                exit_diagnosis(law, x, te, rhs(te, x) if np.isfinite(law.xi(x, te)) else x * 0))
         segments.append(Segment(t0, t1, np.asarray(x0, dtype=float), None, None, None, None, "end", tuple(sols)))
         return PhaseRun(law, controller.name, tuple(segments), True, "reached the end of the phase")
 
@@ -226,17 +266,21 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
             delta_x, delta_t = np.full(x.size, controller.delta), controller.delta
         rhs = _rhs_hold(law, w, u_hat)
         if isinstance(controller, Sampled):
-            seg = _sampled_hold(rhs, w, x, t, t1, u_hat, delta_x, delta_t, tau, controller.period, rtol, atol)
+            seg = _sampled_hold(law, rhs, w, x, t, t1, u_hat, delta_x, delta_t, tau, controller.period, rtol, atol)
             segments.append(seg)
             if seg.cause == "failure":
                 return PhaseRun(law, controller.name, tuple(segments), False,
                                 f"the integrator failed at t = {seg.t1:.6g}")
+            if seg.cause == "funnel":
+                zz = seg.state(seg.t1)
+                return PhaseRun(law, controller.name, tuple(segments), False,
+                                exit_diagnosis(law, zz, seg.t1, rhs(seg.t1, zz)))
             x, t = seg.state(seg.t1), seg.t1
             if seg.cause == "end":
                 break
             continue
         end = min(t + delta_t, t1)
-        events = _events(x, delta_x)
+        events = [*_events(x, delta_x), _funnel_event(law)]
         sols: list[Any] = []
         cause = "time" if end < t1 else "end"
         z, tt = x, t
@@ -252,31 +296,41 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
                                 f"the integrator failed at t = {sol.t[-1]:.6g}: {sol.message}")
             sols.append(sol.sol)
             z, tt = sol.y[:, -1], float(sol.t[-1])
-            if sol.status == 1:  # a state event
-                cause = "state"
+            if sol.status == 1:  # a state event, or the funnel's edge
+                cause = "funnel" if sol.t_events[-1].size else "state"
                 break
         segments.append(Segment(t, tt, x, u_hat, delta_x, delta_t, tau, cause, tuple(sols)))
+        if cause == "funnel":
+            zz = np.asarray(z, dtype=float)
+            return PhaseRun(law, controller.name, tuple(segments), False, exit_diagnosis(law, zz, tt, rhs(tt, zz)))
         x, t = np.asarray(z, dtype=float).copy(), tt
         if cause == "end":
             break
     return PhaseRun(law, controller.name, tuple(segments), True, "reached the end of the phase")
 
 
-def _sampled_hold(rhs: Any, w: Noise, x_i: Array, t_i: float, t1: float, u_hat: Array, delta_x: Array,
-                  delta_t: float, tau: float | None, period: float, rtol: float, atol: float) -> Segment:
+def _sampled_hold(law: PhaseLaw, rhs: Any, w: Noise, x_i: Array, t_i: float, t1: float, u_hat: Array,
+                  delta_x: Array, delta_t: float, tau: float | None, period: float, rtol: float,
+                  atol: float) -> Segment:
     """Hold ``u_hat`` and check the rule only at the sample times ``t_i + k period``."""
     sols: list[Any] = []
     z, t = x_i, t_i
     k = 0
+    exit_ev = [_funnel_event(law)]
     while True:
         k += 1
         nxt = min(t_i + k * period, t1)
         for a, b in _spans(w, t, nxt):
-            sol = solve_ivp(rhs, (a, b), z, method="RK45", rtol=rtol, atol=atol, dense_output=True)
+            try:
+                sol = _ivp(rhs, (a, b), z, method="RK45", rtol=rtol, atol=atol, events=exit_ev)
+            except ValueError:
+                return Segment(t_i, a, x_i, u_hat, delta_x, delta_t, tau, "failure", tuple(sols))
             if sol.status < 0 or not np.all(np.isfinite(sol.y)):
                 return Segment(t_i, float(sol.t[-1]), x_i, u_hat, delta_x, delta_t, tau, "failure", tuple(sols))
             sols.append(sol.sol)
             z = sol.y[:, -1]
+            if sol.status == 1:
+                return Segment(t_i, float(sol.t[-1]), x_i, u_hat, delta_x, delta_t, tau, "funnel", tuple(sols))
         t = nxt
         if t >= t1:
             return Segment(t_i, t, x_i, u_hat, delta_x, delta_t, tau, "end", tuple(sols))

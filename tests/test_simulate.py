@@ -69,10 +69,16 @@ def test_continuous_run_matches_an_independent_integration_of_rho():
         assert abs(float(law.rho.value(run.state(t))) - ref.sol(t)[0]) <= 1e-7
 
 
-def test_a_run_that_leaves_the_funnel_is_reported_not_raised():
+@pytest.mark.parametrize("controller", [Continuous(), FixedThreshold(0.5)], ids=["continuous", "fixed"])
+def test_a_run_that_leaves_the_funnel_is_reported_not_raised(controller):
     law, x0 = _line(gain=0.01)  # far too weak to follow the funnel
-    run = run_phase(law, x0, 0.0, 5.0, controller=FixedThreshold(0.5), delta_u=1.0)
-    assert not run.ok and run.message.startswith("left the funnel at t = ")
+    run = run_phase(law, x0, 0.0, 5.0, controller=controller, delta_u=1.0)
+    assert not run.ok and run.message.startswith("left the funnel through its lower edge at t = ")
+    assert "rho rose at" in run.message and "while the edge rose at" in run.message
+    # the exit is located by an event: the last state sits on the lower edge
+    t_exit = run.segments[-1].t1
+    assert run.segments[-1].cause == "funnel"
+    assert law.xi(run.state(t_exit), t_exit) == pytest.approx(-1.0, abs=1e-9)
 
 
 TWO_PHASES = """

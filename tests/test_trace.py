@@ -1,0 +1,125 @@
+"""The dense-grid trace, its summary, and the ``simulate`` command."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stlverify import loads_spec
+from stlverify.cli import main
+from stlverify.simulate import Certified, Continuous, FixedThreshold, Sampled, simulate
+from stlverify.trace import summary
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "examples" / "paper_three_robots.toml"
+
+BOX = """
+[[system.plant]]
+model = "single_integrator"
+components = { x = 2 }
+
+[task]
+formula = "F[0,10] (x[0] > 1 & x[1] > 1 & x[0] < 5 & x[1] < 5)"
+eta = 1.0
+
+[controller]
+gain = 1.0
+delta_u = 1.0
+
+[initial]
+x = [0.0, 0.0]
+"""
+
+JSON_KEYS = {"satisfied", "robustness", "triggers", "samples_100hz", "funnel_margin", "max_deviation",
+             "delta_u", "seconds"}
+
+
+@pytest.fixture(scope="module")
+def box_spec():
+    return loads_spec(BOX, source="box")
+
+
+@pytest.mark.parametrize("controller", [Certified(), Certified(aniso=True), Sampled()], ids=lambda c: c.name)
+def test_certified_runs_keep_the_guarantees_on_the_dense_grid(box_spec, controller):
+    tr = simulate(box_spec, controller, dt=0.002)
+    s = summary(tr, box_spec)
+    assert tr.ok and s["satisfied"]
+    assert s["funnel_margin"] > 0
+    assert 0 < s["max_deviation"] <= box_spec.controller.delta_u
+    p = tr.phases[0]
+    # the grid holds both ends of every hold: the deviation at a trigger's left limit is measured
+    assert np.all(np.isin(p.triggers, p.t))
+    assert s["phases"][0]["inter_event_at_least_tau"] is True
+    assert s["samples_100hz"] == 800 and s["triggers"] == p.triggers.size
+    assert s["reduction_percent"] == pytest.approx(100 * (1 - p.triggers.size / 800))
+    assert s["robustness_within_funnel_bounds"]
+
+
+def test_continuous_run_has_no_deviation_and_no_triggers(box_spec):
+    tr = simulate(box_spec, Continuous())
+    s = summary(tr, box_spec)
+    assert tr.ok and s["satisfied"] and s["triggers"] == 0 and s["max_deviation"] == 0.0
+    assert s["reduction_percent"] is None
+
+
+def test_grid_values_match_the_law(box_spec):
+    tr = simulate(box_spec, Certified(aniso=True), dt=0.01)
+    p = tr.phases[0]
+    law_rho = np.array([min(x[0] - 1, x[1] - 1, 5 - x[0], 5 - x[1]) for x in p.x])
+    assert np.all(p.rho <= law_rho + 1e-12)  # the soft-min is below the min
+    assert np.allclose(p.xi, (p.rho - p.funnel.rho_max) / p.gamma)
+    assert np.allclose(p.deviation, np.max(np.abs(p.u - p.u_hat), axis=1))
+
+
+def test_an_uncertified_threshold_that_is_too_large_is_judged_not_passed(box_spec):
+    tr = simulate(box_spec, FixedThreshold(3.0))
+    s = summary(tr, box_spec)
+    assert s["max_deviation"] > box_spec.controller.delta_u and not s["deviation_within_delta_u"]
+
+
+def test_simulate_cli_json_and_plots(tmp_path, capsys):
+    spec = tmp_path / "box.toml"
+    spec.write_text(BOX)
+    out = tmp_path / "run.json"
+    assert main(["simulate", str(spec), "--json", str(out), "--plot", str(tmp_path / "plots"), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "theta      satisfied" in text and "triggers against 800 samples at 100 Hz" in text
+    data = json.loads(out.read_text())
+    assert JSON_KEYS <= data.keys()
+    assert data["satisfied"] is True and data["delta_u"] == 1.0
+    assert set(data["robustness"]) == {"exact", "smooth"}
+    for name in ["trajectories.png", "funnels.png", "inputs.png", "inter_event.png"]:
+        png = tmp_path / "plots" / name
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_simulate_cli_failure_exits_1_and_says_where(tmp_path, capsys):
+    spec = tmp_path / "weak.toml"
+    spec.write_text(BOX.replace("gain = 1.0", "gain = 0.01"))
+    assert main(["simulate", str(spec), "--controller", "continuous", "--quiet"]) == 1
+    text = capsys.readouterr().out
+    assert "FAILED: phase 1: left the funnel through its lower edge at t = " in text
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--controller", "fixed"], "the fixed controller needs a threshold > 0"),
+    (["--controller", "fixed", "--threshold", "-1"], "the fixed controller needs a threshold > 0"),
+    (["--dt", "0"], "--dt 0.0: expected a grid step > 0"),
+])
+def test_simulate_cli_bad_options_exit_2(tmp_path, capsys, argv, needle):
+    spec = tmp_path / "box.toml"
+    spec.write_text(BOX)
+    assert main(["simulate", str(spec), *argv]) == 2
+    assert needle in capsys.readouterr().err
+
+
+def test_unit_gain_on_the_paper_plant_fails_and_says_where_and_why(capsys):
+    """The paper's law as printed (gain 1): the robots cannot follow the funnel."""
+    spec = loads_spec(PAPER.read_text().replace("gain = 5000.0", "gain = 1.0"), source="unit gain")
+    tr = simulate(spec, Continuous())
+    s = summary(tr, spec)
+    assert not tr.ok and not s["satisfied"]
+    assert tr.message.startswith("phase 1: left the funnel through its lower edge at t = 8.02")
+    p = tr.phases[0]
+    assert p.min_margin[0] == pytest.approx(0.0, abs=1e-6) and p.min_margin[1] == pytest.approx(8.022, abs=1e-3)
