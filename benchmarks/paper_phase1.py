@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def scenario():
     text = (ROOT / "examples" / "paper_three_robots.toml").read_text()
     text = re.sub(r"abs\(deg\((th\d)\) - 45\) < 5", r"deg(\1) - 45 < 5 & 45 - deg(\1) < 5", text)
-    text = text.replace("rho_max = 3.8 ", "rho_max = 3.0 ")
+    text = text.replace("gain = 20000.0", "gain = 5000.0")
     spec = loads_spec(text, source="paper phase 1, bands split")
     law = phase_law(assess(spec), 1, spec.x0)
     sol = solve_ivp(lambda t, x: spec.plant.g(x) @ law.u(x, t), (0.0, 40.0), spec.x0, method="LSODA",

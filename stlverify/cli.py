@@ -364,9 +364,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     sm = sub.add_parser("simulate", help="run the closed loop and judge it (exit 0: completed and theta satisfied)")
     sm.add_argument("spec", help="spec file (TOML)")
-    sm.add_argument("--controller", default="etc-aniso", choices=CONTROLLERS,
+    sm.add_argument("--controller", default="etc", choices=CONTROLLERS,
                     help="continuous law, certified trigger (etc: the paper's single threshold; etc-aniso: per "
-                         "component), a fixed uncertified threshold, or the paper's 100 Hz check (default etc-aniso)")
+                         "component), a fixed uncertified threshold, or the paper's 100 Hz check (default etc)")
     sm.add_argument("--threshold", type=float, help="the threshold of --controller fixed")
     sm.add_argument("--dt", type=float, default=0.005, help="step of the dense grid the trace is judged on (s)")
     sm.add_argument("--plot", metavar="DIR", help="write trajectories, funnels, inputs and inter-event PNGs here")

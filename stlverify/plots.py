@@ -51,7 +51,7 @@ def _trajectories(plt: Any, tr: Trace, spec: Any, path: Path) -> None:
             continue
         line, = ax.plot(x[:, off], x[:, off + 1], lw=1.2, label=f"agent {k}")
         if agent.name in ("omnidirectional", "unicycle"):
-            marks = np.linspace(0, x.shape[0] - 1, 12).astype(int)
+            marks = np.minimum(np.searchsorted(sig.times, np.linspace(sig.times[0], sig.times[-1], 12)), x.shape[0] - 1)
             for i in marks:
                 ax.plot(x[i, off], x[i, off + 1], marker=(3, 0, np.degrees(x[i, off + 2]) - 90.0),
                         ms=9, color=line.get_color(), ls="none")

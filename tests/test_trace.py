@@ -116,10 +116,43 @@ def test_simulate_cli_bad_options_exit_2(tmp_path, capsys, argv, needle):
 
 def test_unit_gain_on_the_paper_plant_fails_and_says_where_and_why(capsys):
     """The paper's law as printed (gain 1): the robots cannot follow the funnel."""
-    spec = loads_spec(PAPER.read_text().replace("gain = 5000.0", "gain = 1.0"), source="unit gain")
+    spec = loads_spec(PAPER.read_text().replace("gain = 20000.0", "gain = 1.0"), source="unit gain")
     tr = simulate(spec, Continuous())
     s = summary(tr, spec)
     assert not tr.ok and not s["satisfied"]
     assert tr.message.startswith("phase 1: left the funnel through its lower edge at t = 8.02")
     p = tr.phases[0]
     assert p.min_margin[0] == pytest.approx(0.0, abs=1e-6) and p.min_margin[1] == pytest.approx(8.022, abs=1e-3)
+
+
+@pytest.fixture(scope="module")
+def paper_spec():
+    from stlverify import load_spec
+
+    return load_spec(PAPER)
+
+
+def _paper_guarantees(s):
+    assert s["ok"] and s["satisfied"]
+    # the paper's claim: min r_k <= rho^theta(x, 0) <= min rho_max,k (smooth semantics, as controlled)
+    assert s["r_min"] == 0.5 and s["rho_max_min"] == 1.8
+    assert 0.5 <= s["robustness"]["smooth"] <= 1.8 and s["robustness_within_funnel_bounds"]
+    assert s["robustness"]["exact"] > 0
+    assert all(p["funnel_margin"] > 0 for p in s["phases"])
+    assert s["horizon"] == [0.0, 77.25] and s["samples_100hz"] == 7725
+
+
+def test_paper_scenario_continuous(paper_spec):
+    s = summary(simulate(paper_spec, Continuous(), dt=0.01), paper_spec)
+    _paper_guarantees(s)
+    assert s["robustness"]["smooth"] == pytest.approx(1.162, abs=2e-3)
+
+
+def test_paper_scenario_event_triggered_isotropic(paper_spec):
+    """The paper's rule with certified delta_i over the whole 77.25 s (about a minute)."""
+    tr = simulate(paper_spec, Certified(), dt=0.01)
+    s = summary(tr, paper_spec)
+    _paper_guarantees(s)
+    assert s["max_deviation"] <= 50.0 and s["deviation_within_delta_u"]
+    assert all(p["inter_event_at_least_tau"] for p in s["phases"])
+    assert 20_000 < s["triggers"] < 30_000  # 25,265 measured; the README says why not 185
