@@ -420,9 +420,9 @@ def controller_named(name: str, *, threshold: float | None = None, period: float
 
 
 def simulate(spec: Any, controller: Controller, *, dt: float = 0.005, rtol: float = 1e-9, atol: float = 1e-12,
-             progress: Callable[[int, float, int], None] | None = None) -> Any:
-    """Assess ``spec``, run its task under ``controller`` with the spec's noise and return
-    the :class:`~stlverify.trace.Trace` on a grid of step at most ``dt``."""
+             noise: Noise | None = None, progress: Callable[[int, float, int], None] | None = None) -> Any:
+    """Assess ``spec``, run its task under ``controller`` with the spec's noise (or ``noise``)
+    and return the :class:`~stlverify.trace.Trace` on a grid of step at most ``dt``."""
     import time
 
     from .assess import assess
@@ -433,6 +433,8 @@ def simulate(spec: Any, controller: Controller, *, dt: float = 0.005, rtol: floa
     horizon = a.phases[-1].end
 
     def noise_for(law: PhaseLaw) -> Noise:
+        if noise is not None:
+            return noise
         return noise_from_spec(spec.noise, spec.space.dim, horizon=horizon, gradient=law.rho.gradient)
 
     started = time.perf_counter()
