@@ -330,6 +330,64 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0 if s["ok"] and s["satisfied"] else 1
 
 
+def _render_case(case: Any) -> list[str]:
+    sc = case.scenario
+    try:
+        spec = sc.spec()
+        size = sc.size()
+        body = [f"  formula    {spec.formula}",
+                f"  plant      {spec.plant.describe()}  (n = {spec.space.dim})",
+                f"  controller {sc.controller}" + ("" if sc.threshold is None else f", threshold {sc.threshold:g}")
+                + f"; gain {spec.controller.gain:g}, delta_u {spec.controller.delta_u:g}, eta {spec.eta:g}",
+                f"  initial    x0 = [{', '.join(f'{v:.6g}' for v in spec.x0)}]",
+                f"  size       {size['predicates']} predicate(s), dimension {size['dimension']}, "
+                f"{size['noise_knots']} noise knot(s)"]
+    except StlVerifyError as e:
+        body = [f"  the stored spec no longer loads: {e}"]
+    noise = "none" if not sc.noise_times else (
+        f"piecewise constant, bound {sc.noise_bound:g}, knots at t = {', '.join(f'{t:.4g}' for t in sc.noise_times)}")
+    v = case.verdict
+    where = "" if v.get("time") is None else f" at t = {v['time']:.6g}"
+    where += "" if v.get("phase") is None else f" (phase {v['phase']})"
+    margin = "n/a" if v.get("margin") is None else f"{v['margin']:.6g}"
+    return [f"case       {case.path}  property {case.prop}"
+            + ("  [expected failure: a documented known-unsafe configuration]" if case.expected else "")
+            + ("  [flaky]" if case.flaky else ""),
+            *body,
+            f"  noise      {noise}",
+            f"  failed     {v['check']}{where}, margin {margin}: {v.get('message', '')}",
+            *( [f"  note       {case.note}"] if case.note else [])]
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from .pytest_plugin import replay
+
+    r = replay(args.file)
+    for line in _render_case(r.case):
+        print(line)
+    v = r.verdict
+    state = "fails again" if r.reproduced else "now HOLDS"
+    print(f"  replay     {v.check} {state}: {v.message} (margin {v.margin:.6g})")
+    if r.case.expected:
+        return 0 if r.reproduced else 1
+    return 1 if r.reproduced else 0
+
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from .store import read_case
+
+    case = read_case(args.file)
+    for line in _render_case(case):
+        print(line)
+    if args.plot:
+        from .plots import plot_case
+
+        spec, tr = case.scenario.run()
+        plot_case(tr, spec, case.verdict, args.plot)
+        print(f"  plot       {args.plot}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="stlverify", description="Verify event-triggered STL controllers.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -373,6 +431,14 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--json", metavar="OUT", help="write the summary as JSON here")
     sm.add_argument("--quiet", action="store_true", help="no progress line")
     sm.set_defaults(run=_cmd_simulate)
+    rp = sub.add_parser("replay", help="rerun a stored counterexample (exit 0: behaves as recorded)")
+    rp.add_argument("file", help="counterexamples/<property>/<hash>.json")
+    rp.set_defaults(run=_cmd_replay)
+    ip = sub.add_parser("inspect", help="print a stored counterexample; --plot draws it")
+    ip.add_argument("file", help="counterexamples/<property>/<hash>.json")
+    ip.add_argument("--plot", metavar="OUT.png", help="rho in its funnel, the trajectory and the triggers, "
+                    "with the violation marked")
+    ip.set_defaults(run=_cmd_inspect)
     return p
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from .errors import StlVerifyError
 from .trace import Trace
 
-__all__ = ["plot_trace"]
+__all__ = ["plot_trace", "plot_case"]
 
 
 def _pyplot() -> Any:
@@ -142,3 +142,52 @@ def plot_trace(tr: Trace, spec: Any, directory: str | os.PathLike[str]) -> list[
     else:
         paths.pop()
     return paths
+
+
+def plot_case(tr: Trace, spec: Any, verdict: dict[str, Any], path: str | os.PathLike[str]) -> Path:
+    """One figure of a counterexample: rho in its funnel per phase, the trajectory of the
+    first two state coordinates, the triggers, and the failing check marked."""
+    plt = _pyplot()
+    out = Path(path)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    ax = axes[0]
+    for p in tr.phases:
+        ax.fill_between(p.t, p.funnel.rho_max - p.gamma, p.funnel.rho_max, color="tab:blue", alpha=0.15)
+        ax.plot(p.t, p.rho, color="tab:blue", lw=1.2)
+        if p.triggers.size:
+            ax.plot(p.triggers, np.interp(p.triggers, p.t, p.rho), "|", color="k", ms=6)
+    t_bad = verdict.get("time")
+    if t_bad is not None:
+        ax.axvline(t_bad, color="tab:red", lw=1.0, label=f"{verdict['check']} fails")
+        ax.legend(loc="lower right", fontsize=8)
+    ax.set_xlabel("t (s)")
+    ax.set_title(f"rho in its funnel; {verdict['check']}: margin {verdict.get('margin')}", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax = axes[1]
+    sig = tr.signal()
+    x = sig.states
+    if x.shape[1] >= 2:
+        ax.plot(x[:, 0], x[:, 1], lw=1.2)
+        ax.set_xlabel("x[0]")
+        ax.set_ylabel("x[1]")
+    else:
+        ax.plot(sig.times, x[:, 0], lw=1.2)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("x")
+    if tr.triggers.size:
+        trig = np.array([sig.states[min(np.searchsorted(sig.times, t), len(sig) - 1)] for t in tr.triggers])
+        if x.shape[1] >= 2:
+            ax.plot(trig[:, 0], trig[:, 1], "k.", ms=3, label="triggers")
+        else:
+            ax.plot(tr.triggers, trig[:, 0], "k.", ms=3, label="triggers")
+    if t_bad is not None:
+        k = min(int(np.searchsorted(sig.times, t_bad)), len(sig) - 1)
+        pt = (x[k, 0], x[k, 1]) if x.shape[1] >= 2 else (sig.times[k], x[k, 0])
+        ax.plot(*pt, "x", color="tab:red", ms=10, mew=2, label="violation")
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(alpha=0.3)
+    ax.set_title("trajectory", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

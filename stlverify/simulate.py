@@ -361,7 +361,8 @@ class TaskRun:
 
 def run_task(assessment: Any, *, controller: Controller,
              noise: Noise | Callable[[PhaseLaw], Noise] | None = None, rtol: float = 1e-9, atol: float = 1e-12,
-             progress: Callable[[int, float, int], None] | None = None) -> TaskRun:
+             progress: Callable[[int, float, int], None] | None = None,
+             max_triggers: int = 1_000_000) -> TaskRun:
     """Run every phase of the assessed spec in turn; each funnel is designed at its switch.
 
     Phase k runs from its start to its end (``t_star`` for F, ``b`` for G, as
@@ -384,7 +385,7 @@ def run_task(assessment: Any, *, controller: Controller,
         w = noise(law) if callable(noise) and not isinstance(noise, Noise) else noise
         tick = None if progress is None else (lambda t, k, i=rep.index: progress(i, t, k))
         run = run_phase(law, x, rep.start, rep.end, controller=controller, delta_u=spec.controller.delta_u,
-                        noise=w, rtol=rtol, atol=atol, progress=tick)
+                        noise=w, rtol=rtol, atol=atol, progress=tick, max_triggers=max_triggers)
         runs.append(run)
         if not run.ok:
             return TaskRun(tuple(runs), False, f"phase {rep.index}: {run.message}")
@@ -420,7 +421,8 @@ def controller_named(name: str, *, threshold: float | None = None, period: float
 
 
 def simulate(spec: Any, controller: Controller, *, dt: float = 0.005, rtol: float = 1e-9, atol: float = 1e-12,
-             noise: Noise | None = None, progress: Callable[[int, float, int], None] | None = None) -> Any:
+             noise: Noise | None = None, progress: Callable[[int, float, int], None] | None = None,
+             max_triggers: int = 1_000_000) -> Any:
     """Assess ``spec``, run its task under ``controller`` with the spec's noise (or ``noise``)
     and return the :class:`~stlverify.trace.Trace` on a grid of step at most ``dt``."""
     import time
@@ -438,6 +440,7 @@ def simulate(spec: Any, controller: Controller, *, dt: float = 0.005, rtol: floa
         return noise_from_spec(spec.noise, spec.space.dim, horizon=horizon, gradient=law.rho.gradient)
 
     started = time.perf_counter()
-    run = run_task(a, controller=controller, noise=noise_for, rtol=rtol, atol=atol, progress=progress)
+    run = run_task(a, controller=controller, noise=noise_for, rtol=rtol, atol=atol, progress=progress,
+                   max_triggers=max_triggers)
     seconds = time.perf_counter() - started
     return trace(run, a, dt=dt, seconds=seconds)

@@ -25,7 +25,7 @@ from .assess import control_formula
 from .funnel import Funnel
 from .semantics import Signal, robustness
 
-__all__ = ["PhaseTrace", "Trace", "trace", "summary", "EPS_SATURATION"]
+__all__ = ["PhaseTrace", "Trace", "trace", "summary", "EPS_SATURATION", "EVENT_TIME_RTOL", "event_slack"]
 
 Array = NDArray[np.float64]
 
@@ -106,6 +106,20 @@ class Trace:
         t, x = t[fin], x[fin]
         keep = np.append(True, np.diff(t) > 0)  # a trigger's second sample repeats its time
         return Signal(t[keep], x[keep])
+
+
+#: relative tolerance on an observed inter-event time: trigger instants are the integrator's
+#: crossings, whose state carries an error of about rtol |x| + atol (rtol = 1e-9), so the
+#: located time can fall short of the exact one by that error over the speed; 1e-8 of tau
+#: bounds it with a factor of ten.  (Found by the aniso suite: a gap 4e-15 s below a
+#: certified tau of 1e-3 s, on a single integrator, counterexamples/certified-etc-aniso.)
+EVENT_TIME_RTOL = 1e-8
+
+
+def event_slack(triggers: Array, tau: Array) -> Array:
+    """How far an observed ``t_(i+1) - t_i`` may fall below ``tau_i`` from numerics alone:
+    the rounding of the two times and the event location's relative error."""
+    return 4.0 * np.spacing(np.abs(triggers[1:]) + 1.0) + EVENT_TIME_RTOL * np.abs(tau[:-1])
 
 
 def _sample_segment(seg: Any, dt: float) -> tuple[Array, Array]:
@@ -202,8 +216,7 @@ def summary(tr: Trace, spec: Any, *, sample_rate: float = 100.0) -> dict[str, An
         bound = p.tau[:-1] if p.tau.size > 1 else np.zeros(0)
         known = np.isfinite(bound)
         taus = p.tau[np.isfinite(p.tau)]
-        # t_(i+1) - t_i is computed from rounded times: allow the rounding of that difference
-        slack = 4.0 * np.spacing(np.abs(p.triggers[1:]) + 1.0)
+        slack = event_slack(p.triggers, np.nan_to_num(p.tau)) if p.triggers.size > 1 else np.zeros(0)
         zeno_ok = bool(np.all(gaps[known] >= bound[known] - slack[known])) if np.any(known) else None
         phases.append({
             "index": p.index, "start": p.start, "end": p.end, "ok": p.ok, "message": p.message,

@@ -1,0 +1,121 @@
+"""Capture, store and replay of property failures, for stlverify's suites and for yours.
+
+Use the decorator on the function a Hypothesis test calls with its drawn scenario::
+
+    from stlverify.pytest_plugin import stored_property
+
+    @given(scenarios())
+    def test_my_controller(scenario):
+        check_scenario("my-property", scenario)
+
+:func:`check_scenario` runs the scenario, judges it, and on a failed check raises
+:class:`PropertyFailure` carrying the scenario and the verdict.  Hypothesis shrinks and
+re-raises the exception of its final, minimal example; the ``pytest_runtest_makereport``
+hook of this plugin (registered through the ``pytest11`` entry point) writes that one case
+to ``counterexamples/<property>/<hash>.json`` (``--stlverify-store DIR`` to move it, or
+``--stlverify-no-store``).  A failure Hypothesis reports as flaky is stored with
+``flaky: true``.  :func:`replay` reruns a stored case.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from .scenario import Scenario
+from .store import DEFAULT_ROOT, Case, read_case, write_case
+from .verdicts import Verdict, judge
+
+__all__ = ["PropertyFailure", "check_scenario", "replay", "Replay", "REPLAY_TOLERANCE"]
+
+#: A shrunk case sits at its failure threshold: a replay whose check holds by no more than
+#: this fraction of the stored violation still counts as reproducing it.
+REPLAY_TOLERANCE = 1e-9
+
+
+class PropertyFailure(AssertionError):
+    """A check failed on a scenario; carries what the store needs."""
+
+    def __init__(self, prop: str, scenario: Scenario, verdict: Verdict) -> None:
+        super().__init__(f"{prop}: {verdict.check} fails: {verdict.message}")
+        self.prop, self.scenario, self.verdict = prop, scenario, verdict
+
+
+def check_scenario(prop: str, scenario: Scenario, checks: tuple[str, ...] | None = None) -> list[Verdict]:
+    """Run and judge ``scenario``; raise :class:`PropertyFailure` on the first failed check."""
+    spec, tr = scenario.run()
+    verdicts = judge(tr, spec, checks)
+    for v in verdicts:
+        if not v.holds:
+            raise PropertyFailure(prop, scenario, v)
+    return verdicts
+
+
+@dataclass(frozen=True, slots=True)
+class Replay:
+    case: Case
+    verdicts: tuple[Verdict, ...]
+    reproduced: bool  # the stored check fails again (within REPLAY_TOLERANCE)
+
+    @property
+    def verdict(self) -> Verdict:
+        return next(v for v in self.verdicts if v.check == self.case.verdict["check"])
+
+
+def replay(path: str | Path) -> Replay:
+    """Rerun a stored case; raises :class:`~stlverify.store.CaseError` if it cannot be read."""
+    case = read_case(path)
+    spec, tr = case.scenario.run()
+    verdicts = tuple(judge(tr, spec))
+    v = next(x for x in verdicts if x.check == case.verdict["check"])
+    # a shrunk case sits at its threshold: a replay that holds by no more than 1e-9 of the
+    # stored violation still reproduces it (the check's own units: seconds, input, rho)
+    scale = abs(float(case.verdict.get("margin") or 0.0))
+    reproduced = (not v.holds) or (v.margin <= REPLAY_TOLERANCE * scale)
+    return Replay(case, verdicts, reproduced)
+
+
+def _failure_in(exc: BaseException | None) -> tuple[PropertyFailure | None, bool]:
+    """Our failure inside ``exc`` (possibly inside Hypothesis's flaky-failure group)."""
+    if exc is None:
+        return None, False
+    if isinstance(exc, PropertyFailure):
+        return exc, False
+    inner = getattr(exc, "exceptions", None)
+    if inner:
+        for e in inner:
+            f, _ = _failure_in(e)
+            if f is not None:
+                return f, True  # only a group (Hypothesis's Flaky) wraps ours
+    cause = exc.__cause__ or exc.__context__
+    if cause is not None and cause is not exc:
+        f, fl = _failure_in(cause)
+        if f is not None:
+            return f, fl or "flaky" in type(exc).__name__.lower()
+    return None, False
+
+
+def pytest_addoption(parser: Any) -> None:
+    group = parser.getgroup("stlverify")
+    group.addoption("--stlverify-store", default=None, help="where shrunk counterexamples are written "
+                    "(default: counterexamples/ under the rootdir)")
+    group.addoption("--stlverify-no-store", action="store_true", help="do not write counterexamples")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: Any, call: Any) -> Any:
+    outcome = yield
+    report = outcome.get_result()
+    if call.when != "call" or call.excinfo is None or item.config.getoption("--stlverify-no-store"):
+        return
+    failure, flaky = _failure_in(call.excinfo.value)
+    if failure is None or getattr(item, "_stlverify_replay", False):
+        return
+    root = item.config.getoption("--stlverify-store") or (Path(item.config.rootpath) / DEFAULT_ROOT)
+    case = Case(failure.prop, failure.scenario, failure.verdict.to_json(), flaky=flaky,
+                note=f"found by {item.nodeid}")
+    path, new = write_case(case, root)
+    report.sections.append(("stlverify", f"counterexample {'written' if new else 'already stored'}: {path}"))

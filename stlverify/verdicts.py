@@ -1,0 +1,132 @@
+"""The checks of the property suites: pure functions from a trace to a :class:`Verdict`.
+
+Each verdict names its check, whether it holds, and its witness: the phase and time of the
+worst point and a signed ``margin`` (how far inside the promise the worst point is;
+negative: by how much it is broken).  A run that did not complete (left the funnel, or a
+numerical failure) fails the check it broke and is never a pass of the others.
+
+* ``funnel``: ``rho_max - gamma(t) < rho(x(t)) < rho_max`` on the dense grid of every phase;
+* ``deviation``: ``||u(x, t) - u_hat||_inf <= delta_u`` on the grid;
+* ``zeno``: every observed inter-event time is at least the certified ``tau_i > 0`` (for
+  uncertified controllers: positive), with finitely many triggers;
+* ``satisfaction``: ``rho^theta(x, 0) > 0`` exact, and ``min r_k <= rho^theta(x, 0) <= min
+  rho_max,k`` smooth (the paper's claim);
+* ``numerics``: the run completed without a numerical failure.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from .trace import Trace, event_slack, summary
+
+__all__ = ["Verdict", "CHECKS", "funnel", "deviation", "zeno", "satisfaction", "numerics", "judge"]
+
+
+@dataclass(frozen=True, slots=True)
+class Verdict:
+    check: str
+    holds: bool
+    margin: float
+    phase: int | None
+    time: float | None
+    message: str
+
+    def to_json(self) -> dict[str, Any]:
+        return {"check": self.check, "holds": self.holds, "margin": self.margin if math.isfinite(self.margin) else None,
+                "phase": self.phase, "time": self.time, "message": self.message}
+
+
+def _too_many(tr: Trace) -> bool:
+    return not tr.ok and "triggers before t =" in tr.message
+
+
+def _numerical(tr: Trace) -> bool:
+    return not tr.ok and "left the funnel" not in tr.message and not _too_many(tr)
+
+
+def funnel(tr: Trace, spec: Any) -> Verdict:
+    worst = (math.inf, None, None)
+    for p in tr.phases:
+        m, t = p.min_margin
+        if math.isfinite(m) and m < worst[0]:
+            worst = (m, p.index, t)
+    m, ph, t = worst
+    if not tr.ok and "left the funnel" in tr.message:
+        bad = next((p for p in tr.phases if not p.ok), tr.phases[-1])
+        return Verdict("funnel", False, min(m, 0.0), bad.index, float(bad.t[-1]) if bad.t.size else None, tr.message)
+    holds = m > 0
+    return Verdict("funnel", holds, m, ph, t, f"min funnel margin {m:.6g}" + ("" if ph is None else f" in phase {ph} at t = {t:.6g}"))
+
+
+def deviation(tr: Trace, spec: Any) -> Verdict:
+    du = float(spec.controller.delta_u)
+    worst = (-math.inf, None, None)
+    for p in tr.phases:
+        d, t = p.max_deviation
+        if math.isfinite(d) and d > worst[0]:
+            worst = (d, p.index, t)
+    d, ph, t = worst
+    if not math.isfinite(d):
+        return Verdict("deviation", True, du, None, None, "no hold was measured")
+    return Verdict("deviation", d <= du, du - d, ph, t,
+                   f"max ||u - u_hat||_inf = {d:.6g} against delta_u = {du:g}" + ("" if ph is None else f" (phase {ph}, t = {t:.6g})"))
+
+
+def zeno(tr: Trace, spec: Any) -> Verdict:
+    if _too_many(tr):
+        bad = next((p for p in tr.phases if not p.ok), tr.phases[-1])
+        return Verdict("zeno", False, 0.0, bad.index, float(bad.triggers[-1]) if bad.triggers.size else None, tr.message)
+    worst = (math.inf, None, None)
+    for p in tr.phases:
+        if p.triggers.size < 2:
+            continue
+        gaps = np.diff(p.triggers)
+        bound = np.where(np.isfinite(p.tau[:-1]), p.tau[:-1], 0.0)
+        if np.any(np.isfinite(p.tau) & ~(p.tau > 0)):
+            k = int(np.argmax(np.isfinite(p.tau) & ~(p.tau > 0)))
+            return Verdict("zeno", False, float(p.tau[k]), p.index, float(p.triggers[k]),
+                           f"certified tau_i = {p.tau[k]!r} is not positive at t = {p.triggers[k]:.6g}")
+        # observed times are the integrator's event locations: see trace.event_slack
+        slack = event_slack(p.triggers, np.nan_to_num(p.tau))
+        excess = gaps - bound + slack
+        if not np.any(np.isfinite(p.tau[:-1])):
+            excess = gaps  # uncertified: only require progress
+        k = int(np.argmin(excess))
+        if excess[k] < worst[0]:
+            worst = (float(excess[k]), p.index, float(p.triggers[k]))
+    m, ph, t = worst
+    if ph is None:
+        return Verdict("zeno", True, math.inf, None, None, "fewer than two triggers per phase")
+    return Verdict("zeno", m > 0 if math.isfinite(m) else True, m, ph, t,
+                   f"smallest inter-event time minus certified tau: {m:.3g} s (phase {ph}, t = {t:.6g})")
+
+
+def satisfaction(tr: Trace, spec: Any) -> Verdict:
+    s = summary(tr, spec)
+    exact, smooth = s["robustness"]["exact"], s["robustness"]["smooth"]
+    lo, hi = s["r_min"], s["rho_max_min"]
+    m = min(exact, smooth - lo, hi - smooth)
+    holds = tr.ok and exact > 0 and lo <= smooth <= hi
+    return Verdict("satisfaction", holds, m, None, 0.0,
+                   f"rho^theta(x, 0) = {exact:.6g} exact, {smooth:.6g} smooth, bounds [{lo:g}, {hi:g}]"
+                   + ("" if tr.ok else f"; the run did not complete: {tr.message}"))
+
+
+def numerics(tr: Trace, spec: Any) -> Verdict:
+    bad = _numerical(tr)
+    return Verdict("numerics", not bad, 0.0 if bad else math.inf, None, None, tr.message)
+
+
+CHECKS: dict[str, Callable[[Trace, Any], Verdict]] = {
+    "funnel": funnel, "deviation": deviation, "zeno": zeno, "satisfaction": satisfaction, "numerics": numerics,
+}
+
+
+def judge(tr: Trace, spec: Any, checks: tuple[str, ...] | None = None) -> list[Verdict]:
+    """Every named check (all by default) on one trace."""
+    return [CHECKS[c](tr, spec) for c in (checks or tuple(CHECKS))]

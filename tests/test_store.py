@@ -1,0 +1,130 @@
+"""The counterexample store, scenarios as data, and the replay and inspect commands."""
+
+import json
+import multiprocessing as mp
+
+import pytest
+
+from stlverify.cli import main
+from stlverify.pytest_plugin import replay
+from stlverify.scenario import Scenario, ScenarioError
+from stlverify.store import Case, CaseError, case_files, read_case, write_case
+
+SPEC = """[[system.plant]]
+model = "single_integrator"
+components = { x = 2 }
+
+[task]
+formula = "F[0,4] (x[0] > 1 & x[1] > 1 & x[0] < 5 & x[1] < 5)"
+eta = 1.0
+
+[controller]
+gain = 1.0
+delta_u = 1.0
+
+[initial]
+x = [0.0, 0.0]
+"""
+
+VERDICT = {"check": "deviation", "holds": False, "margin": -0.5, "phase": 1, "time": 0.7, "message": "test"}
+
+
+def _case(controller="fixed", threshold=3.0, expected=True):
+    sc = Scenario(SPEC, controller, threshold, 0.1, (0.0, 1.0), ((0.05, -0.05), (0.1, 0.0)), source="test")
+    return Case("known-unsafe-fixed-threshold", sc, VERDICT, expected=expected)
+
+
+def test_scenario_round_trips_through_json():
+    sc = _case().scenario
+    back = Scenario.from_json(json.loads(sc.dumps()))
+    assert back == sc
+    assert back.size() == {"predicates": 4, "dimension": 2, "phases": 1, "noise_knots": 2}
+
+
+@pytest.mark.parametrize("mutate, needle", [
+    (lambda d: d.pop("spec_text"), "spec_text: expected the spec as TOML text"),
+    (lambda d: d.update(controller="bang-bang"), "controller: expected one of continuous, etc"),
+    (lambda d: d.update(noise_values=[[0.1, 0.1]]), "noise_values: expected one list of numbers per noise time"),
+    (lambda d: d.update(extra=1), "unknown key(s) extra"),
+    (lambda d: d.update(threshold="big"), "threshold: expected a number or null"),
+])
+def test_malformed_scenarios_are_named(mutate, needle):
+    d = _case().scenario.to_json()
+    mutate(d)
+    with pytest.raises(ScenarioError, match=None) as e:
+        Scenario.from_json(d)
+    assert needle in str(e.value)
+
+
+def test_noise_above_its_bound_is_refused():
+    sc = Scenario(SPEC, "etc", None, 0.01, (0.0,), ((0.5, 0.0),))
+    with pytest.raises(ScenarioError, match="exceeds noise_bound"):
+        sc.noise(2)
+
+
+def test_write_is_deduplicated_and_read_back(tmp_path):
+    p1, new1 = write_case(_case(), tmp_path)
+    p2, new2 = write_case(_case(), tmp_path)
+    assert p1 == p2 and new1 and not new2
+    assert p1.parent.name == "known-unsafe-fixed-threshold"
+    back = read_case(p1)
+    assert back.scenario == _case().scenario and back.expected and back.verdict == VERDICT
+    assert [p.name for p in case_files(tmp_path)] == [p1.name]
+    assert not list(tmp_path.glob("*/.tmp-*"))  # no temporary left behind
+
+
+def _writer(root):
+    write_case(_case(), root)
+
+
+def test_concurrent_writers_leave_one_whole_file(tmp_path):
+    procs = [mp.get_context("spawn").Process(target=_writer, args=(tmp_path,)) for _ in range(4)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join()
+    files = case_files(tmp_path)
+    assert len(files) == 1 and read_case(files[0]).scenario == _case().scenario
+
+
+@pytest.mark.parametrize("content, needle", [
+    ("{not json", "not valid JSON (line 1"),
+    ("[]", "not a stlverify counterexample"),
+    (json.dumps({"kind": "stlverify-counterexample", "schema": 99}), "schema 99, but this stlverify reads schema 1"),
+    (json.dumps({"kind": "stlverify-counterexample", "schema": 1, "property": "x", "verdict": {"check": "nope"}}),
+     "'verdict' must be an object whose 'check' is one of"),
+])
+def test_corrupt_files_give_clear_errors_and_cli_exit_2(tmp_path, capsys, content, needle):
+    bad = tmp_path / "p" / "bad.json"
+    bad.parent.mkdir()
+    bad.write_text(content)
+    with pytest.raises(CaseError) as e:
+        read_case(bad)
+    assert needle in str(e.value) and str(bad) in str(e.value)
+    for cmd in ("replay", "inspect"):
+        assert main([cmd, str(bad)]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and "Traceback" not in err
+
+
+def test_replay_and_inspect_an_expected_failure(tmp_path, capsys):
+    path, _ = write_case(_case(), tmp_path)
+    r = replay(path)
+    assert r.reproduced and r.verdict.check == "deviation" and not r.verdict.holds
+    assert main(["replay", str(path)]) == 0  # an expected failure that fails again behaves as recorded
+    out = capsys.readouterr().out
+    assert "expected failure" in out and "deviation fails again" in out
+    png = tmp_path / "case.png"
+    assert main(["inspect", str(path), "--plot", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "2 noise knot(s)" in out and "failed     deviation at t = 0.7 (phase 1)" in out
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_fixed_regression_replays_as_passing(tmp_path, capsys):
+    # the same scenario under the certified rule: the stored failure no longer happens
+    path, _ = write_case(_case(controller="etc", threshold=None, expected=False), tmp_path)
+    r = replay(path)
+    assert not r.reproduced and r.verdict.holds
+    assert main(["replay", str(path)]) == 0
+    assert "now HOLDS" in capsys.readouterr().out
