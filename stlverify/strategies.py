@@ -11,6 +11,7 @@ gradient, and perturbed states whose funnel window is empty.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from hypothesis import assume, strategies as st
@@ -23,7 +24,10 @@ from .plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator
 from .predicates import Affine, Ball, Band, SquaredBall
 from .semantics import SoftMin
 
-__all__ = ["plants", "formulas_around", "LawCase", "law_cases"]
+if TYPE_CHECKING:
+    from .scenario import Scenario
+
+__all__ = ["plants", "formulas_around", "LawCase", "law_cases", "noise_knots", "scenarios"]
 
 _coord = st.floats(-3, 3, allow_nan=False, allow_infinity=False)
 
@@ -141,3 +145,59 @@ def law_cases(draw: st.DrawFn, *, max_dim: int = 3) -> LawCase:
     xi = law.xi(x, t)
     assume(-0.99 < xi < -0.01)  # a guard against rounding at the ends of the window
     return LawCase(law, x, float(t), draw(st.sampled_from([0.1, 1.0, 10.0])), draw(st.sampled_from([0.0, 0.1])))
+
+
+@st.composite
+def noise_knots(draw: st.DrawFn, n: int, horizon: float, *, max_bound: float = 0.5,
+                max_knots: int = 4) -> tuple[float, tuple[float, ...], tuple[tuple[float, ...], ...]]:
+    """``(bound, times, values)`` of piecewise-constant noise; shrinks toward no knots, zero
+    values and a zero bound."""
+    bound = draw(st.sampled_from([0.0, 0.05, 0.2, max_bound]))
+    if bound == 0.0:
+        return 0.0, (), ()
+    k = draw(st.integers(0, max_knots))
+    cuts = sorted(set(draw(st.lists(st.floats(0.0, 1.0), min_size=k, max_size=k))))
+    times = tuple(float(c * horizon) for c in cuts)
+    values = tuple(tuple(np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=n, max_size=n))) * bound)
+                   for _ in times)
+    return bound, times, tuple(tuple(float(v) for v in row) for row in values)
+
+
+@st.composite
+def scenarios(draw: st.DrawFn, *, controller: str = "etc", threshold: float | None = None, max_dim: int = 2,
+              max_predicates: int = 3, noise: bool = True) -> "Scenario":
+    """A whole closed-loop scenario that satisfies the assumptions by construction: a plant,
+    a formula ``F[0,T] psi`` around a feasible point, an initial state away from it (so the
+    funnel has work to do), gain, ``delta_u`` and bounded noise."""
+    from .scenario import Scenario, plant_toml
+
+    plant = draw(plants(max_dim=max_dim))
+    n = plant.n
+    space = StateSpace.from_dims({"x": n})
+    x_star = np.array(draw(st.lists(_coord, min_size=n, max_size=n)))
+    psi = draw(formulas_around(space, x_star, max_predicates=max_predicates))
+    eta = draw(st.sampled_from([1.0, 2.0]))
+    from .assess import smooth_equivalent
+
+    rho = SoftMin(smooth_equivalent(psi), eta)  # what the controller climbs (below)
+    opt = rho_opt(rho).value
+    direction = np.array(draw(st.lists(st.floats(-1, 1), min_size=n, max_size=n)))
+    norm = float(np.linalg.norm(direction))
+    direction = direction / norm if norm > 1e-6 else np.eye(n)[0]
+    x0 = x_star + direction * draw(st.floats(0.5, 3.0))
+    assume(opt > max(0.0, float(rho.value(x0))) + 1e-2)
+    horizon = draw(st.sampled_from([2.0, 4.0, 8.0]))
+    gain = draw(st.sampled_from([1.0, 5.0, 20.0]))
+    delta_u = draw(st.sampled_from([0.5, 2.0, 10.0]))
+    bound, times, values = draw(noise_knots(n, horizon)) if noise else (0.0, (), ())
+    text = (plant_toml(plant)
+            + f'\n[task]\nformula = "F[0,{horizon:g}] ({psi})"\neta = {eta!r}\n'
+            # the controller climbs the C^1 equivalents (Assumption 1 of the paper asks for C^1
+            # predicates): a ball's centre or a band's kink can be the maximiser the law drives
+            # to, where no Lipschitz bound exists and the certified thresholds collapse to
+            # rounding (found by this suite: delta_t = 1e-16 at a band's kink)
+            + f'\n[controller]\ngain = {gain!r}\ndelta_u = {delta_u!r}\npredicates = "smooth_equivalent"\n'
+            + "\n[initial]\nx = [" + ", ".join(repr(float(v)) for v in x0) + "]\n")
+    if bound > 0:
+        text += f'\n[noise]\nkind = "piecewise_constant"\nbound = {bound!r}\n'
+    return Scenario(text, controller, threshold, bound, times, values, source="random scenario")
