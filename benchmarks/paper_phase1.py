@@ -26,6 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def scenario():
     text = (ROOT / "examples" / "paper_three_robots.toml").read_text()
     text = re.sub(r"abs\(deg\((th\d)\) - 45\) < 5", r"deg(\1) - 45 < 5 & 45 - deg(\1) < 5", text)
+    assert "gain = 20000.0" in text, "the example's gain changed: re-pin it here"
     text = text.replace("gain = 20000.0", "gain = 5000.0")
     spec = loads_spec(text, source="paper phase 1, bands split")
     law = phase_law(assess(spec), 1, spec.x0)

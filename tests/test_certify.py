@@ -171,7 +171,9 @@ def test_verify_cert_rejects_a_certificate_for_another_spec(tmp_path, capsys):
     out = tmp_path / "c.json"
     assert main(["certify", str(PAPER), "--aniso", "--out", str(out)]) == 0
     other = tmp_path / "other.toml"
-    other.write_text(PAPER.read_text().replace("gain = 5000.0", "gain = 5001.0"))
+    text = PAPER.read_text()
+    assert "gain = 20000.0" in text  # the edit below must change the spec
+    other.write_text(text.replace("gain = 20000.0", "gain = 20001.0"))
     capsys.readouterr()
     assert main(["verify-cert", str(out), "--spec", str(other)]) == 1
     assert "another spec" in capsys.readouterr().out
