@@ -388,6 +388,35 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_check(args: argparse.Namespace) -> int:
+    from .check import CHECK_EXAMPLES, run_check
+
+    live = sys.stderr.isatty() and not args.quiet
+
+    def progress(k: int, budget: int, verdicts: list[Any], elapsed: float) -> None:
+        marks = "  ".join(f"{v.check} {'ok' if v.holds else 'FAIL'}" for v in verdicts)
+        end = "" if live else "\n"
+        print(f"\r  example {k:>3}/{budget}  {marks}  ({elapsed:.1f} s)", end=end, file=sys.stderr, flush=True)
+
+    props = tuple(args.property) if args.property else None
+    report = run_check(args.spec, controller=args.controller, threshold=args.threshold, profile=args.profile,
+                       max_examples=args.max_examples, properties=props, store=args.store,
+                       progress=None if args.quiet else progress)
+    if live:
+        print(file=sys.stderr)
+    budget = args.max_examples or CHECK_EXAMPLES[args.profile]
+    print(f"check {report.spec}  controller {report.controller}  profile {report.profile}  "
+          f"({report.examples} of {budget} examples run)")
+    print(f"  {'property':14s} {'examples':>8s} {'failures':>8s} {'files':>5s} {'time (s)':>9s}  worst")
+    for name, t in report.tallies.items():
+        worst = "" if t.worst is None else t.worst.message
+        print(f"  {name:14s} {t.examples:8d} {t.failures:8d} {len(t.files):5d} {t.seconds:9.1f}  {worst}")
+        for f in t.files:
+            print(f"  {'':14s} counterexample written: {f}")
+    print(f"  {'all' if report.holds else 'NOT all'} properties hold  ({report.seconds:.1f} s)")
+    return 0 if report.holds else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="stlverify", description="Verify event-triggered STL controllers.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -439,6 +468,18 @@ def build_parser() -> argparse.ArgumentParser:
     ip.add_argument("--plot", metavar="OUT.png", help="rho in its funnel, the trajectory and the triggers, "
                     "with the violation marked")
     ip.set_defaults(run=_cmd_inspect)
+    ck = sub.add_parser("check", help="the property suite of a spec: exit 0 all hold, 1 one failed (its case is stored)")
+    ck.add_argument("spec", help="spec file (TOML)")
+    ck.add_argument("--controller", default="etc", choices=CONTROLLERS, help="default etc, the certified rule")
+    ck.add_argument("--threshold", type=float, help="the threshold of --controller fixed")
+    ck.add_argument("--profile", default="ci", choices=("ci", "dev", "thorough"),
+                    help="ci: derandomized, 10 examples; dev: 25; thorough: 500")
+    ck.add_argument("--max-examples", type=int, help="examples to run (overrides the profile's)")
+    ck.add_argument("--property", action="append", choices=("funnel", "deviation", "zeno", "satisfaction", "numerics"),
+                    help="only this property (repeatable)")
+    ck.add_argument("--store", default="counterexamples", help="where counterexamples are written")
+    ck.add_argument("--quiet", action="store_true", help="no progress lines")
+    ck.set_defaults(run=_cmd_check)
     return p
 
 

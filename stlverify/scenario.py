@@ -9,6 +9,7 @@ longer parses or no longer satisfies the assumptions is reported as such, never 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
@@ -74,11 +75,18 @@ class Scenario:
     noise_times: tuple[float, ...] = ()
     noise_values: tuple[tuple[float, ...], ...] = ()
     source: str = "scenario"
+    x0: tuple[float, ...] | None = None  # replaces the spec's initial state if given
     meta: dict[str, Any] = field(default_factory=dict, compare=False)
 
     # -- building -----------------------------------------------------------------------
     def spec(self) -> Spec:
-        return loads_spec(self.spec_text, source=self.source)
+        spec = loads_spec(self.spec_text, source=self.source)
+        if self.x0 is None:
+            return spec
+        x0 = np.asarray(self.x0, dtype=float)
+        if x0.shape != spec.x0.shape or not np.all(np.isfinite(x0)):
+            raise ScenarioError(f"{self.source}: x0 must be {spec.x0.size} finite numbers, got {list(self.x0)}")
+        return dataclasses.replace(spec, x0=x0)
 
     def noise(self, n: int) -> Noise:
         if not self.noise_times:
@@ -118,9 +126,12 @@ class Scenario:
 
     # -- JSON ----------------------------------------------------------------------------
     def to_json(self) -> dict[str, Any]:
-        return {"spec_text": self.spec_text, "controller": self.controller, "threshold": self.threshold,
-                "noise_bound": self.noise_bound, "noise_times": list(self.noise_times),
-                "noise_values": [list(v) for v in self.noise_values], "source": self.source}
+        out = {"spec_text": self.spec_text, "controller": self.controller, "threshold": self.threshold,
+               "noise_bound": self.noise_bound, "noise_times": list(self.noise_times),
+               "noise_values": [list(v) for v in self.noise_values], "source": self.source}
+        if self.x0 is not None:  # absent otherwise, so the content hashes of older cases stay
+            out["x0"] = list(self.x0)
+        return out
 
     @classmethod
     def from_json(cls, data: Any, *, where: str = "scenario") -> "Scenario":
@@ -128,7 +139,7 @@ class Scenario:
 
         if not isinstance(data, dict):
             raise ScenarioError(f"{where}: expected an object, got {type(data).__name__}")
-        known = {"spec_text", "controller", "threshold", "noise_bound", "noise_times", "noise_values", "source"}
+        known = {"spec_text", "controller", "threshold", "noise_bound", "noise_times", "noise_values", "source", "x0"}
         extra = sorted(set(data) - known)
         if extra:
             raise ScenarioError(f"{where}: unknown key(s) {', '.join(extra)}")
@@ -152,8 +163,13 @@ class Scenario:
                         for v in values)):
             raise ScenarioError(f"{where}.noise_values: expected one list of numbers per noise time")
         src = data.get("source", where)
+        x0 = data.get("x0")
+        if x0 is not None and not (isinstance(x0, list) and all(isinstance(c, (int, float)) and not isinstance(c, bool)
+                                                                 for c in x0)):
+            raise ScenarioError(f"{where}.x0: expected a list of numbers or null")
         return cls(text, ctl, None if thr is None else float(thr), float(bound), tuple(float(t) for t in times),
-                   tuple(tuple(float(c) for c in v) for v in values), str(src))
+                   tuple(tuple(float(c) for c in v) for v in values), str(src),
+                   None if x0 is None else tuple(float(c) for c in x0))
 
     def dumps(self) -> str:
         return json.dumps(self.to_json(), indent=2, sort_keys=True)
