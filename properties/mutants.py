@@ -1,0 +1,132 @@
+"""Seeded faults for the closed-loop suite (issue 5): each is a context manager that plants
+one fault by monkeypatching, so tests and ``python -m properties.mutants`` share them.
+
+* ``sign of u``: the law returns ``-u``;
+* ``delta_i times 10``: every certified threshold is ten times what was certified;
+* ``time term dropped from L_z``: the certifier ignores ``du/dt`` (numpy seam and kernel bit);
+* ``gamma' with the wrong sign``: the funnel grows, ``gamma(t) = (g0 - ginf) e^{+l t} + ginf``;
+* ``no re-certification after a trigger``: the first certificate of a phase is reused.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import time
+from typing import Iterator
+
+import numpy as np
+
+import stlverify.certify as cert_mod
+import stlverify.simulate as sim_mod
+from stlverify.control import PhaseLaw
+from stlverify.funnel import Funnel
+from stlverify.intervals import Interval
+
+
+@contextlib.contextmanager
+def _patch(obj, name, value) -> Iterator[None]:
+    old = getattr(obj, name)
+    setattr(obj, name, value)
+    try:
+        yield
+    finally:
+        setattr(obj, name, old)
+
+
+@contextlib.contextmanager
+def sign_of_u() -> Iterator[None]:
+    original = PhaseLaw._u
+    with _patch(PhaseLaw, "_u", lambda self, x, xi: -original(self, x, xi)):
+        yield
+
+
+@contextlib.contextmanager
+def delta_times_10() -> Iterator[None]:
+    original = sim_mod.certify
+
+    def certify(*a, **kw):
+        c = original(*a, **kw)
+        return dataclasses.replace(c, delta=10 * c.delta, delta_x=10 * c.delta_x, delta_t=10 * c.delta_t)
+
+    with _patch(sim_mod, "certify", certify):
+        yield
+
+
+@contextlib.contextmanager
+def time_term_dropped() -> Iterator[None]:
+    def zero(dlog, v, inv, gain):
+        return Interval(np.zeros(v.shape), np.zeros(v.shape))
+
+    with _patch(cert_mod, "_time_column", zero), _patch(cert_mod, "_KERNEL_FAULTS", cert_mod._KERNEL_FAULTS | 1):
+        yield
+
+
+@contextlib.contextmanager
+def gamma_dot_wrong_sign() -> Iterator[None]:
+    def gamma(self, t):
+        return (self.gamma0 - self.gamma_inf) * np.exp(self.decay * np.asarray(t, dtype=float)) + self.gamma_inf
+
+    def dgamma(self, t):
+        return self.decay * (self.gamma0 - self.gamma_inf) * np.exp(self.decay * np.asarray(t, dtype=float))
+
+    with _patch(Funnel, "gamma", gamma), _patch(Funnel, "dgamma", dgamma):
+        yield
+
+
+@contextlib.contextmanager
+def no_recertification() -> Iterator[None]:
+    original = sim_mod.certify
+    first: dict[int, object] = {}
+
+    def certify(law, x, t, **kw):
+        if id(law) not in first:
+            first[id(law)] = original(law, x, t, **kw)
+        c = first[id(law)]
+        return dataclasses.replace(c, x=np.asarray(x, dtype=float).copy(), t=float(t))
+
+    with _patch(sim_mod, "certify", certify):
+        yield
+
+
+MUTANTS = {
+    "sign of u": sign_of_u,
+    "delta_i times 10": delta_times_10,
+    "time term dropped from L_z": time_term_dropped,
+    "gamma' with the wrong sign": gamma_dot_wrong_sign,
+    "no re-certification after a trigger": no_recertification,
+}
+
+
+def first_counterexample(mutant: str, *, max_examples: int = 60, controller: str = "etc"):
+    """Run the default suite with ``mutant`` planted, derandomized, without shrinking;
+    returns ``(killed, examples run, seconds, failure or None)``."""
+    from hypothesis import HealthCheck, Phase, given, settings
+
+    from stlverify.pytest_plugin import PropertyFailure, check_scenario
+    from stlverify.strategies import scenarios
+
+    count = [0]
+
+    @settings(max_examples=max_examples, derandomize=True, deadline=None, database=None, phases=[Phase.generate],
+              suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much], print_blob=False)
+    @given(scenarios(controller=controller))
+    def suite(scenario):
+        count[0] += 1
+        check_scenario("mutant", scenario)
+
+    started = time.perf_counter()
+    with MUTANTS[mutant]():
+        try:
+            suite()
+        except PropertyFailure as e:
+            return True, count[0], time.perf_counter() - started, e
+    return False, count[0], time.perf_counter() - started, None
+
+
+if __name__ == "__main__":  # the README table
+    print("| mutant | killed | examples to the first counterexample | seconds | failed check |")
+    print("|---|---|---|---|---|")
+    for name in MUTANTS:
+        killed, n, secs, e = first_counterexample(name)
+        print(f"| {name} | {'yes' if killed else 'NO'} | {n} | {secs:.1f} | {e.verdict.check if e else '-'} |")
