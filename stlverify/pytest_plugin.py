@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import pytest
 
@@ -29,7 +29,7 @@ from .scenario import Scenario
 from .store import DEFAULT_ROOT, Case, read_case, write_case
 from .verdicts import Verdict, judge
 
-__all__ = ["PropertyFailure", "check_scenario", "replay", "Replay", "REPLAY_TOLERANCE"]
+__all__ = ["PropertyFailure", "check_scenario", "stored_property", "replay", "Replay", "REPLAY_TOLERANCE"]
 
 #: A shrunk case sits at its failure threshold: a replay whose check holds by no more than
 #: this fraction of the stored violation still counts as reproducing it.
@@ -52,6 +52,38 @@ def check_scenario(prop: str, scenario: Scenario, checks: tuple[str, ...] | None
         if not v.holds:
             raise PropertyFailure(prop, scenario, v)
     return verdicts
+
+
+def stored_property(prop: str, *, checks: tuple[str, ...] | None = None) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """Decorate a test that takes a :class:`~stlverify.scenario.Scenario` (put it under
+    Hypothesis's ``@given``): the scenario is run and judged by ``checks`` (all by
+    default) before the body, a failed check raises :class:`PropertyFailure` for the
+    plugin to store under ``counterexamples/<prop>/``, and the body then gets
+    ``(scenario, trace)`` for assertions of its own (those are reported by pytest but not
+    stored, because a replay can only re-judge the built-in checks).
+    """
+    from .store import _NAME
+    from .verdicts import CHECKS
+
+    if not _NAME.match(prop):
+        raise ValueError(f"property name {prop!r} must be lower-case letters, digits, '-' or '_'")
+    unknown = [c for c in (checks or ()) if c not in CHECKS]
+    if unknown:
+        raise ValueError(f"unknown check(s) {', '.join(unknown)}: expected some of {', '.join(CHECKS)}")
+
+    def deco(fn: Callable[..., Any]) -> Callable[..., Any]:
+        def test(scenario: Scenario) -> Any:
+            spec, tr = scenario.run()
+            for v in judge(tr, spec, checks):
+                if not v.holds:
+                    raise PropertyFailure(prop, scenario, v)
+            return fn(scenario, tr)
+        # name and docstring only: the signature must stay (scenario), the argument
+        # Hypothesis fills, not the body's (scenario, trace)
+        test.__name__, test.__qualname__, test.__doc__ = fn.__name__, fn.__qualname__, fn.__doc__
+        test.__module__ = fn.__module__
+        return test
+    return deco
 
 
 @dataclass(frozen=True, slots=True)
