@@ -33,8 +33,12 @@ def test_certified_etc_aniso_keeps_its_promises(scenario):
     check_scenario("certified-etc-aniso", scenario)
 
 
-def _found_unsafe(prop, strategy, note):
-    @settings(print_blob=False)
+def _found_unsafe(prop, strategy, note, *, shrink=True):
+    from hypothesis import Phase
+
+    phases = [Phase.explicit, Phase.reuse, Phase.generate] + ([Phase.shrink] if shrink else [])
+
+    @settings(print_blob=False, phases=phases)
     @given(strategy)
     def search(scenario):
         check_scenario(prop, scenario)
@@ -56,3 +60,24 @@ def test_the_paper_100hz_check_is_found_unsafe():
     f, path = _found_unsafe("known-unsafe-sampled-100hz", scenarios(controller="sampled"),
                             "certified anisotropic thresholds checked only every 10 ms (the paper's experiment)")
     assert f.verdict.check in ("deviation", "funnel", "zeno", "satisfaction")
+
+
+def test_unit_gain_on_the_paper_plant_is_found_unsafe():
+    """The paper's law as printed (gain 1) on its robots, initial states around the
+    example's.  The continuous law is used: it fails the same way as the triggered rules
+    (the funnel outruns the robots at t = 8 s) in a fraction of a second, where a certified
+    run spends minutes on thresholds that collapse as xi nears -1 before it gets there."""
+    from pathlib import Path
+
+    from stlverify.check import spec_scenarios
+
+    text = (Path(__file__).resolve().parents[1] / "examples" / "paper_three_robots.toml").read_text()
+    assert "gain = 20000.0" in text
+    text = text.replace("gain = 20000.0", "gain = 1.0")
+    # no shrink phase: each example costs about a second (the 38 convex programs of the
+    # assessment), and the first example Hypothesis draws is already the minimal one, the
+    # example's own initial state (offsets all zero); the assertion below checks that
+    f, path = _found_unsafe("known-unsafe-unit-gain", spec_scenarios(text, "paper, unit gain", "continuous", None),
+                            "the paper's robots with the law's gain 1, as printed", shrink=False)
+    assert list(f.scenario.x0) == [10.0, 10.0, 0.0, 30.0, 40.0, 0.0, 70.0, 20.0, 0.0]
+    assert f.verdict.check == "funnel" and "lower edge" in f.verdict.message
