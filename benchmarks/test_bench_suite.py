@@ -1,0 +1,142 @@
+"""The property suite's throughput, and time to a counterexample: Hypothesis against plain
+random search with the same budget.
+
+    pytest benchmarks/test_bench_suite.py --benchmark-enable --benchmark-only -s
+
+* ``examples per second``: the default suite (certified ``etc`` on random scenarios) over
+  20 derandomized examples; every example is judged by all five properties at once, so the
+  rate is the same for each property (the judging itself is under 1 % of a run);
+* ``first counterexample``: for each mutant of ``properties/mutants.py``, the examples and
+  seconds until a failure, for Hypothesis's generation and for plain random search, which
+  draws the same kind of scenario from a seeded numpy generator with no heuristics
+  (uniform choices, no bias toward boundary values, no mutation of earlier examples).
+
+Run only with ``--benchmark-enable`` (minutes of closed-loop runs).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from properties.mutants import MUTANTS, first_counterexample
+from stlverify.formula import AffineExpr, And, StateSpace, Term
+from stlverify.plants import LinearDrift, SingleIntegrator
+from stlverify.predicates import Affine, Ball, Band, SquaredBall
+from stlverify.pytest_plugin import PropertyFailure, check_scenario
+from stlverify.scenario import Scenario, plant_toml
+
+
+def random_scenario(rng: np.random.Generator) -> Scenario | None:
+    """The strategy's distribution, drawn uniformly (None: the draw is invalid, as the
+    strategy's ``assume`` would reject it)."""
+    from stlverify.assess import smooth_equivalent
+    from stlverify.convex import rho_opt
+    from stlverify.semantics import SoftMin
+
+    n = int(rng.integers(1, 3))
+    plant = SingleIntegrator(n) if rng.random() < 0.5 else LinearDrift(rng.uniform(-1, 1, (n, n)),
+                                                                       np.eye(n) + rng.uniform(-0.3, 0.3, (n, n)))
+    comp = StateSpace.from_dims({"x": n}).components[0]
+    x_star = rng.uniform(-3, 3, n)
+
+    def whole(offset):
+        return AffineExpr((Term(1.0, comp),), tuple(float(o) for o in offset), n)
+
+    def ball(squared):
+        r = rng.uniform(1, 4)
+        expr = whole(-(x_star + rng.uniform(-1, 1, n) * r / (2 * np.sqrt(n))))
+        return SquaredBall(expr, r * r) if squared else Ball(expr, r)
+
+    def affine():
+        a = rng.uniform(-2, 2, n)
+        if np.abs(a).max() <= 0.1:
+            return None
+        terms = tuple(Term(float(a[j]), comp, j) for j in range(n)) if n > 1 else (Term(float(a[0]), comp),)
+        return Affine(AffineExpr(terms, (rng.uniform(0.25, 2) - float(a @ x_star),), n))
+
+    def band():
+        j = int(rng.integers(0, n))
+        r = rng.uniform(0.5, 3)
+        term = Term(1.0, comp, j) if n > 1 else Term(1.0, comp)
+        return Band(AffineExpr((term,), (-(float(x_star[j]) + rng.uniform(-0.5, 0.5) * r),), n), r)
+
+    preds = [ball(rng.random() < 0.5)]
+    for _ in range(int(rng.integers(0, 3))):
+        p = [lambda: ball(True), affine, lambda: ball(False), band][int(rng.integers(0, 4))]()
+        if p is None:
+            return None
+        preds.append(p)
+    psi = preds[0] if len(preds) == 1 else And(tuple(preds))
+    eta = float(rng.choice([1.0, 2.0]))
+    rho = SoftMin(smooth_equivalent(psi), eta)
+    d = rng.uniform(-1, 1, n)
+    d = d / np.linalg.norm(d) if np.linalg.norm(d) > 1e-6 else np.eye(n)[0]
+    x0 = x_star + d * rng.uniform(0.5, 3)
+    if not rho_opt(rho).value > max(0.0, float(rho.value(x0))) + 1e-2:
+        return None
+    horizon = float(rng.choice([2.0, 4.0, 8.0]))
+    bound = float(rng.choice([0.0, 0.05, 0.2, 0.5]))
+    times, values = (), ()
+    if bound > 0:
+        times = tuple(sorted(set(float(t) for t in rng.uniform(0, horizon, int(rng.integers(0, 5))))))
+        values = tuple(tuple(float(v) for v in rng.uniform(-1, 1, n) * bound) for _ in times)
+    text = (plant_toml(plant) + f'\n[task]\nformula = "F[0,{horizon:g}] ({psi})"\neta = {eta!r}\n'
+            + f'\n[controller]\ngain = {float(rng.choice([1.0, 5.0, 20.0]))!r}\n'
+            + f'delta_u = {float(rng.choice([0.5, 2.0, 10.0]))!r}\npredicates = "smooth_equivalent"\n'
+            + "\n[initial]\nx = [" + ", ".join(repr(float(v)) for v in x0) + "]\n")
+    if bound > 0:
+        text += f'\n[noise]\nkind = "piecewise_constant"\nbound = {bound!r}\n'
+    return Scenario(text, "etc", None, bound, times, values, source="random search")
+
+
+def random_search(mutant: str, budget: int = 60, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    started, runs = time.perf_counter(), 0
+    with MUTANTS[mutant]():
+        while runs < budget:
+            sc = random_scenario(rng)
+            if sc is None:
+                continue
+            runs += 1
+            try:
+                check_scenario("random-search", sc)
+            except PropertyFailure as e:
+                return True, runs, time.perf_counter() - started, e
+    return False, runs, time.perf_counter() - started, None
+
+
+@pytest.mark.benchmark(group="suite-throughput")
+def test_suite_examples_per_second(benchmark):
+    if benchmark.disabled:
+        pytest.skip("minutes of closed-loop runs: run with --benchmark-enable")
+    from hypothesis import HealthCheck, Phase, given, settings
+
+    from stlverify.strategies import scenarios
+
+    @settings(max_examples=20, derandomize=True, deadline=None, database=None, phases=[Phase.generate],
+              suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+    @given(scenarios(controller="etc"))
+    def suite(scenario):
+        check_scenario("bench", scenario)
+
+    benchmark.pedantic(suite, rounds=1, iterations=1)
+    rate = 20 / benchmark.stats.stats.median
+    benchmark.extra_info["examples_per_second"] = rate
+    print(f"\nsuite: {rate:.2f} examples per second (each judged by all five properties)")
+
+
+@pytest.mark.benchmark(group="first-counterexample")
+@pytest.mark.parametrize("mutant", list(MUTANTS))
+def test_first_counterexample_hypothesis_vs_random(benchmark, mutant):
+    if benchmark.disabled:
+        pytest.skip("minutes of closed-loop runs: run with --benchmark-enable")
+    h = benchmark.pedantic(first_counterexample, args=(mutant,), rounds=1, iterations=1)
+    r = random_search(mutant)
+    print(f"\n{mutant}: Hypothesis {'killed' if h[0] else 'survived'} after {h[1]} examples ({h[2]:.1f} s); "
+          f"random search {'killed' if r[0] else 'survived'} after {r[1]} examples ({r[2]:.1f} s)")
+    benchmark.extra_info.update(hypothesis_examples=h[1], random_examples=r[1], random_seconds=r[2],
+                                random_killed=r[0])
+    assert h[0]
