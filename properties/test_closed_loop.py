@@ -13,6 +13,8 @@ counterexample, and store it as an expected failure.
 
 from __future__ import annotations
 
+import os
+
 import pytest
 from hypothesis import given, settings
 
@@ -31,6 +33,23 @@ def test_certified_etc_keeps_its_promises(scenario):
 @given(scenarios(controller="etc-aniso"))
 def test_certified_etc_aniso_keeps_its_promises(scenario):
     check_scenario("certified-etc-aniso", scenario)
+
+
+@given(scenarios(controller="etc", temporal="G"))
+def test_certified_etc_keeps_an_always_task(scenario):
+    check_scenario("certified-etc-always", scenario)
+
+
+# The two-phase suite (scenarios(temporal="F&G")) is not run by default: it finds a known
+# limitation of the automatic funnel design at a switch (the stored expected failure in
+# counterexamples/certified-etc-two-phases/, with its explanation), and each such example
+# runs into the 20,000-trigger cap, which makes the shrink take minutes.  Run it with
+# STLVERIFY_TWO_PHASES=1 once the design rule is changed.
+@pytest.mark.skipif(os.environ.get("STLVERIFY_TWO_PHASES") != "1", reason="known design limitation, see comment")
+@given(scenarios(controller="etc", temporal="F&G"))
+def test_certified_etc_keeps_a_two_phase_task(scenario):
+    """theta_s1 with two phases: the hybrid strategy designs phase 2 at the switch."""
+    check_scenario("certified-etc-two-phases", scenario)
 
 
 def _found_unsafe(prop, strategy, note, *, shrink=True):

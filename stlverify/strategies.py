@@ -31,6 +31,9 @@ __all__ = ["plants", "formulas_around", "LawCase", "law_cases", "noise_knots", "
 
 _coord = st.floats(-3, 3, allow_nan=False, allow_infinity=False)
 
+#: predicate kinds :func:`formulas_around` can draw besides its first ball
+KINDS = ("squared_ball", "affine", "ball", "band")
+
 
 def plants(*, max_dim: int = 3) -> st.SearchStrategy[Plant]:
     """Single integrators, linear plants with invertible ``B``, and the omnidirectional robot."""
@@ -51,8 +54,15 @@ def plants(*, max_dim: int = 3) -> st.SearchStrategy[Plant]:
 
 
 @st.composite
-def formulas_around(draw: st.DrawFn, space: StateSpace, x_star: np.ndarray, *, max_predicates: int = 4) -> Formula:
-    """A conjunction of predicates that all hold at ``x_star`` with margin >= 0.25."""
+def formulas_around(draw: st.DrawFn, space: StateSpace, x_star: np.ndarray, *, max_predicates: int = 4,
+                    kinds: tuple[str, ...] = KINDS) -> Formula:
+    """A conjunction of predicates that all hold at ``x_star`` with margin >= 0.25.
+
+    The first is a ball over the whole state (so ``{rho >= 0}`` is bounded, Assumption 4.2);
+    the others are drawn from ``kinds`` (a subset of :data:`KINDS`)."""
+    bad = [k for k in kinds if k not in KINDS]
+    if bad or not kinds:
+        raise ValueError(f"formulas_around(kinds={kinds!r}): expected a non-empty subset of {KINDS}")
     comp = space.components[0]
     n = space.dim
 
@@ -83,7 +93,8 @@ def formulas_around(draw: st.DrawFn, space: StateSpace, x_star: np.ndarray, *, m
         return Band(AffineExpr((term,), (-c,), n), r)
 
     first = draw(st.one_of(ball(True), ball(False)))
-    rest = draw(st.lists(st.one_of(ball(True), affine(), ball(False), band()), max_size=max_predicates - 1))
+    makers = {"squared_ball": lambda: ball(True), "affine": affine, "ball": lambda: ball(False), "band": band}
+    rest = draw(st.lists(st.one_of(*[makers[k]() for k in KINDS if k in kinds]), max_size=max_predicates - 1))
     return first if not rest else And((first, *rest))
 
 
@@ -165,17 +176,24 @@ def noise_knots(draw: st.DrawFn, n: int, horizon: float, *, max_bound: float = 0
 
 @st.composite
 def scenarios(draw: st.DrawFn, *, controller: str = "etc", threshold: float | None = None, max_dim: int = 2,
-              max_predicates: int = 3, noise: bool = True) -> "Scenario":
+              max_predicates: int = 3, noise: bool = True, kinds: tuple[str, ...] = KINDS,
+              temporal: str = "F") -> "Scenario":
     """A whole closed-loop scenario that satisfies the assumptions by construction: a plant,
-    a formula ``F[0,T] psi`` around a feasible point, an initial state away from it (so the
-    funnel has work to do), gain, ``delta_u`` and bounded noise."""
+    a formula around a feasible point, an initial state away from it (so the funnel has work
+    to do), gain, ``delta_u`` and bounded noise.
+
+    ``temporal``: ``"F"`` (``F[0,T] psi``), ``"G"`` (``G[T/2,T] psi``), or ``"F&G"``
+    (``F[0,T/2] psi1 & G[3T/4,T] psi2``, two phases of the hybrid strategy, psi2 around a
+    second point)."""
+    if temporal not in ("F", "G", "F&G"):
+        raise ValueError(f"scenarios(temporal={temporal!r}): expected 'F', 'G' or 'F&G'")
     from .scenario import Scenario, plant_toml
 
     plant = draw(plants(max_dim=max_dim))
     n = plant.n
     space = StateSpace.from_dims({"x": n})
     x_star = np.array(draw(st.lists(_coord, min_size=n, max_size=n)))
-    psi = draw(formulas_around(space, x_star, max_predicates=max_predicates))
+    psi = draw(formulas_around(space, x_star, max_predicates=max_predicates, kinds=kinds))
     eta = draw(st.sampled_from([1.0, 2.0]))
     from .assess import smooth_equivalent
 
@@ -190,8 +208,17 @@ def scenarios(draw: st.DrawFn, *, controller: str = "etc", threshold: float | No
     gain = draw(st.sampled_from([1.0, 5.0, 20.0]))
     delta_u = draw(st.sampled_from([0.5, 2.0, 10.0]))
     bound, times, values = draw(noise_knots(n, horizon)) if noise else (0.0, (), ())
+    if temporal == "F":
+        task = f"F[0,{horizon:g}] ({psi})"
+    elif temporal == "G":
+        task = f"G[{horizon / 2:g},{horizon:g}] ({psi})"
+    else:
+        x_two = np.array(draw(st.lists(_coord, min_size=n, max_size=n)))
+        psi2 = draw(formulas_around(space, x_two, max_predicates=max_predicates, kinds=kinds))
+        assume(rho_opt(SoftMin(smooth_equivalent(psi2), eta)).value > 1e-2)
+        task = f"F[0,{horizon / 2:g}] ({psi}) & G[{0.75 * horizon:g},{horizon:g}] ({psi2})"
     text = (plant_toml(plant)
-            + f'\n[task]\nformula = "F[0,{horizon:g}] ({psi})"\neta = {eta!r}\n'
+            + f'\n[task]\nformula = "{task}"\neta = {eta!r}\n'
             # the controller climbs the C^1 equivalents (Assumption 1 of the paper asks for C^1
             # predicates): a ball's centre or a band's kink can be the maximiser the law drives
             # to, where no Lipschitz bound exists and the certified thresholds collapse to

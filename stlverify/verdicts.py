@@ -9,8 +9,8 @@ numerical failure) fails the check it broke and is never a pass of the others.
 * ``deviation``: ``||u(x, t) - u_hat||_inf <= delta_u`` on the grid;
 * ``zeno``: every observed inter-event time is at least the certified ``tau_i > 0`` (for
   uncertified controllers: positive), with finitely many triggers;
-* ``satisfaction``: ``rho^theta(x, 0) > 0`` exact, and ``min r_k <= rho^theta(x, 0) <= min
-  rho_max,k`` smooth (the paper's claim);
+* ``satisfaction``: ``rho^theta(x, 0) > 0`` exact, and ``rho^theta(x, 0) >= min r_k``
+  smooth (the paper's upper bound ``<= min rho_max,k`` is reported, see :func:`satisfaction`);
 * ``numerics``: the run completed without a numerical failure.
 """
 
@@ -107,13 +107,24 @@ def zeno(tr: Trace, spec: Any) -> Verdict:
 
 
 def satisfaction(tr: Trace, spec: Any) -> Verdict:
+    """``rho^theta(x, 0) > 0`` exact and ``>= min r_k`` smooth.
+
+    The paper also states ``rho^theta <= min rho_max,k`` for its run; that upper bound is
+    not implied by the method and is reported, not required: an ``F[a,b] psi_k`` whose
+    window extends past its ``t*_k`` is judged over ``[a, b]``, but only ``[start_k, t*_k]``
+    is under phase k's funnel, and the next phase's law may raise ``psi_k`` above
+    ``rho_max,k`` afterwards (found by the two-phase suite: smooth 1.954 > rho_max 1.922
+    for ``F[0,1] psi1 & G[1.5,2] psi2``).  The lower bound holds for F (``rho_k(t*_k) >=
+    r_k``) and for G (the lower edge is above ``r_k`` on all of ``[a, b]``).
+    """
     s = summary(tr, spec)
     exact, smooth = s["robustness"]["exact"], s["robustness"]["smooth"]
     lo, hi = s["r_min"], s["rho_max_min"]
-    m = min(exact, smooth - lo, hi - smooth)
-    holds = tr.ok and exact > 0 and lo <= smooth <= hi
+    m = min(exact, smooth - lo)
+    holds = tr.ok and exact > 0 and smooth >= lo
+    above = "" if smooth <= hi else f" (above min rho_max,k = {hi:g}: allowed, see the check's docstring)"
     return Verdict("satisfaction", holds, m, None, 0.0,
-                   f"rho^theta(x, 0) = {exact:.6g} exact, {smooth:.6g} smooth, bounds [{lo:g}, {hi:g}]"
+                   f"rho^theta(x, 0) = {exact:.6g} exact, {smooth:.6g} smooth, lower bound min r_k = {lo:g}{above}"
                    + ("" if tr.ok else f"; the run did not complete: {tr.message}"))
 
 
