@@ -128,3 +128,14 @@ def test_a_fixed_regression_replays_as_passing(tmp_path, capsys):
     assert not r.reproduced and r.verdict.holds
     assert main(["replay", str(path)]) == 0
     assert "now HOLDS" in capsys.readouterr().out
+
+
+def test_a_failure_inside_a_flaky_group_is_found_and_marked_flaky():
+    from stlverify.pytest_plugin import PropertyFailure, _failure_in
+    from stlverify.verdicts import Verdict
+
+    f = PropertyFailure("p", _case().scenario, Verdict("funnel", False, -1.0, 1, 0.5, "m"))
+    assert _failure_in(f) == (f, False)
+    group = ExceptionGroup("Hypothesis found a flaky failure", [ValueError("other"), f])
+    assert _failure_in(group) == (f, True)
+    assert _failure_in(ValueError("unrelated")) == (None, False)
