@@ -18,7 +18,7 @@ from hypothesis import assume, strategies as st
 
 from .control import PhaseLaw
 from .convex import rho_opt
-from .formula import AffineExpr, And, Formula, StateSpace, Term
+from .formula import AffineExpr, Always, And, Bounds, Eventually, Formula, Not, Or, StateSpace, Term, Until
 from .funnel import FunnelChoices, design
 from .plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator
 from .predicates import Affine, Ball, Band, SquaredBall
@@ -27,7 +27,8 @@ from .semantics import SoftMin
 if TYPE_CHECKING:
     from .scenario import Scenario
 
-__all__ = ["plants", "formulas_around", "LawCase", "law_cases", "noise_knots", "scenarios"]
+__all__ = ["plants", "formulas_around", "LawCase", "law_cases", "noise_knots", "scenarios", "KINDS",
+           "any_predicates", "any_formulas", "traces"]
 
 _coord = st.floats(-3, 3, allow_nan=False, allow_infinity=False)
 
@@ -228,3 +229,66 @@ def scenarios(draw: st.DrawFn, *, controller: str = "etc", threshold: float | No
     if bound > 0:
         text += f'\n[noise]\nkind = "piecewise_constant"\nbound = {bound!r}\n'
     return Scenario(text, controller, threshold, bound, times, values, source="random scenario")
+
+
+# -- arbitrary formulas and traces, for monitoring tests ------------------------------------
+_coef = st.one_of(st.sampled_from([1.0, -1.0, 2.0, 0.5]), st.floats(-3, 3, allow_nan=False).filter(lambda c: abs(c) > 1e-3))
+_offset = st.floats(-5, 5, allow_nan=False)
+_radius = st.floats(0.1, 6, allow_nan=False)
+
+
+@st.composite
+def scalar_expr(draw: st.DrawFn, space: StateSpace) -> AffineExpr:
+    refs = [(c, None) for c in space.components if c.dim == 1] + \
+           [(c, i) for c in space.components if c.dim > 1 for i in range(c.dim)]
+    picks = draw(st.lists(st.sampled_from(refs), min_size=1, max_size=3, unique=True))
+    terms = tuple(Term(draw(_coef), c, i) for c, i in picks)
+    return AffineExpr(terms, (draw(_offset),), space.dim)
+
+
+@st.composite
+def vector_expr(draw: st.DrawFn, space: StateSpace) -> AffineExpr:
+    vec = [c for c in space.components if c.dim > 1]
+    if not vec or draw(st.booleans()):
+        return draw(scalar_expr(space))
+    c = draw(st.sampled_from(vec))
+    off = tuple(draw(st.lists(_offset, min_size=c.dim, max_size=c.dim)))
+    return AffineExpr((Term(1.0, c),), off, space.dim)
+
+
+def any_predicates(space: StateSpace) -> st.SearchStrategy[Formula]:
+    """Any predicate of the fragment over ``space``, valid or not for control (for monitors)."""
+    return st.one_of(
+        scalar_expr(space).map(Affine),
+        st.builds(Band, scalar_expr(space), _radius),
+        st.builds(Ball, vector_expr(space), _radius),
+        st.builds(SquaredBall, vector_expr(space), _radius),
+    )
+
+
+_bounds = st.tuples(st.integers(0, 6), st.integers(0, 6)).map(lambda ab: Bounds(float(min(ab)), float(max(ab))))
+
+
+def any_formulas(space: StateSpace, *, max_leaves: int = 6, until: bool = True) -> st.SearchStrategy[Formula]:
+    """Any formula of the syntax (!, &, |, F, G and, if ``until``, U) over ``space``: for
+    monitoring tests; :func:`formulas_around` builds the ones a controller can be run on."""
+    def extend(children: st.SearchStrategy[Formula]) -> st.SearchStrategy[Formula]:
+        options = [
+            children.map(Not),
+            st.lists(children, min_size=2, max_size=3).map(lambda xs: And(tuple(xs))),
+            st.lists(children, min_size=2, max_size=3).map(lambda xs: Or(tuple(xs))),
+            st.builds(Eventually, _bounds, children),
+            st.builds(Always, _bounds, children),
+        ]
+        if until:
+            options.append(st.builds(Until, children, _bounds, children))
+        return st.one_of(*options)
+
+    return st.recursive(any_predicates(space), extend, max_leaves=max_leaves)
+
+
+def traces(space: StateSpace, *, min_len: int = 1, max_len: int = 40) -> st.SearchStrategy[np.ndarray]:
+    """Sampled states (N, n), N in [min_len, max_len], finite float32-representable values."""
+    return st.integers(min_len, max_len).flatmap(
+        lambda n: st.lists(st.lists(st.floats(-8, 8, allow_nan=False, width=32), min_size=space.dim, max_size=space.dim),
+                           min_size=n, max_size=n)).map(lambda rows: np.asarray(rows, dtype=float))

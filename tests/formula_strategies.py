@@ -1,79 +1,30 @@
-"""Hypothesis strategies for random formulas and traces, used by the core tests.
+"""Test helpers: the core tests' state space, and the rtamt oracle.
 
-(The public, validating factories of ``stlverify.strategies`` are a later issue; these
-build the same kinds of objects directly from the formula tree.)
+The strategies themselves live in :mod:`stlverify.strategies` (``any_formulas``,
+``any_predicates``, ``traces``); these wrappers only bind the tests' state space.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from hypothesis import strategies as st
 
-from stlverify.formula import (
-    AffineExpr, Always, And, Bounds, Eventually, Formula, Not, Or, StateSpace, Term, Until,
-)
+from stlverify import strategies as S
+from stlverify.formula import AffineExpr, Always, And, Eventually, Formula, Not, Or, StateSpace, Until
 from stlverify.predicates import Affine, Ball, Band, SquaredBall
 
 SPACE = StateSpace.from_dims({"a": 1, "b": 1, "p": 2})
 
-coef = st.one_of(st.sampled_from([1.0, -1.0, 2.0, 0.5]), st.floats(-3, 3, allow_nan=False).filter(lambda c: abs(c) > 1e-3))
-offset = st.floats(-5, 5, allow_nan=False)
-radius = st.floats(0.1, 6, allow_nan=False)
+
+def predicates(space: StateSpace = SPACE):
+    return S.any_predicates(space)
 
 
-@st.composite
-def scalar_expr(draw: st.DrawFn, space: StateSpace = SPACE) -> AffineExpr:
-    refs = [(c, None) for c in space.components if c.dim == 1] + \
-           [(c, i) for c in space.components if c.dim > 1 for i in range(c.dim)]
-    picks = draw(st.lists(st.sampled_from(refs), min_size=1, max_size=3, unique=True))
-    terms = tuple(Term(draw(coef), c, i) for c, i in picks)
-    return AffineExpr(terms, (draw(offset),), space.dim)
+def formulas(space: StateSpace = SPACE, *, max_leaves: int = 6, until: bool = True):
+    return S.any_formulas(space, max_leaves=max_leaves, until=until)
 
 
-@st.composite
-def vector_expr(draw: st.DrawFn, space: StateSpace = SPACE) -> AffineExpr:
-    vec = [c for c in space.components if c.dim > 1]
-    if not vec or draw(st.booleans()):
-        return draw(scalar_expr(space))
-    c = draw(st.sampled_from(vec))
-    off = tuple(draw(st.lists(offset, min_size=c.dim, max_size=c.dim)))
-    return AffineExpr((Term(1.0, c),), off, space.dim)
-
-
-def predicates(space: StateSpace = SPACE) -> st.SearchStrategy[Formula]:
-    return st.one_of(
-        scalar_expr(space).map(Affine),
-        st.builds(Band, scalar_expr(space), radius),
-        st.builds(Ball, vector_expr(space), radius),
-        st.builds(SquaredBall, vector_expr(space), radius),
-    )
-
-
-bounds = st.tuples(st.integers(0, 6), st.integers(0, 6)).map(lambda ab: Bounds(float(min(ab)), float(max(ab))))
-
-
-def formulas(space: StateSpace = SPACE, *, max_leaves: int = 6, until: bool = True) -> st.SearchStrategy[Formula]:
-    def extend(children: st.SearchStrategy[Formula]) -> st.SearchStrategy[Formula]:
-        options = [
-            children.map(Not),
-            st.lists(children, min_size=2, max_size=3).map(lambda xs: And(tuple(xs))),
-            st.lists(children, min_size=2, max_size=3).map(lambda xs: Or(tuple(xs))),
-            st.builds(Eventually, bounds, children),
-            st.builds(Always, bounds, children),
-        ]
-        if until:
-            options.append(st.builds(Until, children, bounds, children))
-        return st.one_of(*options)
-
-    return st.recursive(predicates(space), extend, max_leaves=max_leaves)
-
-
-def traces(space: StateSpace = SPACE, *, min_len: int = 1, max_len: int = 40) -> st.SearchStrategy[np.ndarray]:
-    return st.integers(min_len, max_len).flatmap(
-        lambda n: st.lists(st.lists(st.floats(-8, 8, allow_nan=False, width=32), min_size=space.dim, max_size=space.dim),
-                           min_size=n, max_size=n)).map(lambda rows: np.asarray(rows, dtype=float))
+def traces(space: StateSpace = SPACE, *, min_len: int = 1, max_len: int = 40):
+    return S.traces(space, min_len=min_len, max_len=max_len)
 
 
 # -- translation to rtamt's syntax (one variable per state coordinate) -------------------
@@ -148,4 +99,4 @@ def same_robustness(a: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> float:
     return float(np.max(diff)) if diff.size else 0.0
 
 
-__all__ = ["SPACE", "formulas", "predicates", "traces", "rtamt_robustness", "same_robustness", "to_rtamt", "math"]
+__all__ = ["SPACE", "formulas", "predicates", "traces", "rtamt_robustness", "same_robustness", "to_rtamt"]

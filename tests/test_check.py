@@ -1,6 +1,5 @@
 """``stlverify check``: the suite of one spec file."""
 
-import json
 
 import pytest
 

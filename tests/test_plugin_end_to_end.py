@@ -3,7 +3,6 @@ replays it and fails, and once the fault is gone the same file replays as a pass
 regression.  The fault is a planted one (certified thresholds times 10), switched on by an
 environment variable in the inner project's conftest."""
 
-import pytest
 
 pytest_plugins = ["pytester"]
 
