@@ -360,7 +360,7 @@ def _render_case(case: Any) -> list[str]:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from .pytest_plugin import replay
+    from .capture import replay
 
     r = replay(args.file)
     for line in _render_case(r.case):

@@ -1,113 +1,20 @@
-"""Capture, store and replay of property failures, for stlverify's suites and for yours.
-
-Use the decorator on the function a Hypothesis test calls with its drawn scenario::
-
-    from stlverify.pytest_plugin import stored_property
-
-    @given(scenarios())
-    def test_my_controller(scenario):
-        check_scenario("my-property", scenario)
-
-:func:`check_scenario` runs the scenario, judges it, and on a failed check raises
-:class:`PropertyFailure` carrying the scenario and the verdict.  Hypothesis shrinks and
-re-raises the exception of its final, minimal example; the ``pytest_runtest_makereport``
-hook of this plugin (registered through the ``pytest11`` entry point) writes that one case
-to ``counterexamples/<property>/<hash>.json`` (``--stlverify-store DIR`` to move it, or
-``--stlverify-no-store``).  A failure Hypothesis reports as flaky is stored with
-``flaky: true``.  :func:`replay` reruns a stored case.
+"""The stlverify pytest plugin (entry point ``pytest11``): stores the shrunk failure of a
+property as ``counterexamples/<property>/<hash>.json``.  The API a suite uses
+(:func:`check_scenario`, :func:`stored_property`, :func:`replay`) lives in
+:mod:`stlverify.capture` and is re-exported here.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import pytest
 
-from .scenario import Scenario
-from .store import DEFAULT_ROOT, Case, read_case, write_case
-from .verdicts import Verdict, judge
+from .capture import REPLAY_TOLERANCE, PropertyFailure, Replay, check_scenario, replay, stored_property
+from .store import DEFAULT_ROOT, Case, write_case
 
 __all__ = ["PropertyFailure", "check_scenario", "stored_property", "replay", "Replay", "REPLAY_TOLERANCE"]
-
-#: A shrunk case sits at its failure threshold: a replay whose check holds by no more than
-#: this fraction of the stored violation still counts as reproducing it.
-REPLAY_TOLERANCE = 1e-9
-
-
-class PropertyFailure(AssertionError):
-    """A check failed on a scenario; carries what the store needs."""
-
-    def __init__(self, prop: str, scenario: Scenario, verdict: Verdict) -> None:
-        super().__init__(f"{prop}: {verdict.check} fails: {verdict.message}")
-        self.prop, self.scenario, self.verdict = prop, scenario, verdict
-
-
-def check_scenario(prop: str, scenario: Scenario, checks: tuple[str, ...] | None = None) -> list[Verdict]:
-    """Run and judge ``scenario``; raise :class:`PropertyFailure` on the first failed check."""
-    spec, tr = scenario.run()
-    verdicts = judge(tr, spec, checks)
-    for v in verdicts:
-        if not v.holds:
-            raise PropertyFailure(prop, scenario, v)
-    return verdicts
-
-
-def stored_property(prop: str, *, checks: tuple[str, ...] | None = None) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
-    """Decorate a test that takes a :class:`~stlverify.scenario.Scenario` (put it under
-    Hypothesis's ``@given``): the scenario is run and judged by ``checks`` (all by
-    default) before the body, a failed check raises :class:`PropertyFailure` for the
-    plugin to store under ``counterexamples/<prop>/``, and the body then gets
-    ``(scenario, trace)`` for assertions of its own (those are reported by pytest but not
-    stored, because a replay can only re-judge the built-in checks).
-    """
-    from .store import _NAME
-    from .verdicts import CHECKS
-
-    if not _NAME.match(prop):
-        raise ValueError(f"property name {prop!r} must be lower-case letters, digits, '-' or '_'")
-    unknown = [c for c in (checks or ()) if c not in CHECKS]
-    if unknown:
-        raise ValueError(f"unknown check(s) {', '.join(unknown)}: expected some of {', '.join(CHECKS)}")
-
-    def deco(fn: Callable[..., Any]) -> Callable[..., Any]:
-        def test(scenario: Scenario) -> Any:
-            spec, tr = scenario.run()
-            for v in judge(tr, spec, checks):
-                if not v.holds:
-                    raise PropertyFailure(prop, scenario, v)
-            return fn(scenario, tr)
-        # name and docstring only: the signature must stay (scenario), the argument
-        # Hypothesis fills, not the body's (scenario, trace)
-        test.__name__, test.__qualname__, test.__doc__ = fn.__name__, fn.__qualname__, fn.__doc__
-        test.__module__ = fn.__module__
-        return test
-    return deco
-
-
-@dataclass(frozen=True, slots=True)
-class Replay:
-    case: Case
-    verdicts: tuple[Verdict, ...]
-    reproduced: bool  # the stored check fails again (within REPLAY_TOLERANCE)
-
-    @property
-    def verdict(self) -> Verdict:
-        return next(v for v in self.verdicts if v.check == self.case.verdict["check"])
-
-
-def replay(path: str | Path) -> Replay:
-    """Rerun a stored case; raises :class:`~stlverify.store.CaseError` if it cannot be read."""
-    case = read_case(path)
-    spec, tr = case.scenario.run()
-    verdicts = tuple(judge(tr, spec))
-    v = next(x for x in verdicts if x.check == case.verdict["check"])
-    # a shrunk case sits at its threshold: a replay that holds by no more than 1e-9 of the
-    # stored violation still reproduces it (the check's own units: seconds, input, rho)
-    scale = abs(float(case.verdict.get("margin") or 0.0))
-    reproduced = (not v.holds) or (v.margin <= REPLAY_TOLERANCE * scale)
-    return Replay(case, verdicts, reproduced)
 
 
 def _failure_in(exc: BaseException | None) -> tuple[PropertyFailure | None, bool]:

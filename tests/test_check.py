@@ -56,3 +56,13 @@ def test_check_bad_input_exits_2(box, capsys, argv, needle):
 def test_check_of_a_missing_spec_exits_2(tmp_path, capsys):
     assert main(["check", str(tmp_path / "nope.toml"), "--quiet"]) == 2
     assert "Traceback" not in capsys.readouterr().err
+
+
+def test_the_cli_and_the_capture_api_do_not_need_pytest():
+    """pytest is a test extra: ``pip install -e .`` must be enough for check, replay, inspect."""
+    import subprocess
+    import sys
+
+    code = "import sys; sys.modules['pytest'] = None; import stlverify.cli, stlverify.capture, stlverify.check"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
