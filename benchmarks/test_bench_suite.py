@@ -26,7 +26,7 @@ from stlverify.formula import AffineExpr, And, StateSpace, Term
 from stlverify.plants import LinearDrift, SingleIntegrator
 from stlverify.predicates import Affine, Ball, Band, SquaredBall
 from stlverify.pytest_plugin import PropertyFailure, check_scenario
-from stlverify.scenario import Scenario, plant_toml
+from stlverify.scenario import Scenario, spec_text
 
 
 def random_scenario(rng: np.random.Generator) -> Scenario | None:
@@ -83,12 +83,8 @@ def random_scenario(rng: np.random.Generator) -> Scenario | None:
     if bound > 0:
         times = tuple(sorted(set(float(t) for t in rng.uniform(0, horizon, int(rng.integers(0, 5))))))
         values = tuple(tuple(float(v) for v in rng.uniform(-1, 1, n) * bound) for _ in times)
-    text = (plant_toml(plant) + f'\n[task]\nformula = "F[0,{horizon:g}] ({psi})"\neta = {eta!r}\n'
-            + f'\n[controller]\ngain = {float(rng.choice([1.0, 5.0, 20.0]))!r}\n'
-            + f'delta_u = {float(rng.choice([0.5, 2.0, 10.0]))!r}\npredicates = "smooth_equivalent"\n'
-            + "\n[initial]\nx = [" + ", ".join(repr(float(v)) for v in x0) + "]\n")
-    if bound > 0:
-        text += f'\n[noise]\nkind = "piecewise_constant"\nbound = {bound!r}\n'
+    text = spec_text(plant, f"F[0,{horizon:g}] ({psi})", eta=eta, gain=float(rng.choice([1.0, 5.0, 20.0])),
+                     delta_u=float(rng.choice([0.5, 2.0, 10.0])), x0=x0, noise_bound=bound)
     return Scenario(text, "etc", None, bound, times, values, source="random search")
 
 
@@ -117,7 +113,7 @@ def test_suite_examples_per_second(benchmark):
     from stlverify.strategies import scenarios
 
     @settings(max_examples=20, derandomize=True, deadline=None, database=None, phases=[Phase.generate],
-              suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+              suppress_health_check=[HealthCheck.too_slow])
     @given(scenarios(controller="etc"))
     def suite(scenario):
         check_scenario("bench", scenario)

@@ -109,7 +109,7 @@ def first_counterexample(mutant: str, *, max_examples: int = 60, controller: str
     count = [0]
 
     @settings(max_examples=max_examples, derandomize=True, deadline=None, database=None, phases=[Phase.generate],
-              suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much], print_blob=False)
+              suppress_health_check=[HealthCheck.too_slow], print_blob=False)
     @given(scenarios(controller=controller))
     def suite(scenario):
         count[0] += 1

@@ -22,7 +22,7 @@ def test_without_a_mutant_the_same_budget_finds_nothing():
     from stlverify.strategies import scenarios
 
     @settings(max_examples=60, derandomize=True, deadline=None, database=None, phases=[Phase.generate],
-              suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+              suppress_health_check=[HealthCheck.too_slow])
     @given(scenarios(controller="etc"))
     def suite(scenario):
         check_scenario("unmutated", scenario)

@@ -131,7 +131,7 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
     strategy = spec_scenarios(text, str(path), ctl, threshold)
 
     @settings(max_examples=budget, derandomize=(profile == "ci"), deadline=None, database=None,
-              suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+              suppress_health_check=[HealthCheck.too_slow],
               phases=[Phase.explicit, Phase.reuse, Phase.generate, Phase.shrink], print_blob=False)
     @given(strategy)
     def suite(sc: Scenario) -> None:

@@ -21,7 +21,7 @@ from .errors import StlVerifyError
 from .noise import Noise, PiecewiseConstant, ZeroNoise
 from .spec import Spec, loads_spec
 
-__all__ = ["Scenario", "ScenarioError", "plant_toml"]
+__all__ = ["Scenario", "ScenarioError", "plant_toml", "spec_text"]
 
 
 #: triggers per phase after which a scenario's run is ended and judged not Zeno-free
@@ -57,6 +57,23 @@ def plant_toml(plant: Any, component: str = "x") -> str:
     if name in ("single_integrator", "unicycle"):
         return head
     raise ScenarioError(f"plant {name!r} cannot be written as a spec table")
+
+
+def spec_text(plant: Any, formula: str, *, eta: float, gain: float, delta_u: float, x0: Any,
+              noise_bound: float = 0.0) -> str:
+    """A spec as TOML text for a plant over one component ``x`` and a task formula.
+
+    The controller climbs the C^1 equivalents of the predicates (the paper's Assumption 1
+    asks for C^1 predicates): a ball's centre or a band's kink can be the maximiser the law
+    drives to, where no Lipschitz bound exists and the certified thresholds collapse to
+    rounding (found by the random suite: delta_t = 1e-16 at a band's kink)."""
+    text = (plant_toml(plant)
+            + f'\n[task]\nformula = "{formula}"\neta = {float(eta)!r}\n'
+            + f'\n[controller]\ngain = {float(gain)!r}\ndelta_u = {float(delta_u)!r}\npredicates = "smooth_equivalent"\n'
+            + "\n[initial]\nx = " + _vec(x0) + "\n")
+    if noise_bound > 0:
+        text += f'\n[noise]\nkind = "piecewise_constant"\nbound = {float(noise_bound)!r}\n'
+    return text
 
 
 @dataclass(frozen=True, slots=True)

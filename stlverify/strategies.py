@@ -188,7 +188,7 @@ def scenarios(draw: st.DrawFn, *, controller: str = "etc", threshold: float | No
     second point)."""
     if temporal not in ("F", "G", "F&G"):
         raise ValueError(f"scenarios(temporal={temporal!r}): expected 'F', 'G' or 'F&G'")
-    from .scenario import Scenario, plant_toml
+    from .scenario import Scenario, spec_text
 
     plant = draw(plants(max_dim=max_dim))
     n = plant.n
@@ -218,16 +218,7 @@ def scenarios(draw: st.DrawFn, *, controller: str = "etc", threshold: float | No
         psi2 = draw(formulas_around(space, x_two, max_predicates=max_predicates, kinds=kinds))
         assume(rho_opt(SoftMin(smooth_equivalent(psi2), eta)).value > 1e-2)
         task = f"F[0,{horizon / 2:g}] ({psi}) & G[{0.75 * horizon:g},{horizon:g}] ({psi2})"
-    text = (plant_toml(plant)
-            + f'\n[task]\nformula = "{task}"\neta = {eta!r}\n'
-            # the controller climbs the C^1 equivalents (Assumption 1 of the paper asks for C^1
-            # predicates): a ball's centre or a band's kink can be the maximiser the law drives
-            # to, where no Lipschitz bound exists and the certified thresholds collapse to
-            # rounding (found by this suite: delta_t = 1e-16 at a band's kink)
-            + f'\n[controller]\ngain = {gain!r}\ndelta_u = {delta_u!r}\npredicates = "smooth_equivalent"\n'
-            + "\n[initial]\nx = [" + ", ".join(repr(float(v)) for v in x0) + "]\n")
-    if bound > 0:
-        text += f'\n[noise]\nkind = "piecewise_constant"\nbound = {bound!r}\n'
+    text = spec_text(plant, task, eta=eta, gain=gain, delta_u=delta_u, x0=x0, noise_bound=bound)
     return Scenario(text, controller, threshold, bound, times, values, source="random scenario")
 
 

@@ -76,6 +76,19 @@ class PhaseTrace:
         k = int(np.nanargmax(self.deviation))
         return float(self.deviation[k]), float(self.t[k])
 
+    def zeno_excess(self) -> Array:
+        """Per observed inter-event time, how far it exceeds its certified ``tau_i`` (minus
+        what numerics alone can take off it, :func:`event_slack`); for an uncertified hold
+        (no ``tau_i``) the time itself, so only progress is asked.  The Zeno-freedom claim
+        holds where every entry is positive."""
+        if self.triggers.size < 2:
+            return np.zeros(0)
+        gaps = np.diff(self.triggers)
+        tau = self.tau[:-1]
+        certified = np.isfinite(tau)
+        slack = event_slack(self.triggers, np.nan_to_num(self.tau))
+        return np.where(certified, gaps - np.nan_to_num(tau) + slack, gaps)
+
     @property
     def inter_event(self) -> Array:
         """Observed times between consecutive triggers (the last hold ends at the phase end)."""
@@ -212,12 +225,10 @@ def summary(tr: Trace, spec: Any, *, sample_rate: float = 100.0) -> dict[str, An
     for p in tr.phases:
         mm, mt = p.min_margin
         md, mdt = p.max_deviation
-        gaps = np.diff(p.triggers)  # observed inter-event times (the last hold ends at the phase end)
-        bound = p.tau[:-1] if p.tau.size > 1 else np.zeros(0)
-        known = np.isfinite(bound)
+        gaps = p.inter_event  # observed inter-event times (the last hold ends at the phase end)
         taus = p.tau[np.isfinite(p.tau)]
-        slack = event_slack(p.triggers, np.nan_to_num(p.tau)) if p.triggers.size > 1 else np.zeros(0)
-        zeno_ok = bool(np.all(gaps[known] >= bound[known] - slack[known])) if np.any(known) else None
+        certified = np.isfinite(p.tau[:-1]) if p.tau.size > 1 else np.zeros(0, dtype=bool)
+        zeno_ok = bool(np.all(p.zeno_excess()[certified] > 0)) if np.any(certified) else None
         phases.append({
             "index": p.index, "start": p.start, "end": p.end, "ok": p.ok, "message": p.message,
             "funnel": {"rho_max": p.funnel.rho_max, "r": p.funnel.r, "gamma0": p.funnel.gamma0,

@@ -22,7 +22,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .trace import Trace, event_slack, summary
+from .trace import Trace, summary
 
 __all__ = ["Verdict", "CHECKS", "funnel", "deviation", "zeno", "satisfaction", "numerics", "judge"]
 
@@ -85,17 +85,11 @@ def zeno(tr: Trace, spec: Any) -> Verdict:
     for p in tr.phases:
         if p.triggers.size < 2:
             continue
-        gaps = np.diff(p.triggers)
-        bound = np.where(np.isfinite(p.tau[:-1]), p.tau[:-1], 0.0)
         if np.any(np.isfinite(p.tau) & ~(p.tau > 0)):
             k = int(np.argmax(np.isfinite(p.tau) & ~(p.tau > 0)))
             return Verdict("zeno", False, float(p.tau[k]), p.index, float(p.triggers[k]),
                            f"certified tau_i = {p.tau[k]!r} is not positive at t = {p.triggers[k]:.6g}")
-        # observed times are the integrator's event locations: see trace.event_slack
-        slack = event_slack(p.triggers, np.nan_to_num(p.tau))
-        excess = gaps - bound + slack
-        if not np.any(np.isfinite(p.tau[:-1])):
-            excess = gaps  # uncertified: only require progress
+        excess = p.zeno_excess()  # the one definition, shared with the simulate summary
         k = int(np.argmin(excess))
         if excess[k] < worst[0]:
             worst = (float(excess[k]), p.index, float(p.triggers[k]))
