@@ -93,7 +93,7 @@ class Segment:
 
     def state(self, t: float) -> Array:
         for s in self.sols:
-            if s.t_min - 1e-12 <= t <= s.t_max + 1e-12:
+            if s.interpolants and s.t_min - 1e-12 <= t <= s.t_max + 1e-12:
                 return np.asarray(s(t), dtype=float)
         raise ValueError(f"t = {t} is outside the segment [{self.t0}, {self.t1}]")
 
@@ -194,9 +194,24 @@ def exit_diagnosis(law: PhaseLaw, x: Array, t: float, xdot: Array) -> str:
             f"(rising at {drho:.4g}/s)")
 
 
+#: Noise knots closer than this many ulp to a span's end are merged into the neighbouring
+#: span.  A span of one ulp is not a step any integrator can take (LSODA rejects it as
+#: "illegal input"; found by a random scenario with a knot at 7.999999999999999 and the
+#: phase ending at 8); holding the neighbour's noise value on it instead moves the state by
+#: at most ``bound * SLIVER_ULPS * ulp(t)``, far below the integration tolerance.
+SLIVER_ULPS = 8
+
+
 def _spans(noise: Noise, t0: float, t1: float) -> list[tuple[float, float]]:
-    cuts = [t0, *noise.breakpoints(t0, t1).tolist(), t1]
-    return [(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+    """Integration spans of ``[t0, t1]`` cut at the noise's jumps, without slivers."""
+    tol = SLIVER_ULPS * np.spacing(max(abs(t0), abs(t1), 1.0))
+    cuts = [t0]
+    for c in noise.breakpoints(t0, t1).tolist():
+        if c - cuts[-1] > tol and t1 - c > tol:
+            cuts.append(c)
+    if t1 > t0:
+        cuts.append(t1)
+    return list(zip(cuts[:-1], cuts[1:]))
 
 
 def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller: Controller,

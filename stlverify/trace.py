@@ -140,6 +140,8 @@ def _sample_segment(seg: Any, dt: float) -> tuple[Array, Array]:
     ts = np.linspace(seg.t0, seg.t1, k)
     xs = np.full((k, seg.x0.size), np.nan)
     for s in seg.sols:  # dense outputs in time order; a later one owns a shared end point
+        if not s.interpolants:  # a failed solve that took no step: nothing to sample
+            continue
         m = (ts >= s.t_min - 1e-12) & (ts <= s.t_max + 1e-12)
         if np.any(m):
             xs[m] = np.asarray(s(ts[m]), dtype=float).T.reshape(int(m.sum()), -1)

@@ -156,3 +156,34 @@ def test_paper_scenario_event_triggered_isotropic(paper_spec):
     assert s["max_deviation"] <= 50.0 and s["deviation_within_delta_u"]
     assert all(p["inter_event_at_least_tau"] for p in s["phases"])
     assert 20_000 < s["triggers"] < 30_000  # 25,265 measured; the README says why not 185
+
+
+@pytest.mark.parametrize("controller", ["continuous", "etc"])
+def test_a_noise_knot_within_rounding_of_a_phase_end_is_not_a_span_of_its_own(controller):
+    """A knot one ulp before the horizon made a span of length 1e-15; LSODA rejects it
+    ("illegal input"), and the failure's empty dense output then crashed the trace (found
+    by a two-phase random scenario whose last noise knot fell at 7.999999999999999)."""
+    from stlverify.scenario import Scenario
+
+    text = BOX.replace("x = [0.0, 0.0]", "x = [0.0, 0.0]\n\n[noise]\nkind = \"piecewise_constant\"\nbound = 0.1\n")
+    knots = (3.0, float(np.nextafter(8.0, 0.0)))  # the phase ends at t* = 8
+    sc = Scenario(text, controller, None, 0.1, knots, ((0.05, -0.05), (0.1, 0.1)), source="sliver")
+    _, tr = sc.run()
+    assert tr.ok, tr.message
+    assert all(np.all(np.isfinite(p.x)) for p in tr.phases)
+
+
+def test_a_failed_solve_that_took_no_step_is_sampled_as_missing_not_a_crash():
+    """LSODA's failure on a one-ulp span leaves a dense output with no interpolant."""
+    from types import SimpleNamespace
+
+    from scipy.integrate import solve_ivp
+
+    from stlverify.trace import _sample_segment
+
+    t1 = 8.0
+    bad = solve_ivp(lambda t, y: -y, (float(np.nextafter(t1, 0.0)), t1), [1.0], method="LSODA", dense_output=True)
+    assert bad.status < 0 and not bad.sol.interpolants
+    good = solve_ivp(lambda t, y: -y, (7.0, float(np.nextafter(t1, 0.0))), [1.0], dense_output=True)
+    ts, xs = _sample_segment(SimpleNamespace(t0=7.0, t1=t1, x0=np.ones(1), sols=(good.sol, bad.sol)), 0.1)
+    assert ts[-1] == t1 and np.isfinite(xs[:-1]).all() and np.isclose(xs[-2, 0], np.exp(-(ts[-2] - 7.0)), rtol=1e-2)
