@@ -7,6 +7,7 @@ bounds the same Jacobian over a box, and tests compare the two.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -79,6 +80,27 @@ class PhaseLaw:
     def xi_many(self, xs: ArrayLike, ts: ArrayLike) -> Array:
         xa = np.asarray(xs, dtype=float)
         return self.funnel.xi(self.rho.value(xa), np.asarray(ts, dtype=float) - self.start)
+
+    def holding_eps(self, x: ArrayLike, t: float, noise_bound: float = 0.0) -> tuple[float, float]:
+        """The ``eps`` the law needs at ``(x, t)`` to keep ``rho`` off each funnel edge.
+
+        ``d rho/dt = grad rho . (f + w) - k eps |v|^2`` with ``v = g^T grad rho`` and
+        ``||w||_inf <= W``.  At the upper edge rho must not rise, which needs
+        ``eps >= up = (grad rho . f + W ||grad rho||_1) / (k |v|^2)``; at the lower edge it
+        must rise at least as fast as the edge, ``-gamma'``, which needs
+        ``eps <= low = (grad rho . f - W ||grad rho||_1 + gamma') / (k |v|^2)``.  Returns
+        ``(up, low)``; ``(inf, -inf)`` where ``v = 0``.  The theorem lets ``eps`` grow without
+        bound at the edges; a double does not (:data:`~stlverify.funnel.EPS_RESOLVABLE`), so a
+        demand beyond that bound marks a funnel the law cannot hold in floating point.
+        """
+        xa = np.asarray(x, dtype=float)
+        grad = self.rho.gradient(xa)
+        q = self.gain * float(np.sum((self.plant.g(xa).T @ grad) ** 2))
+        drift = float(grad @ self.plant.f(xa))
+        push = float(noise_bound) * float(np.sum(np.abs(grad)))
+        if not q > 0:
+            return math.inf, -math.inf
+        return (drift + push) / q, (drift - push + float(self.funnel.dgamma(t - self.start))) / q
 
     def _u(self, x: Array, xi: float) -> Array:
         eps = float(Funnel.eps(xi))

@@ -87,6 +87,13 @@ class Design:
     notes: tuple[str, ...] = field(default=())
 
 
+#: ``xi`` closer than this to -1 or 0 leaves ``eps = ln((1 + xi) / -xi)`` with fewer than
+#: about three correct digits of ``1 + xi`` or ``xi`` in double precision: the law is then
+#: computed from rounding noise (the trace reports it as a numerical failure, not a pass).
+XI_RESOLUTION = 1e-13
+#: The largest ``|eps|`` the law reaches before that: ``ln((1 - 1e-13) / 1e-13) = 29.93``.
+EPS_RESOLVABLE = math.log((1.0 - XI_RESOLUTION) / XI_RESOLUTION)
+
 #: rho_max = max(0, rho0) + RHO_MAX_FRACTION * (rho_opt - max(0, rho0)) when "auto"
 RHO_MAX_FRACTION = 0.97
 #: r = R_FRACTION * rho_max when "auto"

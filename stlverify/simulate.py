@@ -29,6 +29,7 @@ from scipy.integrate import solve_ivp
 
 from .certify import CertificationError, certify
 from .control import OutsideFunnelError, PhaseLaw
+from .funnel import EPS_RESOLVABLE, Funnel
 from .noise import Noise, ZeroNoise
 
 __all__ = ["Continuous", "Certified", "FixedThreshold", "Sampled", "Segment", "PhaseRun", "TaskRun", "run_phase", "run_task",
@@ -177,8 +178,9 @@ def _funnel_event(law: PhaseLaw) -> Any:
     return ev
 
 
-def exit_diagnosis(law: PhaseLaw, x: Array, t: float, xdot: Array) -> str:
-    """Where and why the state left the funnel: which edge, and the rates that met there."""
+def exit_diagnosis(law: PhaseLaw, x: Array, t: float, xdot: Array, noise_bound: float = 0.0) -> str:
+    """Where and why the state left the funnel: which edge, the rates that met there, and
+    the ``eps`` the law would have needed to hold the state (:func:`demand`)."""
     f = law.funnel
     tau = t - law.start
     rho = float(law.rho.value(x))
@@ -189,9 +191,31 @@ def exit_diagnosis(law: PhaseLaw, x: Array, t: float, xdot: Array) -> str:
         edge_rate = -float(f.dgamma(tau))
         return (f"left the funnel through its lower edge at t = {t:.6g}: rho = {rho:.6g}, edge rho_max - gamma = "
                 f"{f.rho_max - gamma:.6g}; rho rose at {drho:.4g}/s while the edge rose at {edge_rate:.4g}/s "
-                f"(the input could not keep rho ahead of the shrinking funnel)")
+                f"(the input could not keep rho ahead of the shrinking funnel; {demand(law, x, t, noise_bound, xi)})")
     return (f"left the funnel through its upper edge at t = {t:.6g}: rho = {rho:.6g} reached rho_max = {f.rho_max:g} "
-            f"(rising at {drho:.4g}/s)")
+            f"(rising at {drho:.4g}/s; {demand(law, x, t, noise_bound, xi)})")
+
+
+def demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float) -> str:
+    """What holding the state at the nearer funnel edge asks of ``eps``, against what a
+    double can give (:meth:`PhaseLaw.holding_eps`, :data:`~stlverify.funnel.EPS_RESOLVABLE`)."""
+    up, low = law.holding_eps(x, t, noise_bound)
+    need, edge = (low, "lower") if xi <= -0.5 else (up, "upper")
+    if abs(need) > EPS_RESOLVABLE:
+        return (f"holding rho at the {edge} edge here needs eps = {need:.4g}, beyond the |eps| <= "
+                f"{EPS_RESOLVABLE:.3g} that double precision resolves: the funnel is not realisable at gain "
+                f"{law.gain:g} (the drift, noise or funnel speed outweighs k |g^T grad rho|^2 = "
+                f"{law.gain * float(np.sum((law.plant.g(x).T @ law.rho.gradient(x)) ** 2)):.3g})")
+    return f"holding rho at the {edge} edge here needs eps = {need:.4g}, within the |eps| <= {EPS_RESOLVABLE:.3g} a double resolves"
+
+
+def _cap_diagnosis(law: PhaseLaw, x: Array, t: float, noise_bound: float) -> str:
+    """Why the thresholds got so small: where ``xi`` stood when the trigger budget ran out."""
+    xi = law.xi(x, t)
+    if not -1.0 < xi < 0.0:
+        return f"there xi = {xi:.6g}, outside the funnel"
+    return (f"there xi = {xi:.6g} (eps = {float(Funnel.eps(xi)):.4g}, eps' = {float(Funnel.deps(xi)):.3g}; the "
+            f"certified thresholds shrink with 1/eps'); {demand(law, x, t, noise_bound, xi)}")
 
 
 #: Noise knots closer than this many ulp to a span's end are merged into the neighbouring
@@ -252,7 +276,7 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
                 segments.append(Segment(t0, te, np.asarray(x0, dtype=float), None, None, None, None, "funnel",
                                         tuple(sols)))
                 return PhaseRun(law, controller.name, tuple(segments), False,
-                                exit_diagnosis(law, x, te, rhs(te, x) if np.isfinite(law.xi(x, te)) else x * 0))
+                                exit_diagnosis(law, x, te, rhs(te, x) if np.isfinite(law.xi(x, te)) else x * 0, w.bound))
         segments.append(Segment(t0, t1, np.asarray(x0, dtype=float), None, None, None, None, "end", tuple(sols)))
         return PhaseRun(law, controller.name, tuple(segments), True, "reached the end of the phase")
 
@@ -263,7 +287,7 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
             progress(t, len(segments))
         if len(segments) >= max_triggers:
             return PhaseRun(law, controller.name, tuple(segments), False,
-                            f"more than {max_triggers} triggers before t = {t:.6g}")
+                            f"more than {max_triggers} triggers before t = {t:.6g}: {_cap_diagnosis(law, x, t, w.bound)}")
         try:
             u_hat = law.u(x, t)
         except OutsideFunnelError as e:
@@ -289,7 +313,7 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
             if seg.cause == "funnel":
                 zz = seg.state(seg.t1)
                 return PhaseRun(law, controller.name, tuple(segments), False,
-                                exit_diagnosis(law, zz, seg.t1, rhs(seg.t1, zz)))
+                                exit_diagnosis(law, zz, seg.t1, rhs(seg.t1, zz), w.bound))
             x, t = seg.state(seg.t1), seg.t1
             if seg.cause == "end":
                 break
@@ -317,7 +341,7 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
         segments.append(Segment(t, tt, x, u_hat, delta_x, delta_t, tau, cause, tuple(sols)))
         if cause == "funnel":
             zz = np.asarray(z, dtype=float)
-            return PhaseRun(law, controller.name, tuple(segments), False, exit_diagnosis(law, zz, tt, rhs(tt, zz)))
+            return PhaseRun(law, controller.name, tuple(segments), False, exit_diagnosis(law, zz, tt, rhs(tt, zz), w.bound))
         x, t = np.asarray(z, dtype=float).copy(), tt
         if cause == "end":
             break

@@ -22,17 +22,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .assess import control_formula
-from .funnel import Funnel
+from .funnel import XI_RESOLUTION, Funnel
 from .semantics import Signal, robustness
 
 __all__ = ["PhaseTrace", "Trace", "trace", "summary", "EPS_SATURATION", "EVENT_TIME_RTOL", "event_slack"]
 
 Array = NDArray[np.float64]
 
-#: ``xi`` closer than this to -1 or 0 leaves ``eps = ln((1 + xi) / -xi)`` with fewer than
-#: about three correct digits of ``1 + xi`` or ``xi`` in double precision: the law is then
-#: computed from rounding noise, which is reported as a numerical failure, not a pass.
-EPS_SATURATION = 1e-13
+#: ``xi`` closer than this to an edge is reported as eps saturation (funnel.XI_RESOLUTION)
+EPS_SATURATION = XI_RESOLUTION
 
 
 @dataclass(frozen=True, slots=True, eq=False)

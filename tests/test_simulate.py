@@ -132,3 +132,28 @@ def test_sampled_rule_triggers_only_on_the_100_hz_grid_and_may_overshoot():
     exact = run_phase(law, x0, 1.0, 1.5, controller=Certified(), delta_u=1.0)
     assert exact.segments[0].t1 <= run.segments[0].t1
     assert np.abs(exact.segments[0].state(exact.segments[0].t1) - x0).max() <= exact.segments[0].delta_x.max() + 1e-12
+
+
+def test_holding_eps_matches_its_closed_form_and_says_when_a_double_cannot_give_it():
+    """psi = (x - c)^2 < 1 on x' = x + u: grad rho = 2 (c - x), so holding rho at the upper
+    edge needs k eps 4 (c - x)^2 >= 2 (c - x) x, i.e. eps >= x / (2 k (c - x)), which grows
+    without bound towards the maximiser c where the drift still pushes."""
+    from stlverify.funnel import EPS_RESOLVABLE
+    from stlverify.plants import LinearDrift
+    from stlverify.simulate import demand
+
+    sp = StateSpace.from_dims({"x": 1})
+    c, k, w = 0.625, 2.0, 0.1
+    rho = SoftMin(parse(f"norm(x - {c})^2 < 1", sp), 1.0)
+    f = Funnel(rho_max=0.99, r=0.5, gamma0=0.02, gamma_inf=0.01, decay=0.7, t_star=1.0)
+    law = PhaseLaw(rho, f, LinearDrift(np.array([[1.0]]), np.array([[1.0]])), k, 0.0)
+    for x in (0.1, 0.5, 0.6, 0.62):
+        up, low = law.holding_eps(np.array([x]), 0.3, w)
+        grad = 2 * (c - x)
+        assert up == pytest.approx((grad * x + w * grad) / (k * grad**2), rel=1e-12)
+        assert low == pytest.approx((grad * x - w * grad + float(f.dgamma(0.3))) / (k * grad**2), rel=1e-12)
+    assert law.holding_eps(np.array([c]), 0.3) == (np.inf, -np.inf)
+    near = np.array([0.6249])
+    assert "not realisable at gain 2" in demand(law, near, 0.3, 0.0, -1e-3)
+    assert law.holding_eps(near, 0.3)[0] > EPS_RESOLVABLE > 29.9
+    assert "within the |eps| <= 29.9" in demand(law, np.array([0.1]), 0.3, 0.0, -1e-3)

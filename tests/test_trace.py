@@ -182,7 +182,8 @@ def test_a_failed_solve_that_took_no_step_is_sampled_as_missing_not_a_crash():
     from stlverify.trace import _sample_segment
 
     t1 = 8.0
-    bad = solve_ivp(lambda t, y: -y, (float(np.nextafter(t1, 0.0)), t1), [1.0], method="LSODA", dense_output=True)
+    with pytest.warns(UserWarning, match="lsoda"):
+        bad = solve_ivp(lambda t, y: -y, (float(np.nextafter(t1, 0.0)), t1), [1.0], method="LSODA", dense_output=True)
     assert bad.status < 0 and not bad.sol.interpolants
     good = solve_ivp(lambda t, y: -y, (7.0, float(np.nextafter(t1, 0.0))), [1.0], dense_output=True)
     ts, xs = _sample_segment(SimpleNamespace(t0=7.0, t1=t1, x0=np.ones(1), sols=(good.sol, bad.sol)), 0.1)
