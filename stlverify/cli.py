@@ -448,6 +448,7 @@ def build_parser() -> argparse.ArgumentParser:
     vp.add_argument("--json", action="store_true")
     vp.set_defaults(run=_cmd_verify)
     from .simulate import CONTROLLERS
+    from .verdicts import CHECKS
 
     sm = sub.add_parser("simulate", help="run the closed loop and judge it (exit 0: completed and theta satisfied)")
     sm.add_argument("spec", help="spec file (TOML)")
@@ -475,7 +476,7 @@ def build_parser() -> argparse.ArgumentParser:
     ck.add_argument("--profile", default="ci", choices=("ci", "dev", "thorough"),
                     help="ci: derandomized, 10 examples; dev: 25; thorough: 500")
     ck.add_argument("--max-examples", type=int, help="examples to run (overrides the profile's)")
-    ck.add_argument("--property", action="append", choices=("funnel", "deviation", "zeno", "satisfaction", "numerics"),
+    ck.add_argument("--property", action="append", choices=tuple(CHECKS),
                     help="only this property (repeatable)")
     ck.add_argument("--store", default="counterexamples", help="where counterexamples are written")
     ck.add_argument("--quiet", action="store_true", help="no progress lines")

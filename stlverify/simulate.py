@@ -20,7 +20,7 @@ Controllers (the rule and where ``delta`` comes from):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
 import numpy as np
@@ -91,6 +91,9 @@ class Segment:
     tau: float | None
     cause: str  # why it ended: "state", "time", "end", "funnel" (left it) or "failure"
     sols: tuple[Any, ...] = field(repr=False, default=())  # dense outputs covering [t0, t1]
+    #: the certificate's claim, for the ``certificate`` check: bounds ``M`` (m, n + 1) of
+    #: ``|du_k/dz_j|`` over the box ``[lo, hi] x [t0, t_hi]``, as ``(M, lo, hi, t_hi)``
+    claim: tuple[Array, Array, Array, float] | None = field(repr=False, default=None)
 
     def state(self, t: float) -> Array:
         for s in self.sols:
@@ -301,11 +304,14 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
                 return PhaseRun(law, controller.name, tuple(segments), False, f"at t = {t:.6g}: {e}")
             delta_x, delta_t, tau = cert.delta_x, cert.delta_t, cert.tau
             hint = cert.delta_t
+            claim = (cert.row_mag, cert.box_lo, cert.box_hi, cert.t_hi)
         else:
             delta_x, delta_t = np.full(x.size, controller.delta), controller.delta
+            claim = None
         rhs = _rhs_hold(law, w, u_hat)
         if isinstance(controller, Sampled):
-            seg = _sampled_hold(law, rhs, w, x, t, t1, u_hat, delta_x, delta_t, tau, controller.period, rtol, atol)
+            seg = replace(_sampled_hold(law, rhs, w, x, t, t1, u_hat, delta_x, delta_t, tau, controller.period, rtol,
+                                        atol), claim=claim)
             segments.append(seg)
             if seg.cause == "failure":
                 return PhaseRun(law, controller.name, tuple(segments), False,
@@ -338,7 +344,7 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
             if sol.status == 1:  # a state event, or the funnel's edge
                 cause = "funnel" if sol.t_events[-1].size else "state"
                 break
-        segments.append(Segment(t, tt, x, u_hat, delta_x, delta_t, tau, cause, tuple(sols)))
+        segments.append(Segment(t, tt, x, u_hat, delta_x, delta_t, tau, cause, tuple(sols), claim))
         if cause == "funnel":
             zz = np.asarray(z, dtype=float)
             return PhaseRun(law, controller.name, tuple(segments), False, exit_diagnosis(law, zz, tt, rhs(tt, zz), w.bound))

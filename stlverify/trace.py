@@ -15,7 +15,7 @@ against ``delta_u``, trigger counts against 100 Hz sampling, and any numerical f
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -57,6 +57,10 @@ class PhaseTrace:
     causes: tuple[str, ...]  # why each hold ended
     ok: bool
     message: str
+    #: per grid point, ``max_k (|u_k - u_hat_k| - claim_k - slack_k)`` where the certificate
+    #: of the hold claims ``|u_k(z) - u_k(z_i)| <= sum_j M_kj |z_j - z_ij|`` (mean value
+    #: theorem on its box); NaN where no certificate speaks (uncertified, outside its box)
+    claim_excess: Array = field(default_factory=lambda: np.zeros(0))
 
     @property
     def min_margin(self) -> tuple[float, float]:
@@ -149,7 +153,7 @@ def _sample_segment(seg: Any, dt: float) -> tuple[Array, Array]:
 def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> PhaseTrace:
     law = run.law
     n, m = law.plant.n, law.plant.m
-    ts_l, xs_l, uh_l = [], [], []
+    ts_l, xs_l, uh_l, cl_l = [], [], [], []
     trig, delta, delta_t, tau, causes = [], [], [], [], []
     for seg in run.segments:
         if seg.t1 <= seg.t0 and seg.cause != "failure":
@@ -158,6 +162,7 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
         ts_l.append(ts)
         xs_l.append(xs)
         uh_l.append(np.full((ts.size, m), np.nan) if seg.u_hat is None else np.broadcast_to(seg.u_hat, (ts.size, m)))
+        cl_l.append(_claim_bound(seg, ts, xs, m))
         causes.append(seg.cause)
         if seg.u_hat is not None:
             trig.append(seg.t0)
@@ -179,6 +184,9 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
         u_hat = u.copy()
     with np.errstate(invalid="ignore"):
         deviation = np.max(np.abs(u - u_hat), axis=1) if t.size else np.zeros(0)
+    kv = law.gain * np.einsum("kim,ki->km", np.abs(law.plant.g_many(x)), np.abs(law.rho.gradient(x))) if t.size else u
+    claim_excess = _claim_excess(u, u_hat, np.concatenate(cl_l) if cl_l else np.zeros((0, m)), kv, xi, rho,
+                                 f.rho_max, gamma)
     ok, message = run.ok, run.message
     if ok and t.size:
         if not np.all(np.isfinite(x)):
@@ -193,7 +201,46 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
             ok, message = False, (f"numerical failure: eps saturated in floating point at t = {t[k]:.6g} "
                                   f"(xi = {xi[k]!r}, within {EPS_SATURATION:g} of the funnel's edge)")
     return PhaseTrace(index, start, end, f, t, x, rho, gamma, xi, margin, u, u_hat, deviation,
-                      np.array(trig), np.array(delta), np.array(delta_t), np.array(tau), tuple(causes), ok, message)
+                      np.array(trig), np.array(delta), np.array(delta_t), np.array(tau), tuple(causes), ok, message,
+                      claim_excess)
+
+
+def _claim_bound(seg: Any, ts: Array, xs: Array, m: int) -> Array:
+    """``sum_j M_kj |z_j - z_ij|`` (N, m) at the samples inside the hold's certified box."""
+    out = np.full((ts.size, m), np.nan)
+    if seg.claim is None or seg.u_hat is None:
+        return out
+    mag, lo, hi, t_hi = seg.claim
+    inside = np.all((xs >= lo) & (xs <= hi), axis=1) & (ts >= seg.t0) & (ts <= t_hi)
+    dz = np.column_stack([np.abs(xs - seg.x0), ts - seg.t0])
+    out[inside] = dz[inside] @ mag.T
+    return out
+
+
+#: Rounding room of the certificate check, in ulp: ``u`` at a grid point and ``u_hat`` come
+#: from two evaluations of the law (vectorised and scalar), so at ``z = z_i`` they may differ
+#: by rounding while the claim's right side is exactly 0.  Two sources, to first order, for
+#: each evaluation, both scaled by ``k (|g|^T |grad rho|)_k``, the size of the terms whose
+#: sum is ``u_k / eps`` (a component that cancels to nearly 0 keeps their rounding; found by
+#: the aniso suite: 1.4e-18 over a bound of 0 on a linear plant's near-zero input):
+#: the products and sums (16 ulp of ``|eps|`` times that size), and the rounding of
+#: ``xi = (rho - rho_max) / gamma`` (8 ulp of max(|rho|, |rho_max|, 1) over gamma), which
+#: ``eps`` amplifies by ``eps'(xi)``.
+CLAIM_ULPS_U, CLAIM_ULPS_RHO = 16.0, 8.0
+
+
+def _claim_excess(u: Array, u_hat: Array, bound: Array, kv: Array, xi: Array, rho: Array, rho_max: float,
+                  gamma: Array) -> Array:
+    if u.size == 0:
+        return np.zeros(0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d_xi = CLAIM_ULPS_RHO * np.spacing(np.maximum(np.maximum(np.abs(rho), abs(rho_max)), 1.0)) / gamma
+        via_xi = kv * (Funnel.deps(np.clip(xi, -1.0, 0.0)) * d_xi)[:, None]
+        size = np.maximum(np.maximum(np.abs(u), np.abs(u_hat)), np.abs(Funnel.eps(np.clip(xi, -1.0, 0.0)))[:, None] * kv)
+        slack = 2.0 * (CLAIM_ULPS_U * np.spacing(size) + via_xi)
+        ex = np.abs(u - u_hat) - bound - slack
+        judged = ~np.isnan(bound)
+        return np.where(np.any(judged, axis=1), np.max(np.where(judged, ex, -np.inf), axis=1), np.nan)
 
 
 def trace(task_run: Any, assessment: Any, *, dt: float = 0.005, seconds: float = math.nan) -> Trace:

@@ -24,7 +24,7 @@ import numpy as np
 
 from .trace import Trace, summary
 
-__all__ = ["Verdict", "CHECKS", "funnel", "deviation", "zeno", "satisfaction", "numerics", "judge"]
+__all__ = ["Verdict", "CHECKS", "funnel", "deviation", "zeno", "satisfaction", "certificate", "numerics", "judge"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -122,13 +122,49 @@ def satisfaction(tr: Trace, spec: Any) -> Verdict:
                    + ("" if tr.ok else f"; the run did not complete: {tr.message}"))
 
 
+#: An excess over the certificate's claim below ``CLAIM_TOL * delta_u`` is not judged a
+#: failure.  The trace's rounding room (:data:`~stlverify.trace.CLAIM_ULPS_U`) models the
+#: evaluation of ``u`` to first order but not every cancellation inside the soft-min and
+#: its predicates (the two-phase suite met 4.3e-15 over it, three predicates, gain 20,
+#: delta_u 0.5); the claim exists to keep ``||u - u_hat||`` below ``delta_u``, so a miss a
+#: billion times smaller than that is rounding, while an unsound bound shows at the scale of
+#: the bound itself (bounds cut by 10 % miss by 0.05 on a run with delta_u = 2).
+CLAIM_TOL = 1e-9
+
+
+def certificate(tr: Trace, spec: Any) -> Verdict:
+    """Each hold's certificate is sound where the run went: at every grid point inside its
+    box, ``|u_k(z) - u_hat_k| <= sum_j M_kj |z_j - z_ij|`` (the mean value theorem with the
+    certified bounds ``M`` of ``|du_k/dz_j|``), up to the rounding room of the trace and
+    :data:`CLAIM_TOL`.  Stronger than ``deviation``: an unsound bound is caught even where
+    ``||u - u_hat||`` stays below ``delta_u``."""
+    tol = CLAIM_TOL * float(spec.controller.delta_u)
+    worst = (-math.inf, None, None)
+    for p in tr.phases:
+        e = p.claim_excess
+        if e.size and np.any(np.isfinite(e)):
+            k = int(np.nanargmax(e))
+            if e[k] > worst[0]:
+                worst = (float(e[k]), p.index, float(p.t[k]))
+    ex, ph, t = worst
+    if ph is None:
+        return Verdict("certificate", True, math.inf, None, None, "no certified hold was measured")
+    if ex > tol:
+        return Verdict("certificate", False, tol - ex, ph, t,
+                       f"the certificate's bound on |u - u_hat| is exceeded by {ex:.3g} at t = {t:.6g} (phase {ph}): "
+                       "the certified Jacobian bounds do not hold on the run")
+    return Verdict("certificate", True, tol - ex, ph, t,
+                   f"every certified bound held on the run (closest: {-ex:.3g} below, phase {ph}, t = {t:.6g})")
+
+
 def numerics(tr: Trace, spec: Any) -> Verdict:
     bad = _numerical(tr)
     return Verdict("numerics", not bad, 0.0 if bad else math.inf, None, None, tr.message)
 
 
 CHECKS: dict[str, Callable[[Trace, Any], Verdict]] = {
-    "funnel": funnel, "deviation": deviation, "zeno": zeno, "satisfaction": satisfaction, "numerics": numerics,
+    "funnel": funnel, "deviation": deviation, "zeno": zeno, "satisfaction": satisfaction, "certificate": certificate,
+    "numerics": numerics,
 }
 
 

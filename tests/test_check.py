@@ -20,7 +20,7 @@ def test_check_passes_on_the_certified_rule_and_prints_the_table(box, tmp_path, 
     assert main(["check", str(box), "--store", str(tmp_path / "cx"), "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "(10 of 10 examples run)" in out and "all properties hold" in out
-    for prop in ("funnel", "deviation", "zeno", "satisfaction", "numerics"):
+    for prop in ("funnel", "deviation", "zeno", "satisfaction", "certificate", "numerics"):
         assert f"  {prop:14s}       10        0     0" in out
     assert not (tmp_path / "cx").exists()
 
