@@ -4,6 +4,8 @@ regression.  The fault is a planted one (certified thresholds times 10), switche
 environment variable in the inner project's conftest."""
 
 
+import pytest
+
 pytest_plugins = ["pytester"]
 
 CONFTEST = '''
@@ -81,3 +83,49 @@ def test_capture_replay_and_fix(pytester, monkeypatch):
     fixed = pytester.runpytest_subprocess("test_replay.py", "-p", "no:cacheprovider")
     fixed.assert_outcomes(passed=1)  # the same file is now a passing regression
     assert sorted(store.glob("box/*.json")) == files  # replays write nothing
+
+
+def test_two_xdist_workers_storing_the_same_and_other_cases_lose_and_corrupt_nothing(pytester, monkeypatch):
+    """``pytest -n 2``: four copies of one property (the same derandomized draws, so the same
+    minimal case, written by both workers at about the same time) and one more property with
+    its own case.  The store must end with exactly one valid file per case, no temporary
+    files, and every file must replay."""
+    import json
+    import re
+
+    pytest.importorskip("xdist")
+    from stlverify.store import read_case
+
+    pytester.makeconftest(CONFTEST)
+    head = "@settings(max_examples=20, derandomize=True, database=None, deadline=None)\n"
+    assert SUITE.count(head + "@given") == 1
+    suite = SUITE.replace(head + "@given", "@pytest.mark.parametrize('copy', range(4))\n" + head + "@given")
+    suite = suite.replace("def test_box(x0):", "def test_box(copy, x0):")
+    suite = "import pytest\n" + suite + '''
+
+@settings(max_examples=20, derandomize=True, database=None, deadline=None)
+@given(st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5)))
+def test_other(x0):
+    check_other(Scenario(SPEC.replace("gain = 1.0", "gain = 2.0"), "etc", None, source="box", x0=x0))
+
+@stored_property("other")
+def check_other(scenario, trace):
+    pass
+'''
+    pytester.makepyfile(test_suite=suite)
+    store = pytester.path / "store"
+    monkeypatch.setenv("PLANT_FAULT", "1")
+    res = pytester.runpytest_subprocess("test_suite.py", "-n", "2", "-v", "--stlverify-store", str(store),
+                                        "-p", "no:cacheprovider")
+    res.assert_outcomes(failed=5)
+    out = res.stdout.str()
+    assert all(re.search(rf"\[{w}\] .*FAILED test_suite.py::test_box", out) for w in ("gw0", "gw1")), out  # both wrote it
+    box, other = sorted(store.glob("box/*")), sorted(store.glob("other/*"))
+    assert len(box) == 1 and len(other) == 1, res.stdout.str()
+    assert not [p for p in store.rglob("*") if p.is_file() and p.suffix != ".json"]  # no temporary files left
+    for p in box + other:
+        json.loads(p.read_text())
+        assert read_case(p).prop == p.parent.name
+    pytester.makepyfile(test_replay=REPLAY)
+    again = pytester.runpytest_subprocess("test_replay.py", "-n", "2", "-p", "no:cacheprovider")
+    again.assert_outcomes(failed=2)  # both still fail with the fault in place
