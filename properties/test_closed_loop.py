@@ -40,15 +40,22 @@ def test_certified_etc_keeps_an_always_task(scenario):
     check_scenario("certified-etc-always", scenario)
 
 
-# The two-phase suite (scenarios(temporal="F&G")) is not run by default: it finds a known
-# limitation of the automatic funnel design at a switch (the stored expected failure in
-# counterexamples/certified-etc-two-phases/, with its explanation), and each such example
-# runs into the 20,000-trigger cap, which makes the shrink take minutes.  Run it with
-# STLVERIFY_TWO_PHASES=1 once the design rule is changed.
-@pytest.mark.skipif(os.environ.get("STLVERIFY_TWO_PHASES") != "1", reason="known design limitation, see comment")
+# The two-phase suite is opt-in (STLVERIFY_TWO_PHASES=1): random campaigns on it meet two
+# limits of the method, not of the event-triggered rule, whose examples each run into the
+# 20,000-trigger budget (about 20 s), so a shrink takes many minutes; which 60 examples the
+# derandomized ci profile draws changes with this file's text, so a passing ci run here says
+# little.  Every such stop now names its cause (the eps that holding the state would need).
+# - A switch state next to psi2's maximiser with drift pushing through it: condition (7) puts
+#   rho_max just above rho0, and holding rho below it needs an eps no double gives
+#   (counterexamples/certified-etc-two-phases/, an expected failure: 86.6 needed at gain 1,
+#   29.9 available; with gain 5 the same task is satisfied).
+# - A switch state far below psi2 with a G window soon after the switch: the funnel must
+#   climb fast (gamma' = -166/s), eps sits near -7 and the certified thresholds need more
+#   than the trigger budget (1 of 40 random draws, gain 5; the continuous law holds).
+@pytest.mark.skipif(os.environ.get("STLVERIFY_TWO_PHASES") != "1", reason="opt-in: known limits, see comment")
 @given(scenarios(controller="etc", temporal="F&G"))
 def test_certified_etc_keeps_a_two_phase_task(scenario):
-    """theta_s1 with two phases: the hybrid strategy designs phase 2 at the switch."""
+    """theta_s1 with two phases: the hybrid strategy designs phase 2's funnel at the switch."""
     check_scenario("certified-etc-two-phases", scenario)
 
 
@@ -100,3 +107,4 @@ def test_unit_gain_on_the_paper_plant_is_found_unsafe():
                             "the paper's robots with the law's gain 1, as printed", shrink=False)
     assert list(f.scenario.x0) == [10.0, 10.0, 0.0, 30.0, 40.0, 0.0, 70.0, 20.0, 0.0]
     assert f.verdict.check == "funnel" and "lower edge" in f.verdict.message
+
