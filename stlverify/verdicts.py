@@ -154,7 +154,8 @@ def certificate(tr: Trace, spec: Any) -> Verdict:
                        f"the certificate's bound on |u - u_hat| is exceeded by {ex:.3g} at t = {t:.6g} (phase {ph}): "
                        "the certified Jacobian bounds do not hold on the run")
     return Verdict("certificate", True, tol - ex, ph, t,
-                   f"every certified bound held on the run (closest: {-ex:.3g} below, phase {ph}, t = {t:.6g})")
+                   f"every certified bound held on the run (largest excess over a bound {ex:.3g}, tolerance {tol:.3g}; "
+                   f"phase {ph}, t = {t:.6g})")
 
 
 def numerics(tr: Trace, spec: Any) -> Verdict:
