@@ -4,7 +4,7 @@ random search with the same budget.
     pytest benchmarks/test_bench_suite.py --benchmark-enable --benchmark-only -s
 
 * ``examples per second``: the default suite (certified ``etc`` on random scenarios) over
-  20 derandomized examples; every example is judged by all five properties at once, so the
+  20 derandomized examples; every example is judged by all six properties at once, so the
   rate is the same for each property (the judging itself is under 1 % of a run);
 * ``first counterexample``: for each mutant of ``properties/mutants.py``, the examples and
   seconds until a failure, for Hypothesis's generation and for plain random search, which
@@ -121,7 +121,7 @@ def test_suite_examples_per_second(benchmark):
     benchmark.pedantic(suite, rounds=1, iterations=1)
     rate = 20 / benchmark.stats.stats.median
     benchmark.extra_info["examples_per_second"] = rate
-    print(f"\nsuite: {rate:.2f} examples per second (each judged by all five properties)")
+    print(f"\nsuite: {rate:.2f} examples per second (each judged by all six properties)")
 
 
 @pytest.mark.benchmark(group="first-counterexample")
