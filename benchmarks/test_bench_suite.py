@@ -104,6 +104,76 @@ def random_search(mutant: str, budget: int = 60, seed: int = 0):
     return False, runs, time.perf_counter() - started, None
 
 
+class FeedRng:
+    """The part of ``numpy.random.Generator`` that :func:`random_scenario` uses, fed from a
+    fixed vector of uniforms in [0, 1]: a falsifier choosing the vector chooses the scenario,
+    from the same distribution as random search (uniform vectors give exactly its draws'
+    distribution).  Draws past the vector's end read 0.5."""
+
+    def __init__(self, u):
+        self.u, self.k = [float(v) for v in u], 0
+
+    def _next(self) -> float:
+        v = self.u[self.k] if self.k < len(self.u) else 0.5
+        self.k += 1
+        return min(max(v, 0.0), np.nextafter(1.0, 0.0))
+
+    def random(self) -> float:
+        return self._next()
+
+    def uniform(self, lo, hi, size=None):
+        if size is None:
+            return lo + (hi - lo) * self._next()
+        shape = (size,) if isinstance(size, int) else tuple(size)
+        return lo + (hi - lo) * np.array([self._next() for _ in range(int(np.prod(shape)))]).reshape(shape)
+
+    def integers(self, lo, hi) -> int:
+        return lo + int(self._next() * (hi - lo))
+
+    def choice(self, seq):
+        return seq[int(self._next() * len(seq))]
+
+
+#: uniforms per scenario: more than random_scenario draws (about 50 at most, for n = 2)
+FEED_DIM = 64
+
+
+def psytaliro_search(mutant: str, budget: int = 60, seed: int = 1):
+    """PSY-TaLiRo's falsifier (generalized simulated annealing, ``DualAnnealing``) over the
+    uniforms of :class:`FeedRng`, minimising the smallest margin of the six checks (negative
+    once one fails) and stopping at the first counterexample.  ``budget`` counts valid
+    scenarios, as random search does; invalid draws cost an evaluation but no run."""
+    import staliro
+    from staliro.optimizers import DualAnnealing
+
+    from stlverify.verdicts import judge
+
+    runs, found = [0], [None]
+
+    @staliro.costfunc
+    def cost(inputs):
+        if runs[0] >= budget:
+            return 1e6  # budget spent: flat, so the optimizer ends its evaluations quickly
+        sc = random_scenario(FeedRng(inputs.static[f"u{j}"] for j in range(FEED_DIM)))
+        if sc is None:
+            return 1e3
+        runs[0] += 1
+        spec, tr = sc.run()
+        verdicts = judge(tr, spec)
+        failed = [v for v in verdicts if not v.holds]
+        if failed:
+            found[0] = failed[0]
+            return min(min(v.margin for v in failed), 0.0) - 1.0
+        return float(min(v.margin for v in verdicts))
+
+    options = staliro.TestOptions(static_inputs={f"u{j}": (0.0, 1.0) for j in range(FEED_DIM)},
+                                  iterations=20 * budget, seed=seed)
+    started = time.perf_counter()
+    with MUTANTS[mutant]():
+        staliro.staliro(cost, DualAnnealing(min_cost=0.0), options)
+    return found[0] is not None, runs[0], time.perf_counter() - started, found[0]
+
+
 @pytest.mark.benchmark(group="suite-throughput")
 def test_suite_examples_per_second(benchmark):
     if benchmark.disabled:
@@ -131,8 +201,17 @@ def test_first_counterexample_hypothesis_vs_random(benchmark, mutant):
         pytest.skip("minutes of closed-loop runs: run with --benchmark-enable")
     h = benchmark.pedantic(first_counterexample, args=(mutant,), rounds=1, iterations=1)
     r = random_search(mutant)
-    print(f"\n{mutant}: Hypothesis {'killed' if h[0] else 'survived'} after {h[1]} examples ({h[2]:.1f} s); "
-          f"random search {'killed' if r[0] else 'survived'} after {r[1]} examples ({r[2]:.1f} s)")
+    line = (f"\n{mutant}: Hypothesis {'killed' if h[0] else 'survived'} after {h[1]} examples ({h[2]:.1f} s); "
+            f"random search {'killed' if r[0] else 'survived'} after {r[1]} examples ({r[2]:.1f} s)")
     benchmark.extra_info.update(hypothesis_examples=h[1], random_examples=r[1], random_seconds=r[2],
                                 random_killed=r[0])
+    try:
+        import staliro  # noqa: F401  (the [bench] extra)
+    except ImportError:
+        line += "; PSY-TaLiRo not installed (pip install -e '.[bench]')"
+    else:
+        f = psytaliro_search(mutant)
+        line += f"; PSY-TaLiRo {'killed' if f[0] else 'survived'} after {f[1]} examples ({f[2]:.1f} s)"
+        benchmark.extra_info.update(psytaliro_examples=f[1], psytaliro_seconds=f[2], psytaliro_killed=f[0])
+    print(line)
     assert h[0]
