@@ -181,7 +181,8 @@ def _funnel_event(law: PhaseLaw) -> Any:
     return ev
 
 
-def exit_diagnosis(law: PhaseLaw, x: Array, t: float, xdot: Array, noise_bound: float = 0.0) -> str:
+def exit_diagnosis(law: PhaseLaw, x: Array, t: float, xdot: Array, noise_bound: float = 0.0,
+                   rtol: float = 1e-9, atol: float = 1e-12) -> str:
     """Where and why the state left the funnel: which edge, the rates that met there, and
     the ``eps`` the law would have needed to hold the state (:func:`demand`)."""
     f = law.funnel
@@ -194,31 +195,46 @@ def exit_diagnosis(law: PhaseLaw, x: Array, t: float, xdot: Array, noise_bound: 
         edge_rate = -float(f.dgamma(tau))
         return (f"left the funnel through its lower edge at t = {t:.6g}: rho = {rho:.6g}, edge rho_max - gamma = "
                 f"{f.rho_max - gamma:.6g}; rho rose at {drho:.4g}/s while the edge rose at {edge_rate:.4g}/s "
-                f"(the input could not keep rho ahead of the shrinking funnel; {demand(law, x, t, noise_bound, xi)})")
+                f"(the input could not keep rho ahead of the shrinking funnel; "
+                f"{demand(law, x, t, noise_bound, xi, rtol, atol)})")
     return (f"left the funnel through its upper edge at t = {t:.6g}: rho = {rho:.6g} reached rho_max = {f.rho_max:g} "
-            f"(rising at {drho:.4g}/s; {demand(law, x, t, noise_bound, xi)})")
+            f"(rising at {drho:.4g}/s; {demand(law, x, t, noise_bound, xi, rtol, atol)})")
 
 
-def demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float) -> str:
-    """What holding the state at the nearer funnel edge asks of ``eps``, against what a
-    double can give (:meth:`PhaseLaw.holding_eps`, :data:`~stlverify.funnel.EPS_RESOLVABLE`)."""
+def demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float, rtol: float = 1e-9,
+           atol: float = 1e-12) -> str:
+    """What holding the state at the nearer funnel edge asks of ``eps``, against what the run
+    can resolve (:meth:`PhaseLaw.holding_eps`).
+
+    ``eps = e`` puts ``xi`` within ``1 / (1 + exp|e|)`` of the edge.  A double resolves xi to
+    :data:`~stlverify.funnel.XI_RESOLUTION` (``|eps| <= 29.9``); the integrator, whose state
+    carries an error of about ``rtol |x| + atol``, resolves it only to
+    ``(rtol |x|_inf + atol) ||grad rho||_1 / gamma``, which is usually coarser.  A demand
+    finer than that makes an exit the integration's as much as the law's."""
     up, low = law.holding_eps(x, t, noise_bound)
     need, edge = (low, "lower") if xi <= -0.5 else (up, "upper")
+    text = f"holding rho at the {edge} edge here needs eps = {need:.4g}"
     if abs(need) > EPS_RESOLVABLE:
-        return (f"holding rho at the {edge} edge here needs eps = {need:.4g}, beyond the |eps| <= "
-                f"{EPS_RESOLVABLE:.3g} that double precision resolves: the funnel is not realisable at gain "
-                f"{law.gain:g} (the drift, noise or funnel speed outweighs k |g^T grad rho|^2 = "
+        return (text + f", beyond the |eps| <= {EPS_RESOLVABLE:.3g} that double precision resolves: the funnel is not "
+                f"realisable at gain {law.gain:g} (the drift, noise or funnel speed outweighs k |g^T grad rho|^2 = "
                 f"{law.gain * float(np.sum((law.plant.g(x).T @ law.rho.gradient(x)) ** 2)):.3g})")
-    return f"holding rho at the {edge} edge here needs eps = {need:.4g}, within the |eps| <= {EPS_RESOLVABLE:.3g} a double resolves"
+    gap = 1.0 / (1.0 + math.exp(abs(need)))
+    grad1 = float(np.sum(np.abs(law.rho.gradient(x))))
+    step = (rtol * float(np.max(np.abs(x))) + atol) * grad1 / float(law.funnel.gamma(t - law.start))
+    if gap < step:
+        return (text + f", i.e. xi within {gap:.2g} of the edge, finer than the {step:.2g} to which the integrator "
+                f"(rtol {rtol:g}) resolves xi here: the exit may be the integration's rather than the law's (a double "
+                f"would resolve it; a smaller rtol would tell)")
+    return text + f", i.e. xi within {gap:.2g} of the edge, which this run resolves (to {max(step, 1e-13):.2g})"
 
 
-def _cap_diagnosis(law: PhaseLaw, x: Array, t: float, noise_bound: float) -> str:
+def _cap_diagnosis(law: PhaseLaw, x: Array, t: float, noise_bound: float, rtol: float, atol: float) -> str:
     """Why the thresholds got so small: where ``xi`` stood when the trigger budget ran out."""
     xi = law.xi(x, t)
     if not -1.0 < xi < 0.0:
         return f"there xi = {xi:.6g}, outside the funnel"
     return (f"there xi = {xi:.6g} (eps = {float(Funnel.eps(xi)):.4g}, eps' = {float(Funnel.deps(xi)):.3g}; the "
-            f"certified thresholds shrink with 1/eps'); {demand(law, x, t, noise_bound, xi)}")
+            f"certified thresholds shrink with 1/eps'); {demand(law, x, t, noise_bound, xi, rtol, atol)}")
 
 
 #: Noise knots closer than this many ulp to a span's end are merged into the neighbouring
@@ -279,7 +295,8 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
                 segments.append(Segment(t0, te, np.asarray(x0, dtype=float), None, None, None, None, "funnel",
                                         tuple(sols)))
                 return PhaseRun(law, controller.name, tuple(segments), False,
-                                exit_diagnosis(law, x, te, rhs(te, x) if np.isfinite(law.xi(x, te)) else x * 0, w.bound))
+                                exit_diagnosis(law, x, te, rhs(te, x) if np.isfinite(law.xi(x, te)) else x * 0,
+                                               w.bound, rtol, atol))
         segments.append(Segment(t0, t1, np.asarray(x0, dtype=float), None, None, None, None, "end", tuple(sols)))
         return PhaseRun(law, controller.name, tuple(segments), True, "reached the end of the phase")
 
@@ -290,7 +307,8 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
             progress(t, len(segments))
         if len(segments) >= max_triggers:
             return PhaseRun(law, controller.name, tuple(segments), False,
-                            f"more than {max_triggers} triggers before t = {t:.6g}: {_cap_diagnosis(law, x, t, w.bound)}")
+                            f"more than {max_triggers} triggers before t = {t:.6g}: "
+                            f"{_cap_diagnosis(law, x, t, w.bound, rtol, atol)}")
         try:
             u_hat = law.u(x, t)
         except OutsideFunnelError as e:
@@ -319,7 +337,7 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
             if seg.cause == "funnel":
                 zz = seg.state(seg.t1)
                 return PhaseRun(law, controller.name, tuple(segments), False,
-                                exit_diagnosis(law, zz, seg.t1, rhs(seg.t1, zz), w.bound))
+                                exit_diagnosis(law, zz, seg.t1, rhs(seg.t1, zz), w.bound, rtol, atol))
             x, t = seg.state(seg.t1), seg.t1
             if seg.cause == "end":
                 break
@@ -347,7 +365,8 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
         segments.append(Segment(t, tt, x, u_hat, delta_x, delta_t, tau, cause, tuple(sols), claim))
         if cause == "funnel":
             zz = np.asarray(z, dtype=float)
-            return PhaseRun(law, controller.name, tuple(segments), False, exit_diagnosis(law, zz, tt, rhs(tt, zz), w.bound))
+            return PhaseRun(law, controller.name, tuple(segments), False,
+                            exit_diagnosis(law, zz, tt, rhs(tt, zz), w.bound, rtol, atol))
         x, t = np.asarray(z, dtype=float).copy(), tt
         if cause == "end":
             break
