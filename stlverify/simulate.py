@@ -201,6 +201,13 @@ def exit_diagnosis(law: PhaseLaw, x: Array, t: float, xdot: Array, noise_bound: 
             f"(rising at {drho:.4g}/s; {demand(law, x, t, noise_bound, xi, rtol, atol)})")
 
 
+#: The integrator's resolution of xi in :func:`demand` is a first-order estimate from one
+#: step's local error; errors accumulate over steps, so a demand within this factor of it is
+#: reported as possibly the integration's (an omnidirectional random scenario left the funnel
+#: with the demand at 1.8 times the estimate, where the exact law cannot leave it).
+INTEGRATION_MARGIN = 10.0
+
+
 def demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float, rtol: float = 1e-9,
            atol: float = 1e-12) -> str:
     """What holding the state at the nearer funnel edge asks of ``eps``, against what the run
@@ -221,10 +228,10 @@ def demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float, rto
     gap = 1.0 / (1.0 + math.exp(abs(need)))
     grad1 = float(np.sum(np.abs(law.rho.gradient(x))))
     step = (rtol * float(np.max(np.abs(x))) + atol) * grad1 / float(law.funnel.gamma(t - law.start))
-    if gap < step:
-        return (text + f", i.e. xi within {gap:.2g} of the edge, finer than the {step:.2g} to which the integrator "
-                f"(rtol {rtol:g}) resolves xi here: the exit may be the integration's rather than the law's (a double "
-                f"would resolve it; a smaller rtol would tell)")
+    if gap < INTEGRATION_MARGIN * step:
+        return (text + f", i.e. xi within {gap:.2g} of the edge, less than {INTEGRATION_MARGIN:g} times the {step:.2g} "
+                f"to which the integrator (rtol {rtol:g}) resolves xi here: the exit may be the integration's rather "
+                f"than the law's (a double would resolve it; a smaller rtol would tell)")
     return text + f", i.e. xi within {gap:.2g} of the edge, which this run resolves (to {max(step, 1e-13):.2g})"
 
 

@@ -159,8 +159,9 @@ def test_holding_eps_matches_its_closed_form_and_says_when_a_double_cannot_give_
     far = demand(law, np.array([0.1]), 0.3, 0.0, -1e-3)  # eps = 0.1 / (2 k 0.525): xi within 0.49 of the edge
     assert "needs eps = 0.04762" in far and "which this run resolves" in far
     # x = 76 c / 77 needs eps = x / (2k (c - x)) = 19 at k = 2, i.e. xi within 5.6e-9 of the
-    # edge: the default rtol 1e-9 resolves that (to about 5.5e-10), rtol 1e-6 does not
+    # edge: rtol 1e-10 resolves that (to about 5.5e-11, with room for the estimate's factor
+    # of 10), rtol 1e-6 does not
     x19 = np.array([76.0 * c / 77.0])
     assert law.holding_eps(x19, 0.3)[0] == pytest.approx(19.0, rel=1e-9)
-    assert "which this run resolves" in demand(law, x19, 0.3, 0.0, -1e-3)
+    assert "which this run resolves" in demand(law, x19, 0.3, 0.0, -1e-3, rtol=1e-10)
     assert "may be the integration's" in demand(law, x19, 0.3, 0.0, -1e-3, rtol=1e-6)
