@@ -24,25 +24,11 @@ import pytest
 from stlverify import load_spec, loads_spec
 from stlverify.simulate import Certified, Continuous, simulate
 from stlverify.trace import summary
+from tests.specs import box
 
 ROOT = Path(__file__).resolve().parents[1]
 
-BOX = """
-[[system.plant]]
-model = "single_integrator"
-components = { x = 2 }
-
-[task]
-formula = "F[0,10] (x[0] > 1 & x[1] > 1 & x[0] < 5 & x[1] < 5)"
-eta = 1.0
-
-[controller]
-gain = 1.0
-delta_u = 1.0
-
-[initial]
-x = [0.0, 0.0]
-"""
+BOX = box(10.0)
 
 CONTROLLERS = {"continuous": Continuous(), "etc": Certified(), "etc-aniso": Certified(aniso=True)}
 

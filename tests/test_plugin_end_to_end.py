@@ -6,6 +6,8 @@ environment variable in the inner project's conftest."""
 
 import pytest
 
+from .specs import box
+
 pytest_plugins = ["pytester"]
 
 CONFTEST = '''
@@ -28,19 +30,7 @@ from hypothesis import given, settings, strategies as st
 from stlverify.pytest_plugin import stored_property
 from stlverify.scenario import Scenario
 
-SPEC = """
-[[system.plant]]
-model = "single_integrator"
-components = { x = 2 }
-[task]
-formula = "F[0,4] (x[0] > 1 & x[1] > 1 & x[0] < 5 & x[1] < 5)"
-eta = 1.0
-[controller]
-gain = 1.0
-delta_u = 1.0
-[initial]
-x = [0.0, 0.0]
-"""
+SPEC = __BOX__
 
 @settings(max_examples=20, derandomize=True, database=None, deadline=None)
 @given(st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5)))
@@ -49,8 +39,10 @@ def test_box(x0):
 
 @stored_property("box")
 def check(scenario, trace):
-    pass
+    pass  # the decorator runs every stlverify check; a suite adds its own assertions here
 '''
+
+SUITE = SUITE.replace("__BOX__", repr(box(4.0)))  # the inner project has no tests package
 
 REPLAY = '''
 import pathlib, pytest
@@ -110,7 +102,7 @@ def test_other(x0):
 
 @stored_property("other")
 def check_other(scenario, trace):
-    pass
+    pass  # as check above: only the stlverify checks
 '''
     pytester.makepyfile(test_suite=suite)
     store = pytester.path / "store"
@@ -122,7 +114,9 @@ def check_other(scenario, trace):
     assert all(re.search(rf"\[{w}\] .*FAILED test_suite.py::test_box", out) for w in ("gw0", "gw1")), out  # both wrote it
     box, other = sorted(store.glob("box/*")), sorted(store.glob("other/*"))
     assert len(box) == 1 and len(other) == 1, res.stdout.str()
-    assert not [p for p in store.rglob("*") if p.is_file() and p.suffix != ".json"]  # no temporary files left
+    # no temporary file left (write_case's are ".tmp-*.json", so the suffix alone would not tell)
+    assert sorted(p.relative_to(store) for p in store.rglob("*") if p.is_file()) == \
+        sorted(p.relative_to(store) for p in box + other)
     for p in box + other:
         json.loads(p.read_text())
         assert read_case(p).prop == p.parent.name

@@ -10,21 +10,9 @@ from stlverify.pytest_plugin import replay
 from stlverify.scenario import Scenario, ScenarioError
 from stlverify.store import Case, CaseError, case_files, read_case, write_case
 
-SPEC = """[[system.plant]]
-model = "single_integrator"
-components = { x = 2 }
+from .specs import box
 
-[task]
-formula = "F[0,4] (x[0] > 1 & x[1] > 1 & x[0] < 5 & x[1] < 5)"
-eta = 1.0
-
-[controller]
-gain = 1.0
-delta_u = 1.0
-
-[initial]
-x = [0.0, 0.0]
-"""
+SPEC = box(4.0)
 
 VERDICT = {"check": "deviation", "holds": False, "margin": -0.5, "phase": 1, "time": 0.7, "message": "test"}
 

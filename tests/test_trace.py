@@ -11,25 +11,12 @@ from stlverify.cli import main
 from stlverify.simulate import Certified, Continuous, FixedThreshold, Sampled, simulate
 from stlverify.trace import summary
 
+from .specs import box
+
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "examples" / "paper_three_robots.toml"
 
-BOX = """
-[[system.plant]]
-model = "single_integrator"
-components = { x = 2 }
-
-[task]
-formula = "F[0,10] (x[0] > 1 & x[1] > 1 & x[0] < 5 & x[1] < 5)"
-eta = 1.0
-
-[controller]
-gain = 1.0
-delta_u = 1.0
-
-[initial]
-x = [0.0, 0.0]
-"""
+BOX = box(10.0)
 
 JSON_KEYS = {"satisfied", "robustness", "triggers", "samples_100hz", "funnel_margin", "max_deviation",
              "delta_u", "seconds"}
