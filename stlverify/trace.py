@@ -184,9 +184,12 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
         u_hat = u.copy()
     with np.errstate(invalid="ignore"):
         deviation = np.max(np.abs(u - u_hat), axis=1) if t.size else np.zeros(0)
-    kv = law.gain * np.einsum("kim,ki->km", np.abs(law.plant.g_many(x)), np.abs(law.rho.gradient(x))) if t.size else u
-    claim_excess = _claim_excess(u, u_hat, np.concatenate(cl_l) if cl_l else np.zeros((0, m)), kv, xi, rho,
-                                 f.rho_max, gamma)
+    bound = np.concatenate(cl_l) if cl_l else np.zeros((0, m))
+    if np.any(np.isfinite(bound)):  # some hold was certified: judge its claim
+        kv = law.gain * np.einsum("kim,ki->km", np.abs(law.plant.g_many(x)), np.abs(law.rho.gradient(x)))
+        claim_excess = _claim_excess(u, u_hat, bound, kv, xi, rho, f.rho_max, gamma)
+    else:
+        claim_excess = np.full(t.size, np.nan)
     ok, message = run.ok, run.message
     if ok and t.size:
         if not np.all(np.isfinite(x)):
@@ -231,8 +234,6 @@ CLAIM_ULPS_U, CLAIM_ULPS_RHO = 16.0, 8.0
 
 def _claim_excess(u: Array, u_hat: Array, bound: Array, kv: Array, xi: Array, rho: Array, rho_max: float,
                   gamma: Array) -> Array:
-    if u.size == 0:
-        return np.zeros(0)
     with np.errstate(invalid="ignore", divide="ignore"):
         d_xi = CLAIM_ULPS_RHO * np.spacing(np.maximum(np.maximum(np.abs(rho), abs(rho_max)), 1.0)) / gamma
         via_xi = kv * (Funnel.deps(np.clip(xi, -1.0, 0.0)) * d_xi)[:, None]
