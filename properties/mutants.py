@@ -55,7 +55,7 @@ def delta_times_10() -> Iterator[None]:
 
 @contextlib.contextmanager
 def time_term_dropped() -> Iterator[None]:
-    def zero(dlog, v, inv, gain):
+    def zero(dlog, v, inv):
         return Interval(np.zeros(v.shape), np.zeros(v.shape))
 
     with _patch(cert_mod, "_time_column", zero), _patch(cert_mod, "_KERNEL_FAULTS", cert_mod._KERNEL_FAULTS | 1):

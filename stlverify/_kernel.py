@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from .control import PhaseLaw
-from .intervals import TRANSCENDENTAL_ULPS
+from .intervals import TRANSCENDENTAL_ULPS, Interval, point_matmul
 from .plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack
 from .predicates import Affine, Ball, Band, SquaredBall
 
@@ -148,8 +148,8 @@ def _softmin_bound(h: np.ndarray, eta: float, upper: bool) -> float:
 
 @njit(cache=True)
 def _kernel(blo, bhi, t_lo, t_hi, kinds, dims, mats, shifts, params, eta,
-            rho_max, gamma0, gamma_inf, decay, start, gain,
-            bkind, boff, uoff, bn, bm, bmat, m_total, faults):
+            rho_max, gamma0, gamma_inf, decay, start,
+            bkind, boff, uoff, bn, bm, bmat_lo, bmat_hi, m_total, faults):
     n = blo.size
     nl = kinds.size
     h_lo = np.empty(nl)
@@ -366,27 +366,28 @@ def _kernel(blo, bhi, t_lo, t_hi, kinds, dims, mats, shifts, params, eta,
         if bkind[bi] == 0:
             for r in range(nb):
                 for c in range(mb):
-                    G_lo[o + r, u + c] = bmat[bi, r, c]
-                    G_hi[o + r, u + c] = bmat[bi, r, c]
-        else:  # omnidirectional: Rot(th) base, th = x[o + 2]
+                    G_lo[o + r, u + c] = bmat_lo[bi, r, c]
+                    G_hi[o + r, u + c] = bmat_hi[bi, r, c]
+        else:  # omnidirectional: Rot(th) base K, th = x[o + 2]
             clo, chi = _trig(blo[o + 2], bhi[o + 2], 0.0)
             slo, shi = _trig(blo[o + 2], bhi[o + 2], 0.5 * math.pi)
             for c in range(3):
-                b0, b1, b2 = bmat[bi, 0, c], bmat[bi, 1, c], bmat[bi, 2, c]
+                b0l, b1l, b2l = bmat_lo[bi, 0, c], bmat_lo[bi, 1, c], bmat_lo[bi, 2, c]
+                b0h, b1h, b2h = bmat_hi[bi, 0, c], bmat_hi[bi, 1, c], bmat_hi[bi, 2, c]
                 # row 0: c b0 - s b1 ; row 1: s b0 + c b1 ; row 2: b2
-                p1lo, p1hi = _pmul(b0, clo, chi)
-                p2lo, p2hi = _pmul(-b1, slo, shi)
+                p1lo, p1hi = _mul(b0l, b0h, clo, chi)
+                p2lo, p2hi = _mul(-b1h, -b1l, slo, shi)
                 G_lo[o, u + c], G_hi[o, u + c] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
-                p1lo, p1hi = _pmul(b0, slo, shi)
-                p2lo, p2hi = _pmul(b1, clo, chi)
+                p1lo, p1hi = _mul(b0l, b0h, slo, shi)
+                p2lo, p2hi = _mul(b1l, b1h, clo, chi)
                 G_lo[o + 1, u + c], G_hi[o + 1, u + c] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
-                G_lo[o + 2, u + c], G_hi[o + 2, u + c] = b2, b2
+                G_lo[o + 2, u + c], G_hi[o + 2, u + c] = b2l, b2h
                 # d/dth: row 0: -s b0 - c b1 ; row 1: c b0 - s b1
-                p1lo, p1hi = _pmul(-b0, slo, shi)
-                p2lo, p2hi = _pmul(-b1, clo, chi)
+                p1lo, p1hi = _mul(-b0h, -b0l, slo, shi)
+                p2lo, p2hi = _mul(-b1h, -b1l, clo, chi)
                 D_lo[o, u + c, o + 2], D_hi[o, u + c, o + 2] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
-                p1lo, p1hi = _pmul(b0, clo, chi)
-                p2lo, p2hi = _pmul(-b1, slo, shi)
+                p1lo, p1hi = _mul(b0l, b0h, clo, chi)
+                p2lo, p2hi = _mul(-b1h, -b1l, slo, shi)
                 D_lo[o + 1, u + c, o + 2], D_hi[o + 1, u + c, o + 2] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
     # J
     J_lo = np.zeros((m, n + 1))
@@ -411,11 +412,11 @@ def _kernel(blo, bhi, t_lo, t_hi, kinds, dims, mats, shifts, params, eta,
             p1lo, p1hi = _mul(a_lo, a_hi, p1lo, p1hi)
             p2lo, p2hi = _mul(eps_lo, eps_hi, tlo, thi)
             slo, shi = _dn(p1lo + p2lo), _up(p1hi + p2hi)
-            J_lo[kk, j], J_hi[kk, j] = _pmul(-gain, slo, shi)
+            J_lo[kk, j], J_hi[kk, j] = -shi, -slo
         if not (faults & 1):
             plo, phi = _mul(dl_lo, dl_hi, vlo, vhi)
             plo, phi = _mul(plo, phi, in_lo, in_hi)
-            J_lo[kk, n], J_hi[kk, n] = _pmul(-gain, plo, phi)
+            J_lo[kk, n], J_hi[kk, n] = -phi, -plo
     return 0, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, J_lo, J_hi, scal, G_lo, G_hi, D_lo, D_hi
 
 
@@ -433,7 +434,8 @@ class CompiledLaw:
     uoff: np.ndarray
     bn: np.ndarray
     bm: np.ndarray
-    bmat: np.ndarray
+    bmat_lo: np.ndarray  # each block's constant factor (B, or the robot's base) times its block of K,
+    bmat_hi: np.ndarray  # enclosed: the law's input map is g K
     m: int
 
 
@@ -458,9 +460,16 @@ def _blocks(plant: Plant) -> list[tuple[int, int, int, int, int, np.ndarray]] | 
 
 
 def compile_law(law: PhaseLaw) -> CompiledLaw | None:
-    """The kernel's arrays for ``law``, or ``None`` if it has a plant the kernel lacks."""
+    """The kernel's arrays for ``law``, or ``None`` if it has a plant the kernel lacks or a
+    gain that couples the inputs of different agents."""
     blocks = _blocks(law.plant)
     if blocks is None or any(type(p) not in _KIND for p in law.rho.leaves):
+        return None
+    kmat = law.gain
+    inside = np.zeros(kmat.shape, dtype=bool)
+    for b in blocks:
+        inside[b[2]:b[2] + b[4], b[2]:b[2] + b[4]] = True
+    if np.any(kmat[~inside] != 0.0):
         return None
     leaves = law.rho.leaves
     n = leaves[0].expr.n
@@ -473,14 +482,17 @@ def compile_law(law: PhaseLaw) -> CompiledLaw | None:
         shifts[k, : p.expr.dim] = p.expr.shift
         params[k] = getattr(p, "radius", getattr(p, "radius_sq", 0.0))
     bsize = max(max(b[3], b[4]) for b in blocks)
-    bmat = np.zeros((len(blocks), bsize, bsize))
+    bmat_lo, bmat_hi = np.zeros((len(blocks), bsize, bsize)), np.zeros((len(blocks), bsize, bsize))
     for i, b in enumerate(blocks):
-        bmat[i, : b[5].shape[0], : b[5].shape[1]] = b[5]
+        kb = kmat[b[2]:b[2] + b[4], b[2]:b[2] + b[4]]
+        prod = point_matmul(kb.T, Interval.point(b[5].T))  # (base K)^T = K^T base^T, outward rounded
+        bmat_lo[i, : b[5].shape[0], : b[5].shape[1]] = prod.lo.T
+        bmat_hi[i, : b[5].shape[0], : b[5].shape[1]] = prod.hi.T
     return CompiledLaw(np.array([_KIND[type(p)] for p in leaves], dtype=np.int64),
                        np.array([p.expr.dim for p in leaves], dtype=np.int64), mats, shifts, params,
                        np.array([b[0] for b in blocks], dtype=np.int64), np.array([b[1] for b in blocks], dtype=np.int64),
                        np.array([b[2] for b in blocks], dtype=np.int64), np.array([b[3] for b in blocks], dtype=np.int64),
-                       np.array([b[4] for b in blocks], dtype=np.int64), bmat, law.plant.m)
+                       np.array([b[4] for b in blocks], dtype=np.int64), bmat_lo, bmat_hi, law.plant.m)
 
 
 def enclose(law: PhaseLaw, c: CompiledLaw, lo: np.ndarray, hi: np.ndarray, t_lo: float, t_hi: float,
@@ -488,8 +500,8 @@ def enclose(law: PhaseLaw, c: CompiledLaw, lo: np.ndarray, hi: np.ndarray, t_lo:
     f = law.funnel
     return _kernel(np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float), float(t_lo),
                    float(t_hi), c.kinds, c.dims, c.mats, c.shifts, c.params, float(law.rho.eta), f.rho_max,
-                   f.gamma0, f.gamma_inf, f.decay, float(law.start), float(law.gain), c.bkind, c.boff, c.uoff,
-                   c.bn, c.bm, c.bmat, c.m, faults)
+                   f.gamma0, f.gamma_inf, f.decay, float(law.start), c.bkind, c.boff, c.uoff,
+                   c.bn, c.bm, c.bmat_lo, c.bmat_hi, c.m, faults)
 
 
 _READY = False
@@ -502,7 +514,7 @@ def ensure_compiled() -> None:
         return
     one = np.ones(1)
     _kernel(np.zeros(1), one, 0.0, 0.0, np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64), np.ones((1, 1, 1)),
-            np.zeros((1, 1)), np.zeros(1), 1.0, 1.0, 2.0, 1.0, 0.0, 0.0, 1.0, np.zeros(1, dtype=np.int64),
+            np.zeros((1, 1)), np.zeros(1), 1.0, 1.0, 2.0, 1.0, 0.0, 0.0, np.zeros(1, dtype=np.int64),
             np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64),
-            np.ones(1, dtype=np.int64), np.ones((1, 1, 1)), 1, 0)
+            np.ones(1, dtype=np.int64), np.ones((1, 1, 1)), np.ones((1, 1, 1)), 1, 0)
     _READY = True

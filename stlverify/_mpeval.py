@@ -124,8 +124,9 @@ def u_exact_mp(law: PhaseLaw, x: list[Any], t: Any) -> list[Any]:
         return [mpmath.nan] * law.plant.m
     eps = mpmath.log((1 + xi) / (-xi))
     g = _g(law.plant, x)
-    return [-mpmath.mpf(law.gain) * eps * mpmath.fsum(g[i, k] * grad[i] for i in range(len(x)))
-            for k in range(law.plant.m)]
+    m = law.plant.m
+    v = [mpmath.fsum(g[i, ll] * grad[i] for i in range(len(x))) for ll in range(m)]
+    return [-eps * mpmath.fsum(mpmath.mpf(float(law.gain[k, ll])) * v[ll] for ll in range(m)) for k in range(m)]
 
 
 def u_exact(law: PhaseLaw, z: np.ndarray) -> np.ndarray:

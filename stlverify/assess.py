@@ -21,6 +21,7 @@ from .convex import rho_opt, superlevel_bounds
 from .errors import AssumptionError
 from .formula import And, Formula, Not, Or, Temporal, Until
 from .funnel import Design, design
+from .gain import gain_json
 from .plants import check_assumption1
 from .predicates import Band, Predicate
 from .semantics import SoftMin, leaves
@@ -118,7 +119,7 @@ class Assessment:
                 "predicates_C1": {"holds": not any(p.nonsmooth for p in self.phases),
                                   "not_C1": [w for p in self.phases for w in p.nonsmooth]},
             },
-            "controller": {"gain": s.controller.gain, "delta_u": s.controller.delta_u},
+            "controller": {"gain": gain_json(s.controller.gain), "delta_u": s.controller.delta_u},
             "phases": [_phase_json(p) for p in self.phases],
         }
 

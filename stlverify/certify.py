@@ -160,9 +160,9 @@ def _xi_gain(eps: Interval, deps: Interval) -> Interval:
     return deps
 
 
-def _time_column(dlog: Interval, v: Interval, inv: Interval, gain: float) -> Interval:
-    """``J_t = -k (gamma'/gamma) v / (1 + xi)``, shape (m,)."""
-    return (dlog * v * inv) * (-gain)
+def _time_column(dlog: Interval, v: Interval, inv: Interval) -> Interval:
+    """``J_t = -(gamma'/gamma) v / (1 + xi)`` with ``v = (g K)^T grad rho``, shape (m,)."""
+    return -(dlog * v * inv)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -349,14 +349,12 @@ def _enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, tangent
     xi, gamma, eps, deps, inv, dlog = sc
     if not (np.all(np.isfinite(hess.lo)) and np.all(np.isfinite(hess.hi))):
         return _KINK
-    plant = law.plant
-    g, dg = plant.enclose_g_dg(box)
+    g, dg = law.enclose_input_map(box)  # g K and its derivative: K enters only here
     v = (g * grad[:, None]).sum(axis=0)  # (m,)
     gth = (g[:, :, None] * hess[:, None, :]).sum(axis=0)  # (m, n)
     c = _dg_term(dg, grad)
-    k = law.gain
-    jx = ((_xi_gain(eps, deps) / gamma) * (v[:, None] * grad[None, :]) + eps * (gth + c)) * (-k)
-    jt = _time_column(dlog, v, inv, k)
+    jx = -((_xi_gain(eps, deps) / gamma) * (v[:, None] * grad[None, :]) + eps * (gth + c))
+    jt = _time_column(dlog, v, inv)
     jac = Interval(np.column_stack([jx.lo, jt.lo]), np.column_stack([jx.hi, jt.hi]))
     mag = jac.mag
     if not np.all(np.isfinite(mag)):
@@ -499,16 +497,6 @@ def _point_magnitudes(law: PhaseLaw, x: Array, t: float, engine: str) -> Array:
     return np.abs(law.jacobian(x, t))
 
 
-def _region_g(law: PhaseLaw, region: Interval, t: float, engine: str) -> Interval | None:
-    if engine == "numpy":
-        return None
-    compiled = _compiled(law)
-    if compiled is None:
-        return None
-    enc = _kernel_enclosure(law, compiled, region, t, t)
-    return None if isinstance(enc, str) else enc.g
-
-
 def zeno_bound(delta_x: Array, delta_t: float, speed: Array) -> float:
     """``tau_i = min(delta_t, min_j delta_j / v_j)``, rounded down: no trigger comes sooner.
 
@@ -577,7 +565,7 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     if aniso:
         # weights: how fast each component moves, over a box of the isotropic scale
         wbox = _box(xa, np.full(n, s0))
-        w = speed_bound(law, wbox, u_hat, noise_bound, g_box=_region_g(law, wbox, float(t), engine))
+        w = speed_bound(law, wbox, u_hat, noise_bound)
         # d_j = c v_j and d_t = c make every component reach its threshold at the same time c
         # (time moves at speed 1); the floor keeps a still component's threshold positive
         w = np.append(np.maximum(w, 1e-6 * max(float(w.max()), 1.0)), 1.0)
@@ -636,7 +624,7 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     thresholds = scale * weights
     box = _box(xa, d_box[:n])
     region = _box(xa, thresholds[:n])
-    speed = speed_bound(law, region, u_hat, noise_bound, g_box=_region_g(law, region, float(t), engine))
+    speed = speed_bound(law, region, u_hat, noise_bound)
     tau = zeno_bound(thresholds[:n], float(thresholds[n]), speed)
     lz = float(Interval(mag, mag).sum(axis=1).hi.max())
     method = ("aniso" if aniso else "iso") + "-interval" + (f"-split{splits}" if splits else "") \
@@ -742,11 +730,7 @@ def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: 
     if u_hat.shape != cert["u_hat"].shape or not np.allclose(u_hat, cert["u_hat"], rtol=1e-9, atol=1e-12):
         reasons.append("u_hat is not u(x_i, t_i)")
     region = Interval.around(x, dx)
-    # both engines' g enclosures are sound, so the smaller speed bound is too; certify used one of them
     speed = speed_bound(law, region, u_hat, cert["noise_bound"])
-    g_fast = _region_g(law, region, t, "auto")
-    if g_fast is not None:
-        speed = np.minimum(speed, speed_bound(law, region, u_hat, cert["noise_bound"], g_box=g_fast))
     tau = zeno_bound(dx, dt, speed)
     if cert["tau"] > tau:
         reasons.append(f"claimed tau = {cert['tau']:.6g} exceeds the recomputed Zeno bound {tau:.6g}")

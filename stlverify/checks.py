@@ -53,7 +53,7 @@ def _u(law: PhaseLaw, z: Array) -> Array:
 
 
 def _u_scale(law: PhaseLaw, z: Array) -> Array:
-    """``k (|ln(1+xi)| + |ln(-xi)|) |g|^T sum_i w_i |grad h_i|``: the size of the terms summed
+    """``(|ln(1+xi)| + |ln(-xi)|) |K| |g|^T sum_i w_i |grad h_i|``: the size of the terms summed
     to get ``u``.
 
     Rounding errors in ``u`` are relative to this, not to ``|u|``: near the optimum of rho
@@ -68,7 +68,7 @@ def _u_scale(law: PhaseLaw, z: Array) -> Array:
     with np.errstate(invalid="ignore", divide="ignore"):
         xi = np.clip(law.xi_many(xs, ts), -1.0, 0.0)
         eps = np.abs(np.log1p(xi)) + np.abs(np.log(-xi))
-    return law.gain * eps[:, None] * np.einsum("kim,ki->km", np.abs(law.plant.g_many(xs)), size)
+    return eps[:, None] * np.einsum("kim,ki->km", law.abs_input_map_many(xs), size)
 
 
 def check_certificate(law: PhaseLaw, cert: Certificate, *, delta_u: float, pairs: int = 10_000,

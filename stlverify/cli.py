@@ -18,6 +18,7 @@ import numpy as np
 from .assess import Assessment, assess
 from .errors import StlVerifyError
 from .formula import format_number
+from .gain import gain_text
 from .parser import parse
 from .semantics import robustness
 from .spec import load_spec
@@ -338,7 +339,7 @@ def _render_case(case: Any) -> list[str]:
         body = [f"  formula    {spec.formula}",
                 f"  plant      {spec.plant.describe()}  (n = {spec.space.dim})",
                 f"  controller {sc.controller}" + ("" if sc.threshold is None else f", threshold {sc.threshold:g}")
-                + f"; gain {spec.controller.gain:g}, delta_u {spec.controller.delta_u:g}, eta {spec.eta:g}",
+                + f"; gain {gain_text(spec.controller.gain)}, delta_u {spec.controller.delta_u:g}, eta {spec.eta:g}",
                 f"  initial    x0 = [{', '.join(f'{v:.6g}' for v in spec.x0)}]",
                 f"  size       {size['predicates']} predicate(s), dimension {size['dimension']}, "
                 f"{size['noise_knots']} noise knot(s)"]

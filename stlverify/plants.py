@@ -74,11 +74,41 @@ class Plant:
         """A lower bound of ``lambda_min(g(x) g(x)^T)`` valid for every ``x``."""
         raise NotImplementedError  # pragma: no cover
 
+    def held_flow(self, x0: Array, u: Array, w: Array, s: Array) -> Array | None:
+        """The exact state under a held input: ``x(s)`` of ``x' = f(x) + g(x) u + w`` from
+        ``x(0) = x0`` with ``u`` (m,) and the disturbance ``w`` (n,) constant, at the elapsed
+        times ``s`` (N,); shape (N, n).  ``None`` where the model has no closed form (the
+        simulator then integrates numerically)."""
+        return None
+
+    def balanced_gain(self, p: Array) -> Array:
+        """A constant symmetric positive definite ``K`` (m, m) with ``g(x) K g(x)^T = diag(p')``
+        for every ``x``, where ``p'`` is ``p`` (n,) or the nearest metric the model can give
+        a constant ``K`` for (the omnidirectional robot shares one value between its two
+        position components).  Raises :class:`PlantError` if the model has none."""
+        raise PlantError(f"the {self.describe()} plant has no constant balanced gain: it needs a fully actuated "
+                         "plant (g(x) invertible, or a constant g of full row rank)")
+
     def why_singular(self) -> str:
         return "g(x) g(x)^T is singular"
 
     def describe(self) -> str:
         return f"{self.name} (n={self.n}, m={self.m})"
+
+
+def _constant_balanced_gain(b: Array, p: Array, what: str) -> Array:
+    """``K`` with ``b K b^T = diag(p)`` for a constant ``b`` (n, m) of full row rank:
+    ``b^+ diag(p) b^+T``, plus the projector on ``b``'s null space (which ``b`` does not
+    see) scaled to the mean of ``p`` so that ``K`` is positive definite when ``m > n``."""
+    n, m = b.shape
+    if m < n or np.linalg.matrix_rank(b) < n:
+        raise PlantError(f"the {what} plant has no constant balanced gain: its input matrix (rank "
+                         f"{np.linalg.matrix_rank(b)}, {m} inputs) does not reach all {n} states")
+    pinv = np.linalg.pinv(b)
+    k = pinv @ np.diag(p) @ pinv.T
+    if m > n:
+        k = k + float(np.mean(p)) * (np.eye(m) - pinv @ b)
+    return 0.5 * (k + k.T)
 
 
 def _lambda_min_gram(g: Array) -> float:
@@ -112,6 +142,12 @@ class SingleIntegrator(Plant):
 
     def gram_lambda_min(self) -> float:
         return 1.0
+
+    def held_flow(self, x0: Array, u: Array, w: Array, s: Array) -> Array:
+        return x0[None, :] + np.asarray(s, dtype=float)[:, None] * (u + w)[None, :]
+
+    def balanced_gain(self, p: Array) -> Array:
+        return np.diag(np.asarray(p, dtype=float))
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -166,9 +202,47 @@ class LinearDrift(Plant):
     def gram_lambda_min(self) -> float:
         return _lambda_min_gram(self.B)
 
+    def held_flow(self, x0: Array, u: Array, w: Array, s: Array) -> Array:
+        """``x(s) = e^(A s) x0 + (int_0^s e^(A r) dr) c`` with ``c = B u + w``: through the
+        eigenvectors of ``A`` when they are well conditioned, otherwise the matrix
+        exponential of ``[[A, c], [0, 0]]`` at every ``s``."""
+        s = np.asarray(s, dtype=float)
+        c = self.B @ u + w
+        eig = _eigen(self.A)
+        if eig is not None:
+            lam, vec, inv = eig
+            a, b = inv @ x0.astype(complex), inv @ c.astype(complex)
+            z = lam[None, :] * s[:, None]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                phi = np.where(z == 0, 1.0, np.expm1(z) / np.where(z == 0, 1.0, z))
+            y = np.exp(z) * a[None, :] + phi * s[:, None] * b[None, :]
+            return np.where(s[:, None] == 0.0, x0[None, :], np.real(y @ vec.T))  # the start exactly
+        from scipy.linalg import expm
+
+        n = self.n
+        aug = np.zeros((n + 1, n + 1))
+        aug[:n, :n], aug[:n, n] = self.A, c
+        e = expm(s[:, None, None] * aug[None, :, :])
+        return e[:, :n, :n] @ x0 + e[:, :n, n]
+
+    def balanced_gain(self, p: Array) -> Array:
+        return _constant_balanced_gain(self.B, np.asarray(p, dtype=float), "linear")
+
     def why_singular(self) -> str:
         return (f"B B^T is singular (B has rank {np.linalg.matrix_rank(self.B)} for {self.n} states): "
                 "every state needs an independent input direction")
+
+
+#: ``A``'s eigenvector matrix is used for the held flow only below this condition number,
+#: so the flow's relative error stays near ``1e-12``; otherwise the matrix exponential.
+EIGEN_COND_MAX = 1e4
+
+
+def _eigen(a: Array) -> tuple[Array, Array, Array] | None:
+    lam, vec = np.linalg.eig(a)
+    if not np.all(np.isfinite(vec)) or np.linalg.cond(vec) > EIGEN_COND_MAX:
+        return None
+    return lam, vec, np.linalg.inv(vec)
 
 
 def _rotation(theta: float) -> Array:
@@ -254,6 +328,34 @@ class Omnidirectional(Plant):
     def gram_lambda_min(self) -> float:
         # Rot(x3) is orthogonal, so g g^T = Rot (M M^T) Rot^T has the eigenvalues of M M^T.
         return _lambda_min_gram(self.base)
+
+    def held_flow(self, x0: Array, u: Array, w: Array, s: Array) -> Array:
+        """The heading turns at the constant rate ``Omega = (M u)_3 + w_3``; the position
+        integrates the rotated body velocity: ``int_0^s Rot(th0 + Omega r) dr v =
+        s [[C, -S], [S, C]] v`` with ``C + i S = exp(i (th0 + Omega s / 2)) sinc(Omega s / 2)``,
+        which has no cancellation as ``Omega -> 0``."""
+        s = np.asarray(s, dtype=float)
+        v = self.base @ u
+        rate = v[2] + w[2]
+        half = 0.5 * rate * s
+        sc = s * np.sinc(half / math.pi)
+        mid = x0[2] + half
+        c, sn = sc * np.cos(mid), sc * np.sin(mid)
+        out = np.empty((s.size, 3))
+        out[:, 0] = x0[0] + c * v[0] - sn * v[1] + w[0] * s
+        out[:, 1] = x0[1] + sn * v[0] + c * v[1] + w[1] * s
+        out[:, 2] = x0[2] + rate * s
+        return out
+
+    def balanced_gain(self, p: Array) -> Array:
+        """``K = M^-1 diag(q, q, p_3) M^-T`` with ``q = min(p_1, p_2)``: a metric that is the
+        same on both position axes commutes with ``Rot(x3)``, so ``g K g^T = Rot P Rot^T = P``
+        at every heading and ``K`` is constant."""
+        p = np.asarray(p, dtype=float)
+        q = min(float(p[0]), float(p[1]))
+        inv = np.linalg.inv(self.base)
+        k = inv @ np.diag([q, q, float(p[2])]) @ inv.T
+        return 0.5 * (k + k.T)
 
 
 @dataclass(frozen=True, slots=True)
@@ -371,6 +473,21 @@ class Stack(Plant):
 
     def gram_lambda_min(self) -> float:
         return min(a.gram_lambda_min() for a in self.agents)
+
+    def held_flow(self, x0: Array, u: Array, w: Array, s: Array) -> Array | None:
+        parts = []
+        for sx, su, a in self._slices():
+            part = a.held_flow(x0[sx], u[su], w[sx], s)
+            if part is None:
+                return None
+            parts.append(part)
+        return np.concatenate(parts, axis=1)
+
+    def balanced_gain(self, p: Array) -> Array:
+        out = np.zeros((self.m, self.m))
+        for sx, su, a in self._slices():
+            out[su, su] = a.balanced_gain(np.asarray(p, dtype=float)[sx])
+        return out
 
     def why_singular(self) -> str:
         bad = [f"agent {i + 1} ({a.name}): {a.why_singular()}" for i, a in enumerate(self.agents)

@@ -94,6 +94,18 @@ class Predicate(Formula):
         hess = _transposed(point_matmul(m.T, _transposed(left)))  # (M^T (M^T D)^T)^T = M^T D M
         return Enclosure(v, grad, hess)
 
+    def gradient_scale(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """How strongly ``h`` responds to each state component near ``x``: ``||dh/dy||``
+        at ``x`` times the column norms of ``M``, shape (n,).  It bounds ``|dh/dx_j|`` at
+        ``x`` and, for every kind whose profile has a unit slope (all but the squared ball),
+        everywhere; the balanced gain sizes each component's metric by it."""
+        slope = float(self._slope(self.expr(np.asarray(x, dtype=float))))
+        return slope * np.linalg.norm(self.expr.matrix, axis=0)
+
+    def _slope(self, y: NDArray[np.float64]) -> float:
+        """``||dh/dy||`` at ``y``, or its bound: 1 for unit-slope profiles."""
+        return 1.0
+
     @property
     def nonsmooth(self) -> str | None:
         """Where ``h`` is not C^1, in words, or ``None`` if it is C^1 everywhere."""
@@ -209,6 +221,9 @@ class SquaredBall(Predicate):
 
     def _d2h(self, y: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.broadcast_to(-2.0 * np.eye(y.shape[-1]), y.shape + (y.shape[-1],)).copy()
+
+    def _slope(self, y: NDArray[np.float64]) -> float:
+        return 2.0 * float(np.linalg.norm(y))
 
     def _enclose_y(self, y: Interval) -> tuple[Interval, Interval, Interval]:
         d = y.shape[0]

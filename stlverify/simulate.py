@@ -223,8 +223,8 @@ def demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float, rto
     text = f"holding rho at the {edge} edge here needs eps = {need:.4g}"
     if abs(need) > EPS_RESOLVABLE:
         return (text + f", beyond the |eps| <= {EPS_RESOLVABLE:.3g} that double precision resolves: the funnel is not "
-                f"realisable at gain {law.gain:g} (the drift, noise or funnel speed outweighs k |g^T grad rho|^2 = "
-                f"{law.gain * float(np.sum((law.plant.g(x).T @ law.rho.gradient(x)) ** 2)):.3g})")
+                f"realisable at gain {law.gain_text()} (the drift, noise or funnel speed outweighs v^T K v = "
+                f"{_authority(law, x):.3g}, v = g^T grad rho)")
     gap = 1.0 / (1.0 + math.exp(abs(need)))
     grad1 = float(np.sum(np.abs(law.rho.gradient(x))))
     step = (rtol * float(np.max(np.abs(x))) + atol) * grad1 / float(law.funnel.gamma(t - law.start))
@@ -233,6 +233,12 @@ def demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float, rto
                 f"to which the integrator (rtol {rtol:g}) resolves xi here: the exit may be the integration's rather "
                 f"than the law's (a double would resolve it; a smaller rtol would tell)")
     return text + f", i.e. xi within {gap:.2g} of the edge, which this run resolves (to {max(step, 1e-13):.2g})"
+
+
+def _authority(law: PhaseLaw, x: Array) -> float:
+    """``v^T K v`` with ``v = g(x)^T grad rho(x)``: how fast the law moves rho per unit eps."""
+    v = law.plant.g(x).T @ law.rho.gradient(x)
+    return float(v @ law.gain @ v)
 
 
 def _cap_diagnosis(law: PhaseLaw, x: Array, t: float, noise_bound: float, rtol: float, atol: float) -> str:

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from .errors import FragmentError, PlantError, SpecError
 from .formula import Formula, StateSpace
 from .funnel import AUTO, FunnelChoices
+from .gain import Balanced, gain_matrix
 from .parser import parse
 from .plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle
 from .task import Task, classify
@@ -43,7 +44,10 @@ class NoiseSpec:
 
 @dataclass(frozen=True, slots=True)
 class ControllerSpec:
-    gain: float
+    """``gain`` is a number (``K = k I``), the validated matrix ``K`` (m, m) (from one gain
+    per input or a full matrix), or :class:`~stlverify.gain.Balanced`."""
+
+    gain: float | NDArray[np.float64] | Balanced
     delta_u: float
     predicates: str
     phases: tuple[FunnelChoices, ...]
@@ -243,10 +247,32 @@ def _task(top: _Section, space: StateSpace) -> tuple[Formula, float, Task]:
     return formula, eta, task
 
 
-def _controller(top: _Section, nphases: int) -> ControllerSpec:
+GAIN_FORMS = "a number k > 0, one number > 0 per input, a symmetric positive definite matrix, or { balanced = c }"
+
+
+def _gain(sec: _Section, m: int) -> float | NDArray[np.float64] | Balanced:
+    v = sec.raw("gain", required=False, default=1.0)
+    where = sec.where("gain")
+    if isinstance(v, dict):
+        if set(v) != {"balanced"}:
+            raise SpecError(f"{where}: a gain table must be {{ balanced = c }} with the rate c > 0, got keys "
+                            f"{', '.join(sorted(v)) or 'none'}")
+        c = v["balanced"]
+        if isinstance(c, bool) or not isinstance(c, (int, float)) or not (math.isfinite(c) and c > 0):
+            raise SpecError(f"{where}.balanced: expected a number > 0 (the rate of each state component in rho), "
+                            f"got {c!r}")
+        return Balanced(float(c))
+    if isinstance(v, list):
+        return gain_matrix(v, m, where=where)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise SpecError(f"{where}: expected {GAIN_FORMS}, got {v!r} ({_kind(v)})")
+    return float(gain_matrix(v, m, where=where)[0, 0])
+
+
+def _controller(top: _Section, nphases: int, m: int) -> ControllerSpec:
     sec = top.sub("controller")
     assert sec is not None
-    gain = sec.number("gain", default=1.0, positive=True)
+    gain = _gain(sec, m)
     delta_u = sec.number("delta_u", positive=True)
     mode = sec.text("predicates", default="as_written", choices=PREDICATE_MODES)
     phases: list[FunnelChoices] = []
@@ -297,7 +323,7 @@ def loads_spec(text: str, *, source: str = "<spec>") -> Spec:
     top = _Section(source, "", data)
     space, plant = _system(top)
     formula, eta, task = _task(top, space)
-    controller = _controller(top, len(task.phases))
+    controller = _controller(top, len(task.phases), plant.m)
     init = top.sub("initial")
     assert init is not None
     x0 = space.pack(init.data, where=f"{source}: initial")

@@ -20,6 +20,7 @@ from .control import PhaseLaw
 from .convex import rho_opt
 from .formula import AffineExpr, Always, And, Bounds, Eventually, Formula, Not, Or, StateSpace, Term, Until
 from .funnel import FunnelChoices, design
+from .gain import balanced_gain
 from .plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator
 from .predicates import Affine, Ball, Band, SquaredBall
 from .semantics import SoftMin
@@ -27,7 +28,7 @@ from .semantics import SoftMin
 if TYPE_CHECKING:
     from .scenario import Scenario
 
-__all__ = ["plants", "formulas_around", "LawCase", "law_cases", "noise_knots", "scenarios", "KINDS",
+__all__ = ["plants", "formulas_around", "gains", "LawCase", "law_cases", "noise_knots", "scenarios", "KINDS",
            "any_predicates", "any_formulas", "traces"]
 
 _coord = st.floats(-3, 3, allow_nan=False, allow_infinity=False)
@@ -99,6 +100,26 @@ def formulas_around(draw: st.DrawFn, space: StateSpace, x_star: np.ndarray, *, m
     return first if not rest else And((first, *rest))
 
 
+@st.composite
+def gains(draw: st.DrawFn, plant: Plant, rho: SoftMin, x: np.ndarray) -> float | np.ndarray:
+    """A gain for ``u = -eps K g^T grad rho``: a scalar ``k`` (first, so it is what a failure
+    shrinks to), one gain per input, a symmetric positive definite matrix ``k (I + L L^T)``, or
+    the balanced gain at ``x`` (:func:`stlverify.gain.balanced_gain`)."""
+    k = draw(st.floats(0.2, 50.0))
+    m = plant.m
+    form = draw(st.sampled_from(["scalar", "per input", "matrix", "balanced"]))
+    if form == "scalar":
+        return k
+    if form == "per input":
+        return k * np.array(draw(st.lists(st.floats(0.2, 2.0), min_size=m, max_size=m)))
+    if form == "matrix":
+        low = np.array(draw(st.lists(st.floats(-0.7, 0.7), min_size=m * m, max_size=m * m))).reshape(m, m)
+        low = np.tril(low)
+        mat = k * (np.eye(m) + low @ low.T)
+        return 0.5 * (mat + mat.T)
+    return balanced_gain(plant, rho, x, k)
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class LawCase:
     """A phase law and a point ``(x, t)`` inside its funnel."""
@@ -132,7 +153,7 @@ def law_cases(draw: st.DrawFn, *, max_dim: int = 3) -> LawCase:
     d = design("F", 0.0, horizon, start=0.0, rho0=rho0, rho_opt=opt, choices=FunnelChoices())
     assert d.funnel is not None
     f = d.funnel
-    law = PhaseLaw(rho, f, plant, draw(st.floats(0.2, 50.0)), 0.0)
+    law = PhaseLaw(rho, f, plant, draw(gains(plant, rho, x0)), 0.0)
     step = np.array(draw(st.lists(st.floats(-0.3, 0.3), min_size=n, max_size=n)))
     for _ in range(40):  # shrink the perturbation until x is inside the funnel at t = 0
         x = x0 + step

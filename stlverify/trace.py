@@ -186,7 +186,7 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
         deviation = np.max(np.abs(u - u_hat), axis=1) if t.size else np.zeros(0)
     bound = np.concatenate(cl_l) if cl_l else np.zeros((0, m))
     if np.any(np.isfinite(bound)):  # some hold was certified: judge its claim
-        kv = law.gain * np.einsum("kim,ki->km", np.abs(law.plant.g_many(x)), np.abs(law.rho.gradient(x)))
+        kv = np.einsum("kim,ki->km", law.abs_input_map_many(x), np.abs(law.rho.gradient(x)))
         claim_excess = _claim_excess(u, u_hat, bound, kv, xi, rho, f.rho_max, gamma)
     else:
         claim_excess = np.full(t.size, np.nan)
@@ -223,7 +223,7 @@ def _claim_bound(seg: Any, ts: Array, xs: Array, m: int) -> Array:
 #: Rounding room of the certificate check, in ulp: ``u`` at a grid point and ``u_hat`` come
 #: from two evaluations of the law (vectorised and scalar), so at ``z = z_i`` they may differ
 #: by rounding while the claim's right side is exactly 0.  Two sources, to first order, for
-#: each evaluation, both scaled by ``k (|g|^T |grad rho|)_k``, the size of the terms whose
+#: each evaluation, both scaled by ``(|K| |g|^T |grad rho|)_k``, the size of the terms whose
 #: sum is ``u_k / eps`` (a component that cancels to nearly 0 keeps their rounding; found by
 #: the aniso suite: 1.4e-18 over a bound of 0 on a linear plant's near-zero input):
 #: the products and sums (16 ulp of ``|eps|`` times that size), and the rounding of

@@ -75,7 +75,30 @@ CASES = {
     "missing_task_section": ([('[task]\n' + FORMULA + '\neta = 1.0\n', '')],
                              "{f}: the [task] section is missing; see docs/spec-format.md for its keys"),
     "missing_delta_u": ([("delta_u = 0.5\n", "")], "{f}: controller.delta_u is missing"),
-    "gain_of_wrong_type": ([("gain = 1.0", 'gain = "fast"')], "{f}: controller.gain: expected a number, got 'fast' (text)"),
+    "gain_of_wrong_type": ([("gain = 1.0", 'gain = "fast"')],
+                           "{f}: controller.gain: expected a number k > 0, one number > 0 per input, a symmetric "
+                           "positive definite matrix, or {{ balanced = c }}, got 'fast' (text)"),
+    "gain_matrix_of_wrong_size": ([("gain = 1.0", "gain = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]")],
+                                  "{f}: controller.gain: a gain matrix must be 2 x 2 (the plant has 2 inputs) with finite "
+                                  "entries, got shape 3 x 3"),
+    "gain_matrix_not_symmetric": ([("gain = 1.0", "gain = [[1.0, 0.5], [0.0, 1.0]]")],
+                                  "{f}: controller.gain: the gain matrix must be symmetric, but entry (1, 2) = 0.5 differs "
+                                  "from (2, 1) = 0.0"),
+    "gain_matrix_not_positive_definite": ([("gain = 1.0", "gain = [[1.0, 2.0], [2.0, 1.0]]")],
+                                          "{f}: controller.gain: the gain matrix must be positive definite, but its "
+                                          "smallest eigenvalue is -1; a K that is not positive definite can push rho the "
+                                          "wrong way (rho' contains -eps grad rho^T g K g^T grad rho)"),
+    "gain_per_input_wrong_count": ([("gain = 1.0", "gain = [1.0, 2.0, 3.0]")],
+                                   "{f}: controller.gain: one gain per input needs 2 finite numbers > 0 (the plant has 2 "
+                                   "inputs), got [1.0, 2.0, 3.0]"),
+    "gain_balanced_not_positive": ([("gain = 1.0", "gain = { balanced = 0.0 }")],
+                                   "{f}: controller.gain.balanced: expected a number > 0 (the rate of each state component "
+                                   "in rho), got 0.0"),
+    "gain_table_unknown_key": ([("gain = 1.0", "gain = { balance = 2.0 }")],
+                               "{f}: controller.gain: a gain table must be {{ balanced = c }} with the rate c > 0, got keys "
+                               "balance"),
+    "gain_not_positive": ([("gain = 1.0", "gain = -2.0")],
+                          "{f}: controller.gain: a scalar gain must be a finite number > 0, got -2.0"),
     "misspelt_key": ([("gain = 1.0", "gian = 1.0")],
                      "{f}: [controller] has unknown key(s) gian; known keys here: delta_u, gain, phase, predicates"),
     "initial_state_missing_component": ([("p = [0.0, 0.0]", "q = [0.0, 0.0]")],

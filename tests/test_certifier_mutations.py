@@ -24,7 +24,7 @@ def _zero_like(x: Interval) -> Interval:
 
 # (numpy seam, replacement, bit of the compiled kernel's fault mask)
 MUTANTS = {
-    "drop the time column": ("_time_column", lambda dlog, v, inv, gain: _zero_like(v), 1),
+    "drop the time column": ("_time_column", lambda dlog, v, inv: _zero_like(v), 1),
     "drop the dg/dx term": ("_dg_term", lambda dg, grad: _zero_like(dg.sum(axis=0)), 2),
     "drop the covariance term of the Hessian": ("_hessian_covariance",
                                                 lambda w, grads: _zero_like((grads[0][:, None] * grads[0][None, :])), 4),

@@ -61,7 +61,7 @@ def test_continuous_run_matches_an_independent_integration_of_rho():
 
     # for h = 2x - 1 and g = 1: rho' = 2 x' = -4 k eps((rho - rho_max) / gamma(t))
     def rho_dot(t, r):
-        return [-4.0 * law.gain * float(Funnel.eps((r[0] - f.rho_max) / f.gamma(t)))]
+        return [-4.0 * law.scalar_gain * float(Funnel.eps((r[0] - f.rho_max) / f.gamma(t)))]
 
     ref = solve_ivp(rho_dot, (0.0, 4.0), [float(law.rho.value(x0))], method="DOP853", rtol=1e-12, atol=1e-14,
                     dense_output=True)

@@ -1,0 +1,182 @@
+"""The gain matrix K of u = -eps K g^T grad rho: validation, the balanced design, the held
+flows the simulator uses under a held input, and the law's Jacobian with a full K."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from scipy.integrate import solve_ivp
+
+from stlverify import Interval, LinearDrift, Omnidirectional, SingleIntegrator, SoftMin, Stack, StateSpace, parse
+from stlverify.certify import enclose_law
+from stlverify.control import PhaseLaw
+from stlverify.errors import PlantError, SpecError
+from stlverify.funnel import Funnel
+from stlverify.gain import balanced_gain, gain_matrix
+
+FLOW_PLANTS = [
+    SingleIntegrator(2),
+    LinearDrift(np.array([[0.0, 1.0], [-2.0, -0.5]]), np.array([[1.0, 0.0], [0.3, 2.0]])),  # diagonalisable
+    LinearDrift(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[1.0, 0.0], [0.0, 1.0]])),  # a Jordan block
+    Omnidirectional(),
+    Stack((Omnidirectional(L=0.3, R=0.05), SingleIntegrator(1))),
+]
+
+
+@pytest.mark.parametrize("plant", FLOW_PLANTS, ids=lambda p: p.describe() + ("" if p.name != "linear" else str(p.A[1, 0])))
+@settings(max_examples=25, deadline=None)
+@given(data=st.data())
+def test_held_flow_matches_solve_ivp_at_tight_tolerances(plant, data):
+    x0 = np.array(data.draw(st.lists(st.floats(-3, 3), min_size=plant.n, max_size=plant.n)))
+    u = np.array(data.draw(st.lists(st.floats(-20, 20), min_size=plant.m, max_size=plant.m)))
+    w = np.array(data.draw(st.lists(st.floats(-0.5, 0.5), min_size=plant.n, max_size=plant.n)))
+    s = np.array([0.0, 1e-9, 0.013, 0.4, 1.7])
+    ref = solve_ivp(lambda t, x: plant.f(x) + plant.g(x) @ u + w, (0.0, s[-1]), x0, method="DOP853",
+                    rtol=1e-13, atol=1e-13, t_eval=s)
+    got = plant.held_flow(x0, u, w, s)
+    scale = 1.0 + np.abs(ref.y.T).max()
+    np.testing.assert_allclose(got, ref.y.T, rtol=0, atol=2e-10 * scale)
+    assert np.array_equal(got[0], x0)
+
+
+def test_omnidirectional_held_flow_without_rotation_is_a_straight_line():
+    robot = Omnidirectional()
+    u = np.linalg.solve(robot.base, np.array([1.0, 2.0, 0.0]))  # body velocity (1, 2), no turning
+    x = robot.held_flow(np.array([0.0, 0.0, 0.5]), u, np.zeros(3), np.array([2.0]))[0]
+    rot = np.array([[math.cos(0.5), -math.sin(0.5)], [math.sin(0.5), math.cos(0.5)]])
+    np.testing.assert_allclose(x[:2], 2.0 * rot @ [1.0, 2.0], atol=1e-14)
+    assert x[2] == pytest.approx(0.5, abs=1e-15)
+
+
+@pytest.mark.parametrize("plant", [SingleIntegrator(3), Omnidirectional(), Omnidirectional(L=0.3, R=0.05),
+                                   LinearDrift(np.array([[0.1]]), np.array([[2.0, -1.0]])),
+                                   Stack((Omnidirectional(), SingleIntegrator(2)))], ids=lambda p: p.describe())
+def test_balanced_gain_is_constant_spd_and_gives_the_metric_at_every_state(plant):
+    p = np.linspace(0.5, 3.0, plant.n)
+    if plant.name == "omnidirectional":
+        p[1] = p[0]  # the robot shares one metric between its position axes
+    if plant.name == "stack":
+        p[1] = p[0]
+    k = plant.balanced_gain(p)
+    assert k.shape == (plant.m, plant.m) and np.array_equal(k, k.T)
+    assert np.linalg.eigvalsh(k).min() > 0
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        x = rng.uniform(-4, 4, plant.n)
+        g = plant.g(x)
+        np.testing.assert_allclose(g @ k @ g.T, np.diag(p), atol=1e-12 * p.max())
+
+
+def test_omnidirectional_balanced_gain_takes_the_slower_position_metric():
+    robot = Omnidirectional()
+    k = robot.balanced_gain(np.array([2.0, 5.0, 0.1]))
+    g = robot.g(np.array([0.0, 0.0, 1.3]))
+    np.testing.assert_allclose(g @ k @ g.T, np.diag([2.0, 2.0, 0.1]), atol=1e-12)
+
+
+def test_a_plant_that_cannot_reach_every_state_has_no_balanced_gain():
+    with pytest.raises(PlantError, match="does not reach all 2 states"):
+        LinearDrift(np.eye(2), np.array([[1.0], [1.0]])).balanced_gain(np.ones(2))
+
+
+def test_balanced_gain_of_the_paper_headings_divides_by_the_degree_scale():
+    """With the headings in degrees (gradient 180/pi), the heading metric is the positions'
+    over (180/pi)^2, so a radian of heading error costs what a metre of position does."""
+    space = StateSpace.from_dims({"p": 2, "th": 1})
+    rho = SoftMin(parse("norm(p - [2, 3]) < 1 & abs(deg(th) - 45) < 5", space), 1.0)
+    robot = Omnidirectional()
+    k = balanced_gain(robot, rho, np.array([0.0, 0.0, 0.0]), 10.0)
+    g = robot.g(np.array([0.0, 0.0, 0.3]))
+    np.testing.assert_allclose(np.diag(g @ k @ g.T), [10.0, 10.0, 10.0 / (180 / math.pi) ** 2], rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("value, m, needle", [
+    (0.0, 2, "a scalar gain must be a finite number > 0"),
+    ([1.0, -1.0], 2, "one gain per input needs 2 finite numbers > 0"),
+    ([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]], 2, "a gain matrix must be 2 x 2"),
+    ([[1.0, 0.1], [0.2, 1.0]], 2, "must be symmetric"),
+    ([[1.0, 0.0], [0.0, 0.0]], 2, "must be positive definite"),
+    ("big", 2, "expected a number"),
+])
+def test_gain_matrix_rejects_what_is_not_spd_of_the_right_size(value, m, needle):
+    with pytest.raises(SpecError, match=needle):
+        gain_matrix(value, m, where="controller.gain")
+
+
+def _line_law(gain):
+    sp = StateSpace.from_dims({"p": 2})
+    rho = SoftMin(parse("norm(p - [1, 2])^2 < 4 & p[0] - 0.5 >= 0", sp), 2.0)
+    f = Funnel(rho_max=0.9, r=0.4, gamma0=5.0, gamma_inf=0.2, decay=0.7, t_star=3.0)
+    return PhaseLaw(rho, f, SingleIntegrator(2), gain, 0.0)
+
+
+K_FULL = np.array([[3.0, 1.2], [1.2, 2.0]])
+
+
+def test_the_law_with_a_full_gain_matrix_is_k_times_the_unit_gain_law():
+    law, unit = _line_law(K_FULL), _line_law(1.0)
+    x, t = np.array([-0.3, 0.4]), 0.6
+    np.testing.assert_allclose(law.u(x, t), K_FULL @ unit.u(x, t), rtol=1e-14)
+    np.testing.assert_allclose(law.jacobian(x, t), K_FULL @ unit.jacobian(x, t), rtol=1e-13)
+    assert law.scalar_gain is None and _line_law(2.5).scalar_gain == 2.5
+
+
+def test_the_jacobian_with_a_full_gain_matrix_matches_central_differences():
+    law = _line_law(K_FULL)
+    x, t, h = np.array([-0.3, 0.4]), 0.6, 1e-6
+    fd = [(law.u(x + h * e, t) - law.u(x - h * e, t)) / (2 * h) for e in np.eye(2)]
+    fd.append((law.u(x, t + h) - law.u(x, t - h)) / (2 * h))
+    np.testing.assert_allclose(law.jacobian(x, t), np.column_stack(fd), rtol=1e-6, atol=1e-8)
+
+
+@pytest.mark.parametrize("engine", ["kernel", "numpy"])
+def test_enclosures_with_a_full_gain_matrix_contain_the_jacobian(engine):
+    law = _line_law(K_FULL)
+    x, t = np.array([-0.3, 0.4]), 0.6
+    box = Interval.around(x, np.full(2, 0.05))
+    enc = enclose_law(law, box, t, t + 0.05, engine=engine)
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        z = box.lo + rng.random(2) * (box.hi - box.lo)
+        j = law.jacobian(z, t + 0.05 * rng.random())
+        assert enc.jacobian.contains(j).all()
+
+
+def test_the_kernel_declines_a_gain_that_couples_two_agents():
+    from stlverify._kernel import compile_law
+
+    sp = StateSpace.from_dims({"p": 1, "q": 1})
+    rho = SoftMin(parse("p - 1 >= 0 & q - 1 >= 0", sp), 1.0)
+    f = Funnel(rho_max=0.9, r=0.4, gamma0=5.0, gamma_inf=0.2, decay=0.7, t_star=3.0)
+    plant = Stack((SingleIntegrator(1), SingleIntegrator(1)))
+    assert compile_law(PhaseLaw(rho, f, plant, np.diag([1.0, 2.0]), 0.0)) is not None
+    assert compile_law(PhaseLaw(rho, f, plant, K_FULL, 0.0)) is None  # the numpy engine serves it
+
+
+def test_a_spec_with_a_balanced_gain_designs_k_per_phase():
+    from stlverify import assess, loads_spec
+    from stlverify.control import phase_law
+    from stlverify.gain import Balanced
+
+    text = """[[system.plant]]
+model = "omnidirectional"
+components = { p = 2, th = 1 }
+
+[task]
+formula = "F[0,10] (norm(p - [2, 3]) < 1 & abs(deg(th) - 45) < 5)"
+
+[controller]
+gain = { balanced = 4.0 }
+delta_u = 5.0
+predicates = "split_bands"
+
+[initial]
+p = [0.0, 0.0]
+th = 0.0
+"""
+    spec = loads_spec(text)
+    assert spec.controller.gain == Balanced(4.0)
+    law = phase_law(assess(spec), 1, spec.x0)
+    g = spec.plant.g(spec.x0)
+    np.testing.assert_allclose(np.diag(g @ law.gain @ g.T), [4.0, 4.0, 4.0 / (180 / math.pi) ** 2], rtol=0, atol=1e-13)
