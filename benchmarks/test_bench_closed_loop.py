@@ -22,7 +22,8 @@ from pathlib import Path
 import pytest
 
 from stlverify import load_spec, loads_spec
-from stlverify.simulate import Certified, Continuous, simulate
+from stlverify.rules import Continuous, Threshold
+from stlverify.simulate import simulate
 from stlverify.trace import summary
 from tests.specs import box
 
@@ -30,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 BOX = box(10.0)
 
-CONTROLLERS = {"continuous": Continuous(), "etc": Certified(), "etc-aniso": Certified(aniso=True)}
+CONTROLLERS = {"continuous": Continuous(), "etc": Threshold(), "etc-aniso": Threshold(aniso=True)}
 
 
 def _run(spec, controller):

@@ -18,7 +18,7 @@ from typing import Iterator
 import numpy as np
 
 import stlverify.certify as cert_mod
-import stlverify.simulate as sim_mod
+import stlverify.rules as rules_mod
 from stlverify.control import PhaseLaw
 from stlverify.funnel import Funnel
 from stlverify.intervals import Interval
@@ -43,13 +43,13 @@ def sign_of_u() -> Iterator[None]:
 
 @contextlib.contextmanager
 def delta_times_10() -> Iterator[None]:
-    original = sim_mod.certify
+    original = rules_mod.certify
 
     def certify(*a, **kw):
         c = original(*a, **kw)
         return dataclasses.replace(c, delta=10 * c.delta, delta_x=10 * c.delta_x, delta_t=10 * c.delta_t)
 
-    with _patch(sim_mod, "certify", certify):
+    with _patch(rules_mod, "certify", certify):
         yield
 
 
@@ -76,16 +76,16 @@ def gamma_dot_wrong_sign() -> Iterator[None]:
 
 @contextlib.contextmanager
 def no_recertification() -> Iterator[None]:
-    original = sim_mod.certify
+    original = rules_mod.certify
     first: dict[int, object] = {}
 
     def certify(law, x, t, **kw):
         if id(law) not in first:
             first[id(law)] = original(law, x, t, **kw)
         c = first[id(law)]
-        return dataclasses.replace(c, x=np.asarray(x, dtype=float).copy(), t=float(t))
+        return dataclasses.replace(c, x=np.asarray(x, dtype=float).copy(), t=float(t), u_hat=law.u(x, t))
 
-    with _patch(sim_mod, "certify", certify):
+    with _patch(rules_mod, "certify", certify):
         yield
 
 

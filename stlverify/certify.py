@@ -28,6 +28,7 @@ It never returns an uncertified number: where no box can be certified it raises
 
 from __future__ import annotations
 
+import enum
 import functools
 import hashlib
 import json
@@ -41,19 +42,35 @@ from numpy.typing import ArrayLike, NDArray
 
 from .control import OutsideFunnelError, PhaseLaw
 from .errors import StlVerifyError
-from .intervals import TRANSCENDENTAL_ULPS, Interval, point_matmul
+from .intervals import (TRANSCENDENTAL_ULPS, Interval, point_matmul, scalar_add, scalar_div, scalar_down,
+                        scalar_exp, scalar_log, scalar_mul, scalar_up)
 from .predicates import Affine
 from .semantics import SoftMin
 
-__all__ = ["CertificationError", "LawEnclosure", "Certificate", "Verdict", "enclose_law", "certify", "verify",
-           "parse_certificate", "speed_bound", "zeno_bound", "CERT_SCHEMA"]
+__all__ = ["CertificationError", "RefusalReason", "LawEnclosure", "Certificate", "Verdict", "enclose_law", "certify", "verify",
+           "parse_certificate", "speed_bound", "velocity_bound", "zeno_bound", "CERT_SCHEMA"]
 
 Array = NDArray[np.float64]
 CERT_SCHEMA = 1
 
 
+class RefusalReason(enum.Enum):
+    """Why a certificate was refused (or a stored one could not be read)."""
+
+    OUTSIDE_FUNNEL = "the state is outside the funnel"
+    NOT_FINITE = "the law or its Jacobian is not finite"
+    NO_BOX = "no box around the state can be certified"
+    PERIOD_TOO_LONG = "the certified hold is shorter than the check period"
+    MALFORMED = "the certificate file is malformed"
+
+
 class CertificationError(StlVerifyError, ValueError):
-    """No positive threshold can be certified at this state and time; the message says why."""
+    """No certificate at this state and time (or a malformed stored one); ``reason`` says
+    which kind of refusal, the message says why in words."""
+
+    def __init__(self, message: str, reason: RefusalReason = RefusalReason.MALFORMED) -> None:
+        super().__init__(message)
+        self.reason = reason
 
 
 # -- enclosures ------------------------------------------------------------------------------
@@ -178,8 +195,8 @@ class LawEnclosure:
     dlog_gamma: Interval
     grad_rho: Interval
     hess_rho: Interval
-    g: Interval
-    dg: Interval
+    g: Interval  # the law's input map g K (n, m), which is g itself for the paper's K = I
+    dg: Interval  # its derivative (n, m, n)
     jacobian: Interval  # (m, n + 1), last column d/dt
     row_mag: Array  # (m, n + 1): upper bounds of |J_kj| over the box
 
@@ -198,38 +215,10 @@ class LawEnclosure:
         return out
 
 
-# Scalar interval helpers on (lo, hi) pairs of Python floats: the funnel factors are a few
-# scalars, where numpy's per-call overhead would dominate.  Rounding as in intervals.py:
-# one ulp outward per correctly rounded operation, TRANSCENDENTAL_ULPS for exp and log.
-_dn, _upf = (lambda v: math.nextafter(v, -math.inf)), (lambda v: math.nextafter(v, math.inf))
-
-
-def _s_add(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
-    return _dn(a[0] + b[0]), _upf(a[1] + b[1])
-
-
-def _s_mul(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
-    c = (a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1])
-    return _dn(min(c)), _upf(max(c))
-
-
-def _s_div(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
-    if b[0] <= 0.0 <= b[1]:
-        return -math.inf, math.inf
-    return _s_mul(a, (_dn(1.0 / b[1]), _upf(1.0 / b[0])))
-
-
-def _s_exp(a: tuple[float, float]) -> tuple[float, float]:
-    k = TRANSCENDENTAL_ULPS
-    lo, hi = math.exp(a[0]), math.exp(a[1])
-    return max(_dn(lo - k * math.ulp(lo)), 0.0), _upf(hi + k * math.ulp(hi))
-
-
-def _s_log(a: tuple[float, float]) -> tuple[float, float]:
-    k = TRANSCENDENTAL_ULPS
-    lo = math.log(a[0]) if a[0] > 0 else -math.inf
-    hi = math.log(a[1]) if a[1] > 0 else -math.inf
-    return (_dn(lo - k * math.ulp(lo)) if math.isfinite(lo) else lo), (_upf(hi + k * math.ulp(hi)) if math.isfinite(hi) else hi)
+# Scalar interval helpers on (lo, hi) pairs of Python floats (stlverify.intervals): the
+# funnel factors are a few scalars, where numpy's per-call overhead would dominate.
+_dn, _upf = scalar_down, scalar_up
+_s_add, _s_mul, _s_div, _s_exp, _s_log = scalar_add, scalar_mul, scalar_div, scalar_exp, scalar_log
 
 
 def _iv(a: tuple[float, float]) -> Interval:
@@ -470,15 +459,15 @@ def _funnel_json(law: PhaseLaw) -> dict[str, float]:
             "t_star": f.t_star, "start": law.start}
 
 
-def speed_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float, *,
-                g_box: Interval | None = None) -> Array:
-    """``v_j >= sup |f_j(x) + (g(x) u_hat)_j| + W`` over ``box`` (the trigger region).
+def velocity_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float) -> Interval:
+    """An enclosure (n,) of ``x' = f(x) + g(x) u_hat + w`` over ``box`` and ``||w||_inf <= W``."""
+    return law.plant.enclose_velocity(box, u_hat) + Interval(-noise_bound, noise_bound)
 
-    ``g_box``, if given, is an enclosure of ``g`` over ``box`` already at hand.
-    """
+
+def speed_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float) -> Array:
+    """``v_j >= sup |f_j(x) + (g(x) u_hat)_j| + W`` over ``box`` (the trigger region)."""
     plant = law.plant
-    g = plant.enclose_g(box) if g_box is None else g_box
-    xdot = plant.enclose_f(box) + (g * Interval.point(u_hat)[None, :]).sum(axis=1)
+    xdot = plant.enclose_f(box) + (plant.enclose_g(box) * Interval.point(u_hat)[None, :]).sum(axis=1)
     return (Interval.point(xdot.mag) + noise_bound).hi
 
 
@@ -555,10 +544,11 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     try:
         u_hat = law.u(xa, t)
     except OutsideFunnelError as e:
-        raise CertificationError(f"cannot certify at t = {t:g}: {e}") from None
+        raise CertificationError(f"cannot certify at t = {t:g}: {e}", RefusalReason.OUTSIDE_FUNNEL) from None
     j0 = _point_magnitudes(law, xa, float(t), "numpy" if tangent else engine)
     if not (np.all(np.isfinite(j0)) and np.all(np.isfinite(u_hat))):
-        raise CertificationError(f"the law or its Jacobian is not finite at t = {t:g} (eps saturated or a kink)")
+        raise CertificationError(f"the law or its Jacobian is not finite at t = {t:g} (eps saturated or a kink)",
+                                 RefusalReason.NOT_FINITE)
     l0 = float(np.abs(j0).sum(axis=1).max())
     n = xa.size
     s0 = delta_u / l0 if l0 > 0 else 1.0
@@ -618,7 +608,8 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
             nxt = 0.5 * (lo_l + hi_l) if lo_b > 0 else min(nxt, hi_l)
         c = math.exp(nxt)
     if best is None:
-        raise CertificationError(f"no box around the state at t = {t:g} can be certified: {reason}")
+        raise CertificationError(f"no box around the state at t = {t:g} can be certified: {reason}",
+                                 RefusalReason.NO_BOX)
     scale, box_scale, enc, mag = best
     d_box = box_scale * weights
     thresholds = scale * weights

@@ -75,6 +75,8 @@ class FunnelChoices:
     gamma0: Choice = AUTO
     gamma_inf: Choice = AUTO
     decay: Choice = AUTO
+    #: the normalised error at the phase start instead of gamma0: ``gamma0 = (rho_max - rho0) / -xi0``
+    xi0: Choice = AUTO
 
 
 @dataclass(frozen=True, slots=True)
@@ -179,7 +181,16 @@ def design(op: str, a: float, b: float, *, start: float, rho0: float | None, rho
                           "(the paper's condition after (11)); choose a later t_star or a smaller r")
     # (9) gamma0
     e0 = rho_max - rho0
-    if choices.gamma0 == AUTO:
+    if choices.xi0 != AUTO:
+        xi0 = float(choices.xi0)
+        if choices.gamma0 != AUTO:
+            raise FunnelError(f"{where}: give gamma0 or xi0, not both (xi0 = {xi0:g} sets gamma0 = (rho_max - rho0) / -xi0)")
+        if not -1.0 < xi0 < 0.0:
+            raise FunnelError(f"{where}: xi0 = {xi0:g} must lie in (-1, 0), the funnel's inside (condition (9))")
+        gamma0 = e0 / -xi0
+        notes.append(f"gamma0 = {gamma0:.6g} (from xi0 = {xi0:g}: the run starts at xi = {xi0:g}, "
+                     f"eps = {math.log((1 + xi0) / -xi0):.4g})")
+    elif choices.gamma0 == AUTO:
         gamma0 = 2.0 * e0 if t_star > 0 else min(2.0 * e0, rho_max - r)
         notes.append(f"gamma0 = {gamma0:.6g} (auto: 2 (rho_max - rho0), which starts at xi = -1/2 where eps = 0"
                      + ("" if t_star > 0 else ", capped at rho_max - r") + ")")

@@ -66,22 +66,30 @@ def gain_matrix(value: object, m: int, *, where: str = "gain") -> NDArray[np.flo
     return a.copy()
 
 
-def balanced_gain(plant: Plant, rho: SoftMin, x: ArrayLike, scale: float) -> NDArray[np.float64]:
-    """The gain that gives every state component the same closed-loop rate in rho.
+#: a component's gradient scale is floored at this fraction of its Lipschitz scale, so one
+#: that the predicates barely see at the design state does not get an unbounded metric
+SCALE_FLOOR = 0.1
 
-    Component ``j`` gets the metric ``p_j = scale / s_j^2``, where ``s_j`` is the largest
-    :meth:`~stlverify.predicates.Predicate.gradient_scale` of a predicate of ``rho`` in
-    ``x_j`` at the design state ``x`` (``s_j = 1`` where no predicate depends on ``x_j``),
-    and ``K`` is the constant gain with ``g(x) K g(x)^T = diag(p)``
-    (:meth:`~stlverify.plants.Plant.balanced_gain`).  The closed loop then moves
+
+def balanced_gain(plant: Plant, rho: SoftMin, x: ArrayLike, scale: float) -> NDArray[np.float64]:
+    """The gain that gives every state component the same closed-loop rate in rho at ``x``.
+
+    Component ``j`` gets the metric ``p_j = scale / s_j^2`` with ``s_j`` the largest
+    ``|d h_i / d x_j|`` of a predicate of ``rho`` at the design state ``x``, floored at
+    :data:`SCALE_FLOOR` times the largest
+    :meth:`~stlverify.predicates.Predicate.gradient_scale` (``s_j = 1`` where no predicate
+    depends on ``x_j``), and ``K`` is the constant gain with ``g(x) K g(x)^T = diag(p)`` at
+    ``x`` (:meth:`~stlverify.plants.Plant.balanced_gain`).  There the closed loop moves
     ``x_j' = -eps p_j d rho/dx_j``, so each component contributes ``scale (d_j rho / s_j)^2``
-    to ``-rho' / eps``: the predicates' units (degrees against metres) no longer decide which
-    mode is stiff.
+    to ``-rho' / eps``: the predicates' units (degrees against metres) and the geometry at
+    the start no longer decide which mode is stiff.
     """
     xa = np.asarray(x, dtype=float)
-    s = np.max([p.gradient_scale(xa) for p in rho.leaves], axis=0)
+    grad = np.max([np.abs(p.gradient(xa)) for p in rho.leaves], axis=0)
+    lip = np.max([p.gradient_scale(xa) for p in rho.leaves], axis=0)
+    s = np.maximum(grad, SCALE_FLOOR * lip)
     s = np.where(s > 0, s, 1.0)
-    return plant.balanced_gain(float(scale) / s**2)
+    return plant.balanced_gain(float(scale) / s**2, xa)
 
 
 def gain_json(choice: float | NDArray[np.float64] | Balanced) -> object:

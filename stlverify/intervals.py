@@ -19,13 +19,15 @@ and tests check them against mpmath at higher precision.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["Interval", "TRANSCENDENTAL_ULPS", "point_matmul"]
+__all__ = ["Interval", "TRANSCENDENTAL_ULPS", "point_matmul", "scalar_add", "scalar_mul", "scalar_div", "scalar_exp",
+           "scalar_log", "scalar_trig", "scalar_down", "scalar_up"]
 
 TRANSCENDENTAL_ULPS = 8
 _U = np.finfo(float).eps / 2.0  # unit round-off
@@ -313,3 +315,63 @@ def point_matmul(a: ArrayLike, x: Interval) -> Interval:
     err = _gamma(k + 1) * (absa @ np.abs(m) + radius) + (k + 1) * _TINY
     total = _up(_up(radius) + _up(err))
     return Interval._new(_down(centre - total), _up(centre + total))
+
+
+# -- scalar intervals: (lo, hi) pairs of Python floats, for the few-scalar hot paths where
+# numpy's per-call overhead would dominate.  Rounding as above: one ulp outward per correctly
+# rounded operation, TRANSCENDENTAL_ULPS for exp, log, sin and cos.
+def scalar_down(v: float) -> float:
+    return math.nextafter(v, -math.inf)
+
+
+def scalar_up(v: float) -> float:
+    return math.nextafter(v, math.inf)
+
+
+def scalar_add(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+    return scalar_down(a[0] + b[0]), scalar_up(a[1] + b[1])
+
+
+def scalar_mul(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+    c = (a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1])
+    return scalar_down(min(c)), scalar_up(max(c))
+
+
+def scalar_div(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+    if b[0] <= 0.0 <= b[1]:
+        return -math.inf, math.inf
+    return scalar_mul(a, (scalar_down(1.0 / b[1]), scalar_up(1.0 / b[0])))
+
+
+def scalar_exp(a: tuple[float, float]) -> tuple[float, float]:
+    k = TRANSCENDENTAL_ULPS
+    lo, hi = math.exp(a[0]), math.exp(a[1])
+    return max(scalar_down(lo - k * math.ulp(lo)), 0.0), scalar_up(hi + k * math.ulp(hi))
+
+
+def scalar_log(a: tuple[float, float]) -> tuple[float, float]:
+    k = TRANSCENDENTAL_ULPS
+    lo = math.log(a[0]) if a[0] > 0 else -math.inf
+    hi = math.log(a[1]) if a[1] > 0 else -math.inf
+    return ((scalar_down(lo - k * math.ulp(lo)) if math.isfinite(lo) else lo),
+            (scalar_up(hi + k * math.ulp(hi)) if math.isfinite(hi) else hi))
+
+
+def scalar_trig(lo: float, hi: float, peak: float) -> tuple[float, float]:
+    """``cos`` (``peak = 0``) or ``sin`` (``peak = pi/2``) over ``[lo, hi]``, as :func:`_periodic`."""
+    two_pi = 2.0 * math.pi
+    pad = 4.0 * math.ulp(max(abs(lo), abs(hi))) + 1e-300
+    plo, phi = lo - pad, hi + pad
+    if not (math.isfinite(plo) and math.isfinite(phi)) or phi - plo >= two_pi:
+        return -1.0, 1.0
+    fn = math.cos if peak == 0.0 else math.sin
+    a, b = fn(lo), fn(hi)
+    k = TRANSCENDENTAL_ULPS
+    vlo, vhi = min(a, b), max(a, b)
+    vlo = max(scalar_down(vlo - k * math.ulp(vlo)), -1.0)
+    vhi = min(scalar_up(vhi + k * math.ulp(vhi)), 1.0)
+    if peak + math.ceil((plo - peak) / two_pi) * two_pi <= phi:
+        vhi = 1.0
+    if peak + math.pi + math.ceil((plo - peak - math.pi) / two_pi) * two_pi <= phi:
+        vlo = -1.0
+    return vlo, vhi

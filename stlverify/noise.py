@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -31,10 +31,15 @@ Array = NDArray[np.float64]
 
 
 class Noise:
-    """Base class: ``w(t, x)``, its bound ``W`` and its jump times."""
+    """Base class: ``w(t, x)``, its bound ``W`` and its jump times.
+
+    ``constant_between_jumps`` says that ``w`` depends on neither ``t`` nor ``x`` between two
+    :meth:`breakpoints`, so a held input's flow has the plant's closed form on each span.
+    """
 
     bound: float
     n: int
+    constant_between_jumps: ClassVar[bool] = False
 
     def __call__(self, t: float, x: Array) -> Array:
         raise NotImplementedError  # pragma: no cover - abstract: every noise model defines it
@@ -48,6 +53,7 @@ class Noise:
 class ZeroNoise(Noise):
     n: int
     bound: float = 0.0
+    constant_between_jumps: ClassVar[bool] = True
 
     def __call__(self, t: float, x: Array) -> Array:
         return np.zeros(self.n)
@@ -70,6 +76,7 @@ class PiecewiseConstant(Noise):
     values: Array
     bound: float
     n: int = field(init=False)
+    constant_between_jumps: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         t = np.asarray(self.times, dtype=float)

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import PlantError
-from .intervals import Interval, point_matmul
+from .intervals import Interval, point_matmul, scalar_trig
 
 __all__ = ["Plant", "SingleIntegrator", "LinearDrift", "Omnidirectional", "Unicycle", "Stack",
            "check_assumption1"]
@@ -70,6 +70,10 @@ class Plant:
         """``(enclose_g(box), enclose_dg_dx(box))``; models override it to share work."""
         return self.enclose_g(box), self.enclose_dg_dx(box)
 
+    def enclose_velocity(self, box: Interval, u: Array) -> Interval:
+        """An enclosure (n,) of ``f(x) + g(x) u`` over ``box`` for a point input ``u``."""
+        return self.enclose_f(box) + (self.enclose_g(box) * Interval.point(u)[None, :]).sum(axis=1)
+
     def gram_lambda_min(self) -> float:
         """A lower bound of ``lambda_min(g(x) g(x)^T)`` valid for every ``x``."""
         raise NotImplementedError  # pragma: no cover
@@ -81,13 +85,12 @@ class Plant:
         simulator then integrates numerically)."""
         return None
 
-    def balanced_gain(self, p: Array) -> Array:
-        """A constant symmetric positive definite ``K`` (m, m) with ``g(x) K g(x)^T = diag(p')``
-        for every ``x``, where ``p'`` is ``p`` (n,) or the nearest metric the model can give
-        a constant ``K`` for (the omnidirectional robot shares one value between its two
-        position components).  Raises :class:`PlantError` if the model has none."""
-        raise PlantError(f"the {self.describe()} plant has no constant balanced gain: it needs a fully actuated "
-                         "plant (g(x) invertible, or a constant g of full row rank)")
+    def balanced_gain(self, p: Array, x: Array) -> Array:
+        """A constant symmetric positive definite ``K`` (m, m) with ``g(x) K g(x)^T = diag(p)``
+        at the state ``x`` (for a constant ``g``, at every state).  Raises
+        :class:`PlantError` if the model is not fully actuated there."""
+        return _constant_balanced_gain(self.g(np.asarray(x, dtype=float)), np.asarray(p, dtype=float),
+                                       self.describe())
 
     def why_singular(self) -> str:
         return "g(x) g(x)^T is singular"
@@ -146,7 +149,7 @@ class SingleIntegrator(Plant):
     def held_flow(self, x0: Array, u: Array, w: Array, s: Array) -> Array:
         return x0[None, :] + np.asarray(s, dtype=float)[:, None] * (u + w)[None, :]
 
-    def balanced_gain(self, p: Array) -> Array:
+    def balanced_gain(self, p: Array, x: Array) -> Array:
         return np.diag(np.asarray(p, dtype=float))
 
 
@@ -225,8 +228,6 @@ class LinearDrift(Plant):
         e = expm(s[:, None, None] * aug[None, :, :])
         return e[:, :n, :n] @ x0 + e[:, :n, n]
 
-    def balanced_gain(self, p: Array) -> Array:
-        return _constant_balanced_gain(self.B, np.asarray(p, dtype=float), "linear")
 
     def why_singular(self) -> str:
         return (f"B B^T is singular (B has rank {np.linalg.matrix_rank(self.B)} for {self.n} states): "
@@ -248,6 +249,46 @@ def _eigen(a: Array) -> tuple[Array, Array, Array] | None:
 def _rotation(theta: float) -> Array:
     c, s = math.cos(theta), math.sin(theta)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _team_flow(bases: Array, x0: Array, u: Array, w: Array, s: Array) -> Array:
+    """The held flows (N, A, 3) of ``A`` omnidirectional robots at once: bases (A, 3, 3),
+    states, inputs and disturbances (A, 3), elapsed times ``s`` (N,)."""
+    v = np.einsum("aij,aj->ai", bases, u)
+    rate = v[:, 2] + w[:, 2]
+    half = 0.5 * rate[None, :] * s[:, None]
+    sc = s[:, None] * np.sinc(half / math.pi)
+    mid = x0[None, :, 2] + half
+    c, sn = sc * np.cos(mid), sc * np.sin(mid)
+    out = np.empty((s.size, x0.shape[0], 3))
+    out[..., 0] = x0[None, :, 0] + c * v[None, :, 0] - sn * v[None, :, 1] + w[None, :, 0] * s[:, None]
+    out[..., 1] = x0[None, :, 1] + sn * v[None, :, 0] + c * v[None, :, 1] + w[None, :, 1] * s[:, None]
+    out[..., 2] = x0[None, :, 2] + rate[None, :] * s[:, None]
+    return out
+
+
+def _imul(alo: Array, ahi: Array, blo: Array, bhi: Array) -> tuple[Array, Array]:
+    """Outward-rounded interval products, elementwise on arrays."""
+    p = np.stack([alo * blo, alo * bhi, ahi * blo, ahi * bhi])
+    return np.nextafter(p.min(axis=0), -np.inf), np.nextafter(p.max(axis=0), np.inf)
+
+
+def _team_velocity(bases: Array, lo: Array, hi: Array, u: Array) -> tuple[Array, Array]:
+    """Enclosures (A, 3) of ``Rot(x3) (M u)`` for ``A`` robots over their boxes ``[lo, hi]``
+    (A, 3): the body velocity ``M u`` is a point up to its rounding (bounded by
+    ``4 eps |M| |u|``), and only the heading's cosine and sine are intervals."""
+    v = np.einsum("aij,aj->ai", bases, u)
+    err = 4.0 * float(np.finfo(float).eps) * np.einsum("aij,aj->ai", np.abs(bases), np.abs(u)) + 1e-300
+    vlo, vhi = np.nextafter(v - err, -np.inf), np.nextafter(v + err, np.inf)
+    c_lo, c_hi, s_lo, s_hi = np.array([scalar_trig(a, b, 0.0) + scalar_trig(a, b, 0.5 * math.pi)
+                                       for a, b in zip(lo[:, 2].tolist(), hi[:, 2].tolist())]).T
+    a_lo, a_hi = _imul(c_lo, c_hi, vlo[:, 0], vhi[:, 0])
+    b_lo, b_hi = _imul(-s_hi, -s_lo, vlo[:, 1], vhi[:, 1])
+    e_lo, e_hi = _imul(s_lo, s_hi, vlo[:, 0], vhi[:, 0])
+    f_lo, f_hi = _imul(c_lo, c_hi, vlo[:, 1], vhi[:, 1])
+    out_lo = np.column_stack([np.nextafter(a_lo + b_lo, -np.inf), np.nextafter(e_lo + f_lo, -np.inf), vlo[:, 2]])
+    out_hi = np.column_stack([np.nextafter(a_hi + b_hi, np.inf), np.nextafter(e_hi + f_hi, np.inf), vhi[:, 2]])
+    return out_lo, out_hi
 
 
 def _interval_times_point(a: Interval, b: Array) -> Interval:
@@ -301,6 +342,11 @@ class Omnidirectional(Plant):
     def enclose_g(self, box: Interval) -> Interval:
         return self._g_from(box[2].cos(), box[2].sin())
 
+    def enclose_velocity(self, box: Interval, u: Array) -> Interval:
+        """``Rot(x3) (M u)`` (:func:`_team_velocity`)."""
+        lo, hi = _team_velocity(self.base[None], box.lo[None], box.hi[None], u[None])
+        return Interval._new(lo[0], hi[0])
+
     def enclose_g_dg(self, box: Interval) -> tuple[Interval, Interval]:
         c, s = box[2].cos(), box[2].sin()
         return self._g_from(c, s), self._dg_from(c, s)
@@ -333,28 +379,17 @@ class Omnidirectional(Plant):
         """The heading turns at the constant rate ``Omega = (M u)_3 + w_3``; the position
         integrates the rotated body velocity: ``int_0^s Rot(th0 + Omega r) dr v =
         s [[C, -S], [S, C]] v`` with ``C + i S = exp(i (th0 + Omega s / 2)) sinc(Omega s / 2)``,
-        which has no cancellation as ``Omega -> 0``."""
-        s = np.asarray(s, dtype=float)
-        v = self.base @ u
-        rate = v[2] + w[2]
-        half = 0.5 * rate * s
-        sc = s * np.sinc(half / math.pi)
-        mid = x0[2] + half
-        c, sn = sc * np.cos(mid), sc * np.sin(mid)
-        out = np.empty((s.size, 3))
-        out[:, 0] = x0[0] + c * v[0] - sn * v[1] + w[0] * s
-        out[:, 1] = x0[1] + sn * v[0] + c * v[1] + w[1] * s
-        out[:, 2] = x0[2] + rate * s
-        return out
+        which has no cancellation as ``Omega -> 0`` (:func:`_team_flow`)."""
+        return _team_flow(self.base[None], x0[None], u[None], w[None], np.asarray(s, dtype=float))[:, 0, :]
 
-    def balanced_gain(self, p: Array) -> Array:
-        """``K = M^-1 diag(q, q, p_3) M^-T`` with ``q = min(p_1, p_2)``: a metric that is the
-        same on both position axes commutes with ``Rot(x3)``, so ``g K g^T = Rot P Rot^T = P``
-        at every heading and ``K`` is constant."""
-        p = np.asarray(p, dtype=float)
-        q = min(float(p[0]), float(p[1]))
+    def balanced_gain(self, p: Array, x: Array) -> Array:
+        """``K = M^-1 Rot(x3)^T diag(p) Rot(x3) M^-T``, so that ``g K g^T = diag(p)`` at the
+        heading ``x3``; at another heading ``th`` it is ``Rot(th - x3) diag(p) Rot(th - x3)^T``,
+        which is ``diag(p)`` again when ``p_1 = p_2`` (the rotation commutes with a metric
+        equal on both position axes)."""
+        rot = _rotation(float(np.asarray(x, dtype=float)[2]))
         inv = np.linalg.inv(self.base)
-        k = inv @ np.diag([q, q, float(p[2])]) @ inv.T
+        k = inv @ rot.T @ np.diag(np.asarray(p, dtype=float)) @ rot @ inv.T
         return 0.5 * (k + k.T)
 
 
@@ -466,6 +501,21 @@ class Stack(Plant):
         return self._block((self.n, self.m, self.n),
                            [((sx, su, sx), a.enclose_dg_dx(box[sx])) for sx, su, a in self._slices()])
 
+    def _robots(self) -> Array | None:
+        """The robots' bases (A, 3, 3) if every agent is an omnidirectional robot: their
+        flows and velocities are then computed for the whole team at once."""
+        if all(isinstance(a, Omnidirectional) for a in self.agents):
+            return np.stack([a.base for a in self.agents])  # type: ignore[attr-defined]
+        return None
+
+    def enclose_velocity(self, box: Interval, u: Array) -> Interval:
+        bases = self._robots()
+        if bases is not None:
+            lo, hi = _team_velocity(bases, box.lo.reshape(-1, 3), box.hi.reshape(-1, 3), u.reshape(-1, 3))
+            return Interval._new(lo.ravel(), hi.ravel())
+        parts = [a.enclose_velocity(box[sx], u[su]) for sx, su, a in self._slices()]
+        return Interval(np.concatenate([p.lo for p in parts]), np.concatenate([p.hi for p in parts]))
+
     def enclose_g_dg(self, box: Interval) -> tuple[Interval, Interval]:
         parts = [(sx, su, *a.enclose_g_dg(box[sx])) for sx, su, a in self._slices()]
         return (self._block((self.n, self.m), [((sx, su), g) for sx, su, g, _ in parts]),
@@ -475,6 +525,10 @@ class Stack(Plant):
         return min(a.gram_lambda_min() for a in self.agents)
 
     def held_flow(self, x0: Array, u: Array, w: Array, s: Array) -> Array | None:
+        bases = self._robots()
+        if bases is not None:
+            s = np.asarray(s, dtype=float)
+            return _team_flow(bases, x0.reshape(-1, 3), u.reshape(-1, 3), w.reshape(-1, 3), s).reshape(s.size, -1)
         parts = []
         for sx, su, a in self._slices():
             part = a.held_flow(x0[sx], u[su], w[sx], s)
@@ -483,10 +537,11 @@ class Stack(Plant):
             parts.append(part)
         return np.concatenate(parts, axis=1)
 
-    def balanced_gain(self, p: Array) -> Array:
+    def balanced_gain(self, p: Array, x: Array) -> Array:
         out = np.zeros((self.m, self.m))
+        xa = np.asarray(x, dtype=float)
         for sx, su, a in self._slices():
-            out[su, su] = a.balanced_gain(np.asarray(p, dtype=float)[sx])
+            out[su, su] = a.balanced_gain(np.asarray(p, dtype=float)[sx], xa[sx])
         return out
 
     def why_singular(self) -> str:

@@ -1,86 +1,177 @@
-"""Closed-loop runs of one phase with trigger events located in continuous time.
+"""The closed loop: runs of one phase and of a whole task, with every trigger located in time.
 
-This is the first slice of the simulator (issue 4): one phase, the continuous law or a
-zero-order hold with a triggering rule, and exact event location.  Between triggers the
-plant ``x' = f(x) + g(x) u_hat + w(t, x)`` is integrated by scipy's ``solve_ivp``; the rule
-``||x - x_i||_inf > delta_x`` (per component: ``|x_j - x_ij| > delta_j``) is two smooth
-event functions per component, ``delta_j -+ (x_j - x_ij)``, located by the integrator's
-root finder on its dense output; ``t - t_i > delta_t`` ends the integration span, so it is
-exact.  Noise jump times also end spans, so no step straddles a discontinuity.
+:func:`run_phase` asks the controller's :class:`~stlverify.rules.TriggerRule` for a
+:class:`~stlverify.rules.Hold` at each update and integrates it until its condition fires,
+its horizon is reached, the phase ends or the state leaves the funnel; it never branches on
+which rule it runs.  A run ends with a typed :class:`RunStatus` next to its message, as
+``solve_ivp`` has ``status`` and ``message``.
 
-Controllers (the rule and where ``delta`` comes from):
-
-* :class:`Continuous`: ``u(x, t)`` inside the right-hand side, no sampling;
-* :class:`Certified`: the paper's rule with ``delta_i`` from :func:`stlverify.certify.certify`
-  at every trigger (``aniso=True``: per-component thresholds);
-* :class:`FixedThreshold`: a user-given ``delta`` (uncertified);
-* :class:`Sampled`: certified ``delta_i`` checked only at 100 Hz, as in the paper's experiment.
+Under a held input the plant ``x' = f(x) + g(x) u_hat + w`` is integrated in closed form
+where the plant has one (:meth:`~stlverify.plants.Plant.held_flow`) and the noise is
+constant between its jumps, and otherwise by ``solve_ivp`` (RK45, dense output); the
+continuous law is integrated by LSODA.  Noise jumps cut the hold into spans, so no step
+straddles one.  The hold's end is located on the trajectory by one scan: a condition with a
+certified look-ahead (``safe``) is marched with steps it proves safe and refined to
+``1e-10`` of the hold, so no crossing between samples can be missed; an uncertified one
+(``direct``, ``fixed``) and the funnel's edges are sampled and the sign change refined by
+``brentq``.  A periodic hold is looked at only at its samples.
 """
 
 from __future__ import annotations
 
+import enum
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
-from .certify import CertificationError, certify
-from .control import OutsideFunnelError, PhaseLaw
+from .control import PhaseLaw
 from .funnel import EPS_RESOLVABLE, Funnel
 from .noise import Noise, ZeroNoise
+from .rules import CONTROLLERS, Hold, Refused, TriggerRule, controller_named
 
-__all__ = ["Continuous", "Certified", "FixedThreshold", "Sampled", "Segment", "PhaseRun", "TaskRun", "run_phase", "run_task",
-           "CONTROLLERS", "controller_named", "simulate"]
+__all__ = ["HoldEnd", "RunStatus", "Segment", "PhaseRun", "TaskRun", "run_phase", "run_task", "CONTROLLERS",
+           "controller_named", "simulate", "exit_diagnosis", "demand"]
 
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True, slots=True)
-class Continuous:
-    """The continuous law, integrated without sampling."""
+class HoldEnd(enum.Enum):
+    """Why a hold (a segment of a run) ended."""
 
-    name: str = "continuous"
-
-
-@dataclass(frozen=True, slots=True)
-class Certified:
-    """Zero-order hold with certified thresholds (paper eq. (13); ``aniso``: per component)."""
-
-    aniso: bool = False
-    splits: int = 0
-
-    @property
-    def name(self) -> str:
-        return "etc-aniso" if self.aniso else "etc"
+    STATE = "state"  # the rule's condition fired (a threshold, the first-order bound, a box face, the deviation)
+    TIME = "time"  # the rule's certified time horizon ran out
+    END = "end"  # the phase ended
+    FUNNEL = "funnel"  # the state reached a funnel edge
+    FAILURE = "failure"  # the integration failed
 
 
-@dataclass(frozen=True, slots=True)
-class FixedThreshold:
-    """Zero-order hold with one user-given threshold for every component and for time."""
+class RunStatus(enum.Enum):
+    """How a run ended; the message says the rest in words."""
 
-    delta: float
-    name: str = "fixed"
-
-
-@dataclass(frozen=True, slots=True)
-class Sampled:
-    """The paper's experiment: certified ``delta_i``, but the rule checked only every ``period``
-    seconds (100 Hz), so the state may overshoot its threshold between checks."""
-
-    period: float = 0.01
-    aniso: bool = False
-    name: str = "sampled"
+    COMPLETED = "completed"
+    LEFT_FUNNEL = "left the funnel"
+    TRIGGER_BUDGET = "trigger budget exhausted"
+    DESIGN_FAILED = "a phase's funnel could not be designed"
+    REFUSED = "the rule refused to certify a hold"
+    NUMERICAL_FAILURE = "numerical failure"
 
 
-Controller = Continuous | Certified | FixedThreshold | Sampled
+class _Trajectory:
+    """The state along one hold, ``traj(ts) -> (N, n)`` for times in ``[t0, t_max]``."""
+
+    t0: float
+    t_max: float
+    failed: str | None = None
+
+    def __call__(self, ts: Array) -> Array:
+        raise NotImplementedError  # pragma: no cover - abstract
+
+    def extend(self, t: float) -> None:
+        """Make the trajectory reach ``t`` if it can (``t_max`` says how far it got)."""
+
+
+@dataclass(eq=False)
+class _Held(_Trajectory):
+    """The closed-form flow of a held input, span by span between the noise's jumps."""
+
+    plant: Any
+    u_hat: Array
+    noise: Noise
+    t0: float
+    x0: Array
+    t_max: float
+    failed: str | None = None
+    cuts: Array = field(init=False)
+    starts: Array = field(init=False)
+    winds: Array = field(init=False)
+
+    def __post_init__(self) -> None:
+        spans = _spans(self.noise, self.t0, self.t_max) or [(self.t0, self.t0)]
+        self.cuts = np.array([a for a, _ in spans])
+        xs, ws, x = [], [], self.x0
+        for a, b in spans:
+            w = self.noise(0.5 * (a + b), x)
+            xs.append(x)
+            ws.append(w)
+            x = self.plant.held_flow(x, self.u_hat, w, np.array([b - a]))[0]
+        self.starts, self.winds = np.array(xs), np.array(ws)
+
+    def __call__(self, ts: Array) -> Array:
+        ts = np.asarray(ts, dtype=float)
+        k = np.clip(np.searchsorted(self.cuts, ts, side="right") - 1, 0, len(self.cuts) - 1)
+        out = np.empty((ts.size, self.x0.size))
+        for j in np.unique(k):
+            sel = k == j
+            out[sel] = self.plant.held_flow(self.starts[j], self.u_hat, self.winds[j], ts[sel] - self.cuts[j])
+        return out
+
+
+@dataclass(eq=False)
+class _Ode(_Trajectory):
+    """A numerical trajectory (dense outputs of ``solve_ivp``), extended on demand."""
+
+    rhs: Callable[[float, Array], Array]
+    noise: Noise
+    t0: float
+    x0: Array
+    stop: float
+    method: str
+    rtol: float
+    atol: float
+    events: list[Any] = field(default_factory=list)
+    failed: str | None = None
+    sols: list[Any] = field(default_factory=list)
+    t_max: float = field(init=False)
+    hit: bool = field(init=False, default=False)  # a terminal event stopped it
+    x_end: Array = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.t_max, self.x_end = self.t0, self.x0
+        self._spans = _spans(self.noise, self.t0, self.stop)
+
+    def extend(self, t: float) -> None:
+        while self.t_max < min(t, self.stop) and self._spans and not (self.failed or self.hit):
+            a, b = self._spans.pop(0)
+            try:
+                sol = _ivp(self.rhs, (a, b), self.x_end, method=self.method, rtol=self.rtol, atol=self.atol,
+                           events=self.events or None)
+            except ValueError as e:
+                self.failed = f"numerical failure at t = {a:.6g}: {e}"
+                return
+            if sol.status < 0 or not np.all(np.isfinite(sol.y)):
+                if sol.sol is not None:
+                    self.sols.append(sol.sol)
+                self.t_max = float(sol.t[-1])
+                self.failed = f"the integrator failed at t = {sol.t[-1]:.6g}: {sol.message}"
+                return
+            self.sols.append(sol.sol)
+            self.t_max, self.x_end = float(sol.t[-1]), sol.y[:, -1].copy()
+            if sol.status == 1:
+                self.hit = True
+
+    def __call__(self, ts: Array) -> Array:
+        ts = np.asarray(ts, dtype=float)
+        if ts.size and float(ts.max()) > self.t_max:
+            self.extend(float(ts.max()))
+        out = np.full((ts.size, self.x0.size), np.nan)
+        out[ts == self.t0] = self.x0
+        for s in self.sols:  # in time order; a later one owns a shared end point
+            if not s.interpolants:
+                continue
+            m = (ts >= s.t_min - 1e-12) & (ts <= s.t_max + 1e-12)
+            if np.any(m):
+                out[m] = np.asarray(s(ts[m]), dtype=float).T.reshape(int(m.sum()), -1)
+        return out
 
 
 @dataclass(frozen=True, slots=True, eq=False)
 class Segment:
-    """One hold interval ``[t0, t1)`` (or the whole run for the continuous law)."""
+    """One hold ``[t0, t1]`` (or the whole phase for the continuous law) and why it ended."""
 
     t0: float
     t1: float
@@ -89,17 +180,21 @@ class Segment:
     delta_x: Array | None
     delta_t: float | None
     tau: float | None
-    cause: str  # why it ended: "state", "time", "end", "funnel" (left it) or "failure"
-    sols: tuple[Any, ...] = field(repr=False, default=())  # dense outputs covering [t0, t1]
-    #: the certificate's claim, for the ``certificate`` check: bounds ``M`` (m, n + 1) of
-    #: ``|du_k/dz_j|`` over the box ``[lo, hi] x [t0, t_hi]``, as ``(M, lo, hi, t_hi)``
-    claim: tuple[Array, Array, Array, float] | None = field(repr=False, default=None)
+    cause: HoldEnd
+    trajectory: _Trajectory = field(repr=False)
+    #: the certificate's claim on ``|u_k - u_hat_k|``, for the trace's ``certificate`` check
+    claim: Any = field(repr=False, default=None)
+    certificate: Any = field(repr=False, default=None)
+
+    def states(self, ts: ArrayLike) -> Array:
+        """The state at each time of ``ts`` (N,) in the segment, shape (N, n); NaN where
+        a failed integration left it unknown."""
+        return self.trajectory(np.asarray(ts, dtype=float))
 
     def state(self, t: float) -> Array:
-        for s in self.sols:
-            if s.interpolants and s.t_min - 1e-12 <= t <= s.t_max + 1e-12:
-                return np.asarray(s(t), dtype=float)
-        raise ValueError(f"t = {t} is outside the segment [{self.t0}, {self.t1}]")
+        if not self.t0 - 1e-12 <= t <= self.t1 + 1e-12:
+            raise ValueError(f"t = {t} is outside the segment [{self.t0}, {self.t1}]")
+        return self.states(np.array([min(max(t, self.t0), self.t1)]))[0]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -109,8 +204,12 @@ class PhaseRun:
     law: PhaseLaw
     controller: str
     segments: tuple[Segment, ...]
-    ok: bool
+    status: RunStatus
     message: str
+
+    @property
+    def ok(self) -> bool:
+        return self.status is RunStatus.COMPLETED
 
     @property
     def triggers(self) -> Array:
@@ -122,36 +221,6 @@ class PhaseRun:
             if s.t0 - 1e-12 <= t <= s.t1 + 1e-12:
                 return s.state(t)
         raise ValueError(f"t = {t} is outside the run")
-
-    def grid(self, dt: float) -> tuple[Array, Array]:
-        """States on a dense grid of step at most ``dt``, including every segment's ends."""
-        ts: list[float] = []
-        for s in self.segments:
-            k = max(2, int(math.ceil((s.t1 - s.t0) / dt)) + 1)
-            ts.extend(np.linspace(s.t0, s.t1, k).tolist())
-        t = np.array(sorted(set(ts)))
-        return t, np.array([self.state(v) for v in t])
-
-
-def _rhs_hold(law: PhaseLaw, noise: Noise, u_hat: Array):  # noqa: ANN202 - a closure for solve_ivp
-    plant = law.plant
-
-    def rhs(t: float, x: Array) -> Array:
-        return plant.f(x) + plant.g(x) @ u_hat + noise(t, x)
-
-    return rhs
-
-
-def _events(x_i: Array, delta: Array) -> list[Any]:
-    evs = []
-    for j in range(x_i.size):
-        for sign in (1.0, -1.0):
-            def ev(t: float, x: Array, j: int = j, sign: float = sign) -> float:
-                return float(delta[j] - sign * (x[j] - x_i[j]))
-            ev.terminal = True  # type: ignore[attr-defined]
-            ev.direction = -1  # type: ignore[attr-defined]
-            evs.append(ev)
-    return evs
 
 
 def _ivp(rhs: Any, span: tuple[float, float], y0: Array, *, method: str, rtol: float, atol: float,
@@ -270,151 +339,261 @@ def _spans(noise: Noise, t0: float, t1: float) -> list[tuple[float, float]]:
     return list(zip(cuts[:-1], cuts[1:]))
 
 
-def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller: Controller,
-              delta_u: float, noise: Noise | None = None, rtol: float = 1e-9, atol: float = 1e-12,
-              max_triggers: int = 1_000_000, progress: Callable[[float, int], None] | None = None) -> PhaseRun:
-    """Run ``law`` from ``(x0, t0)`` to ``t1`` under ``controller``.
 
-    A numerical failure or a state that leaves the funnel ends the run with ``ok=False`` and
-    a message saying where and why; it is never reported as a pass and never raises.
-    ``progress(t, triggers)``, if given, is called at every trigger.
+# -- locating a hold's end ----------------------------------------------------------------------
+#: steps per scan chunk, and the factor a step shrinks by where the look-ahead fails (the
+#: failure is often the look-ahead's conservatism over a long step, not the condition)
+_CHUNK = 64
+_SHRINK = 8
+#: a certified end is refined until its bracket is this fraction of the hold (or a few ulp)
+_REFINE_REL = 1e-10
+
+
+def _tolerance(t: float, t0: float) -> float:
+    return max(8.0 * float(np.spacing(abs(t) + 1.0)), _REFINE_REL * (t - t0))
+
+
+def _funnel_margin(law: PhaseLaw, ts: Array, xs: Array) -> Array:
+    """``min(1 + xi, -xi)``: positive inside the funnel."""
+    with np.errstate(invalid="ignore"):
+        xi = law.xi_many(xs, ts)
+        m = np.minimum(1.0 + xi, -xi)
+    return np.where(np.isfinite(m), m, -np.inf)
+
+
+def _first_root(fun: Callable[[Array, Array], Array], traj: _Trajectory, ts: Array, xs: Array) -> float | None:
+    """The first sign change of ``fun`` on the grid, refined by ``brentq``; ``None`` if the
+    margin stays positive at every grid point."""
+    m = fun(ts, xs)
+    bad = np.flatnonzero(m <= 0)
+    if bad.size == 0:
+        return None
+    k = int(bad[0])
+    if k == 0:
+        return float(ts[0])
+    a, b = float(ts[k - 1]), float(ts[k])
+    g = lambda s: float(fun(np.array([s]), traj(np.array([s])))[0])  # noqa: E731
+    if not math.isfinite(g(b)):
+        b = _last_finite(g, a, b)
+        if g(b) > 0:
+            return b
+    tol = 4.0 * float(np.spacing(abs(b) + 1.0))  # brentq converges superlinearly: locate to rounding
+    r = float(brentq(g, a, b, xtol=tol, rtol=4 * np.finfo(float).eps))
+    # the end is where the margin is still >= 0: a threshold is never passed, only met
+    for _ in range(60):
+        if r <= a or g(r) >= 0:
+            return max(r, a)
+        r -= tol
+        tol *= 2.0
+    return a
+
+
+def _last_finite(g: Callable[[float], float], a: float, b: float) -> float:
+    for _ in range(60):
+        mid = 0.5 * (a + b)
+        if math.isfinite(g(mid)):
+            a = mid
+        else:
+            b = mid
+    return a
+
+
+def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float) -> tuple[float, HoldEnd]:
+    """Scan the hold from ``t0`` to ``stop`` for the first funnel exit or firing of its
+    condition (continuously watched).
+
+    A condition with a certified look-ahead is marched: each step ``[t_j, t_j + h]`` is
+    taken only if ``safe`` proves the condition cannot fire in it; at the first step that
+    cannot be proven, the march restarts there with steps ``h / _SHRINK``, until a step within
+    tolerance cannot be proven: the hold ends there, and every time before it was proven
+    safe.  An uncertified condition and the funnel are sampled on the same grid."""
+    cond = hold.condition
+    safe = getattr(cond, "safe", None) if cond is not None else None
+    t = hold.t0
+    h = max(h0, _tolerance(t, t))
+    while t < stop:
+        ts = np.unique(np.minimum(t + h * np.arange(_CHUNK + 1), stop))
+        xs = traj(ts)
+        if traj.failed is not None and traj.t_max < ts[-1]:
+            ok = ts <= traj.t_max
+            ts, xs = ts[ok], xs[ok]
+            if ts.size < 2:
+                return traj.t_max, HoldEnd.FAILURE
+        ends: list[tuple[float, HoldEnd]] = []
+        te = _first_root(lambda s, y: _funnel_margin(law, s, y), traj, ts, xs)
+        if te is not None:
+            ends.append((te, HoldEnd.FUNNEL))
+        if cond is not None and safe is None:
+            tc = _first_root(cond.margin, traj, ts, xs)
+            if tc is not None:
+                ends.append((tc, HoldEnd.STATE))
+        if safe is not None:
+            steps = np.diff(ts)
+            bad = np.flatnonzero(~safe(ts[:-1], xs[:-1], steps))
+            if bad.size:
+                j = int(bad[0])
+                if ends and min(ends, key=lambda e: e[0])[0] <= ts[j]:
+                    return min(ends, key=lambda e: e[0])
+                if steps[j] <= _tolerance(float(ts[j + 1]), hold.t0):
+                    return float(ts[j]), HoldEnd.STATE
+                t, h = float(ts[j]), float(steps[j]) / _SHRINK
+                continue
+        if ends:
+            return min(ends, key=lambda e: e[0])
+        if traj.failed is not None and traj.t_max <= ts[-1]:
+            return traj.t_max, HoldEnd.FAILURE
+        t = float(ts[-1])
+        h *= 2.0
+    return stop, HoldEnd.TIME
+
+
+def _locate_at_samples(law: PhaseLaw, hold: Hold, traj: _Trajectory, t_end: float) -> tuple[float, HoldEnd]:
+    """A periodic hold: the funnel is watched continuously, the condition only at the
+    samples ``t0 + k period``."""
+    period = float(hold.period)  # type: ignore[arg-type]
+    cond = hold.condition
+    stop = min(hold.horizon, t_end) if hold.look_ahead else t_end
+    k = 0
+    while True:
+        ks = k + np.arange(1, _CHUNK + 1)
+        samples = hold.t0 + ks * period
+        last = bool(samples[-1] >= stop)
+        samples = np.append(samples[samples < stop], stop) if last else samples
+        fine = np.unique(np.concatenate([np.linspace(a, b, 5) for a, b in zip(np.append(hold.t0 + k * period,
+                                                                                       samples[:-1]), samples)]))
+        xf = traj(fine)
+        te = _first_root(lambda s, y: _funnel_margin(law, s, y), traj, fine, xf)
+        if traj.failed is not None and traj.t_max < fine[-1]:
+            return traj.t_max, HoldEnd.FAILURE
+        xs = traj(samples)
+        for t, x in zip(samples, xs):
+            if te is not None and te <= t:
+                return te, HoldEnd.FUNNEL
+            if t >= t_end:
+                return t_end, HoldEnd.END
+            if hold.look_ahead:
+                nxt = min(t + period, t_end)
+                if nxt > hold.horizon or not cond.safe(np.array([t]), x[None, :], nxt - t)[0]:
+                    return float(t), HoldEnd.STATE
+            else:
+                if cond.margin(np.array([t]), x[None, :])[0] < 0:
+                    return float(t), HoldEnd.STATE
+                if hold.delta_t is not None and t - hold.t0 > hold.delta_t:
+                    return float(t), HoldEnd.TIME
+        if te is not None:
+            return te, HoldEnd.FUNNEL
+        k += _CHUNK
+
+
+def _hold_trajectory(law: PhaseLaw, hold: Hold, noise: Noise, stop: float, rtol: float, atol: float) -> _Trajectory:
+    plant, u_hat = law.plant, hold.u_hat
+    if noise.constant_between_jumps and plant.held_flow(hold.x0, u_hat, np.zeros(plant.n), np.zeros(1)) is not None:
+        return _Held(plant, u_hat, noise, hold.t0, hold.x0, stop)
+
+    def rhs(t: float, x: Array) -> Array:
+        return plant.f(x) + plant.g(x) @ u_hat + noise(t, x)
+
+    return _Ode(rhs, noise, hold.t0, hold.x0, stop, "RK45", rtol, atol)
+
+
+def _continuous_segment(law: PhaseLaw, hold: Hold, noise: Noise, t_end: float, rtol: float,
+                        atol: float) -> tuple[Segment, Callable[[float, Array], Array]]:
+    def rhs(t: float, z: Array) -> Array:
+        # outside the funnel the law is undefined; the clip lets a step reach past the
+        # edge so that the exit event is located on it (nothing after the exit is used)
+        xi = min(max(law.xi(z, t), -1.0 + 1e-15), -1e-15)
+        return law.plant.f(z) + law.plant.g(z) @ law._u(z, xi) + noise(t, z)
+
+    traj = _Ode(rhs, noise, hold.t0, hold.x0, t_end, "LSODA", rtol, atol, [_funnel_event(law)])
+    traj.extend(t_end)
+    if traj.failed is not None:
+        cause = HoldEnd.FAILURE
+    elif traj.hit:
+        cause = HoldEnd.FUNNEL
+    else:
+        cause = HoldEnd.END
+    return Segment(hold.t0, traj.t_max, hold.x0, None, None, None, None, cause, traj), rhs
+
+
+def _held_segment(law: PhaseLaw, hold: Hold, noise: Noise, t_end: float, rtol: float, atol: float,
+                  h0: float) -> Segment:
+    stop = min(hold.horizon, t_end)
+    span = t_end if hold.period is not None and not hold.look_ahead else stop
+    traj = _hold_trajectory(law, hold, noise, span, rtol, atol)
+    if hold.period is not None:
+        t1, cause = _locate_at_samples(law, hold, traj, t_end)
+    else:
+        t1, cause = _locate(law, hold, traj, stop, h0)
+    if cause is HoldEnd.TIME and t1 >= t_end:
+        cause = HoldEnd.END
+    return Segment(hold.t0, float(t1), hold.x0, hold.u_hat, hold.delta_x, hold.delta_t, hold.tau, cause, traj,
+                   hold.claim, hold.certificate)
+
+
+def _first_step(hold: Hold, t_end: float, previous_length: float | None) -> float:
+    """The scan's first grid step: small against the previous hold (or the phase, for the
+    first), and never below the certified Zeno bound, before which nothing can fire."""
+    span = min(hold.horizon, t_end) - hold.t0
+    h = span * 2.0 ** -12 if previous_length is None else previous_length / (2 * _CHUNK)
+    if math.isfinite(hold.expected) and hold.expected > hold.t0:
+        h = (hold.expected - hold.t0) / _CHUNK  # the first chunk ends at the expected firing
+    if hold.tau is not None and math.isfinite(hold.tau):
+        h = max(h, hold.tau / _CHUNK)
+    return max(min(h, span / _CHUNK), _tolerance(hold.t0, hold.t0))
+
+
+def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller: TriggerRule, delta_u: float,
+              noise: Noise | None = None, rtol: float = 1e-9, atol: float = 1e-12, max_triggers: int = 1_000_000,
+              progress: Callable[[float, int], None] | None = None) -> PhaseRun:
+    """Run ``law`` from ``(x0, t0)`` to ``t1`` under the rule ``controller``.
+
+    A state that leaves the funnel, a refusal, the trigger budget or a numerical failure
+    ends the run with that :class:`RunStatus` and a message saying where and why; it never
+    raises.  ``progress(t, triggers)``, if given, is called at every trigger.
     """
     x = np.asarray(x0, dtype=float).copy()
     w = noise if noise is not None else ZeroNoise(x.size)
     segments: list[Segment] = []
-    if isinstance(controller, Continuous):
-        def rhs(t: float, z: Array) -> Array:
-            # outside the funnel the law is undefined; the clip lets a step reach past the
-            # edge so that the exit event is located on it (nothing after the exit is used)
-            xi = min(max(law.xi(z, t), -1.0 + 1e-15), -1e-15)
-            return law.plant.f(z) + law.plant.g(z) @ law._u(z, xi) + w(t, z)
+    t = float(t0)
+    previous: Hold | None = None
+    previous_length: float | None = None
 
-        sols = []
-        exit_ev = _funnel_event(law)
-        for a, b in _spans(w, t0, t1):
-            try:
-                sol = _ivp(rhs, (a, b), x, method="LSODA", rtol=rtol, atol=atol, events=[exit_ev])
-            except ValueError as e:
-                return PhaseRun(law, controller.name, tuple(segments), False, f"numerical failure at t = {a:.6g}: {e}")
-            if sol.status < 0 or not np.all(np.isfinite(sol.y)):
-                segments.append(Segment(t0, float(sol.t[-1]), np.asarray(x0, dtype=float), None, None, None, None,
-                                        "failure", tuple(sols + [sol.sol])))
-                return PhaseRun(law, controller.name, tuple(segments), False,
-                                f"the integrator failed at t = {sol.t[-1]:.6g}: {sol.message}")
-            sols.append(sol.sol)
-            x = sol.y[:, -1]
-            if sol.status == 1:
-                te = float(sol.t[-1])
-                segments.append(Segment(t0, te, np.asarray(x0, dtype=float), None, None, None, None, "funnel",
-                                        tuple(sols)))
-                return PhaseRun(law, controller.name, tuple(segments), False,
-                                exit_diagnosis(law, x, te, rhs(te, x) if np.isfinite(law.xi(x, te)) else x * 0,
-                                               w.bound, rtol, atol))
-        segments.append(Segment(t0, t1, np.asarray(x0, dtype=float), None, None, None, None, "end", tuple(sols)))
-        return PhaseRun(law, controller.name, tuple(segments), True, "reached the end of the phase")
+    def end(status: RunStatus, message: str) -> PhaseRun:
+        return PhaseRun(law, controller.name, tuple(segments), status, message)
 
-    t = t0
-    hint = None
     while t < t1:
         if progress is not None:
             progress(t, len(segments))
         if len(segments) >= max_triggers:
-            return PhaseRun(law, controller.name, tuple(segments), False,
-                            f"more than {max_triggers} triggers before t = {t:.6g}: "
-                            f"{_cap_diagnosis(law, x, t, w.bound, rtol, atol)}")
-        try:
-            u_hat = law.u(x, t)
-        except OutsideFunnelError as e:
-            return PhaseRun(law, controller.name, tuple(segments), False, f"left the funnel at t = {t:.6g}: {e}")
-        tau = None
-        if isinstance(controller, (Certified, Sampled)):
-            try:
-                cert = certify(law, x, t, delta_u=delta_u, aniso=controller.aniso, noise_bound=w.bound,
-                               splits=getattr(controller, "splits", 0), scale_hint=hint)
-            except CertificationError as e:
-                return PhaseRun(law, controller.name, tuple(segments), False, f"at t = {t:.6g}: {e}")
-            delta_x, delta_t, tau = cert.delta_x, cert.delta_t, cert.tau
-            hint = cert.delta_t
-            claim = (cert.row_mag, cert.box_lo, cert.box_hi, cert.t_hi)
+            return end(RunStatus.TRIGGER_BUDGET, f"more than {max_triggers} triggers before t = {t:.6g}: "
+                       f"{_cap_diagnosis(law, x, t, w.bound, rtol, atol)}")
+        hold = controller.hold(law, x, t, t1, delta_u=delta_u, noise_bound=w.bound, previous=previous)
+        if isinstance(hold, Refused):
+            from .certify import RefusalReason
+
+            status = RunStatus.LEFT_FUNNEL if hold.reason is RefusalReason.OUTSIDE_FUNNEL else RunStatus.REFUSED
+            return end(status, hold.message)
+        if hold.u_hat is None:
+            seg, rhs = _continuous_segment(law, hold, w, t1, rtol, atol)
         else:
-            delta_x, delta_t = np.full(x.size, controller.delta), controller.delta
-            claim = None
-        rhs = _rhs_hold(law, w, u_hat)
-        if isinstance(controller, Sampled):
-            seg = replace(_sampled_hold(law, rhs, w, x, t, t1, u_hat, delta_x, delta_t, tau, controller.period, rtol,
-                                        atol), claim=claim)
-            segments.append(seg)
-            if seg.cause == "failure":
-                return PhaseRun(law, controller.name, tuple(segments), False,
-                                f"the integrator failed at t = {seg.t1:.6g}")
-            if seg.cause == "funnel":
-                zz = seg.state(seg.t1)
-                return PhaseRun(law, controller.name, tuple(segments), False,
-                                exit_diagnosis(law, zz, seg.t1, rhs(seg.t1, zz), w.bound, rtol, atol))
-            x, t = seg.state(seg.t1), seg.t1
-            if seg.cause == "end":
-                break
-            continue
-        end = min(t + delta_t, t1)
-        events = [*_events(x, delta_x), _funnel_event(law)]
-        sols: list[Any] = []
-        cause = "time" if end < t1 else "end"
-        z, tt = x, t
-        for a, b in _spans(w, t, end):
-            try:
-                sol = _ivp(rhs, (a, b), z, method="RK45", rtol=rtol, atol=atol, events=events)
-            except ValueError as e:
-                return PhaseRun(law, controller.name, tuple(segments), False, f"numerical failure at t = {a:.6g}: {e}")
-            if sol.status < 0 or not np.all(np.isfinite(sol.y)):
-                segments.append(Segment(t, float(sol.t[-1]), x, u_hat, delta_x, delta_t, tau, "failure",
-                                        tuple(sols + [sol.sol])))
-                return PhaseRun(law, controller.name, tuple(segments), False,
-                                f"the integrator failed at t = {sol.t[-1]:.6g}: {sol.message}")
-            sols.append(sol.sol)
-            z, tt = sol.y[:, -1], float(sol.t[-1])
-            if sol.status == 1:  # a state event, or the funnel's edge
-                cause = "funnel" if sol.t_events[-1].size else "state"
-                break
-        segments.append(Segment(t, tt, x, u_hat, delta_x, delta_t, tau, cause, tuple(sols), claim))
-        if cause == "funnel":
-            zz = np.asarray(z, dtype=float)
-            return PhaseRun(law, controller.name, tuple(segments), False,
-                            exit_diagnosis(law, zz, tt, rhs(tt, zz), w.bound, rtol, atol))
-        x, t = np.asarray(z, dtype=float).copy(), tt
-        if cause == "end":
+            seg = _held_segment(law, hold, w, t1, rtol, atol, _first_step(hold, t1, previous_length))
+            u_hat = hold.u_hat
+
+            def rhs(s: float, z: Array, u_hat: Array = u_hat) -> Array:
+                return law.plant.f(z) + law.plant.g(z) @ u_hat + w(s, z)
+        segments.append(seg)
+        if seg.cause is HoldEnd.FAILURE:
+            return end(RunStatus.NUMERICAL_FAILURE, seg.trajectory.failed or f"the integration failed at t = {seg.t1:.6g}")
+        if seg.cause is HoldEnd.FUNNEL:
+            xe = seg.state(seg.t1)
+            xdot = rhs(seg.t1, xe) if np.isfinite(law.xi(xe, seg.t1)) else xe * 0
+            return end(RunStatus.LEFT_FUNNEL, exit_diagnosis(law, xe, seg.t1, xdot, w.bound, rtol, atol))
+        if seg.cause is HoldEnd.END:
             break
-    return PhaseRun(law, controller.name, tuple(segments), True, "reached the end of the phase")
-
-
-def _sampled_hold(law: PhaseLaw, rhs: Any, w: Noise, x_i: Array, t_i: float, t1: float, u_hat: Array,
-                  delta_x: Array, delta_t: float, tau: float | None, period: float, rtol: float,
-                  atol: float) -> Segment:
-    """Hold ``u_hat`` and check the rule only at the sample times ``t_i + k period``."""
-    sols: list[Any] = []
-    z, t = x_i, t_i
-    k = 0
-    exit_ev = [_funnel_event(law)]
-    while True:
-        k += 1
-        nxt = min(t_i + k * period, t1)
-        for a, b in _spans(w, t, nxt):
-            try:
-                sol = _ivp(rhs, (a, b), z, method="RK45", rtol=rtol, atol=atol, events=exit_ev)
-            except ValueError:
-                return Segment(t_i, a, x_i, u_hat, delta_x, delta_t, tau, "failure", tuple(sols))
-            if sol.status < 0 or not np.all(np.isfinite(sol.y)):
-                return Segment(t_i, float(sol.t[-1]), x_i, u_hat, delta_x, delta_t, tau, "failure", tuple(sols))
-            sols.append(sol.sol)
-            z = sol.y[:, -1]
-            if sol.status == 1:
-                return Segment(t_i, float(sol.t[-1]), x_i, u_hat, delta_x, delta_t, tau, "funnel", tuple(sols))
-        t = nxt
-        if t >= t1:
-            return Segment(t_i, t, x_i, u_hat, delta_x, delta_t, tau, "end", tuple(sols))
-        if np.any(np.abs(z - x_i) > delta_x):
-            return Segment(t_i, t, x_i, u_hat, delta_x, delta_t, tau, "state", tuple(sols))
-        if t - t_i > delta_t:
-            return Segment(t_i, t, x_i, u_hat, delta_x, delta_t, tau, "time", tuple(sols))
+        previous_length = seg.t1 - seg.t0
+        x, t = seg.state(seg.t1).copy(), seg.t1
+        previous = hold
+    return end(RunStatus.COMPLETED, "reached the end of the phase")
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -422,8 +601,12 @@ class TaskRun:
     """The hybrid strategy over all phases of a task (paper section IV)."""
 
     phases: tuple[PhaseRun, ...]
-    ok: bool
+    status: RunStatus
     message: str
+
+    @property
+    def ok(self) -> bool:
+        return self.status is RunStatus.COMPLETED
 
     @property
     def triggers(self) -> Array:
@@ -436,7 +619,7 @@ class TaskRun:
         raise ValueError(f"t = {t} is before the run")
 
 
-def run_task(assessment: Any, *, controller: Controller,
+def run_task(assessment: Any, *, controller: TriggerRule,
              noise: Noise | Callable[[PhaseLaw], Noise] | None = None, rtol: float = 1e-9, atol: float = 1e-12,
              progress: Callable[[int, float, int], None] | None = None,
              max_triggers: int = 1_000_000) -> TaskRun:
@@ -458,46 +641,20 @@ def run_task(assessment: Any, *, controller: Controller,
         try:
             law = phase_law(assessment, rep.index, x)
         except StlVerifyError as e:
-            return TaskRun(tuple(runs), False, f"phase {rep.index} cannot be designed at t = {rep.start:g}: {e}")
+            return TaskRun(tuple(runs), RunStatus.DESIGN_FAILED,
+                           f"phase {rep.index} cannot be designed at t = {rep.start:g}: {e}")
         w = noise(law) if callable(noise) and not isinstance(noise, Noise) else noise
         tick = None if progress is None else (lambda t, k, i=rep.index: progress(i, t, k))
         run = run_phase(law, x, rep.start, rep.end, controller=controller, delta_u=spec.controller.delta_u,
                         noise=w, rtol=rtol, atol=atol, progress=tick, max_triggers=max_triggers)
         runs.append(run)
         if not run.ok:
-            return TaskRun(tuple(runs), False, f"phase {rep.index}: {run.message}")
+            return TaskRun(tuple(runs), run.status, f"phase {rep.index}: {run.message}")
         x = run.state(rep.end)
-    return TaskRun(tuple(runs), True, "every phase reached its end")
+    return TaskRun(tuple(runs), RunStatus.COMPLETED, "every phase reached its end")
 
 
-CONTROLLERS = ("continuous", "etc", "etc-aniso", "fixed", "sampled")
-
-
-def controller_named(name: str, *, threshold: float | None = None, period: float = 0.01) -> Controller:
-    """The controller a name on the command line stands for.
-
-    ``etc`` and ``etc-aniso`` are the certified rules; ``sampled`` is the paper's experiment
-    (certified anisotropic thresholds checked at 100 Hz); ``fixed`` needs ``threshold``.
-    """
-    from .errors import StlVerifyError
-
-    if name == "continuous":
-        return Continuous()
-    if name == "etc":
-        return Certified(aniso=False)
-    if name == "etc-aniso":
-        return Certified(aniso=True)
-    if name == "sampled":
-        return Sampled(period=period, aniso=True)
-    if name == "fixed":
-        if threshold is None or not (math.isfinite(threshold) and threshold > 0):
-            raise StlVerifyError("the fixed controller needs a threshold > 0: pass --threshold DELTA "
-                                 "(one delta for every state component and for time)")
-        return FixedThreshold(float(threshold))
-    raise StlVerifyError(f"unknown controller {name!r}: expected one of {', '.join(CONTROLLERS)}")
-
-
-def simulate(spec: Any, controller: Controller, *, dt: float = 0.005, rtol: float = 1e-9, atol: float = 1e-12,
+def simulate(spec: Any, controller: TriggerRule, *, dt: float = 0.005, rtol: float = 1e-9, atol: float = 1e-12,
              noise: Noise | None = None, progress: Callable[[int, float, int], None] | None = None,
              max_triggers: int = 1_000_000) -> Any:
     """Assess ``spec``, run its task under ``controller`` with the spec's noise (or ``noise``)

@@ -285,7 +285,8 @@ def _controller(top: _Section, nphases: int, m: int) -> ControllerSpec:
             phases.append(FunnelChoices(
                 rho_max=ps.number("rho_max", auto=True), r=ps.number("r", auto=True),
                 t_star=ps.number("t_star", auto=True, nonneg=True), gamma0=ps.number("gamma0", auto=True),
-                gamma_inf=ps.number("gamma_inf", auto=True), decay=ps.number("decay", auto=True)))
+                gamma_inf=ps.number("gamma_inf", auto=True), decay=ps.number("decay", auto=True),
+                xi0=ps.number("xi0", auto=True)))
             ps.done()
     else:
         phases = [FunnelChoices() for _ in range(nphases)]

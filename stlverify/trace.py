@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from .assess import control_formula
 from .funnel import XI_RESOLUTION, Funnel
 from .semantics import Signal, robustness
+from .simulate import HoldEnd, RunStatus
 
 __all__ = ["PhaseTrace", "Trace", "trace", "summary", "EPS_SATURATION", "EVENT_TIME_RTOL", "event_slack"]
 
@@ -54,13 +55,17 @@ class PhaseTrace:
     delta: Array  # min_j delta_ij per trigger (NaN where uncertified)
     delta_t: Array
     tau: Array  # certified Zeno bound per trigger (NaN where none)
-    causes: tuple[str, ...]  # why each hold ended
-    ok: bool
+    causes: tuple[HoldEnd, ...]  # why each hold ended
+    status: RunStatus
     message: str
     #: per grid point, ``max_k (|u_k - u_hat_k| - claim_k - slack_k)`` where the certificate
     #: of the hold claims ``|u_k(z) - u_k(z_i)| <= sum_j M_kj |z_j - z_ij|`` (mean value
     #: theorem on its box); NaN where no certificate speaks (uncertified, outside its box)
     claim_excess: Array = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def ok(self) -> bool:
+        return self.status is RunStatus.COMPLETED
 
     @property
     def min_margin(self) -> tuple[float, float]:
@@ -101,9 +106,13 @@ class PhaseTrace:
 class Trace:
     controller: str
     phases: tuple[PhaseTrace, ...]
-    ok: bool
+    status: RunStatus
     message: str
     seconds: float  # wall time of the run (integration and certification)
+
+    @property
+    def ok(self) -> bool:
+        return self.status is RunStatus.COMPLETED
 
     @property
     def triggers(self) -> Array:
@@ -140,14 +149,7 @@ def event_slack(triggers: Array, tau: Array) -> Array:
 def _sample_segment(seg: Any, dt: float) -> tuple[Array, Array]:
     k = max(8, int(math.ceil((seg.t1 - seg.t0) / dt)) + 1)
     ts = np.linspace(seg.t0, seg.t1, k)
-    xs = np.full((k, seg.x0.size), np.nan)
-    for s in seg.sols:  # dense outputs in time order; a later one owns a shared end point
-        if not s.interpolants:  # a failed solve that took no step: nothing to sample
-            continue
-        m = (ts >= s.t_min - 1e-12) & (ts <= s.t_max + 1e-12)
-        if np.any(m):
-            xs[m] = np.asarray(s(ts[m]), dtype=float).T.reshape(int(m.sum()), -1)
-    return ts, xs
+    return ts, seg.states(ts)
 
 
 def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> PhaseTrace:
@@ -156,7 +158,7 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
     ts_l, xs_l, uh_l, cl_l = [], [], [], []
     trig, delta, delta_t, tau, causes = [], [], [], [], []
     for seg in run.segments:
-        if seg.t1 <= seg.t0 and seg.cause != "failure":
+        if seg.t1 <= seg.t0 and seg.cause is not HoldEnd.FAILURE:
             continue
         ts, xs = _sample_segment(seg, dt) if seg.t1 > seg.t0 else (np.array([seg.t0]), seg.x0[None, :].copy())
         ts_l.append(ts)
@@ -190,33 +192,34 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
         claim_excess = _claim_excess(u, u_hat, bound, kv, xi, rho, f.rho_max, gamma)
     else:
         claim_excess = np.full(t.size, np.nan)
-    ok, message = run.ok, run.message
-    if ok and t.size:
+    status, message = run.status, run.message
+    if run.ok and t.size:
         if not np.all(np.isfinite(x)):
             k = int(np.argmin(np.all(np.isfinite(x), axis=1)))
-            ok, message = False, f"numerical failure: the state is not finite at t = {t[k]:.6g}"
+            status, message = RunStatus.NUMERICAL_FAILURE, f"numerical failure: the state is not finite at t = {t[k]:.6g}"
         elif np.any(margin <= 0):
             k = int(np.argmin(margin))
-            ok, message = False, (f"left the funnel between samples at t = {t[k]:.6g} "
-                                  f"(margin {margin[k]:.3g}, rho {rho[k]:.6g}, xi {xi[k]:.6g})")
+            status, message = RunStatus.LEFT_FUNNEL, (f"left the funnel between samples at t = {t[k]:.6g} "
+                                                      f"(margin {margin[k]:.3g}, rho {rho[k]:.6g}, xi {xi[k]:.6g})")
         elif np.any(np.minimum(1.0 + xi, -xi) < EPS_SATURATION):
             k = int(np.argmin(np.minimum(1.0 + xi, -xi)))
-            ok, message = False, (f"numerical failure: eps saturated in floating point at t = {t[k]:.6g} "
-                                  f"(xi = {xi[k]!r}, within {EPS_SATURATION:g} of the funnel's edge)")
+            status, message = RunStatus.NUMERICAL_FAILURE, (
+                f"numerical failure: eps saturated in floating point at t = {t[k]:.6g} "
+                f"(xi = {xi[k]!r}, within {EPS_SATURATION:g} of the funnel's edge)")
     return PhaseTrace(index, start, end, f, t, x, rho, gamma, xi, margin, u, u_hat, deviation,
-                      np.array(trig), np.array(delta), np.array(delta_t), np.array(tau), tuple(causes), ok, message,
-                      claim_excess)
+                      np.array(trig), np.array(delta), np.array(delta_t), np.array(tau), tuple(causes), status,
+                      message, claim_excess)
 
 
 def _claim_bound(seg: Any, ts: Array, xs: Array, m: int) -> Array:
-    """``sum_j M_kj |z_j - z_ij|`` (N, m) at the samples inside the hold's certified box."""
-    out = np.full((ts.size, m), np.nan)
+    """The hold's certified bound on ``|u_k - u_hat_k|`` (N, m) at the samples where its
+    claim speaks (NaN elsewhere, and everywhere for an uncertified hold)."""
     if seg.claim is None or seg.u_hat is None:
-        return out
-    mag, lo, hi, t_hi = seg.claim
-    inside = np.all((xs >= lo) & (xs <= hi), axis=1) & (ts >= seg.t0) & (ts <= t_hi)
-    dz = np.column_stack([np.abs(xs - seg.x0), ts - seg.t0])
-    out[inside] = dz[inside] @ mag.T
+        return np.full((ts.size, m), np.nan)
+    fin = np.all(np.isfinite(xs), axis=1)
+    out = np.full((ts.size, m), np.nan)
+    if np.any(fin):
+        out[fin] = seg.claim.bound(ts[fin], xs[fin])
     return out
 
 
@@ -249,13 +252,12 @@ def trace(task_run: Any, assessment: Any, *, dt: float = 0.005, seconds: float =
     phases = []
     for rep, run in zip(assessment.phases, task_run.phases):
         phases.append(_phase_trace(rep.index, run, rep.start, rep.end, dt))
-    ok = task_run.ok and all(p.ok for p in phases)
-    message = task_run.message
-    if task_run.ok and not ok:
+    status, message = task_run.status, task_run.message
+    if task_run.ok and not all(p.ok for p in phases):
         bad = next(p for p in phases if not p.ok)
-        message = f"phase {bad.index}: {bad.message}"
+        status, message = bad.status, f"phase {bad.index}: {bad.message}"
     controller = task_run.phases[0].controller if task_run.phases else "?"
-    return Trace(controller, tuple(phases), ok, message, seconds)
+    return Trace(controller, tuple(phases), status, message, seconds)
 
 
 def summary(tr: Trace, spec: Any, *, sample_rate: float = 100.0) -> dict[str, Any]:
@@ -278,7 +280,8 @@ def summary(tr: Trace, spec: Any, *, sample_rate: float = 100.0) -> dict[str, An
         certified = np.isfinite(p.tau[:-1]) if p.tau.size > 1 else np.zeros(0, dtype=bool)
         zeno_ok = bool(np.all(p.zeno_excess()[certified] > 0)) if np.any(certified) else None
         phases.append({
-            "index": p.index, "start": p.start, "end": p.end, "ok": p.ok, "message": p.message,
+            "index": p.index, "start": p.start, "end": p.end, "ok": p.ok, "status": p.status.value,
+            "message": p.message,
             "funnel": {"rho_max": p.funnel.rho_max, "r": p.funnel.r, "gamma0": p.funnel.gamma0,
                        "gamma_inf": p.funnel.gamma_inf, "decay": p.funnel.decay},
             "funnel_margin": mm, "funnel_margin_time": mt,
@@ -297,6 +300,7 @@ def summary(tr: Trace, spec: Any, *, sample_rate: float = 100.0) -> dict[str, An
     return {
         "controller": tr.controller,
         "ok": tr.ok,
+        "status": tr.status.value,
         "message": tr.message,
         # a run that did not reach its horizon is not judged satisfied on the part it has
         "satisfied": bool(exact > 0 and tr.ok),

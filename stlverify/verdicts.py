@@ -22,6 +22,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .simulate import RunStatus
 from .trace import Trace, summary
 
 __all__ = ["Verdict", "CHECKS", "funnel", "deviation", "zeno", "satisfaction", "certificate", "numerics", "judge"]
@@ -41,12 +42,10 @@ class Verdict:
                 "phase": self.phase, "time": self.time, "message": self.message}
 
 
-def _too_many(tr: Trace) -> bool:
-    return not tr.ok and "triggers before t =" in tr.message
-
-
-def _numerical(tr: Trace) -> bool:
-    return not tr.ok and "left the funnel" not in tr.message and not _too_many(tr)
+#: the run statuses the ``numerics`` check fails on: the run could not be carried out to a
+#: verdict on the law (the integration failed, a hold could not be certified, a phase's
+#: funnel could not be designed at its switch)
+NUMERICAL = (RunStatus.NUMERICAL_FAILURE, RunStatus.REFUSED, RunStatus.DESIGN_FAILED)
 
 
 def funnel(tr: Trace, spec: Any) -> Verdict:
@@ -56,7 +55,7 @@ def funnel(tr: Trace, spec: Any) -> Verdict:
         if math.isfinite(m) and m < worst[0]:
             worst = (m, p.index, t)
     m, ph, t = worst
-    if not tr.ok and "left the funnel" in tr.message:
+    if tr.status is RunStatus.LEFT_FUNNEL:
         bad = next((p for p in tr.phases if not p.ok), tr.phases[-1])
         return Verdict("funnel", False, min(m, 0.0), bad.index, float(bad.t[-1]) if bad.t.size else None, tr.message)
     holds = m > 0
@@ -78,7 +77,7 @@ def deviation(tr: Trace, spec: Any) -> Verdict:
 
 
 def zeno(tr: Trace, spec: Any) -> Verdict:
-    if _too_many(tr):
+    if tr.status is RunStatus.TRIGGER_BUDGET:
         bad = next((p for p in tr.phases if not p.ok), tr.phases[-1])
         return Verdict("zeno", False, 0.0, bad.index, float(bad.triggers[-1]) if bad.triggers.size else None, tr.message)
     worst = (math.inf, None, None)
@@ -159,7 +158,7 @@ def certificate(tr: Trace, spec: Any) -> Verdict:
 
 
 def numerics(tr: Trace, spec: Any) -> Verdict:
-    bad = _numerical(tr)
+    bad = tr.status in NUMERICAL
     return Verdict("numerics", not bad, 0.0 if bad else math.inf, None, None, tr.message)
 
 

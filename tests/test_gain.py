@@ -52,43 +52,55 @@ def test_omnidirectional_held_flow_without_rotation_is_a_straight_line():
 @pytest.mark.parametrize("plant", [SingleIntegrator(3), Omnidirectional(), Omnidirectional(L=0.3, R=0.05),
                                    LinearDrift(np.array([[0.1]]), np.array([[2.0, -1.0]])),
                                    Stack((Omnidirectional(), SingleIntegrator(2)))], ids=lambda p: p.describe())
-def test_balanced_gain_is_constant_spd_and_gives_the_metric_at_every_state(plant):
+def test_balanced_gain_is_constant_spd_and_gives_the_metric_at_the_design_state(plant):
+    rng = np.random.default_rng(1)
     p = np.linspace(0.5, 3.0, plant.n)
-    if plant.name == "omnidirectional":
-        p[1] = p[0]  # the robot shares one metric between its position axes
-    if plant.name == "stack":
-        p[1] = p[0]
-    k = plant.balanced_gain(p)
+    xd = rng.uniform(-4, 4, plant.n)
+    k = plant.balanced_gain(p, xd)
     assert k.shape == (plant.m, plant.m) and np.array_equal(k, k.T)
     assert np.linalg.eigvalsh(k).min() > 0
-    rng = np.random.default_rng(1)
-    for _ in range(5):
-        x = rng.uniform(-4, 4, plant.n)
-        g = plant.g(x)
-        np.testing.assert_allclose(g @ k @ g.T, np.diag(p), atol=1e-12 * p.max())
+    g = plant.g(xd)
+    np.testing.assert_allclose(g @ k @ g.T, np.diag(p), atol=1e-12 * p.max())
 
 
-def test_omnidirectional_balanced_gain_takes_the_slower_position_metric():
+def test_omnidirectional_balanced_gain_with_equal_position_metrics_holds_at_every_heading():
+    """A metric equal on both position axes commutes with the rotation, so the constant K
+    gives it at every heading (the check the issue asks for); unequal axes are rotated."""
     robot = Omnidirectional()
-    k = robot.balanced_gain(np.array([2.0, 5.0, 0.1]))
-    g = robot.g(np.array([0.0, 0.0, 1.3]))
-    np.testing.assert_allclose(g @ k @ g.T, np.diag([2.0, 2.0, 0.1]), atol=1e-12)
+    k = robot.balanced_gain(np.array([2.0, 2.0, 0.1]), np.array([0.0, 0.0, 0.7]))
+    for th in (-2.0, 0.0, 0.7, 3.0):
+        g = robot.g(np.array([5.0, -1.0, th]))
+        np.testing.assert_allclose(g @ k @ g.T, np.diag([2.0, 2.0, 0.1]), atol=1e-12)
+    k2 = robot.balanced_gain(np.array([2.0, 5.0, 0.1]), np.array([0.0, 0.0, 0.7]))
+    g = robot.g(np.array([0.0, 0.0, 0.7 + 0.4]))
+    rot = np.array([[math.cos(0.4), -math.sin(0.4), 0], [math.sin(0.4), math.cos(0.4), 0], [0, 0, 1]])
+    np.testing.assert_allclose(g @ k2 @ g.T, rot @ np.diag([2.0, 5.0, 0.1]) @ rot.T, atol=1e-12)
 
 
 def test_a_plant_that_cannot_reach_every_state_has_no_balanced_gain():
     with pytest.raises(PlantError, match="does not reach all 2 states"):
-        LinearDrift(np.eye(2), np.array([[1.0], [1.0]])).balanced_gain(np.ones(2))
+        LinearDrift(np.eye(2), np.array([[1.0], [1.0]])).balanced_gain(np.ones(2), np.zeros(2))
 
 
 def test_balanced_gain_of_the_paper_headings_divides_by_the_degree_scale():
     """With the headings in degrees (gradient 180/pi), the heading metric is the positions'
-    over (180/pi)^2, so a radian of heading error costs what a metre of position does."""
+    over (180/pi)^2, so a radian of heading error costs what a metre of position does; each
+    position axis is scaled by its own gradient at the design state."""
     space = StateSpace.from_dims({"p": 2, "th": 1})
-    rho = SoftMin(parse("norm(p - [2, 3]) < 1 & abs(deg(th) - 45) < 5", space), 1.0)
+    rho = SoftMin(parse("norm(p - [3, 4]) < 1 & abs(deg(th) - 45) < 5", space), 1.0)
     robot = Omnidirectional()
-    k = balanced_gain(robot, rho, np.array([0.0, 0.0, 0.0]), 10.0)
-    g = robot.g(np.array([0.0, 0.0, 0.3]))
-    np.testing.assert_allclose(np.diag(g @ k @ g.T), [10.0, 10.0, 10.0 / (180 / math.pi) ** 2], rtol=0, atol=1e-13)
+    xd = np.array([0.0, 0.0, 0.0])
+    k = balanced_gain(robot, rho, xd, 10.0)
+    g = robot.g(xd)
+    np.testing.assert_allclose(np.diag(g @ k @ g.T), [10.0 / 0.6**2, 10.0 / 0.8**2, 10.0 / (180 / math.pi) ** 2],
+                               rtol=1e-12, atol=1e-13)  # atol: the heading entry is 1e4 times smaller than K
+
+
+def test_a_component_the_predicates_barely_see_gets_a_floored_metric():
+    space = StateSpace.from_dims({"p": 2})
+    rho = SoftMin(parse("norm(p - [3, 0]) < 1", space), 1.0)  # no gradient in p[1] at (0, 0)
+    k = balanced_gain(SingleIntegrator(2), rho, np.zeros(2), 2.0)
+    np.testing.assert_allclose(np.diag(k), [2.0, 2.0 / 0.1**2], rtol=1e-12)
 
 
 @pytest.mark.parametrize("value, m, needle", [
@@ -164,7 +176,7 @@ model = "omnidirectional"
 components = { p = 2, th = 1 }
 
 [task]
-formula = "F[0,10] (norm(p - [2, 3]) < 1 & abs(deg(th) - 45) < 5)"
+formula = "F[0,10] (norm(p - [3, 4]) < 1 & abs(deg(th) - 45) < 5)"
 
 [controller]
 gain = { balanced = 4.0 }
@@ -179,4 +191,5 @@ th = 0.0
     assert spec.controller.gain == Balanced(4.0)
     law = phase_law(assess(spec), 1, spec.x0)
     g = spec.plant.g(spec.x0)
-    np.testing.assert_allclose(np.diag(g @ law.gain @ g.T), [4.0, 4.0, 4.0 / (180 / math.pi) ** 2], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(np.diag(g @ law.gain @ g.T), [4.0 / 0.6**2, 4.0 / 0.8**2, 4.0 / (180 / math.pi) ** 2],
+                               rtol=1e-12, atol=1e-13)  # atol: the heading entry is 1e4 times smaller than K

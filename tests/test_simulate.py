@@ -6,7 +6,8 @@ from stlverify import SingleIntegrator, SoftMin, StateSpace, parse
 from stlverify.control import PhaseLaw
 from stlverify.funnel import Funnel, FunnelChoices, design
 from stlverify.noise import PiecewiseConstant
-from stlverify.simulate import Certified, Continuous, FixedThreshold, run_phase
+from stlverify.rules import Continuous, FixedThreshold, Threshold
+from stlverify.simulate import HoldEnd, run_phase
 
 
 def _line(gain=5.0):
@@ -25,7 +26,7 @@ def test_trigger_time_equals_the_analytic_crossing():
     u_hat = law.u(x0, t0)[0]
     assert abs(u_hat) > 1.0  # so the state event comes before the time event
     analytic = t0 + 0.05 / abs(u_hat)
-    assert first.cause == "state"
+    assert first.cause is HoldEnd.STATE
     assert abs(first.t1 - analytic) <= 1e-9
     assert abs(run.segments[1].x0[0] - x0[0] - np.sign(u_hat) * 0.05) <= 1e-12
 
@@ -38,7 +39,7 @@ def test_certified_hold_keeps_u_within_delta_u_and_the_funnel():
     law = PhaseLaw(rho, d.funnel, SingleIntegrator(2), 3.0, 0.0)
     noise = PiecewiseConstant.seeded(2, 0.05, hold=0.3, horizon=4.0, seed=1)
     for aniso in (False, True):
-        run = run_phase(law, x0, 0.0, 3.0, controller=Certified(aniso=aniso), delta_u=0.5, noise=noise)
+        run = run_phase(law, x0, 0.0, 3.0, controller=Threshold(aniso=aniso), delta_u=0.5, noise=noise)
         assert run.ok, run.message
         worst, margin = 0.0, np.inf
         for s in run.segments:
@@ -77,7 +78,7 @@ def test_a_run_that_leaves_the_funnel_is_reported_not_raised(controller):
     assert "rho rose at" in run.message and "while the edge rose at" in run.message
     # the exit is located by an event: the last state sits on the lower edge
     t_exit = run.segments[-1].t1
-    assert run.segments[-1].cause == "funnel"
+    assert run.segments[-1].cause is HoldEnd.FUNNEL
     assert law.xi(run.state(t_exit), t_exit) == pytest.approx(-1.0, abs=1e-9)
 
 
@@ -99,7 +100,7 @@ p = [0.0, 0.0]
 """
 
 
-@pytest.mark.parametrize("controller", [Continuous(), Certified(aniso=True)], ids=["continuous", "etc-aniso"])
+@pytest.mark.parametrize("controller", [Continuous(), Threshold(aniso=True)], ids=["continuous", "etc-aniso"])
 def test_hybrid_run_satisfies_a_two_phase_task(controller):
     from stlverify import assess, loads_spec, robustness
     from stlverify.semantics import Signal
@@ -118,7 +119,7 @@ def test_hybrid_run_satisfies_a_two_phase_task(controller):
 
 
 def test_sampled_rule_triggers_only_on_the_100_hz_grid_and_may_overshoot():
-    from stlverify.simulate import Sampled
+    from stlverify.rules import Sampled
 
     law, x0 = _line(gain=5.0)
     run = run_phase(law, x0, 1.0, 1.5, controller=Sampled(period=0.01), delta_u=1.0)
@@ -127,9 +128,9 @@ def test_sampled_rule_triggers_only_on_the_100_hz_grid_and_may_overshoot():
     assert np.allclose(np.round((t_i - 1.0) / 0.01), (t_i - 1.0) / 0.01, atol=1e-9)  # multiples of the period
     # a state trigger is seen only at a sample, after the state has left its region: the
     # exact rule (event location) triggers at the crossing itself, never later
-    over = [np.abs(s.state(s.t1) - s.x0).max() - s.delta_x.max() for s in run.segments if s.cause == "state"]
+    over = [np.abs(s.state(s.t1) - s.x0).max() - s.delta_x.max() for s in run.segments if s.cause is HoldEnd.STATE]
     assert over and min(over) > 0
-    exact = run_phase(law, x0, 1.0, 1.5, controller=Certified(), delta_u=1.0)
+    exact = run_phase(law, x0, 1.0, 1.5, controller=Threshold(), delta_u=1.0)
     assert exact.segments[0].t1 <= run.segments[0].t1
     assert np.abs(exact.segments[0].state(exact.segments[0].t1) - x0).max() <= exact.segments[0].delta_x.max() + 1e-12
 

@@ -31,7 +31,7 @@ def test_scenario_round_trips_through_json():
 
 @pytest.mark.parametrize("mutate, needle", [
     (lambda d: d.pop("spec_text"), "spec_text: expected the spec as TOML text"),
-    (lambda d: d.update(controller="bang-bang"), "controller: expected one of continuous, etc"),
+    (lambda d: d.update(controller="bang-bang"), "controller: expected one of continuous, direct, etc"),
     (lambda d: d.update(noise_values=[[0.1, 0.1]]), "noise_values: expected one list of numbers per noise time"),
     (lambda d: d.update(extra=1), "unknown key(s) extra"),
     (lambda d: d.update(threshold="big"), "threshold: expected a number or null"),

@@ -8,7 +8,8 @@ import pytest
 
 from stlverify import loads_spec
 from stlverify.cli import main
-from stlverify.simulate import Certified, Continuous, FixedThreshold, Sampled, simulate
+from stlverify.rules import Continuous, FixedThreshold, Sampled, Threshold
+from stlverify.simulate import simulate
 from stlverify.trace import summary
 
 from .specs import box
@@ -27,7 +28,7 @@ def box_spec():
     return loads_spec(BOX, source="box")
 
 
-@pytest.mark.parametrize("controller", [Certified(), Certified(aniso=True), Sampled()], ids=lambda c: c.name)
+@pytest.mark.parametrize("controller", [Threshold(), Threshold(aniso=True), Sampled()], ids=lambda c: c.name)
 def test_certified_runs_keep_the_guarantees_on_the_dense_grid(box_spec, controller):
     tr = simulate(box_spec, controller, dt=0.002)
     s = summary(tr, box_spec)
@@ -51,7 +52,7 @@ def test_continuous_run_has_no_deviation_and_no_triggers(box_spec):
 
 
 def test_grid_values_match_the_law(box_spec):
-    tr = simulate(box_spec, Certified(aniso=True), dt=0.01)
+    tr = simulate(box_spec, Threshold(aniso=True), dt=0.01)
     p = tr.phases[0]
     law_rho = np.array([min(x[0] - 1, x[1] - 1, 5 - x[0], 5 - x[1]) for x in p.x])
     assert np.all(p.rho <= law_rho + 1e-12)  # the soft-min is below the min
@@ -137,7 +138,7 @@ def test_paper_scenario_continuous(paper_spec):
 
 def test_paper_scenario_event_triggered_isotropic(paper_spec):
     """The paper's rule with certified delta_i over the whole 77.25 s (about a minute)."""
-    tr = simulate(paper_spec, Certified(), dt=0.01)
+    tr = simulate(paper_spec, Threshold(), dt=0.01)
     s = summary(tr, paper_spec)
     _paper_guarantees(s)
     assert s["max_deviation"] <= 50.0 and s["deviation_within_delta_u"]
@@ -166,6 +167,8 @@ def test_a_failed_solve_that_took_no_step_is_sampled_as_missing_not_a_crash():
 
     from scipy.integrate import solve_ivp
 
+    from stlverify.noise import ZeroNoise
+    from stlverify.simulate import _Ode
     from stlverify.trace import _sample_segment
 
     t1 = 8.0
@@ -173,5 +176,7 @@ def test_a_failed_solve_that_took_no_step_is_sampled_as_missing_not_a_crash():
         bad = solve_ivp(lambda t, y: -y, (float(np.nextafter(t1, 0.0)), t1), [1.0], method="LSODA", dense_output=True)
     assert bad.status < 0 and not bad.sol.interpolants
     good = solve_ivp(lambda t, y: -y, (7.0, float(np.nextafter(t1, 0.0))), [1.0], dense_output=True)
-    ts, xs = _sample_segment(SimpleNamespace(t0=7.0, t1=t1, x0=np.ones(1), sols=(good.sol, bad.sol)), 0.1)
+    traj = _Ode(lambda t, y: -y, ZeroNoise(1), 7.0, np.ones(1), t1, "LSODA", 1e-9, 1e-12)
+    traj.sols, traj.t_max = [good.sol, bad.sol], t1
+    ts, xs = _sample_segment(SimpleNamespace(t0=7.0, t1=t1, x0=np.ones(1), states=traj), 0.1)
     assert ts[-1] == t1 and np.isfinite(xs[:-1]).all() and np.isclose(xs[-2, 0], np.exp(-(ts[-2] - 7.0)), rtol=1e-2)

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-import stlverify.simulate as sim
+import stlverify.rules as sim
 from stlverify.scenario import Scenario
 from stlverify.verdicts import certificate, judge
 
