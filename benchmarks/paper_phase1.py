@@ -26,8 +26,10 @@ ROOT = Path(__file__).resolve().parents[1]
 def scenario():
     text = (ROOT / "examples" / "paper_three_robots.toml").read_text()
     text = re.sub(r"abs\(deg\((th\d)\) - 45\) < 5", r"deg(\1) - 45 < 5 & 45 - deg(\1) < 5", text)
-    assert "gain = 20000.0" in text, "the example's gain changed: re-pin it here"
-    text = text.replace("gain = 20000.0", "gain = 5000.0")
+    # the scalar gain 5000 and the auto funnels this benchmark was first measured with
+    text, n = re.subn(r"^gain = .*$", "gain = 5000.0", text, flags=re.M)
+    text, m = re.subn(r"^xi0 = [-0-9.]+", 'gamma0 = "auto"', text, flags=re.M)
+    assert (n, m) == (1, 2), "the example's gain or xi0 lines changed: re-pin them here"
     spec = loads_spec(text, source="paper phase 1, bands split")
     law = phase_law(assess(spec), 1, spec.x0)
     sol = solve_ivp(lambda t, x: spec.plant.g(x) @ law.u(x, t), (0.0, 40.0), spec.x0, method="LSODA",

@@ -97,9 +97,12 @@ def test_unit_gain_on_the_paper_plant_is_found_unsafe():
 
     from stlverify.check import spec_scenarios
 
+    import re
+
     text = (Path(__file__).resolve().parents[1] / "examples" / "paper_three_robots.toml").read_text()
-    assert "gain = 20000.0" in text
-    text = text.replace("gain = 20000.0", "gain = 1.0")
+    text, n = re.subn(r"^gain = .*$", "gain = 1.0", text, flags=re.M)
+    text, m = re.subn(r"^xi0 = [-0-9.]+", 'gamma0 = "auto"', text, flags=re.M)
+    assert (n, m) == (1, 2), "the example's gain or xi0 lines changed: re-pin them here"
     # no shrink phase: each example costs about a second (the 38 convex programs of the
     # assessment), and the first example Hypothesis draws is already the minimal one, the
     # example's own initial state (offsets all zero); the assertion below checks that

@@ -60,7 +60,8 @@ class CheckReport:
         return all(t.failures == 0 for t in self.tallies.values())
 
 
-def spec_scenarios(text: str, source: str, controller: str, threshold: float | None) -> st.SearchStrategy[Scenario]:
+def spec_scenarios(text: str, source: str, controller: str, threshold: float | None,
+                   period: float = 0.01) -> st.SearchStrategy[Scenario]:
     spec = load_spec_text(text, source)
     n = spec.space.dim
     x0 = spec.x0
@@ -80,7 +81,7 @@ def spec_scenarios(text: str, source: str, controller: str, threshold: float | N
             values = tuple(tuple(float(v) for v in np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=n, max_size=n))) * w)
                            for _ in times)
         return Scenario(text, controller, threshold, w, times, values, source=source,
-                        x0=tuple(float(v) for v in x0 + offs * spread))
+                        x0=tuple(float(v) for v in x0 + offs * spread), period=period)
 
     return draw_one()
 
@@ -97,7 +98,8 @@ def _phases(spec: Any) -> Any:
     return assess(spec).phases
 
 
-def run_check(path: str, *, controller: str | None = None, threshold: float | None = None, profile: str = "ci",
+def run_check(path: str, *, controller: str | None = None, threshold: float | None = None, period: float = 0.01,
+              profile: str = "ci",
               max_examples: int | None = None, properties: tuple[str, ...] | None = None,
               store: str | Path = "counterexamples",
               progress: Callable[[int, int, list[Verdict], float], None] | None = None) -> CheckReport:
@@ -109,7 +111,7 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
     ctl = controller or "etc"
     if ctl not in CONTROLLERS:
         raise StlVerifyError(f"--controller {ctl}: expected one of {', '.join(CONTROLLERS)}")
-    controller_named(ctl, threshold=threshold)  # a missing --threshold is bad input, before any run
+    controller_named(ctl, threshold=threshold, period=period)  # a missing --threshold is bad input, before any run
     if profile not in CHECK_EXAMPLES:
         raise StlVerifyError(f"--profile {profile}: expected one of {', '.join(CHECK_EXAMPLES)}")
     budget = CHECK_EXAMPLES[profile] if max_examples is None else int(max_examples)
@@ -128,7 +130,7 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
     class _Failed(AssertionError):
         pass
 
-    strategy = spec_scenarios(text, str(path), ctl, threshold)
+    strategy = spec_scenarios(text, str(path), ctl, threshold, period)
 
     @settings(max_examples=budget, derandomize=(profile == "ci"), deadline=None, database=None,
               suppress_health_check=[HealthCheck.too_slow],

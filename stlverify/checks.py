@@ -12,6 +12,7 @@ exact law; without that, differences of 1e-18 between near-equal values were rep
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,8 +21,9 @@ from numpy.typing import NDArray
 from ._mpeval import du_exact
 from .certify import Certificate
 from .control import PhaseLaw
+from .pathcert import PathCertificate
 
-__all__ = ["CertificateCheck", "check_certificate"]
+__all__ = ["CertificateCheck", "check_certificate", "PathCheck", "check_path_certificate"]
 
 Array = NDArray[np.float64]
 
@@ -138,3 +140,60 @@ def check_certificate(law: PhaseLaw, cert: Certificate, *, delta_u: float, pairs
     dev = float(devs.max())
     return CertificateCheck(int(ok.sum()), quotient, cert.lipschitz, excess, dev, delta_u, region.shape[0],
                             int(flagged.size))
+
+
+@dataclass(frozen=True, slots=True)
+class PathCheck:
+    """What sampling a first-order certificate found; ``holds`` is the verdict."""
+
+    points: int
+    max_excess: float  # max over points and inputs of |u_k(z) - u_hat_k| - bound_k(z) (<= 0 if sound)
+    max_deviation: float  # max ||u(z) - u_hat||_inf at the points where the bound is below delta_u
+    delta_u: float
+    exact_reevaluations: int = 0
+
+    @property
+    def holds(self) -> bool:
+        return self.max_excess <= 0.0 and self.max_deviation <= self.delta_u
+
+
+def check_path_certificate(law: PhaseLaw, cert: PathCertificate, *, points: int = 4000, seed: int = 0) -> PathCheck:
+    """Sample ``u`` in every piece's box: the claim ``|u_k(z) - u_hat_k| <= bound_k(z)`` must
+    hold at every point, and ``||u - u_hat||_inf <= delta_u`` wherever the rule would still
+    hold (the bound below ``delta_u``).
+
+    Half the points are uniform in the boxes; the other half lie on the segments from each
+    anchor to the box's corners (where the remainder term is largest relative to the
+    first-order one).  Differences are credited the float error of ``u`` and re-evaluated in
+    mpmath where they still exceed, as :func:`check_certificate` does.
+    """
+    rng = np.random.default_rng(seed)
+    per = max(8, points // len(cert.pieces))
+    zs, owner = [], []
+    for k, p in enumerate(cert.pieces):
+        u = p.lo + rng.random((per // 2, p.lo.size)) * (p.hi - p.lo)
+        corners = np.where(rng.random((per - per // 2, p.lo.size)) < 0.5, p.lo, p.hi)
+        seg = p.anchor + rng.random((corners.shape[0], 1)) * (corners - p.anchor)
+        zs.append(np.vstack([u, seg]))
+        owner.append(np.full(per, k))
+    z = np.vstack(zs)
+    ts = np.clip(z[:, -1], cert.t, cert.horizon)
+    z[:, -1] = ts
+    # each point is judged by the piece whose time span holds it (the claim is read by time)
+    bound = cert.bound(ts, z[:, :-1])
+    keep = np.all(np.isfinite(bound), axis=1)
+    z, bound = z[keep], bound[keep]
+    u = _u(law, z)
+    slack = _FLOAT_SLACK * (_u_scale(law, z) + _u_scale(law, np.append(cert.x, cert.t)[None, :])[0])
+    dev = np.maximum(np.abs(u - cert.u_hat) - slack, 0.0)
+    excess = dev - bound
+    flagged = np.flatnonzero(excess.max(axis=1) > 0)
+    z_i = np.append(cert.x, cert.t)
+    for i in flagged[np.argsort(-excess[flagged].max(axis=1))]:
+        dev[i] = du_exact(law, z[i], z_i)
+        excess[i] = dev[i] - bound[i]
+        if excess[i].max() > 0:
+            break  # a violation of the exact law settles the verdict
+    holding = bound.max(axis=1) <= cert.delta_u
+    return PathCheck(int(z.shape[0]), float(excess.max()) if excess.size else -math.inf,
+                     float(dev[holding].max()) if np.any(holding) else 0.0, cert.delta_u, int(flagged.size))

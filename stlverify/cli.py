@@ -170,6 +170,9 @@ def _atomic_write(path: str, text: str) -> None:
         raise
 
 
+CERT_RULES = ("etc", "etc-aniso", "etc-linear", "etc-path")
+
+
 def _cmd_certify(args: argparse.Namespace) -> int:
     from .certify import certify
 
@@ -183,7 +186,10 @@ def _cmd_certify(args: argparse.Namespace) -> int:
     phase, law, design_state = _law_for(spec, a, args.phase, t, state)
     if args.splits < 0 or args.splits > 64:
         raise StlVerifyError(f"--splits {args.splits}: expected 0 to 64 bisections")
-    cert = certify(law, state, t, delta_u=spec.controller.delta_u, aniso=args.aniso,
+    rule = "etc-aniso" if args.aniso else args.rule
+    if rule in ("etc-linear", "etc-path"):
+        return _certify_first_order(args, spec, a, rule, phase, law, state, t, design_state)
+    cert = certify(law, state, t, delta_u=spec.controller.delta_u, aniso=rule == "etc-aniso",
                    noise_bound=spec.noise.bound, spec_sha256=spec.digest, phase=phase, design_state=design_state,
                    splits=args.splits, tangent=args.tangent)
     if args.out:
@@ -214,6 +220,38 @@ def _cmd_certify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _certify_first_order(args: argparse.Namespace, spec: Any, a: Assessment, rule: str, phase: int, law: Any,
+                         state: np.ndarray, t: float, design_state: np.ndarray) -> int:
+    from .pathcert import certify_path
+
+    end = a.phases[phase - 1].end
+    cert = certify_path(law, state, t, delta_u=spec.controller.delta_u, t_end=end, noise_bound=spec.noise.bound,
+                        max_pieces=1 if rule == "etc-linear" else 64, spec_sha256=spec.digest, phase=phase,
+                        design_state=design_state)
+    if args.out:
+        try:
+            _atomic_write(args.out, cert.dumps())
+        except OSError as e:
+            raise StlVerifyError(f"--out {args.out}: cannot write the certificate ({e})") from None
+    summary = {"rule": rule, "pieces": len(cert.pieces), "horizon": cert.horizon, "tau": cert.tau,
+               "expected_end": cert.expected_end, "seconds": cert.seconds, "phase": phase, "t": t,
+               "method": cert.method, "certificate": args.out}
+    if args.json:
+        print(json.dumps(_jsonable(summary), indent=2))
+    else:
+        print(f"phase {phase} at t = {t:g}: {cert.method} certificate ({rule})")
+        print(f"  pieces   {len(cert.pieces)} along the predicted motion, covering [{t:g}, {cert.horizon:.6g}] s")
+        print(f"  claim    |u_k - u_hat_k| <= |d + J (z - a)|_k + (W |z - a|)_k in each piece's box; the rule fires "
+              f"at delta_u = {spec.controller.delta_u:g}")
+        if math.isfinite(cert.expected_end):
+            print(f"  expected to fire at t = {cert.expected_end:.6g} on the motion predicted without noise")
+        print(f"  tau      {cert.tau:.6g}   (no trigger before t + tau)")
+        print(f"  time     {cert.seconds * 1e3:.2f} ms")
+        if args.out:
+            print(f"  written  {args.out}")
+    return 0
+
+
 def _cmd_verify(args: argparse.Namespace) -> int:
     from .certify import CertificationError, parse_certificate, verify
     from .control import phase_law
@@ -226,15 +264,21 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         raise StlVerifyError(f"{args.cert}: no such file") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise StlVerifyError(f"{args.cert}: not a readable JSON certificate ({e})") from None
+    from .pathcert import RULE, parse_path_certificate, verify_path
+
+    first_order = isinstance(data, dict) and data.get("rule") == RULE and data.get("kind") == "stlverify-certificate"
     try:
-        cert = parse_certificate(data, spec.space.dim)
+        cert = (parse_path_certificate(data, spec.space.dim, spec.plant.m) if first_order
+                else parse_certificate(data, spec.space.dim))
     except CertificationError as e:
         raise StlVerifyError(f"{args.cert}: {e}") from None
     a = assess(spec)
-    if not 1 <= cert["phase"] <= len(a.phases):
-        raise StlVerifyError(f"{args.cert}: phase {cert['phase']} does not exist in {spec.source}")
-    law = phase_law(a, cert["phase"], cert["design_state"])
-    verdict = verify(cert, law, delta_u=spec.controller.delta_u, spec_sha256=spec.digest)
+    phase = cert.phase if first_order else cert["phase"]
+    if not 1 <= phase <= len(a.phases):
+        raise StlVerifyError(f"{args.cert}: phase {phase} does not exist in {spec.source}")
+    law = phase_law(a, phase, cert.design_state if first_order else cert["design_state"])
+    check = verify_path if first_order else verify
+    verdict = check(cert, law, delta_u=spec.controller.delta_u, spec_sha256=spec.digest)
     if args.json:
         print(json.dumps({"holds": verdict.holds, "reasons": list(verdict.reasons)}))
     elif verdict.holds:
@@ -303,7 +347,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from .trace import summary
 
     spec = load_spec(args.spec)
-    controller = controller_named(args.controller, threshold=args.threshold)
+    controller = controller_named(args.controller, threshold=args.threshold, period=_period(args.period))
     if not (math.isfinite(args.dt) and args.dt > 0):
         raise StlVerifyError(f"--dt {args.dt}: expected a grid step > 0 in seconds")
     a = assess(spec)
@@ -329,6 +373,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.json:
         print(f"  json       {args.json}")
     return 0 if s["ok"] and s["satisfied"] else 1
+
+
+def _period(value: float) -> float:
+    if not (math.isfinite(value) and value > 0):
+        raise StlVerifyError(f"--period {value}: expected a check period > 0 in seconds (0.01 is the paper's 100 Hz)")
+    return float(value)
 
 
 def _render_case(case: Any) -> list[str]:
@@ -400,7 +450,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
         print(f"\r  example {k:>3}/{budget}  {marks}  ({elapsed:.1f} s)", end=end, file=sys.stderr, flush=True)
 
     props = tuple(args.property) if args.property else None
-    report = run_check(args.spec, controller=args.controller, threshold=args.threshold, profile=args.profile,
+    report = run_check(args.spec, controller=args.controller, threshold=args.threshold, period=_period(args.period),
+                       profile=args.profile,
                        max_examples=args.max_examples, properties=props, store=args.store,
                        progress=None if args.quiet else progress)
     if live:
@@ -435,7 +486,10 @@ def build_parser() -> argparse.ArgumentParser:
     cp_.add_argument("--state", help="comma-separated state (default: the spec's initial state)")
     cp_.add_argument("--time", type=float, default=0.0, help="absolute time t_i (default 0)")
     cp_.add_argument("--phase", type=int, help="phase number (default: the phase running at --time)")
-    cp_.add_argument("--aniso", action="store_true", help="one threshold per state component (beyond the paper)")
+    cp_.add_argument("--rule", default="etc", choices=CERT_RULES,
+                     help="etc: the paper's threshold (default); etc-aniso: one per component; etc-linear: the "
+                          "first-order bound on one box; etc-path: first-order pieces along the predicted motion")
+    cp_.add_argument("--aniso", action="store_true", help="the same as --rule etc-aniso")
     cp_.add_argument("--splits", type=int, default=0,
                      help="bisections of the box per bound (tighter L_z, slower; default 0)")
     cp_.add_argument("--tangent", action="store_true",
@@ -453,10 +507,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     sm = sub.add_parser("simulate", help="run the closed loop and judge it (exit 0: completed and theta satisfied)")
     sm.add_argument("spec", help="spec file (TOML)")
-    sm.add_argument("--controller", default="etc", choices=CONTROLLERS,
-                    help="continuous law, certified trigger (etc: the paper's single threshold; etc-aniso: per "
-                         "component), a fixed uncertified threshold, or the paper's 100 Hz check (default etc)")
+    sm.add_argument("--controller", default="etc", choices=CONTROLLERS, metavar="RULE",
+                    help=f"the trigger rule, one of {', '.join(CONTROLLERS)} (default etc, the paper's certified "
+                         "threshold; see README, 'Trigger rules')")
     sm.add_argument("--threshold", type=float, help="the threshold of --controller fixed")
+    sm.add_argument("--period", type=float, default=0.01,
+                    help="check period of the *-periodic rules and of sampled, in seconds (default 0.01: 100 Hz)")
     sm.add_argument("--dt", type=float, default=0.005, help="step of the dense grid the trace is judged on (s)")
     sm.add_argument("--plot", metavar="DIR", help="write trajectories, funnels, inputs and inter-event PNGs here")
     sm.add_argument("--json", metavar="OUT", help="write the summary as JSON here")
@@ -472,8 +528,11 @@ def build_parser() -> argparse.ArgumentParser:
     ip.set_defaults(run=_cmd_inspect)
     ck = sub.add_parser("check", help="the property suite of a spec: exit 0 all hold, 1 one failed (its case is stored)")
     ck.add_argument("spec", help="spec file (TOML)")
-    ck.add_argument("--controller", default="etc", choices=CONTROLLERS, help="default etc, the certified rule")
+    ck.add_argument("--controller", default="etc", choices=CONTROLLERS, metavar="RULE",
+                    help=f"the trigger rule, one of {', '.join(CONTROLLERS)} (default etc)")
     ck.add_argument("--threshold", type=float, help="the threshold of --controller fixed")
+    ck.add_argument("--period", type=float, default=0.01,
+                    help="check period of the *-periodic rules and of sampled, in seconds (default 0.01: 100 Hz)")
     ck.add_argument("--profile", default="ci", choices=("ci", "dev", "thorough"),
                     help="ci: derandomized, 10 examples; dev: 25; thorough: 500")
     ck.add_argument("--max-examples", type=int, help="examples to run (overrides the profile's)")

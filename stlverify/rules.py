@@ -311,7 +311,20 @@ class Periodic(TriggerRule):
                            f"at t = {t:.6g}: the {self.inner.name} certificate cannot promise a hold of one check "
                            f"period ({self.period:g} s; its Zeno bound is {got.tau:.3g} s), so checking it only at "
                            "samples would not be sound")
-        return _with_period(got, self.period, look_ahead=True)
+        return dataclasses.replace(got, period=self.period, look_ahead=True, tau=self._zeno(got.tau))
+
+    def _zeno(self, tau: float | None) -> float:
+        """The periodic variant's Zeno bound: ``p max(1, ceil(tau / p) - 1)``.
+
+        The hold lasts at least one period (checked above).  From the sample ``t_k`` the
+        look-ahead over ``p`` sees a subset of what the certificate's own look-ahead from
+        ``(t_i, x_i)`` over ``(k + 1) p`` sees (the state at ``t_k`` is one point of the set
+        reached in ``k p``, and every bound is monotone in the set), so it cannot fail
+        while ``(k + 1) p <= tau``: the first sample it can fail at is ``ceil(tau / p) - 1``.
+        """
+        p = self.period
+        k = 1 if tau is None else max(1, math.ceil(tau / p) - 1)
+        return math.nextafter(k * p, 0.0)
 
 
 @dataclass(frozen=True, slots=True)

@@ -94,6 +94,7 @@ class Scenario:
     source: str = "scenario"
     x0: tuple[float, ...] | None = None  # replaces the spec's initial state if given
     meta: dict[str, Any] = field(default_factory=dict, compare=False)
+    period: float = 0.01  # check period of the periodic rules and of sampled
 
     # -- building -----------------------------------------------------------------------
     def spec(self) -> Spec:
@@ -129,7 +130,7 @@ class Scenario:
         from .simulate import controller_named, simulate
 
         spec = self.spec()
-        controller = controller_named(self.controller, threshold=self.threshold)
+        controller = controller_named(self.controller, threshold=self.threshold, period=self.period)
         return spec, simulate(spec, controller, dt=dt, noise=self.noise(spec.space.dim), max_triggers=max_triggers)
 
     # -- size, for reports on shrinking --------------------------------------------------
@@ -148,6 +149,8 @@ class Scenario:
                "noise_values": [list(v) for v in self.noise_values], "source": self.source}
         if self.x0 is not None:  # absent otherwise, so the content hashes of older cases stay
             out["x0"] = list(self.x0)
+        if self.period != 0.01:  # likewise
+            out["period"] = self.period
         return out
 
     @classmethod
@@ -156,7 +159,8 @@ class Scenario:
 
         if not isinstance(data, dict):
             raise ScenarioError(f"{where}: expected an object, got {type(data).__name__}")
-        known = {"spec_text", "controller", "threshold", "noise_bound", "noise_times", "noise_values", "source", "x0"}
+        known = {"spec_text", "controller", "threshold", "noise_bound", "noise_times", "noise_values", "source", "x0",
+                 "period"}
         extra = sorted(set(data) - known)
         if extra:
             raise ScenarioError(f"{where}: unknown key(s) {', '.join(extra)}")
@@ -184,9 +188,12 @@ class Scenario:
         if x0 is not None and not (isinstance(x0, list) and all(isinstance(c, (int, float)) and not isinstance(c, bool)
                                                                  for c in x0)):
             raise ScenarioError(f"{where}.x0: expected a list of numbers or null")
+        period = data.get("period", 0.01)
+        if isinstance(period, bool) or not isinstance(period, (int, float)) or not (math.isfinite(period) and period > 0):
+            raise ScenarioError(f"{where}.period: expected a check period > 0 in seconds, got {period!r}")
         return cls(text, ctl, None if thr is None else float(thr), float(bound), tuple(float(t) for t in times),
                    tuple(tuple(float(c) for c in v) for v in values), str(src),
-                   None if x0 is None else tuple(float(c) for c in x0))
+                   None if x0 is None else tuple(float(c) for c in x0), period=float(period))
 
     def dumps(self) -> str:
         return json.dumps(self.to_json(), indent=2, sort_keys=True)

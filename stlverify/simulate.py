@@ -459,29 +459,31 @@ def _locate_at_samples(law: PhaseLaw, hold: Hold, traj: _Trajectory, t_end: floa
         samples = hold.t0 + ks * period
         last = bool(samples[-1] >= stop)
         samples = np.append(samples[samples < stop], stop) if last else samples
-        fine = np.unique(np.concatenate([np.linspace(a, b, 5) for a, b in zip(np.append(hold.t0 + k * period,
-                                                                                       samples[:-1]), samples)]))
+        starts = np.append(hold.t0 + k * period, samples[:-1])
+        fine = np.unique((starts[:, None] + (samples - starts)[:, None] * np.linspace(0.0, 1.0, 5)[None, :]).ravel())
         xf = traj(fine)
         te = _first_root(lambda s, y: _funnel_margin(law, s, y), traj, fine, xf)
         if traj.failed is not None and traj.t_max < fine[-1]:
             return traj.t_max, HoldEnd.FAILURE
         xs = traj(samples)
-        for t, x in zip(samples, xs):
-            if te is not None and te <= t:
-                return te, HoldEnd.FUNNEL
-            if t >= t_end:
-                return t_end, HoldEnd.END
-            if hold.look_ahead:
-                nxt = min(t + period, t_end)
-                if nxt > hold.horizon or not cond.safe(np.array([t]), x[None, :], nxt - t)[0]:
-                    return float(t), HoldEnd.STATE
-            else:
-                if cond.margin(np.array([t]), x[None, :])[0] < 0:
-                    return float(t), HoldEnd.STATE
-                if hold.delta_t is not None and t - hold.t0 > hold.delta_t:
-                    return float(t), HoldEnd.TIME
+        inner = samples < t_end
+        if hold.look_ahead:
+            nxt = np.minimum(samples + period, t_end)
+            fire = inner & ((nxt > hold.horizon) | ~cond.safe(samples, xs, nxt - samples))
+            cause = np.full(samples.size, HoldEnd.STATE)
+        else:
+            late = (samples - hold.t0 > hold.delta_t) if hold.delta_t is not None else np.zeros(samples.size, bool)
+            crossed = cond.margin(samples, xs) < 0
+            fire = inner & (crossed | late)
+            cause = np.where(crossed, HoldEnd.STATE, HoldEnd.TIME)
+        ends = [(float(t_end), HoldEnd.END)] if not np.all(inner) else []
+        if np.any(fire):
+            k_fire = int(np.argmax(fire))
+            ends.append((float(samples[k_fire]), cause[k_fire]))
         if te is not None:
-            return te, HoldEnd.FUNNEL
+            ends.append((te, HoldEnd.FUNNEL))
+        if ends:
+            return min(ends, key=lambda e: e[0])
         k += _CHUNK
 
 

@@ -14,6 +14,8 @@ from stlverify.control import PhaseLaw
 from stlverify.funnel import Funnel
 from stlverify.strategies import law_cases
 
+from .specs import paper
+
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "examples" / "paper_three_robots.toml"
 
@@ -171,9 +173,7 @@ def test_verify_cert_rejects_a_certificate_for_another_spec(tmp_path, capsys):
     out = tmp_path / "c.json"
     assert main(["certify", str(PAPER), "--aniso", "--out", str(out)]) == 0
     other = tmp_path / "other.toml"
-    text = PAPER.read_text()
-    assert "gain = 20000.0" in text  # the edit below must change the spec
-    other.write_text(text.replace("gain = 20000.0", "gain = 20001.0"))
+    other.write_text(paper(gain="{ balanced = 10.5 }"))
     capsys.readouterr()
     assert main(["verify-cert", str(out), "--spec", str(other)]) == 1
     assert "another spec" in capsys.readouterr().out

@@ -8,11 +8,12 @@ import pytest
 
 from stlverify import loads_spec
 from stlverify.cli import main
-from stlverify.rules import Continuous, FixedThreshold, Sampled, Threshold
+from stlverify.rules import Continuous, FirstOrder, FixedThreshold, Sampled, Threshold
 from stlverify.simulate import simulate
 from stlverify.trace import summary
+from stlverify.verdicts import judge
 
-from .specs import box
+from .specs import box, paper
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "examples" / "paper_three_robots.toml"
@@ -104,7 +105,7 @@ def test_simulate_cli_bad_options_exit_2(tmp_path, capsys, argv, needle):
 
 def test_unit_gain_on_the_paper_plant_fails_and_says_where_and_why(capsys):
     """The paper's law as printed (gain 1): the robots cannot follow the funnel."""
-    spec = loads_spec(PAPER.read_text().replace("gain = 20000.0", "gain = 1.0"), source="unit gain")
+    spec = loads_spec(paper(gain="1.0", auto_funnels=True), source="unit gain")
     tr = simulate(spec, Continuous())
     s = summary(tr, spec)
     assert not tr.ok and not s["satisfied"]
@@ -133,17 +134,19 @@ def _paper_guarantees(s):
 def test_paper_scenario_continuous(paper_spec):
     s = summary(simulate(paper_spec, Continuous(), dt=0.01), paper_spec)
     _paper_guarantees(s)
-    assert s["robustness"]["smooth"] == pytest.approx(1.162, abs=2e-3)
+    assert s["robustness"]["smooth"] == pytest.approx(1.1747, abs=2e-3)  # the balanced K (1.162 at k = 20000)
 
 
-def test_paper_scenario_event_triggered_isotropic(paper_spec):
-    """The paper's rule with certified delta_i over the whole 77.25 s (about a minute)."""
-    tr = simulate(paper_spec, Threshold(), dt=0.01)
+def test_paper_scenario_first_order_rule_sends_fewer_updates_than_100hz(paper_spec):
+    """The example's best certified rule over the whole 77.25 s: every guarantee on the dense
+    grid, and at most the paper's 185 updates (README, "Event-triggering on the paper's task")."""
+    tr = simulate(paper_spec, FirstOrder(), dt=0.01)
     s = summary(tr, paper_spec)
     _paper_guarantees(s)
     assert s["max_deviation"] <= 50.0 and s["deviation_within_delta_u"]
     assert all(p["inter_event_at_least_tau"] for p in s["phases"])
-    assert 20_000 < s["triggers"] < 30_000  # 25,265 measured; the README says why not 185
+    assert s["triggers"] <= 185
+    assert all(v.holds for v in judge(tr, paper_spec)), [v.message for v in judge(tr, paper_spec) if not v.holds]
 
 
 @pytest.mark.parametrize("controller", ["continuous", "etc"])

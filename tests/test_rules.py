@@ -1,0 +1,238 @@
+"""The trigger rules: the ideal rule, the first-order certificates, the periodic variants,
+the certified location of a hold's end, and the first-order certificate's recheck."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from stlverify import SingleIntegrator, SoftMin, StateSpace, loads_spec, parse
+from stlverify.certify import CertificationError, RefusalReason
+from stlverify.checks import check_path_certificate
+from stlverify.cli import main
+from stlverify.control import PhaseLaw
+from stlverify.funnel import FunnelChoices, design
+from stlverify.noise import PiecewiseConstant
+from stlverify.pathcert import certify_path, parse_path_certificate, verify_path
+from stlverify.rules import Direct, FirstOrder, Periodic, Refused, Threshold, controller_named
+from stlverify.simulate import HoldEnd, RunStatus, run_phase, simulate
+from stlverify.strategies import law_cases
+from stlverify.trace import summary
+from stlverify.verdicts import judge
+
+from .specs import box
+
+K_FULL = np.array([[3.0, 1.2], [1.2, 2.0]])
+
+
+def _plane_law(gain=K_FULL):
+    sp = StateSpace.from_dims({"p": 2})
+    rho = SoftMin(parse("norm(p - [1, 2])^2 < 4 & p[0] - 0.5 >= 0", sp), 2.0)
+    x0 = np.array([-1.0, -0.5])
+    d = design("F", 0.0, 4.0, start=0.0, rho0=float(rho.value(x0)), rho_opt=0.95, choices=FunnelChoices(xi0=-0.7))
+    return PhaseLaw(rho, d.funnel, SingleIntegrator(2), gain, 0.0), x0
+
+
+def test_the_direct_rule_ends_each_hold_where_the_deviation_meets_delta_u():
+    law, x0 = _plane_law()
+    run = run_phase(law, x0, 0.0, 3.0, controller=Direct(), delta_u=0.5)
+    assert run.status is RunStatus.COMPLETED and len(run.segments) > 3
+    for seg in run.segments[:-1]:
+        ts = np.linspace(seg.t0, seg.t1, 200)
+        dev = np.abs(law.u_many(seg.states(ts), ts) - seg.u_hat).max(axis=1)
+        assert dev.max() <= 0.5  # never passed ...
+        assert dev[-1] == pytest.approx(0.5, rel=1e-9)  # ... only met, at the hold's end
+        assert seg.cause is HoldEnd.STATE
+
+
+@pytest.mark.parametrize("rule", [FirstOrder(pieces=1), FirstOrder()], ids=["etc-linear", "etc-path"])
+def test_first_order_holds_keep_their_claim_and_end_where_the_bound_meets_delta_u(rule):
+    law, x0 = _plane_law()
+    noise = PiecewiseConstant.seeded(2, 0.05, hold=0.3, horizon=4.0, seed=2)
+    run = run_phase(law, x0, 0.0, 3.0, controller=rule, delta_u=0.5, noise=noise)
+    assert run.status is RunStatus.COMPLETED, run.message
+    for seg in run.segments:
+        ts = np.linspace(seg.t0, seg.t1, 300)
+        xs = seg.states(ts)
+        dev = np.abs(law.u_many(xs, ts) - seg.u_hat)
+        bound = seg.claim.bound(ts, xs)
+        assert np.all(np.isfinite(bound))  # the state stayed in its pieces' boxes
+        assert np.all(dev <= bound + 1e-12)  # the claim holds along the run
+        assert bound.max() <= 0.5  # so the deviation stays within delta_u
+        assert seg.t1 - seg.t0 >= seg.tau * (1 - 1e-8)  # the Zeno bound
+        if seg.cause is HoldEnd.STATE:  # the rule met its threshold, or the state met a box face
+            margin = seg.certificate.margin(np.array([seg.t1]), seg.state(seg.t1)[None, :])[0]
+            assert margin <= 1e-6 * 0.5
+
+
+def test_the_first_order_rule_sees_the_sign_of_the_change():
+    """Along the predicted motion the first-order term nearly cancels: the path certificate
+    holds several times longer than the paper's norm bound allows on the same state."""
+    law, x0 = _plane_law()
+    t = 0.2
+    x = run_phase(law, x0, 0.0, t, controller=Direct(), delta_u=0.5).state(t)
+    path = certify_path(law, x, t, delta_u=0.5, t_end=3.0)
+    from stlverify.certify import certify
+
+    assert path.expected_end - t > 3.0 * certify(law, x, t, delta_u=0.5).tau
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=law_cases(max_dim=2), pieces=st.sampled_from([1, 8]))
+def test_first_order_certificates_are_sound_where_sampled(case, pieces):
+    try:
+        cert = certify_path(case.law, case.x, case.t, delta_u=case.delta_u, t_end=case.t + 2.0,
+                            noise_bound=case.noise_bound, max_pieces=pieces)
+    except CertificationError as e:
+        assert e.reason in (RefusalReason.NO_BOX, RefusalReason.NOT_FINITE)
+        return
+    r = check_path_certificate(case.law, cert, points=1500)
+    assert r.holds, r
+    assert cert.tau > 0
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=law_cases(max_dim=2), data=st.data())
+def test_the_look_ahead_is_sound_for_any_motion_within_the_velocity_enclosures(case, data):
+    """Where ``safe(t, x, h)`` says the rule cannot fire within ``h``, no straight motion
+    with a velocity inside the enclosures makes it fire: the margin stays positive."""
+    try:
+        cert = certify_path(case.law, case.x, case.t, delta_u=case.delta_u, t_end=case.t + 2.0,
+                            noise_bound=case.noise_bound)
+    except CertificationError:
+        return
+    span = cert.horizon - cert.t
+    s = data.draw(st.floats(0.0, 0.9)) * span
+    h = data.draw(st.floats(1e-6, 1.0)) * (span - s)
+    t = cert.t + s
+    k = cert._piece_of(np.array([t]))[0]
+    p = cert.pieces[k]
+    x = p.lo[:-1] + np.array(data.draw(st.lists(st.floats(0, 1), min_size=case.x.size, max_size=case.x.size))) \
+        * (p.hi[:-1] - p.lo[:-1])
+    if not cert.safe(np.array([t]), x[None, :], h)[0]:
+        return
+    vlo, vhi = cert._stack["vlo"].min(axis=0), cert._stack["vhi"].max(axis=0)
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**16)))
+    for _ in range(20):
+        v = vlo + rng.random(x.size) * (vhi - vlo)
+        ts = t + np.linspace(0.0, h, 50)
+        xs = x + (ts - t)[:, None] * v
+        assert np.all(cert.margin(ts, xs) > -1e-12 * case.delta_u)
+
+
+def test_a_first_order_certificate_round_trips_and_verifies(tmp_path):
+    law, x0 = _plane_law()
+    cert = certify_path(law, x0, 0.0, delta_u=0.5, t_end=3.0, noise_bound=0.05, spec_sha256="abc")
+    again = parse_path_certificate(json.loads(cert.dumps()), 2, 2)
+    assert again.to_json() == cert.to_json()
+    assert verify_path(again, law, delta_u=0.5, spec_sha256="abc").holds
+
+
+def _edited(cert, **changes):
+    return dataclasses.replace(cert, **changes)
+
+
+def _piece_edit(cert, k, **changes):
+    pieces = list(cert.pieces)
+    pieces[k] = dataclasses.replace(pieces[k], **changes)
+    return dataclasses.replace(cert, pieces=tuple(pieces))
+
+
+@pytest.mark.parametrize("edit, needle", [
+    (lambda c: _piece_edit(c, 0, rem=c.pieces[0].rem * 0.25), "pieces[0].remainder"),
+    (lambda c: _piece_edit(c, 1, d_hi=c.pieces[1].d_lo + 0.25 * (c.pieces[1].d_hi - c.pieces[1].d_lo)), "pieces[1].d"),
+    (lambda c: _piece_edit(c, 0, vel_hi=c.pieces[0].vel_lo), "pieces[0].velocity"),
+    (lambda c: _piece_edit(c, 1, anchor=c.pieces[1].hi + 1.0), "pieces[1]: the anchor"),
+    (lambda c: _edited(c, tau=c.tau * 2.0), "claimed tau"),
+    (lambda c: _edited(c, gain=c.gain * 2.0), "the gain K"),
+    (lambda c: _edited(c, delta_u=1.0), "delta_u"),
+    (lambda c: _edited(c, u_hat=c.u_hat + 1.0), "u_hat"),
+    (lambda c: _piece_edit(c, 1, s0=c.pieces[1].s0 + 1e-3), "pieces[1].t"),
+])
+def test_verify_rejects_a_first_order_certificate_whose_claim_was_made_stronger(edit, needle):
+    law, x0 = _plane_law()
+    cert = certify_path(law, x0, 0.0, delta_u=0.5, t_end=3.0, spec_sha256="abc")
+    assert len(cert.pieces) >= 2
+    got = verify_path(edit(cert), law, delta_u=0.5, spec_sha256="abc")
+    assert not got.holds and any(needle in r for r in got.reasons), got.reasons
+
+
+def test_a_periodic_rule_triggers_only_at_its_samples_and_keeps_the_claim_between_them():
+    law, x0 = _plane_law(gain=0.3)  # holds of tenths of a second, so 100 Hz can check them
+    run = run_phase(law, x0, 0.0, 3.0, controller=Periodic(FirstOrder(), 0.01), delta_u=0.5)
+    assert run.status is RunStatus.COMPLETED, run.message
+    t_i = run.triggers
+    assert np.allclose(np.round(t_i / 0.01), t_i / 0.01, atol=1e-9)
+    for seg in run.segments:
+        ts = np.linspace(seg.t0, seg.t1, 200)
+        xs = seg.states(ts)
+        assert np.all(np.abs(law.u_many(xs, ts) - seg.u_hat) <= seg.claim.bound(ts, xs) + 1e-12)
+        assert seg.t1 - seg.t0 >= min(seg.tau, 3.0 - seg.t0) - 1e-9  # its Zeno bound: whole periods
+    # the sound check triggers earlier than the continuously watched rule, never later
+    exact = run_phase(law, x0, 0.0, 3.0, controller=FirstOrder(), delta_u=0.5)
+    assert run.segments[0].t1 <= exact.segments[0].t1
+
+
+def test_a_periodic_rule_refuses_a_hold_shorter_than_its_period():
+    law, x0 = _plane_law(gain=200.0)  # fast: certified holds of milliseconds
+    got = Periodic(Threshold(), 0.5).hold(law, x0, 0.0, 3.0, delta_u=0.05, noise_bound=0.0, previous=None)
+    assert isinstance(got, Refused) and got.reason is RefusalReason.PERIOD_TOO_LONG
+    run = run_phase(law, x0, 0.0, 3.0, controller=Periodic(Threshold(), 0.5), delta_u=0.05)
+    assert run.status is RunStatus.REFUSED and "cannot promise a hold of one check period" in run.message
+
+
+def test_closed_form_and_numerical_holds_give_the_same_run(monkeypatch):
+    """The closed-form flow is what every held input uses on these plants; the numerical
+    path (solve_ivp, for plants or noise without one) must agree with it."""
+    law, x0 = _plane_law()
+    noise = PiecewiseConstant.seeded(2, 0.05, hold=0.3, horizon=4.0, seed=2)
+    closed = run_phase(law, x0, 0.0, 2.0, controller=FirstOrder(), delta_u=0.5, noise=noise)
+    monkeypatch.setattr(SingleIntegrator, "held_flow", lambda self, *a: None)
+    numeric = run_phase(law, x0, 0.0, 2.0, controller=FirstOrder(), delta_u=0.5, noise=noise, rtol=1e-11, atol=1e-13)
+    assert numeric.triggers.size == closed.triggers.size
+    np.testing.assert_allclose(numeric.triggers, closed.triggers, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["direct", "etc-linear", "etc-path", "etc-periodic", "etc-path-periodic"])
+def test_every_rule_keeps_the_guarantees_on_the_box_task(name):
+    spec = loads_spec(box(10.0), source="box")
+    tr = simulate(spec, controller_named(name), dt=0.002)
+    s = summary(tr, spec)
+    assert tr.ok and s["satisfied"], tr.message
+    assert all(v.holds for v in judge(tr, spec)), [v.message for v in judge(tr, spec) if not v.holds]
+
+
+def test_unknown_controller_and_bad_period_exit_2_with_the_valid_names(tmp_path, capsys):
+    spec = tmp_path / "box.toml"
+    spec.write_text(box(10.0))
+    with pytest.raises(SystemExit) as e:
+        main(["simulate", str(spec), "--controller", "bang-bang"])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert "invalid choice: 'bang-bang'" in err and "etc-path-periodic" in err and "Traceback" not in err
+    assert main(["simulate", str(spec), "--controller", "etc-periodic", "--period", "0"]) == 2
+    assert "--period 0.0: expected a check period > 0 in seconds" in capsys.readouterr().err
+    assert main(["check", str(spec), "--controller", "etc-periodic", "--period", "-1"]) == 2
+    assert "--period -1.0: expected a check period > 0" in capsys.readouterr().err
+
+
+def test_certify_and_verify_cert_of_a_first_order_certificate(tmp_path, capsys):
+    spec = tmp_path / "box.toml"
+    spec.write_text(box(10.0))
+    out = tmp_path / "cert.json"
+    assert main(["certify", str(spec), "--rule", "etc-path", "--time", "0.5", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "first-order-path certificate (etc-path)" in text and "pieces" in text
+    assert main(["verify-cert", str(out), "--spec", str(spec)]) == 0
+    assert "the certificate holds" in capsys.readouterr().out
+    data = json.loads(out.read_text())
+    data["pieces"][0]["remainder"][0][0] /= 4.0
+    out.write_text(json.dumps(data))
+    assert main(["verify-cert", str(out), "--spec", str(spec)]) == 1
+    assert "pieces[0].remainder[0][0]" in capsys.readouterr().out
+    del data["pieces"][0]["box"]
+    out.write_text(json.dumps(data))
+    assert main(["verify-cert", str(out), "--spec", str(spec)]) == 2
+    assert "pieces[0] must be an object with 'd' and 'box'" in capsys.readouterr().err
