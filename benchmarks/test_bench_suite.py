@@ -29,7 +29,7 @@ from stlverify.pytest_plugin import PropertyFailure, check_scenario
 from stlverify.scenario import Scenario, spec_text
 
 
-def random_scenario(rng: np.random.Generator) -> Scenario | None:
+def random_scenario(rng: np.random.Generator, rule: str = "etc") -> Scenario | None:
     """The strategy's distribution, drawn uniformly (None: the draw is invalid, as the
     strategy's ``assume`` would reject it)."""
     from stlverify.assess import smooth_equivalent
@@ -85,15 +85,16 @@ def random_scenario(rng: np.random.Generator) -> Scenario | None:
         values = tuple(tuple(float(v) for v in rng.uniform(-1, 1, n) * bound) for _ in times)
     text = spec_text(plant, f"F[0,{horizon:g}] ({psi})", eta=eta, gain=float(rng.choice([1.0, 5.0, 20.0])),
                      delta_u=float(rng.choice([0.5, 2.0, 10.0])), x0=x0, noise_bound=bound)
-    return Scenario(text, "etc", None, bound, times, values, source="random search")
+    return Scenario(text, rule, None, bound, times, values, source="random search")
 
 
 def random_search(mutant: str, budget: int = 60, seed: int = 0):
     rng = np.random.default_rng(seed)
     started, runs = time.perf_counter(), 0
-    with MUTANTS[mutant]():
+    plant, rule = MUTANTS[mutant]
+    with plant():
         while runs < budget:
-            sc = random_scenario(rng)
+            sc = random_scenario(rng, rule)
             if sc is None:
                 continue
             runs += 1
@@ -154,7 +155,7 @@ def psytaliro_search(mutant: str, budget: int = 60, seed: int = 1):
     def cost(inputs):
         if runs[0] >= budget:
             return 1e6  # budget spent: flat, so the optimizer ends its evaluations quickly
-        sc = random_scenario(FeedRng(inputs.static[f"u{j}"] for j in range(FEED_DIM)))
+        sc = random_scenario(FeedRng(inputs.static[f"u{j}"] for j in range(FEED_DIM)), MUTANTS[mutant][1])
         if sc is None:
             return 1e3
         runs[0] += 1
@@ -169,7 +170,7 @@ def psytaliro_search(mutant: str, budget: int = 60, seed: int = 1):
     options = staliro.TestOptions(static_inputs={f"u{j}": (0.0, 1.0) for j in range(FEED_DIM)},
                                   iterations=20 * budget, seed=seed)
     started = time.perf_counter()
-    with MUTANTS[mutant]():
+    with MUTANTS[mutant][0]():
         staliro.staliro(cost, DualAnnealing(min_cost=0.0), options)
     return found[0] is not None, runs[0], time.perf_counter() - started, found[0]
 

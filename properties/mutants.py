@@ -5,7 +5,11 @@ one fault by monkeypatching, so tests and ``python -m properties.mutants`` share
 * ``delta_i times 10``: every certified threshold is ten times what was certified;
 * ``time term dropped from L_z``: the certifier ignores ``du/dt`` (numpy seam and kernel bit);
 * ``gamma' with the wrong sign``: the funnel grows, ``gamma(t) = (g0 - ginf) e^{+l t} + ginf``;
-* ``no re-certification after a trigger``: the first certificate of a phase is reused.
+* ``no re-certification after a trigger``: the first certificate of a phase is reused;
+* ``W dropped from the first-order bound`` (``etc-path``): every piece claims
+  ``|u - u_hat| <= |d + J (z - a)|``, the linearisation alone;
+* ``J taken at the wrong point`` (``etc-path``): each piece's ``J`` is the Jacobian at its
+  box's far corner, while ``W`` was measured from the anchor's.
 """
 
 from __future__ import annotations
@@ -89,18 +93,46 @@ def no_recertification() -> Iterator[None]:
         yield
 
 
+def _pieces_edited(edit):
+    original = rules_mod.certify_path
+
+    def certify_path(law, *a, **kw):
+        c = original(law, *a, **kw)
+        return dataclasses.replace(c, pieces=tuple(edit(law, p) for p in c.pieces))
+
+    return _patch(rules_mod, "certify_path", certify_path)
+
+
+@contextlib.contextmanager
+def remainder_dropped() -> Iterator[None]:
+    with _pieces_edited(lambda law, p: dataclasses.replace(p, rem=np.zeros_like(p.rem))):
+        yield
+
+
+@contextlib.contextmanager
+def jacobian_at_the_wrong_point() -> Iterator[None]:
+    with _pieces_edited(lambda law, p: dataclasses.replace(p, jac=law.jacobian(p.hi[:-1], float(p.hi[-1])))):
+        yield
+
+
+#: each mutant and the rule whose suite must kill it
 MUTANTS = {
-    "sign of u": sign_of_u,
-    "delta_i times 10": delta_times_10,
-    "time term dropped from L_z": time_term_dropped,
-    "gamma' with the wrong sign": gamma_dot_wrong_sign,
-    "no re-certification after a trigger": no_recertification,
+    "sign of u": (sign_of_u, "etc"),
+    "delta_i times 10": (delta_times_10, "etc"),
+    "time term dropped from L_z": (time_term_dropped, "etc"),
+    "gamma' with the wrong sign": (gamma_dot_wrong_sign, "etc"),
+    "no re-certification after a trigger": (no_recertification, "etc"),
+    "W dropped from the first-order bound": (remainder_dropped, "etc-path"),
+    "J taken at the wrong point": (jacobian_at_the_wrong_point, "etc-path"),
 }
 
 
-def first_counterexample(mutant: str, *, max_examples: int = 60, controller: str = "etc"):
-    """Run the default suite with ``mutant`` planted, derandomized, without shrinking;
-    returns ``(killed, examples run, seconds, failure or None)``."""
+def first_counterexample(mutant: str, *, max_examples: int = 60, controller: str | None = None):
+    """Run the suite of the mutant's rule (the default suite, ``etc``, for the paper's rule)
+    with ``mutant`` planted, derandomized, without shrinking; returns ``(killed, examples
+    run, seconds, failure or None)``."""
+    plant, rule = MUTANTS[mutant]
+    controller = controller or rule
     from hypothesis import HealthCheck, Phase, given, settings
 
     from stlverify.pytest_plugin import PropertyFailure, check_scenario
@@ -116,7 +148,7 @@ def first_counterexample(mutant: str, *, max_examples: int = 60, controller: str
         check_scenario("mutant", scenario)
 
     started = time.perf_counter()
-    with MUTANTS[mutant]():
+    with plant():
         try:
             suite()
         except PropertyFailure as e:
@@ -125,8 +157,8 @@ def first_counterexample(mutant: str, *, max_examples: int = 60, controller: str
 
 
 if __name__ == "__main__":  # the README table
-    print("| mutant | killed | examples to the first counterexample | seconds | failed check |")
-    print("|---|---|---|---|---|")
-    for name in MUTANTS:
+    print("| mutant | suite | killed | examples to the first counterexample | seconds | failed check |")
+    print("|---|---|---|---|---|---|")
+    for name, (_, rule) in MUTANTS.items():
         killed, n, secs, e = first_counterexample(name)
-        print(f"| {name} | {'yes' if killed else 'NO'} | {n} | {secs:.1f} | {e.verdict.check if e else '-'} |")
+        print(f"| {name} | `{rule}` | {'yes' if killed else 'NO'} | {n} | {secs:.1f} | {e.verdict.check if e else '-'} |")

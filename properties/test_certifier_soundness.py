@@ -1,16 +1,20 @@
-"""Soundness of certified thresholds, judged by sampling the law itself.
+"""Soundness of certified thresholds and first-order certificates, judged by sampling the law.
 
 On random plants (single integrators, linear plants, omnidirectional robots), formulas,
-funnels and states: difference quotients of u on the certified box never exceed L_z (and
-never exceed the row-wise bounds), and ||u(z) - u_hat||_inf <= delta_u at random points and
-every vertex of the trigger region; 10^4 pairs per case.
+funnels, gains (scalar, per input, SPD matrices, balanced) and states: difference quotients
+of u on the certified box never exceed L_z (and never exceed the row-wise bounds), and
+||u(z) - u_hat||_inf <= delta_u at random points and every vertex of the trigger region
+(10^4 pairs per case); and every first-order certificate's claim
+|u_k(z) - u_hat_k| <= |d + J (z - a)|_k + (W |z - a|)_k holds at points of every piece's box
+(uniform, and on the segments from each anchor to the box's corners).
 """
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 
 from stlverify.certify import CertificationError, certify
-from stlverify.checks import check_certificate
+from stlverify.checks import check_certificate, check_path_certificate
+from stlverify.pathcert import certify_path
 from stlverify.strategies import law_cases
 
 PAIRS = 10_000
@@ -39,3 +43,18 @@ def test_certified_threshold_is_sound(case, tier):
         assert r.max_quotient <= r.lipschitz, r
         assert r.max_row_excess <= 0.0, r
         assert r.max_deviation <= r.delta_u, r
+
+
+@pytest.mark.parametrize("pieces", [1, 64], ids=["etc-linear", "etc-path"])
+@settings(suppress_health_check=[HealthCheck.too_slow])  # examples: the profile
+@given(case=law_cases())
+def test_first_order_certificate_is_sound(case, pieces):
+    try:
+        cert = certify_path(case.law, case.x, case.t, delta_u=case.delta_u, t_end=case.law.funnel.t_star,
+                            noise_bound=case.noise_bound, max_pieces=pieces)
+    except CertificationError:
+        return  # a refusal is sound by definition
+    r = check_path_certificate(case.law, cert, points=4000)
+    assert r.max_excess <= 0.0, r
+    assert r.max_deviation <= r.delta_u, r
+    assert cert.tau > 0

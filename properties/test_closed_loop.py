@@ -18,6 +18,7 @@ import os
 import pytest
 from hypothesis import given, settings
 
+from stlverify.certify import RefusalReason
 from stlverify.pytest_plugin import PropertyFailure, check_scenario
 from stlverify.store import Case, write_case
 from stlverify.strategies import scenarios
@@ -38,6 +39,36 @@ def test_certified_etc_aniso_keeps_its_promises(scenario):
 @given(scenarios(controller="etc", temporal="G"))
 def test_certified_etc_keeps_an_always_task(scenario):
     check_scenario("certified-etc-always", scenario)
+
+
+@given(scenarios(controller="etc-path"))
+def test_certified_first_order_rule_keeps_its_promises(scenario):
+    check_scenario("certified-etc-path", scenario)
+
+
+@given(scenarios(controller="etc-linear", temporal="G"))
+def test_certified_single_box_first_order_rule_keeps_an_always_task(scenario):
+    check_scenario("certified-etc-linear-always", scenario)
+
+
+@given(scenarios(controller="direct"))
+def test_the_ideal_rule_keeps_its_promises(scenario):
+    check_scenario("direct", scenario)
+
+
+# A periodic rule whose certificate cannot promise one whole check period refuses (the run
+# ends with status "refused", reason PERIOD_TOO_LONG): that is the rule declining a promise
+# it could not keep between samples, not a broken one, so such a run is judged by the checks
+# of what happened up to the refusal (capture.PARTIAL_CHECKS).  Every other outcome is judged
+# by all six checks.
+@given(scenarios(controller="etc-path-periodic"))
+def test_the_periodic_first_order_rule_keeps_its_promises_or_refuses(scenario):
+    check_scenario("certified-etc-path-periodic", scenario, refusals=(RefusalReason.PERIOD_TOO_LONG,))
+
+
+@given(scenarios(controller="etc-periodic"))
+def test_the_periodic_paper_rule_keeps_its_promises_or_refuses(scenario):
+    check_scenario("certified-etc-periodic", scenario, refusals=(RefusalReason.PERIOD_TOO_LONG,))
 
 
 # The two-phase suite is opt-in (STLVERIFY_TWO_PHASES=1): random campaigns on it meet two

@@ -12,10 +12,11 @@ from .mutants import MUTANTS, first_counterexample
 def test_the_default_suite_kills_the_mutant(name):
     killed, examples, seconds, failure = first_counterexample(name, max_examples=60)
     assert killed, f"mutant {name!r} survived 60 examples: the suite cannot see this fault"
-    assert failure.verdict.check in ("funnel", "deviation", "zeno", "satisfaction", "numerics")
+    assert failure.verdict.check in ("funnel", "deviation", "zeno", "satisfaction", "certificate", "numerics")
 
 
-def test_without_a_mutant_the_same_budget_finds_nothing():
+@pytest.mark.parametrize("rule", sorted({rule for _, rule in MUTANTS.values()}))
+def test_without_a_mutant_the_same_budget_finds_nothing(rule):
     from hypothesis import HealthCheck, Phase, given, settings
 
     from stlverify.pytest_plugin import check_scenario
@@ -23,7 +24,7 @@ def test_without_a_mutant_the_same_budget_finds_nothing():
 
     @settings(max_examples=60, derandomize=True, deadline=None, database=None, phases=[Phase.generate],
               suppress_health_check=[HealthCheck.too_slow])
-    @given(scenarios(controller="etc"))
+    @given(scenarios(controller=rule))
     def suite(scenario):
         check_scenario("unmutated", scenario)
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from .certify import RefusalReason
 from .scenario import Scenario
 from .store import Case, read_case
 from .verdicts import Verdict, judge
@@ -40,9 +41,21 @@ class PropertyFailure(AssertionError):
         self.prop, self.scenario, self.verdict = prop, scenario, verdict
 
 
-def check_scenario(prop: str, scenario: Scenario, checks: tuple[str, ...] | None = None) -> list[Verdict]:
-    """Run and judge ``scenario``; raise :class:`PropertyFailure` on the first failed check."""
+#: the checks that judge a run which stopped before its end: what happened up to the stop
+PARTIAL_CHECKS = ("funnel", "deviation", "zeno", "certificate")
+
+
+def check_scenario(prop: str, scenario: Scenario, checks: tuple[str, ...] | None = None, *,
+                   refusals: tuple[RefusalReason, ...] = ()) -> list[Verdict]:
+    """Run and judge ``scenario``; raise :class:`PropertyFailure` on the first failed check.
+
+    ``refusals``: refusals the property accepts as an answer, e.g. a periodic rule's
+    "the certified hold is shorter than the check period", which is the rule declining to
+    promise what it cannot keep.  A run refused for one of them is judged by
+    :data:`PARTIAL_CHECKS` only (everything up to the refusal must still hold)."""
     spec, tr = scenario.run()
+    if tr.refusal is not None and tr.refusal in refusals:
+        checks = tuple(c for c in (checks or PARTIAL_CHECKS) if c in PARTIAL_CHECKS)
     verdicts = judge(tr, spec, checks)
     for v in verdicts:
         if not v.holds:

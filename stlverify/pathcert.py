@@ -58,6 +58,10 @@ BOUND_MARGIN = 1e-12
 REMAINDER_SHARE = 0.25
 #: relative padding of a piece's box around the predicted motion on it
 BOX_PAD = 0.05
+#: how often a piece may be shortened before the search gives up: next to a funnel edge the
+#: first piece must be shorter than the time the state takes to cross its distance to the
+#: edge, which can be 1e-10 of a typical piece
+MAX_SHORTENINGS = 60
 #: the matrix ``J`` of each piece: the Jacobian at the anchor (``"anchor"``), or the midpoint
 #: of its enclosure over the box (``"box"``), which makes ``W`` the enclosure's half-width
 JACOBIAN = "anchor"
@@ -383,9 +387,10 @@ def certify_path(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, t_end
     length = min(room, scale_hint) if scale_hint is not None and scale_hint > 0 else 0.5 * guess
 
     def pad_for(e: float) -> Array:
-        # the noise moves the state off the prediction by up to W e; a floor keeps a still
-        # component's box from being empty
-        return noise_bound * e + 1e-9 * (1.0 + np.abs(xa))
+        # the noise moves the state off the prediction by up to W e; a floor of a few ulp
+        # keeps a still component's box from being empty (no more: next to a funnel edge a
+        # box wider than the state's distance to it cannot be certified)
+        return noise_bound * e + 16.0 * np.spacing(1.0 + np.abs(xa))
 
     if max_pieces == 1:
         pieces = _single_piece(law, predict, xa, t, u_hat, delta_u, room, length, pad_for, noise_bound)
@@ -424,7 +429,7 @@ def _chain(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_hat: Ar
     expected = [math.nan]
     while len(pieces) < max_pieces and s < room:
         got: tuple[Piece, Array, Array] | str = "not tried"
-        for _ in range(12):  # shorten the piece until its remainder fits its share
+        for _ in range(MAX_SHORTENINGS):  # shorten the piece until it is certified and its remainder fits
             e = min(s + length, room)
             got = _piece(law, predict, t, s, e, u_hat, pad_for(e), noise_bound)
             if isinstance(got, str):
@@ -461,7 +466,12 @@ def _single_piece(law: PhaseLaw, predict: Callable[[Array], Array], x: Array, t:
     threshold = delta_u * (1.0 - BOUND_MARGIN)
     best: tuple[float, Piece] | None = None
     reason = ""
-    for factor in (0.125, 0.25, 0.5, 1.0, 2.0, 4.0):
+    # a few lengths around the guess; if none can be certified (next to a funnel edge),
+    # shorter ones until one can
+    factors = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0) + tuple(2.0 ** -k for k in range(4, MAX_SHORTENINGS))
+    for i, factor in enumerate(factors):
+        if i >= 6 and best is not None:
+            break
         e = min(length * factor, room)
         got = _piece(law, predict, t, 0.0, e, u_hat, pad_for(e), noise_bound)
         if isinstance(got, str):

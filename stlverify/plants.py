@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import ClassVar, Sequence
+from typing import Any, ClassVar, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -160,6 +160,7 @@ class LinearDrift(Plant):
     A: Array
     B: Array
     name: ClassVar[str] = "linear"
+    _eig: Any = field(init=False, repr=False, default=None)  # A's eigendecomposition, once
 
     def __post_init__(self) -> None:
         a = np.asarray(self.A, dtype=float)
@@ -172,6 +173,7 @@ class LinearDrift(Plant):
             raise PlantError("linear plant: A and B must be finite")
         object.__setattr__(self, "A", a)
         object.__setattr__(self, "B", b)
+        object.__setattr__(self, "_eig", _eigen(a))
 
     @property
     def n(self) -> int:  # type: ignore[override]
@@ -211,7 +213,7 @@ class LinearDrift(Plant):
         exponential of ``[[A, c], [0, 0]]`` at every ``s``."""
         s = np.asarray(s, dtype=float)
         c = self.B @ u + w
-        eig = _eigen(self.A)
+        eig = self._eig
         if eig is not None:
             lam, vec, inv = eig
             a, b = inv @ x0.astype(complex), inv @ c.astype(complex)

@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 from .certify import CertificationError, Certificate, RefusalReason, certify
 from .control import OutsideFunnelError, PhaseLaw
 from .errors import StlVerifyError
-from .pathcert import PathCertificate, certify_path
+from .pathcert import BOUND_MARGIN, PathCertificate, certify_path
 
 __all__ = ["TriggerRule", "Hold", "Refused", "Condition", "Claim", "BoxClaim", "Continuous", "Direct", "Threshold",
            "FixedThreshold", "FirstOrder", "Periodic", "Sampled", "CONTROLLERS", "controller_named", "PERIOD"]
@@ -152,7 +152,9 @@ class _DeviationCondition:
         u = self.law.u_many(xs, ts)
         with np.errstate(invalid="ignore"):
             dev = np.max(np.abs(u - self.u_hat), axis=1)
-        return np.where(np.isfinite(dev), self.delta_u - dev, -np.inf)
+        # the rule fires a hair before delta_u: u evaluated at the same time on another grid
+        # may differ in its last bits, which must not carry the deviation over delta_u
+        return np.where(np.isfinite(dev), self.delta_u * (1.0 - BOUND_MARGIN) - dev, -np.inf)
 
 
 @dataclass(frozen=True, slots=True)

@@ -21,7 +21,7 @@ from .errors import StlVerifyError
 from .noise import Noise, PiecewiseConstant, ZeroNoise
 from .spec import Spec, loads_spec
 
-__all__ = ["Scenario", "ScenarioError", "plant_toml", "spec_text"]
+__all__ = ["Scenario", "ScenarioError", "plant_toml", "spec_text", "gain_toml"]
 
 
 #: triggers per phase after which a scenario's run is ended and judged not Zeno-free
@@ -59,7 +59,20 @@ def plant_toml(plant: Any, component: str = "x") -> str:
     raise ScenarioError(f"plant {name!r} cannot be written as a spec table")
 
 
-def spec_text(plant: Any, formula: str, *, eta: float, gain: float, delta_u: float, x0: Any,
+def gain_toml(gain: Any) -> str:
+    """A gain as the TOML value of ``controller.gain``: a number, a list (one per input), a
+    matrix, or ``{ balanced = c }``."""
+    from .gain import Balanced
+
+    if isinstance(gain, Balanced):
+        return f"{{ balanced = {_num(gain.scale)} }}"
+    a = np.asarray(gain, dtype=float)
+    if a.ndim == 0:
+        return repr(float(a))
+    return _vec(a) if a.ndim == 1 else _mat(a)
+
+
+def spec_text(plant: Any, formula: str, *, eta: float, gain: Any, delta_u: float, x0: Any,
               noise_bound: float = 0.0) -> str:
     """A spec as TOML text for a plant over one component ``x`` and a task formula.
 
@@ -69,7 +82,7 @@ def spec_text(plant: Any, formula: str, *, eta: float, gain: float, delta_u: flo
     rounding (found by the random suite: delta_t = 1e-16 at a band's kink)."""
     text = (plant_toml(plant)
             + f'\n[task]\nformula = "{formula}"\neta = {float(eta)!r}\n'
-            + f'\n[controller]\ngain = {float(gain)!r}\ndelta_u = {float(delta_u)!r}\npredicates = "smooth_equivalent"\n'
+            + f'\n[controller]\ngain = {gain_toml(gain)}\ndelta_u = {float(delta_u)!r}\npredicates = "smooth_equivalent"\n'
             + "\n[initial]\nx = " + _vec(x0) + "\n")
     if noise_bound > 0:
         text += f'\n[noise]\nkind = "piecewise_constant"\nbound = {float(noise_bound)!r}\n'

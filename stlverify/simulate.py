@@ -29,6 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from .certify import RefusalReason
 from .control import PhaseLaw
 from .funnel import EPS_RESOLVABLE, Funnel
 from .noise import Noise, ZeroNoise
@@ -206,6 +207,7 @@ class PhaseRun:
     segments: tuple[Segment, ...]
     status: RunStatus
     message: str
+    refusal: RefusalReason | None = None  # why, when the rule refused to certify a hold
 
     @property
     def ok(self) -> bool:
@@ -411,6 +413,7 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
     safe = getattr(cond, "safe", None) if cond is not None else None
     t = hold.t0
     h = max(h0, _tolerance(t, t))
+    watched = t  # the funnel has been watched up to here (a refinement re-scans no new time)
     while t < stop:
         ts = np.unique(np.minimum(t + h * np.arange(_CHUNK + 1), stop))
         xs = traj(ts)
@@ -420,9 +423,13 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
             if ts.size < 2:
                 return traj.t_max, HoldEnd.FAILURE
         ends: list[tuple[float, HoldEnd]] = []
-        te = _first_root(lambda s, y: _funnel_margin(law, s, y), traj, ts, xs)
-        if te is not None:
-            ends.append((te, HoldEnd.FUNNEL))
+        if ts[-1] > watched:
+            new = ts >= watched
+            k = max(int(np.argmax(new)) - 1, 0)
+            te = _first_root(lambda s, y: _funnel_margin(law, s, y), traj, ts[k:], xs[k:])
+            watched = float(ts[-1])
+            if te is not None:
+                ends.append((te, HoldEnd.FUNNEL))
         if cond is not None and safe is None:
             tc = _first_root(cond.margin, traj, ts, xs)
             if tc is not None:
@@ -436,7 +443,9 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
                     return min(ends, key=lambda e: e[0])
                 if steps[j] <= _tolerance(float(ts[j + 1]), hold.t0):
                     return float(ts[j]), HoldEnd.STATE
-                t, h = float(ts[j]), float(steps[j]) / _SHRINK
+                # a failure at the first step is the condition close by: refine it at once;
+                # a later one may be the look-ahead's conservatism over a long step
+                t, h = float(ts[j]), float(steps[j]) / (_CHUNK if j == 0 else _SHRINK)
                 continue
         if ends:
             return min(ends, key=lambda e: e[0])
@@ -560,8 +569,8 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
     previous: Hold | None = None
     previous_length: float | None = None
 
-    def end(status: RunStatus, message: str) -> PhaseRun:
-        return PhaseRun(law, controller.name, tuple(segments), status, message)
+    def end(status: RunStatus, message: str, refusal: RefusalReason | None = None) -> PhaseRun:
+        return PhaseRun(law, controller.name, tuple(segments), status, message, refusal)
 
     while t < t1:
         if progress is not None:
@@ -571,10 +580,9 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
                        f"{_cap_diagnosis(law, x, t, w.bound, rtol, atol)}")
         hold = controller.hold(law, x, t, t1, delta_u=delta_u, noise_bound=w.bound, previous=previous)
         if isinstance(hold, Refused):
-            from .certify import RefusalReason
-
-            status = RunStatus.LEFT_FUNNEL if hold.reason is RefusalReason.OUTSIDE_FUNNEL else RunStatus.REFUSED
-            return end(status, hold.message)
+            if hold.reason is RefusalReason.OUTSIDE_FUNNEL:
+                return end(RunStatus.LEFT_FUNNEL, hold.message)
+            return end(RunStatus.REFUSED, hold.message, hold.reason)
         if hold.u_hat is None:
             seg, rhs = _continuous_segment(law, hold, w, t1, rtol, atol)
         else:
@@ -609,6 +617,10 @@ class TaskRun:
     @property
     def ok(self) -> bool:
         return self.status is RunStatus.COMPLETED
+
+    @property
+    def refusal(self) -> RefusalReason | None:
+        return self.phases[-1].refusal if self.phases else None
 
     @property
     def triggers(self) -> Array:

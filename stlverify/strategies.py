@@ -11,7 +11,7 @@ gradient, and perturbed states whose funnel window is empty.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from hypothesis import assume, strategies as st
@@ -20,7 +20,7 @@ from .control import PhaseLaw
 from .convex import rho_opt
 from .formula import AffineExpr, Always, And, Bounds, Eventually, Formula, Not, Or, StateSpace, Term, Until
 from .funnel import FunnelChoices, design
-from .gain import balanced_gain
+from .gain import Balanced, balanced_gain
 from .plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator
 from .predicates import Affine, Ball, Band, SquaredBall
 from .semantics import SoftMin
@@ -28,7 +28,7 @@ from .semantics import SoftMin
 if TYPE_CHECKING:
     from .scenario import Scenario
 
-__all__ = ["plants", "formulas_around", "gains", "LawCase", "law_cases", "noise_knots", "scenarios", "KINDS",
+__all__ = ["plants", "formulas_around", "gains", "spec_gains", "LawCase", "law_cases", "noise_knots", "scenarios", "KINDS",
            "any_predicates", "any_formulas", "traces"]
 
 _coord = st.floats(-3, 3, allow_nan=False, allow_infinity=False)
@@ -114,10 +114,23 @@ def gains(draw: st.DrawFn, plant: Plant, rho: SoftMin, x: np.ndarray) -> float |
         return k * np.array(draw(st.lists(st.floats(0.2, 2.0), min_size=m, max_size=m)))
     if form == "matrix":
         low = np.array(draw(st.lists(st.floats(-0.7, 0.7), min_size=m * m, max_size=m * m))).reshape(m, m)
-        low = np.tril(low)
-        mat = k * (np.eye(m) + low @ low.T)
-        return 0.5 * (mat + mat.T)
+        return _spd(k, np.tril(low))
     return balanced_gain(plant, rho, x, k)
+
+
+def spec_gains(m: int, k: float, *, balanced_scale: float = 1.0) -> st.SearchStrategy[Any]:
+    """A spec's ``controller.gain`` of scale ``k`` for ``m`` inputs: the scalar (first, so a
+    failure shrinks to it), one gain per input, the balanced gain with rate
+    ``k * balanced_scale``, or an SPD matrix."""
+    per_input = st.lists(st.floats(0.5, 2.0), min_size=m, max_size=m).map(lambda v: k * np.array(v))
+    matrix = st.lists(st.floats(-0.5, 0.5), min_size=m * m, max_size=m * m).map(
+        lambda v: _spd(k, np.tril(np.array(v).reshape(m, m))))
+    return st.one_of(st.just(k), per_input, st.just(Balanced(k * balanced_scale)), matrix)
+
+
+def _spd(k: float, low: np.ndarray) -> np.ndarray:
+    mat = k * (np.eye(low.shape[0]) + low @ low.T)
+    return 0.5 * (mat + mat.T)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -227,7 +240,12 @@ def scenarios(draw: st.DrawFn, *, controller: str = "etc", threshold: float | No
     x0 = x_star + direction * draw(st.floats(0.5, 3.0))
     assume(opt > max(0.0, float(rho.value(x0))) + 1e-2)
     horizon = draw(st.sampled_from([2.0, 4.0, 8.0]))
-    gain = draw(st.sampled_from([1.0, 5.0, 20.0]))
+    # the balanced gain's rate c gives component j the metric c / s_j^2; drawn as k s_max^2 it
+    # has the scalar gain k's authority on the fastest component (a c of 1 next to a squared
+    # ball's slope of 5 is a law 25 times weaker than gain 1, too weak for the funnels drawn
+    # here: counterexamples/certified-etc, expected failures)
+    slope = float(np.max([np.abs(p.gradient(x0)) for p in rho.leaves]))
+    gain = draw(spec_gains(plant.m, draw(st.sampled_from([1.0, 5.0, 20.0])), balanced_scale=max(slope, 1.0) ** 2))
     delta_u = draw(st.sampled_from([0.5, 2.0, 10.0]))
     bound, times, values = draw(noise_knots(n, horizon)) if noise else (0.0, (), ())
     if temporal == "F":

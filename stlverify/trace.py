@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .assess import control_formula
+from .certify import RefusalReason
 from .funnel import XI_RESOLUTION, Funnel
 from .semantics import Signal, robustness
 from .simulate import HoldEnd, RunStatus
@@ -109,6 +110,7 @@ class Trace:
     status: RunStatus
     message: str
     seconds: float  # wall time of the run (integration and certification)
+    refusal: RefusalReason | None = None  # why, when the rule refused to certify a hold
 
     @property
     def ok(self) -> bool:
@@ -257,7 +259,8 @@ def trace(task_run: Any, assessment: Any, *, dt: float = 0.005, seconds: float =
         bad = next(p for p in phases if not p.ok)
         status, message = bad.status, f"phase {bad.index}: {bad.message}"
     controller = task_run.phases[0].controller if task_run.phases else "?"
-    return Trace(controller, tuple(phases), status, message, seconds)
+    refusal = task_run.refusal if status is RunStatus.REFUSED else None
+    return Trace(controller, tuple(phases), status, message, seconds, refusal)
 
 
 def summary(tr: Trace, spec: Any, *, sample_rate: float = 100.0) -> dict[str, Any]:

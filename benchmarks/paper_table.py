@@ -1,0 +1,102 @@
+"""The README's table of trigger rules on the paper's task: ``python -m benchmarks.paper_table``.
+
+Every rule under two laws: the example as shipped (the cure: ``gain = { balanced = 10 }``,
+``xi0 = -2/3``) and the law before it (scalar ``k = 20000``, auto funnels, which start at
+``xi = -1/2``), plus the design variants that lost.  Each row is one run of the whole task,
+judged by the six checks; the wall time is the run's (certification, integration and
+location; the assessment's convex programs and the trace are not in it).  Prints a markdown
+table; ``--rows`` picks rows by name, ``--quick`` skips the rules that take minutes under the
+scalar gain.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+import time
+from pathlib import Path
+
+from stlverify import loads_spec
+from stlverify.simulate import controller_named, simulate
+from stlverify.trace import summary
+from stlverify.verdicts import judge
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_three_robots.toml"
+
+RULES = ("continuous", "direct", "etc", "etc-aniso", "etc-linear", "etc-path", "etc-periodic", "etc-aniso-periodic",
+         "etc-linear-periodic", "etc-path-periodic", "sampled")
+#: under the scalar gain these take minutes (tens of thousands of certified updates)
+SLOW = ("etc", "etc-aniso", "etc-linear", "etc-path")
+
+
+def variant(*, gain: str | None = None, auto_funnels: bool = False, t_star2: float | None = None) -> str:
+    text = EXAMPLE.read_text()
+    if gain is not None:
+        text, n = re.subn(r"^gain = .*$", f"gain = {gain}", text, flags=re.M)
+        assert n == 1
+    if auto_funnels:
+        text, n = re.subn(r"^xi0 = [-0-9.]+", 'gamma0 = "auto"', text, flags=re.M)
+        assert n == 2
+    if t_star2 is not None:
+        text = text.replace("t_star = 77.25", f"t_star = {t_star2!r}")
+    return text
+
+
+LAWS = {
+    "cure: balanced 10, xi0 -2/3": variant(),
+    "k = 20000, auto funnels": variant(gain="20000.0", auto_funnels=True),
+}
+#: the designs that lost, each against the shipped one (rule etc-path unless named)
+VARIANTS = {
+    "cure, t_star2 = 100": (variant(t_star2=100.0), "etc-path"),
+    "balanced 5, xi0 -2/3": (variant(gain="{ balanced = 5.0 }"), "etc-path"),
+    "balanced 20, xi0 -2/3": (variant(gain="{ balanced = 20.0 }"), "etc-path"),
+    "balanced 10, auto funnels (xi0 -1/2)": (variant(auto_funnels=True), "etc-path"),
+}
+
+
+def row(label: str, text: str, rule: str) -> str:
+    spec = loads_spec(text, source=label)
+    started = time.perf_counter()
+    tr = simulate(spec, controller_named(rule), dt=0.01, max_triggers=100_000)
+    wall = time.perf_counter() - started
+    s = summary(tr, spec)
+    verdicts = judge(tr, spec)
+    failed = [v.check for v in verdicts if not v.holds]
+    trig = " + ".join(f"{p['triggers']:,}" for p in s["phases"])
+    total = f"{s['triggers']:,}" if rule != "continuous" else "-"
+    gaps = [(p["min_inter_event"], p["min_tau"]) for p in s["phases"] if p["min_inter_event"] is not None]
+    gap = min(gaps, key=lambda g: g[0]) if gaps else None
+    gap_text = "-" if gap is None else f"{gap[0] * 1e3:.3g} ms" + ("" if gap[1] is None else f" (tau {gap[1] * 1e3:.3g})")
+    margin = " / ".join(f"{p['funnel_margin']:.3f}" for p in s["phases"])
+    dev = f"{s['max_deviation']:.4g}" if s["max_deviation"] == s["max_deviation"] else "-"
+    rob = f"{s['robustness']['smooth']:.3f} / {s['robustness']['exact']:.3f}" if tr.ok else "-"
+    verdict = "all six hold" if not failed else ("fails " + ", ".join(failed) + f": {tr.status.value}")
+    return (f"| {label} | `{rule}` | {total} ({trig}) | {s['samples_100hz']:,} | {gap_text} | {margin} | {dev} | {rob} "
+            f"| {tr.seconds:.2f} s ({wall:.2f} s) | {verdict} |")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rows", nargs="*", help="rules to run (default all)")
+    ap.add_argument("--quick", action="store_true", help="skip the slow rules under the scalar gain")
+    ap.add_argument("--variants", action="store_true", help="also the design variants that lost")
+    args = ap.parse_args(argv)
+    print("| law | rule | updates (phase 1 + 2) | samples at 100 Hz | shortest inter-event (its tau) | "
+          "min funnel margin, phase 1 / 2 | max \\|\\|u - u_hat\\|\\| (delta_u 50) | rho^theta smooth / exact | "
+          "run (with assessment and trace) | checks |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for label, text in LAWS.items():
+        for rule in args.rows or RULES:
+            if args.quick and label.startswith("k =") and rule in SLOW:
+                continue
+            print(row(label, text, rule), flush=True)
+    if args.variants:
+        for label, (text, rule) in VARIANTS.items():
+            print(row(label, text, rule), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
