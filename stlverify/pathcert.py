@@ -58,6 +58,15 @@ BOUND_MARGIN = 1e-12
 REMAINDER_SHARE = 0.25
 #: relative padding of a piece's box around the predicted motion on it
 BOX_PAD = 0.05
+#: no piece's box may reach within this of a funnel edge in xi (|eps| <= 20.7 there).  The
+#: paper's Theorem 2 keeps a held input within delta_u of the law inside the funnel because
+#: eps grows without bound at the edges; in a double it stops near 29.9
+#: (:data:`~stlverify.funnel.EPS_RESOLVABLE`), and next to a maximiser, where grad rho is
+#: small, the law's whole input there can stay within delta_u of the held one, so nothing
+#: would make the rule fire before xi saturates (found by the etc-path suite:
+#: counterexamples/certified-etc-path).  With the guard the hold ends first, and the update
+#: there carries an eps of 20 that pushes the state back.
+XI_GUARD = 1e-9
 #: how often a piece may be shortened before the search gives up: next to a funnel edge the
 #: first piece must be shorter than the time the state takes to cross its distance to the
 #: edge, which can be 1e-10 of a typical piece
@@ -309,9 +318,11 @@ _SAMPLES = 17
 
 
 def _piece(law: PhaseLaw, predict: Callable[[Array], Array], t: float, s: float, e: float, u_hat: Array,
-           pad_abs: Array, noise_bound: float) -> tuple[Piece, Array, Array] | str:
+           pad_abs: Array, noise_bound: float,
+           at: tuple[Array, Array, Array] | None = None) -> tuple[Piece, Array, Array] | str:
     """The piece on ``[t + s, t + e]`` anchored at the predicted state at ``t + s``, with the
-    predicted motion on it ``(ts, xs)``; or why its box cannot be certified."""
+    predicted motion on it ``(ts, xs)``; or why its box cannot be certified.  ``at``: the
+    anchor's terms (:func:`_at_anchor`) when already computed for this anchor."""
     ss = np.linspace(s, e, _SAMPLES)
     xs = predict(ss)
     ts = t + ss
@@ -322,10 +333,13 @@ def _piece(law: PhaseLaw, predict: Callable[[Array], Array], t: float, s: float,
     enc = enclose_law(law, Interval(lo, hi), float(ts[0]), float(ts[-1]))
     if isinstance(enc, str):
         return enc
-    at = _at_anchor(law, anchor, u_hat)
-    if isinstance(at, str):
-        return at
-    jac, d_lo, d_hi = at
+    if not (float(enc.xi.lo) >= -1.0 + XI_GUARD and float(enc.xi.hi) <= -XI_GUARD):
+        return (f"xi may come within {XI_GUARD:g} of a funnel edge on the box (xi in [{float(enc.xi.lo):.6g}, "
+                f"{float(enc.xi.hi):.6g}])")
+    got = at if at is not None else _at_anchor(law, anchor, u_hat)
+    if isinstance(got, str):
+        return got
+    jac, d_lo, d_hi = got
     if JACOBIAN == "box":
         jac = enc.jacobian.mid
     vel = velocity_bound(law, Interval(lo, hi), u_hat, noise_bound)
@@ -469,19 +483,23 @@ def _single_piece(law: PhaseLaw, predict: Callable[[Array], Array], x: Array, t:
     # a few lengths around the guess; if none can be certified (next to a funnel edge),
     # shorter ones until one can
     factors = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0) + tuple(2.0 ** -k for k in range(4, MAX_SHORTENINGS))
+    at = _at_anchor(law, np.append(x, t), u_hat)  # the one anchor, z_i, for every length
+    if isinstance(at, str):
+        return at
     for i, factor in enumerate(factors):
         if i >= 6 and best is not None:
             break
         e = min(length * factor, room)
-        got = _piece(law, predict, t, 0.0, e, u_hat, pad_for(e), noise_bound)
+        got = _piece(law, predict, t, 0.0, e, u_hat, pad_for(e), noise_bound, at)
         if isinstance(got, str):
             reason = got
             continue
         piece, ts, xs = got
         end = _predicted_hold(piece, ts, xs, threshold)
         held = (end if end is not None else piece.s1) - t
-        if best is None or held > best[0]:
-            best = (held, piece)
+        if best is not None and held < best[0]:
+            break  # the predicted hold peaked at the previous length
+        best = (held, piece)
         if e >= room:
             break
     return ([best[1]], t + best[0]) if best is not None else reason

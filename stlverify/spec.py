@@ -282,11 +282,18 @@ def _controller(top: _Section, nphases: int, m: int) -> ControllerSpec:
             raise SpecError(f"{sec.where('phase')}: the task has {nphases} phase(s) but {len(tables)} "
                             "[[controller.phase]] table(s) are given; give one per temporal operator, in time order")
         for ps in tables:
-            phases.append(FunnelChoices(
+            choice = FunnelChoices(
                 rho_max=ps.number("rho_max", auto=True), r=ps.number("r", auto=True),
                 t_star=ps.number("t_star", auto=True, nonneg=True), gamma0=ps.number("gamma0", auto=True),
                 gamma_inf=ps.number("gamma_inf", auto=True), decay=ps.number("decay", auto=True),
-                xi0=ps.number("xi0", auto=True)))
+                xi0=ps.number("xi0", auto=True))
+            if choice.xi0 != AUTO and not -1.0 < float(choice.xi0) < 0.0:
+                raise SpecError(f"{ps.where('xi0')}: expected a number in (-1, 0), the funnel's inside (xi0 = -1/2 is "
+                                f"what \"auto\" gamma0 gives), got {choice.xi0!r}")
+            if choice.xi0 != AUTO and choice.gamma0 != AUTO:
+                raise SpecError(f"{ps.where('xi0')}: give gamma0 or xi0, not both (xi0 sets gamma0 = "
+                                "(rho_max - rho0) / -xi0)")
+            phases.append(choice)
             ps.done()
     else:
         phases = [FunnelChoices() for _ in range(nphases)]

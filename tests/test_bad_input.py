@@ -97,6 +97,12 @@ CASES = {
     "gain_table_unknown_key": ([("gain = 1.0", "gain = { balance = 2.0 }")],
                                "{f}: controller.gain: a gain table must be {{ balanced = c }} with the rate c > 0, got keys "
                                "balance"),
+    "xi0_outside_the_funnel": ([("t_star = 8.0", "t_star = 8.0\nxi0 = -1.5")],
+                               "{f}: controller.phase[1].xi0: expected a number in (-1, 0), the funnel's inside "
+                               "(xi0 = -1/2 is what \"auto\" gamma0 gives), got -1.5"),
+    "xi0_and_gamma0": ([("t_star = 8.0", "t_star = 8.0\nxi0 = -0.6\ngamma0 = 3.0")],
+                       "{f}: controller.phase[1].xi0: give gamma0 or xi0, not both (xi0 sets gamma0 = "
+                       "(rho_max - rho0) / -xi0)"),
     "gain_not_positive": ([("gain = 1.0", "gain = -2.0")],
                           "{f}: controller.gain: a scalar gain must be a finite number > 0, got -2.0"),
     "misspelt_key": ([("gain = 1.0", "gian = 1.0")],
