@@ -13,7 +13,7 @@ pytest_plugins = ["pytester"]
 CONFTEST = '''
 import dataclasses, os
 import pytest
-import stlverify.simulate as sim
+import stlverify.rules as sim
 
 @pytest.fixture(autouse=True)
 def _mutant(monkeypatch):
