@@ -213,11 +213,15 @@ def _cmd_certify(args: argparse.Namespace) -> int:
             print(f"  delta_t  {cert.delta_t:.4g}")
         else:
             print(f"  delta    {cert.delta:.6g}   = min(delta_u / L_z, dx, dt), delta_u = {spec.controller.delta_u:g}")
-        print(f"  tau      {cert.tau:.6g}   (no trigger before t + tau)")
-        print(f"  time     {cert.seconds * 1e3:.2f} ms")
-        if args.out:
-            print(f"  written  {args.out}")
+        _print_tail(cert, args.out)
     return 0
+
+
+def _print_tail(cert: Any, out: str | None) -> None:
+    print(f"  tau      {cert.tau:.6g}   (no trigger before t + tau)")
+    print(f"  time     {cert.seconds * 1e3:.2f} ms")
+    if out:
+        print(f"  written  {out}")
 
 
 def _certify_first_order(args: argparse.Namespace, spec: Any, a: Assessment, rule: str, phase: int, law: Any,
@@ -245,10 +249,7 @@ def _certify_first_order(args: argparse.Namespace, spec: Any, a: Assessment, rul
               f"at delta_u = {spec.controller.delta_u:g}")
         if math.isfinite(cert.expected_end):
             print(f"  expected to fire at t = {cert.expected_end:.6g} on the motion predicted without noise")
-        print(f"  tau      {cert.tau:.6g}   (no trigger before t + tau)")
-        print(f"  time     {cert.seconds * 1e3:.2f} ms")
-        if args.out:
-            print(f"  written  {args.out}")
+        _print_tail(cert, args.out)
     return 0
 
 

@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .certify import CERT_SCHEMA, CertificationError, LawEnclosure, RefusalReason, Verdict, enclose_law, velocity_bound
+from .certify import _num as _number
 from .control import OutsideFunnelError, PhaseLaw
 from .intervals import Interval
 
@@ -549,13 +550,6 @@ def _mat(data: Any, shape: tuple[int, int], where: str) -> Array:
     if a.shape != shape or not np.all(np.isfinite(a)):
         raise CertificationError(f"certificate field {where} must be a {shape[0]} x {shape[1]} matrix of finite numbers")
     return a
-
-
-def _number(data: dict[str, Any], key: str) -> float:
-    v = data.get(key)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise CertificationError(f"certificate field {key!r} must be a finite number, got {v!r}")
-    return float(v)
 
 
 def _velocity(data: dict[str, Any], n: int, where: str) -> tuple[Array, Array]:

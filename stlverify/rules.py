@@ -96,6 +96,9 @@ class Hold:
     look_ahead: bool = True
     #: where the condition is expected to fire (a hint for locating it, or NaN)
     expected: float = math.nan
+    #: how much earlier than ``tau`` floating point alone can make the hold end: the state is
+    #: resolved to a few ulp, so a threshold crossing is located only to that over the speed
+    resolution: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -241,7 +244,22 @@ class Threshold(TriggerRule):
             return Refused(e.reason, f"at t = {t:.6g}: {e}")
         claim = BoxClaim(cert.row_mag, cert.box_lo, cert.box_hi, cert.t, cert.t_hi, cert.x)
         return Hold(t, x.copy(), cert.u_hat, t + cert.delta_t, _ThresholdCondition(x.copy(), cert.delta_x, cert.speed),
-                    cert.tau, cert.delta_x, cert.delta_t, claim, cert)
+                    cert.tau, cert.delta_x, cert.delta_t, claim, cert, resolution=_resolution(cert, x))
+
+
+#: ulps of a state coordinate within which a threshold crossing is located
+STATE_ULPS = 16.0
+
+
+def _resolution(cert: Certificate, x: Array) -> float:
+    """``tau`` minus the earliest time any component can be seen at its threshold once its
+    coordinate is resolved only to :data:`STATE_ULPS` ulp (found on the paper's robots under
+    the scalar gain: positions near 90 m have an ulp of 1.4e-14 against thresholds of 3e-7 m,
+    so a crossing is located only to 5e-8 of tau)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        reach = (cert.delta_x - STATE_ULPS * np.spacing(np.abs(x) + cert.delta_x)) / cert.speed
+    earliest = float(np.min(np.where(cert.speed > 0, reach, np.inf)))
+    return max(0.0, float(cert.tau) - min(earliest, float(cert.delta_t)))
 
 
 @dataclass(frozen=True, slots=True)

@@ -186,6 +186,7 @@ class Segment:
     #: the certificate's claim on ``|u_k - u_hat_k|``, for the trace's ``certificate`` check
     claim: Any = field(repr=False, default=None)
     certificate: Any = field(repr=False, default=None)
+    resolution: float = 0.0  # how much earlier than tau rounding alone can end the hold
 
     def states(self, ts: ArrayLike) -> Array:
         """The state at each time of ``ts`` (N,) in the segment, shape (N, n); NaN where
@@ -538,7 +539,7 @@ def _held_segment(law: PhaseLaw, hold: Hold, noise: Noise, t_end: float, rtol: f
     if cause is HoldEnd.TIME and t1 >= t_end:
         cause = HoldEnd.END
     return Segment(hold.t0, float(t1), hold.x0, hold.u_hat, hold.delta_x, hold.delta_t, hold.tau, cause, traj,
-                   hold.claim, hold.certificate)
+                   hold.claim, hold.certificate, hold.resolution)
 
 
 def _first_step(hold: Hold, t_end: float, previous_length: float | None) -> float:

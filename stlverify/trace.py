@@ -63,6 +63,7 @@ class PhaseTrace:
     #: of the hold claims ``|u_k(z) - u_k(z_i)| <= sum_j M_kj |z_j - z_ij|`` (mean value
     #: theorem on its box); NaN where no certificate speaks (uncertified, outside its box)
     claim_excess: Array = field(default_factory=lambda: np.zeros(0))
+    resolution: Array = field(default_factory=lambda: np.zeros(0))  # per trigger: Segment.resolution
 
     @property
     def ok(self) -> bool:
@@ -94,7 +95,7 @@ class PhaseTrace:
         gaps = np.diff(self.triggers)
         tau = self.tau[:-1]
         certified = np.isfinite(tau)
-        slack = event_slack(self.triggers, np.nan_to_num(self.tau))
+        slack = event_slack(self.triggers, np.nan_to_num(self.tau), self.resolution)
         return np.where(certified, gaps - np.nan_to_num(tau) + slack, gaps)
 
     @property
@@ -142,10 +143,13 @@ class Trace:
 EVENT_TIME_RTOL = 1e-8
 
 
-def event_slack(triggers: Array, tau: Array) -> Array:
+def event_slack(triggers: Array, tau: Array, resolution: Array | None = None) -> Array:
     """How far an observed ``t_(i+1) - t_i`` may fall below ``tau_i`` from numerics alone:
-    the rounding of the two times and the event location's relative error."""
-    return 4.0 * np.spacing(np.abs(triggers[1:]) + 1.0) + EVENT_TIME_RTOL * np.abs(tau[:-1])
+    the rounding of the two times, the event location's relative error, and the hold's own
+    resolution (``Segment.resolution``: a threshold on a coordinate is seen to a few of its
+    ulp, which over the speed can be more than ``EVENT_TIME_RTOL`` of tau)."""
+    res = np.zeros(triggers.size - 1) if resolution is None else np.nan_to_num(resolution[:-1])
+    return 4.0 * np.spacing(np.abs(triggers[1:]) + 1.0) + np.maximum(EVENT_TIME_RTOL * np.abs(tau[:-1]), res)
 
 
 def _sample_segment(seg: Any, dt: float) -> tuple[Array, Array]:
@@ -158,7 +162,7 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
     law = run.law
     n, m = law.plant.n, law.plant.m
     ts_l, xs_l, uh_l, cl_l = [], [], [], []
-    trig, delta, delta_t, tau, causes = [], [], [], [], []
+    trig, delta, delta_t, tau, causes, res = [], [], [], [], [], []
     for seg in run.segments:
         if seg.t1 <= seg.t0 and seg.cause is not HoldEnd.FAILURE:
             continue
@@ -173,6 +177,7 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
             delta.append(float(np.min(seg.delta_x)) if seg.delta_x is not None else math.nan)
             delta_t.append(seg.delta_t if seg.delta_t is not None else math.nan)
             tau.append(seg.tau if seg.tau is not None else math.nan)
+            res.append(seg.resolution)
     if ts_l:
         t, x, u_hat = np.concatenate(ts_l), np.concatenate(xs_l), np.concatenate(uh_l)
     else:
@@ -210,7 +215,7 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
                 f"(xi = {xi[k]!r}, within {EPS_SATURATION:g} of the funnel's edge)")
     return PhaseTrace(index, start, end, f, t, x, rho, gamma, xi, margin, u, u_hat, deviation,
                       np.array(trig), np.array(delta), np.array(delta_t), np.array(tau), tuple(causes), status,
-                      message, claim_excess)
+                      message, claim_excess, np.array(res))
 
 
 def _claim_bound(seg: Any, ts: Array, xs: Array, m: int) -> Array:

@@ -236,3 +236,20 @@ def test_certify_and_verify_cert_of_a_first_order_certificate(tmp_path, capsys):
     out.write_text(json.dumps(data))
     assert main(["verify-cert", str(out), "--spec", str(spec)]) == 2
     assert "pieces[0] must be an object with 'd' and 'box'" in capsys.readouterr().err
+
+
+def test_a_threshold_crossing_is_resolved_only_to_a_few_ulp_of_its_coordinate():
+    """Positions near 90 m have an ulp of 1.4e-14; against a threshold of 3e-7 m crossed at
+    1.3e-3 m/s the crossing is known only to about 1e-10 s, more than 1e-8 of tau = 2.3e-4 s
+    (found on the paper's robots under the scalar gain); the hold's resolution says so and
+    the Zeno check allows it."""
+    from types import SimpleNamespace
+
+    from stlverify.rules import STATE_ULPS, _resolution
+
+    cert = SimpleNamespace(delta_x=np.array([3e-7, 1e-3]), speed=np.array([1.3e-3, 4.0]), tau=3e-7 / 1.3e-3,
+                           delta_t=1.0)
+    res = _resolution(cert, np.array([90.0, 0.8]))
+    assert res == pytest.approx(STATE_ULPS * np.spacing(90.0) / 1.3e-3, rel=1e-3)
+    assert res > 1e-8 * cert.tau
+    assert _resolution(cert, np.array([1e-3, 0.0])) < 1e-8 * cert.tau  # small coordinates: rounding negligible
