@@ -45,7 +45,7 @@ def _agents(plant: Any) -> list[tuple[int, Any]]:
 def _trajectories(plt: Any, tr: Trace, spec: Any, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(6, 5.5))
     sig = tr.signal()
-    x = sig.states
+    x = sig.states if sig is not None else np.zeros((0, spec.space.dim))
     for k, (off, agent) in enumerate(_agents(spec.plant), start=1):
         if agent.n < 2:
             continue
@@ -165,7 +165,7 @@ def plot_case(tr: Trace, spec: Any, verdict: dict[str, Any], path: str | os.Path
     ax.grid(alpha=0.3)
     ax = axes[1]
     sig = tr.signal()
-    x = sig.states
+    x = sig.states if sig is not None else np.zeros((0, 1))
     if x.shape[1] >= 2:
         ax.plot(x[:, 0], x[:, 1], lw=1.2)
         ax.set_xlabel("x[0]")

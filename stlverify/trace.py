@@ -123,14 +123,20 @@ class Trace:
 
     @property
     def horizon(self) -> tuple[float, float]:
-        return (self.phases[0].start, float(self.phases[-1].t[-1])) if self.phases else (0.0, 0.0)
+        if not self.phases:
+            return 0.0, 0.0
+        last = self.phases[-1]
+        return self.phases[0].start, float(last.t[-1]) if last.t.size else last.start
 
-    def signal(self) -> Signal:
-        """The sampled trajectory over all phases, strictly increasing in time."""
-        t = np.concatenate([p.t for p in self.phases])
-        x = np.concatenate([p.x for p in self.phases])
+    def signal(self) -> Signal | None:
+        """The sampled trajectory over all phases, strictly increasing in time; ``None`` when
+        the run stopped before its first sample (a rule refused the first update)."""
+        t = np.concatenate([p.t for p in self.phases]) if self.phases else np.zeros(0)
+        x = np.concatenate([p.x for p in self.phases]) if self.phases else np.zeros((0, 0))
         fin = np.all(np.isfinite(x), axis=1)  # a failed integration leaves unsampled rows
         t, x = t[fin], x[fin]
+        if t.size == 0:
+            return None
         keep = np.append(True, np.diff(t) > 0)  # a trigger's second sample repeats its time
         return Signal(t[keep], x[keep])
 
@@ -271,10 +277,13 @@ def trace(task_run: Any, assessment: Any, *, dt: float = 0.005, seconds: float =
 def summary(tr: Trace, spec: Any, *, sample_rate: float = 100.0) -> dict[str, Any]:
     """The verdict on a trace as plain data (the ``simulate --json`` document)."""
     sig = tr.signal()
-    exact = float(robustness(spec.formula, sig)[0])
-    # the smooth robustness of the formula the controller climbs (bands split if so
-    # configured): it is what the funnels bound by r_k and rho_max,k
-    smooth = float(robustness(control_formula(spec.formula, spec.controller.predicates), sig, eta=spec.eta)[0])
+    if sig is None:  # nothing was run: nothing is satisfied
+        exact = smooth = -math.inf
+    else:
+        exact = float(robustness(spec.formula, sig)[0])
+        # the smooth robustness of the formula the controller climbs (bands split if so
+        # configured): it is what the funnels bound by r_k and rho_max,k
+        smooth = float(robustness(control_formula(spec.formula, spec.controller.predicates), sig, eta=spec.eta)[0])
     t0, t1 = tr.horizon
     samples = int(round((t1 - t0) * sample_rate))
     triggers = int(tr.triggers.size)

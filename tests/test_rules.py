@@ -253,3 +253,13 @@ def test_a_threshold_crossing_is_resolved_only_to_a_few_ulp_of_its_coordinate():
     assert res == pytest.approx(STATE_ULPS * np.spacing(90.0) / 1.3e-3, rel=1e-3)
     assert res > 1e-8 * cert.tau
     assert _resolution(cert, np.array([1e-3, 0.0])) < 1e-8 * cert.tau  # small coordinates: rounding negligible
+
+
+def test_a_run_refused_at_its_first_update_is_judged_not_crashed():
+    spec = loads_spec(box(10.0).replace("gain = 1.0", "gain = 200.0"), source="fast box")
+    tr = simulate(spec, controller_named("etc-periodic", period=0.5))
+    assert tr.status is RunStatus.REFUSED and tr.refusal is RefusalReason.PERIOD_TOO_LONG
+    s = summary(tr, spec)
+    assert not s["satisfied"] and s["robustness"]["exact"] == -np.inf
+    failed = {v.check for v in judge(tr, spec) if not v.holds}
+    assert failed == {"satisfaction", "numerics"}
