@@ -12,10 +12,17 @@ scalar gain.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import re
 import sys
 import time
 from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+import stlverify.control as control
+import stlverify.pathcert as pathcert
 
 from stlverify import loads_spec
 from stlverify.simulate import controller_named, simulate
@@ -53,10 +60,43 @@ VARIANTS = {
     "balanced 5, xi0 -2/3": (variant(gain="{ balanced = 5.0 }"), "etc-path"),
     "balanced 20, xi0 -2/3": (variant(gain="{ balanced = 20.0 }"), "etc-path"),
     "balanced 10, auto funnels (xi0 -1/2)": (variant(auto_funnels=True), "etc-path"),
+    "cure, J = the box's midpoint": (variant(), "etc-path"),
+    "cure, balanced by Lipschitz scales": (variant(), "etc-path"),
+}
+
+
+@contextlib.contextmanager
+def _patched(obj: object, name: str, value: object) -> Iterator[None]:
+    old = getattr(obj, name)
+    setattr(obj, name, value)
+    try:
+        yield
+    finally:
+        setattr(obj, name, old)
+
+
+def _lipschitz_balanced(plant, rho, x, scale):
+    """The balanced gain with each component scaled by its predicates' Lipschitz scale (the
+    column norms) instead of their gradients at the design state, at heading 0."""
+    s = np.max([p.gradient_scale(np.asarray(x, dtype=float)) for p in rho.leaves], axis=0)
+    return plant.balanced_gain(float(scale) / np.where(s > 0, s, 1.0) ** 2, np.zeros_like(np.asarray(x, dtype=float)))
+
+
+#: variants of the certifier and the gain design, planted from here (label: (module, name, value))
+PATCHES = {
+    "cure, J = the box's midpoint": (pathcert, "JACOBIAN", "box"),
+    "cure, balanced by Lipschitz scales": (control, "balanced_gain", _lipschitz_balanced),
 }
 
 
 def row(label: str, text: str, rule: str) -> str:
+    if label in PATCHES:
+        with _patched(*PATCHES[label]):
+            return _row(label, text, rule)
+    return _row(label, text, rule)
+
+
+def _row(label: str, text: str, rule: str) -> str:
     spec = loads_spec(text, source=label)
     started = time.perf_counter()
     tr = simulate(spec, controller_named(rule), dt=0.01, max_triggers=100_000)
@@ -82,17 +122,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rows", nargs="*", help="rules to run (default all)")
     ap.add_argument("--quick", action="store_true", help="skip the slow rules under the scalar gain")
     ap.add_argument("--variants", action="store_true", help="also the design variants that lost")
+    ap.add_argument("--only-variants", action="store_true", help="only the design variants")
     args = ap.parse_args(argv)
     print("| law | rule | updates (phase 1 + 2) | samples at 100 Hz | shortest inter-event (its tau) | "
           "min funnel margin, phase 1 / 2 | max \\|\\|u - u_hat\\|\\| (delta_u 50) | rho^theta smooth / exact | "
           "run (with assessment and trace) | checks |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for label, text in LAWS.items():
+    for label, text in ({} if args.only_variants else LAWS).items():
         for rule in args.rows or RULES:
             if args.quick and label.startswith("k =") and rule in SLOW:
                 continue
             print(row(label, text, rule), flush=True)
-    if args.variants:
+    if args.variants or args.only_variants:
         for label, (text, rule) in VARIANTS.items():
             print(row(label, text, rule), flush=True)
     return 0

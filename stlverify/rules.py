@@ -256,7 +256,7 @@ def _resolution(cert: Certificate, x: Array) -> float:
     coordinate is resolved only to :data:`STATE_ULPS` ulp (found on the paper's robots under
     the scalar gain: positions near 90 m have an ulp of 1.4e-14 against thresholds of 3e-7 m,
     so a crossing is located only to 5e-8 of tau)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         reach = (cert.delta_x - STATE_ULPS * np.spacing(np.abs(x) + cert.delta_x)) / cert.speed
     earliest = float(np.min(np.where(cert.speed > 0, reach, np.inf)))
     return max(0.0, float(cert.tau) - min(earliest, float(cert.delta_t)))
