@@ -10,7 +10,7 @@ of u on the certified box never exceed L_z (and never exceed the row-wise bounds
 """
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 
 from stlverify.certify import CertificationError, certify
 from stlverify.checks import check_certificate, check_path_certificate
@@ -25,7 +25,9 @@ def certificate_holds(case, *, aniso, **tier):
         cert = certify(case.law, case.x, case.t, delta_u=case.delta_u, aniso=aniso, noise_bound=case.noise_bound,
                        **tier)
     except CertificationError:
+        event("refused")
         return None  # a refusal is sound by definition; test_refusals covers when it happens
+    event("certified")
     return check_certificate(case.law, cert, delta_u=case.delta_u, pairs=PAIRS)
 
 
@@ -53,7 +55,9 @@ def test_first_order_certificate_is_sound(case, pieces):
         cert = certify_path(case.law, case.x, case.t, delta_u=case.delta_u, t_end=case.law.funnel.t_star,
                             noise_bound=case.noise_bound, max_pieces=pieces)
     except CertificationError:
+        event("refused")
         return  # a refusal is sound by definition
+    event(f"certified, {len(cert.pieces)} piece(s)" if len(cert.pieces) < 4 else "certified, 4 or more pieces")
     r = check_path_certificate(case.law, cert, points=4000)
     assert r.max_excess <= 0.0, r
     assert r.max_deviation <= r.delta_u, r
