@@ -19,18 +19,19 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
-from hypothesis import HealthCheck, Phase, given, settings, strategies as st
+from hypothesis import HealthCheck, Phase, given, seed as hypothesis_seed, settings, strategies as st
 
+from .campaign import Engine, InProcess, LocalPool, Outcome, Tick, evaluate
 from .errors import StlVerifyError
 from .scenario import Scenario
 from .spec import load_spec
 from .store import Case, write_case
 from .verdicts import CHECKS, Verdict, judge
 
-__all__ = ["CHECK_EXAMPLES", "X0_SPREAD", "CheckReport", "PropertyTally", "run_check", "spec_scenarios"]
+__all__ = ["CHECK_EXAMPLES", "X0_SPREAD", "CheckProgress", "CheckReport", "PropertyTally", "run_check", "spec_scenarios"]
 
 #: examples per profile: each is a full closed-loop run of the spec
 CHECK_EXAMPLES = {"ci": 10, "dev": 25, "thorough": 500}
@@ -45,6 +46,22 @@ class PropertyTally:
     seconds: float = 0.0
     worst: Verdict | None = None
 
+    def add(self, v: Verdict, seconds: float) -> None:
+        self.examples += 1
+        self.seconds += seconds
+        if not v.holds:
+            self.failures += 1
+        if self.worst is None or _worse(v, self.worst):
+            self.worst = v
+
+    def to_json(self) -> dict[str, Any]:
+        return {"examples": self.examples, "failures": self.failures, "files": list(self.files),
+                "seconds": self.seconds, "worst": None if self.worst is None else self.worst.to_json()}
+
+
+def _worse(v: Verdict, w: Verdict) -> bool:
+    return math.isfinite(v.margin) and v.margin < (w.margin if math.isfinite(w.margin) else math.inf)
+
 
 @dataclass
 class CheckReport:
@@ -54,10 +71,42 @@ class CheckReport:
     examples: int
     tallies: dict[str, PropertyTally]
     seconds: float
+    budget: int = 0
+    workers: int = 1
+    seed: int | None = None  # None: derandomized (the ci profile)
+    interrupted: bool = False
+    #: examples run outside the plan: the shrink's (and any the plan did not foresee)
+    shrink_runs: int = 0
 
     @property
     def holds(self) -> bool:
-        return all(t.failures == 0 for t in self.tallies.values())
+        return not self.interrupted and all(t.failures == 0 for t in self.tallies.values())
+
+    def to_json(self) -> dict[str, Any]:
+        return {"spec": self.spec, "controller": self.controller, "profile": self.profile, "seed": self.seed,
+                "examples": self.examples, "budget": self.budget, "workers": self.workers,
+                "seconds": self.seconds, "interrupted": self.interrupted, "holds": self.holds,
+                "shrink_runs": self.shrink_runs,
+                "properties": {name: t.to_json() for name, t in self.tallies.items()}}
+
+
+class CheckProgress:
+    """What :func:`run_check` tells as it goes (every method a no-op here; the CLI draws them)."""
+
+    def planned(self, budget: int, workers: int, horizon: float) -> None:
+        """The examples are drawn and about to run on ``workers``; each simulates ``horizon`` s."""
+
+    def tick(self, tick: Tick) -> None:
+        """A running example reached a new update."""
+
+    def example(self, outcome: Outcome, done: int, budget: int) -> None:
+        """An example finished (``done`` of ``budget``, in the order they finish)."""
+
+    def shrinking(self) -> None:
+        """A failure was found; Hypothesis shrinks it (in this process)."""
+
+    def close(self) -> None:
+        """The run is over (or interrupted)."""
 
 
 def spec_scenarios(text: str, source: str, controller: str, threshold: float | None,
@@ -99,11 +148,28 @@ def _phases(spec: Any) -> Any:
 
 
 def run_check(path: str, *, controller: str | None = None, threshold: float | None = None, period: float = 0.01,
-              profile: str = "ci",
-              max_examples: int | None = None, properties: tuple[str, ...] | None = None,
-              store: str | Path = "counterexamples",
-              progress: Callable[[int, int, list[Verdict], float], None] | None = None) -> CheckReport:
-    """Run the spec's suite; see the module docstring."""
+              profile: str = "ci", max_examples: int | None = None, properties: tuple[str, ...] | None = None,
+              store: str | Path = "counterexamples", workers: int = 1, engine: Engine | None = None,
+              seed: int | None = None, progress: CheckProgress | None = None) -> CheckReport:
+    """Run the spec's suite; see the module docstring.
+
+    The run has three steps, so that where the examples run does not change what is found:
+
+    1. *plan*: Hypothesis draws the ``budget`` examples of its generation phase with a test
+       that only records them (which examples a passing search draws does not depend on
+       what the test does with them);
+    2. *run*: the planned examples run on ``engine`` (default: ``workers`` local processes;
+       one runs them here); once one fails, the later ones that have not started are
+       skipped, as a sequential search would stop there;
+    3. *search*: the same Hypothesis search runs again, here, with every planned example's
+       outcome looked up instead of rerun; it reaches the first failure, if any, and shrinks
+       it (shrink steps run here, one after another).
+
+    The report, the stored case and the shrunk minimum are therefore the same for every
+    number of workers and every engine.  Ctrl-C (``KeyboardInterrupt``) returns the report of
+    the examples finished so far, ``interrupted``, and stores the failure found so far (the
+    shrink's smallest, or the unshrunk example if the shrink had not started).
+    """
     from .simulate import CONTROLLERS, controller_named
 
     spec = load_spec(path)  # bad input stops here with the loader's message
@@ -117,62 +183,97 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
     budget = CHECK_EXAMPLES[profile] if max_examples is None else int(max_examples)
     if budget < 1:
         raise StlVerifyError(f"--max-examples {max_examples}: expected at least 1")
+    if engine is None and not (isinstance(workers, int) and workers >= 1):
+        raise StlVerifyError(f"--workers {workers}: expected at least 1")
     names = tuple(properties) if properties else tuple(CHECKS)
     unknown = [p for p in names if p not in CHECKS]
     if unknown:
         raise StlVerifyError(f"--property {', '.join(unknown)}: expected one of {', '.join(CHECKS)}")
-    _phases(spec)  # assumptions and funnel design checked once, with their own messages
-    tallies = {p: PropertyTally() for p in names}
+    horizon = _phases(spec)[-1].end  # assumptions and funnel design checked once, with their own messages
+    derandomize = profile == "ci"
+    if not derandomize and seed is None:
+        seed = int(np.random.SeedSequence().entropy % 2**32)  # printed, so the run can be repeated
+    progress = progress or CheckProgress()
     started = time.perf_counter()
-    count = [0]
-    final: dict[str, Any] = {}
+    strategy = spec_scenarios(text, str(path), ctl, threshold, period)
+
+    plan: list[Scenario] = []
+    outcomes: dict[str, Outcome] = {}
+    seen: list[tuple[Scenario, Outcome]] = []  # the search's examples before its first failure
+    state: dict[str, Any] = {"planning": True, "failure": None, "shrink_runs": 0}
 
     class _Failed(AssertionError):
         pass
 
-    strategy = spec_scenarios(text, str(path), ctl, threshold, period)
-
-    @settings(max_examples=budget, derandomize=(profile == "ci"), deadline=None, database=None,
-              suppress_health_check=[HealthCheck.too_slow],
-              phases=[Phase.explicit, Phase.reuse, Phase.generate, Phase.shrink], print_blob=False)
+    @settings(max_examples=budget, derandomize=derandomize, deadline=None, database=None,
+              suppress_health_check=[HealthCheck.too_slow], print_blob=False,
+              phases=[Phase.explicit, Phase.reuse, Phase.generate, Phase.shrink])
     @given(strategy)
     def suite(sc: Scenario) -> None:
-        t0 = time.perf_counter()
-        spec_i, tr = sc.run()
-        verdicts = judge(tr, spec_i, names)
-        dt = time.perf_counter() - t0
-        shrinking = count[0] >= budget or final.get("failed")
-        if not shrinking:
-            count[0] += 1
-            for v in verdicts:
-                t = tallies[v.check]
-                t.examples += 1
-                t.seconds += dt
-                if not v.holds:
-                    t.failures += 1
-                if t.worst is None or (math.isfinite(v.margin) and v.margin < (t.worst.margin if math.isfinite(t.worst.margin) else math.inf)):
-                    t.worst = v
-            if progress is not None:
-                progress(count[0], budget, verdicts, time.perf_counter() - started)
-        bad = next((v for v in verdicts if not v.holds), None)
+        if state["planning"]:
+            plan.append(sc)
+            return
+        out = outcomes.get(sc.dumps())
+        if out is None:
+            state["shrink_runs"] += 1
+            out = evaluate(-1, sc, names)
+        if state["failure"] is None and len(seen) < budget:
+            seen.append((sc, out))
+        bad = next((v for v in out.verdicts if not v.holds), None)
         if bad is not None:
-            final["failed"] = True
-            final["case"] = (sc, bad)
+            state["failure"] = (sc, bad)
             raise _Failed(bad.message)
 
-    flaky = False
+    if seed is not None:
+        suite = hypothesis_seed(seed)(suite)
+    run_engine = engine or (InProcess() if workers == 1 else LocalPool(workers))
+    interrupted, flaky = False, False
     try:
-        suite()
-    except _Failed:
-        pass
-    except Exception:  # Hypothesis's flaky-failure report: the failure did not reproduce
-        if "case" not in final:
-            raise
-        flaky = True
-    if "case" in final:
-        sc, bad = final["case"]
-        prop = f"check-{bad.check}"
-        path_w, _ = write_case(Case(prop, sc, bad.to_json(), flaky=flaky,
-                                    note=f"found by stlverify check {path} --controller {ctl}"), store)
+        suite()  # 1. plan
+        state["planning"] = False
+        progress.planned(len(plan), run_engine.workers, horizon)
+        first_bad = [math.inf]
+        done = 0
+        for out in run_engine.run(list(enumerate(plan)), names, on_tick=progress.tick,
+                                  stop=lambda i: i > first_bad[0]):  # 2. run
+            outcomes[plan[out.index].dumps()] = out
+            done += 1
+            progress.example(out, done, len(plan))
+            if not all(v.holds for v in out.verdicts):
+                first_bad[0] = min(first_bad[0], out.index)
+        if math.isfinite(first_bad[0]):
+            progress.shrinking()
+        try:
+            suite()  # 3. search (and shrink)
+        except _Failed:
+            pass
+        except Exception:  # Hypothesis's flaky-failure report: the failure did not reproduce
+            if state["failure"] is None:
+                raise
+            flaky = True
+    except KeyboardInterrupt:
+        interrupted = True
+        if not seen:  # stopped before the search: the finished examples, in plan order
+            for k, sc in enumerate(plan):
+                out = outcomes.get(sc.dumps())
+                if out is not None:
+                    seen.append((sc, out))
+                    bad = next((v for v in out.verdicts if not v.holds), None)
+                    if bad is not None and state["failure"] is None:
+                        state["failure"] = (sc, bad)
+    finally:
+        if engine is None:
+            run_engine.close()
+    tallies = {p: PropertyTally() for p in names}
+    for _, out in seen:
+        for v in out.verdicts:
+            tallies[v.check].add(v, out.seconds)
+    if state["failure"] is not None:
+        sc, bad = state["failure"]
+        how = "; interrupted before the shrink ended" if interrupted else ""
+        path_w, _ = write_case(Case(f"check-{bad.check}", sc, bad.to_json(), flaky=flaky,
+                                    note=f"found by stlverify check {path} --controller {ctl}{how}"), store)
         tallies[bad.check].files.append(str(path_w))
-    return CheckReport(str(path), ctl, profile, count[0], tallies, time.perf_counter() - started)
+    return CheckReport(str(path), ctl, profile, len(seen), tallies, time.perf_counter() - started, budget=budget,
+                       workers=run_engine.workers, seed=seed, interrupted=interrupted,
+                       shrink_runs=state["shrink_runs"])

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from typing import Any, Sequence
@@ -441,32 +442,48 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
+    from .campaign import DaskCluster, default_workers
     from .check import CHECK_EXAMPLES, run_check
+    from .live import check_progress
 
-    live = sys.stderr.isatty() and not args.quiet
-
-    def progress(k: int, budget: int, verdicts: list[Any], elapsed: float) -> None:
-        marks = "  ".join(f"{v.check} {'ok' if v.holds else 'FAIL'}" for v in verdicts)
-        end = "" if live else "\n"
-        print(f"\r  example {k:>3}/{budget}  {marks}  ({elapsed:.1f} s)", end=end, file=sys.stderr, flush=True)
-
+    workers = default_workers() if args.workers is None else args.workers
+    if workers < 1:
+        raise StlVerifyError(f"--workers {workers}: expected at least 1")
+    if args.json and not os.path.isdir(os.path.dirname(os.path.abspath(args.json))):
+        raise StlVerifyError(f"--json {args.json}: its folder does not exist; create it or choose another path")
+    engine = DaskCluster(args.scheduler) if args.scheduler else None
     props = tuple(args.property) if args.property else None
-    report = run_check(args.spec, controller=args.controller, threshold=args.threshold, period=_period(args.period),
-                       profile=args.profile,
-                       max_examples=args.max_examples, properties=props, store=args.store,
-                       progress=None if args.quiet else progress)
-    if live:
-        print(file=sys.stderr)
+    progress = check_progress(f"check {args.spec}", not args.quiet)
+    try:
+        report = run_check(args.spec, controller=args.controller, threshold=args.threshold,
+                           period=_period(args.period), profile=args.profile, max_examples=args.max_examples,
+                           properties=props, store=args.store, workers=workers, engine=engine, seed=args.seed,
+                           progress=progress)
+    finally:
+        progress.close()
+        if engine is not None:
+            engine.close()
     budget = args.max_examples or CHECK_EXAMPLES[args.profile]
-    print(f"check {report.spec}  controller {report.controller}  profile {report.profile}  "
-          f"({report.examples} of {budget} examples run)")
+    where = f"{report.workers} worker{'s' if report.workers != 1 else ''}" + (f" at {args.scheduler}" if args.scheduler else "")
+    seed = "derandomized" if report.seed is None else f"seed {report.seed}"
+    print(f"check {report.spec}  controller {report.controller}  profile {report.profile} ({seed})  "
+          f"({report.examples} of {budget} examples run, {where})")
     print(f"  {'property':14s} {'examples':>8s} {'failures':>8s} {'files':>5s} {'time (s)':>9s}  worst")
     for name, t in report.tallies.items():
         worst = "" if t.worst is None else t.worst.message
         print(f"  {name:14s} {t.examples:8d} {t.failures:8d} {len(t.files):5d} {t.seconds:9.1f}  {worst}")
         for f in t.files:
             print(f"  {'':14s} counterexample written: {f}")
-    print(f"  {'all' if report.holds else 'NOT all'} properties hold  ({report.seconds:.1f} s)")
+    if report.interrupted:
+        verdict = "INTERRUPTED: the table counts the examples that finished"
+    else:
+        verdict = f"{'all' if report.holds else 'NOT all'} properties hold"
+    print(f"  {verdict}  ({report.seconds:.1f} s)")
+    if args.json:
+        _atomic_write(args.json, json.dumps(report.to_json(), indent=2) + "\n")
+        print(f"  report     {args.json}")
+    if report.interrupted:
+        return 130
     return 0 if report.holds else 1
 
 
@@ -540,7 +557,14 @@ def build_parser() -> argparse.ArgumentParser:
     ck.add_argument("--property", action="append", choices=tuple(CHECKS),
                     help="only this property (repeatable)")
     ck.add_argument("--store", default="counterexamples", help="where counterexamples are written")
-    ck.add_argument("--quiet", action="store_true", help="no progress lines")
+    ck.add_argument("--quiet", action="store_true", help="no live progress (there is none when stderr is not a terminal)")
+    ck.add_argument("--workers", type=int, metavar="N",
+                    help="examples run on N local processes (default: the machine's cores); the report is the same "
+                         "for every N")
+    ck.add_argument("--scheduler", metavar="ADDRESS",
+                    help="run the examples on a Dask cluster, e.g. tcp://host:8786 (needs the cluster extra)")
+    ck.add_argument("--seed", type=int, help="the search's seed for the dev and thorough profiles (printed by each run)")
+    ck.add_argument("--json", metavar="OUT", help="also write the report as JSON here")
     ck.set_defaults(run=_cmd_check)
     return p
 

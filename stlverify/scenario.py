@@ -13,7 +13,7 @@ import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -135,16 +135,19 @@ class Scenario:
             raise ScenarioError(f"{self.source}: noise_times must be finite and strictly increasing")
         return PiecewiseConstant(times, vals, float(self.noise_bound))
 
-    def run(self, *, dt: float = 0.005, max_triggers: int = MAX_TRIGGERS) -> tuple[Spec, Any]:
+    def run(self, *, dt: float = 0.005, max_triggers: int = MAX_TRIGGERS,
+            progress: Callable[[int, float, int], None] | None = None) -> tuple[Spec, Any]:
         """Load, validate and simulate; returns the spec and the :class:`~stlverify.trace.Trace`.
 
         More than ``max_triggers`` in one phase ends the run as a failure (the ``zeno`` check
-        reports it): a suite must not hang on a controller that triggers without end."""
+        reports it): a suite must not hang on a controller that triggers without end.
+        ``progress(phase, t, updates)`` is called at every update."""
         from .simulate import controller_named, simulate
 
         spec = self.spec()
         controller = controller_named(self.controller, threshold=self.threshold, period=self.period)
-        return spec, simulate(spec, controller, dt=dt, noise=self.noise(spec.space.dim), max_triggers=max_triggers)
+        return spec, simulate(spec, controller, dt=dt, noise=self.noise(spec.space.dim), max_triggers=max_triggers,
+                              progress=progress)
 
     # -- size, for reports on shrinking --------------------------------------------------
     def size(self) -> dict[str, int]:

@@ -1,8 +1,12 @@
 """``stlverify check``: the suite of one spec file."""
 
 
+import json
+
 import pytest
 
+from stlverify.campaign import Engine, evaluate
+from stlverify.check import run_check
 from stlverify.cli import main
 from stlverify.store import read_case
 
@@ -17,9 +21,9 @@ def box(tmp_path):
 
 
 def test_check_passes_on_the_certified_rule_and_prints_the_table(box, tmp_path, capsys):
-    assert main(["check", str(box), "--store", str(tmp_path / "cx"), "--quiet"]) == 0
+    assert main(["check", str(box), "--store", str(tmp_path / "cx"), "--quiet", "--workers", "1"]) == 0
     out = capsys.readouterr().out
-    assert "(10 of 10 examples run)" in out and "all properties hold" in out
+    assert "(10 of 10 examples run, 1 worker)" in out and "all properties hold" in out
     for prop in ("funnel", "deviation", "zeno", "satisfaction", "certificate", "numerics"):
         assert f"  {prop:14s}       10        0     0" in out
     assert not (tmp_path / "cx").exists()
@@ -47,6 +51,8 @@ def test_check_with_noise_draws_noise_within_the_spec_bound(tmp_path, capsys):
 @pytest.mark.parametrize("argv, needle", [
     (["--controller", "fixed"], "the fixed controller needs a threshold > 0"),
     (["--max-examples", "0"], "--max-examples 0: expected at least 1"),
+    (["--workers", "0"], "--workers 0: expected at least 1"),
+    (["--json", "/nonexistent-folder/r.json"], "--json /nonexistent-folder/r.json: its folder does not exist"),
 ])
 def test_check_bad_input_exits_2(box, capsys, argv, needle):
     assert main(["check", str(box), *argv, "--quiet"]) == 2
@@ -66,3 +72,97 @@ def test_the_cli_and_the_capture_api_do_not_need_pytest():
     code = "import sys; sys.modules['pytest'] = None; import stlverify.cli, stlverify.capture, stlverify.check"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
+
+
+# -- where the examples run: the report does not depend on it ------------------------------
+
+def _comparable(report):
+    """The report without what may differ between engines: wall times, the worker count, and
+    how many shrink steps found their outcome already computed (workers may have run an
+    example past the first failure before it was known)."""
+    out = report.to_json()
+    for k in ("seconds", "workers", "shrink_runs"):
+        out.pop(k)
+    for t in out["properties"].values():
+        t.pop("seconds")
+        t["files"] = [f.split("/")[-2:] for f in t["files"]]  # the same case, in different stores
+    return out
+
+
+@pytest.mark.parametrize("controller, threshold", [("etc", None), ("fixed", 3.0)], ids=["passing", "failing"])
+def test_two_workers_give_the_report_and_the_minimal_case_of_one(box, tmp_path, controller, threshold):
+    runs = {}
+    for workers in (1, 2):
+        runs[workers] = run_check(str(box), controller=controller, threshold=threshold, max_examples=6,
+                                  workers=workers, store=tmp_path / f"cx{workers}")
+    assert runs[2].workers == 2
+    assert _comparable(runs[1]) == _comparable(runs[2])
+    one = sorted((tmp_path / "cx1").glob("*/*.json"))
+    two = sorted((tmp_path / "cx2").glob("*/*.json"))
+    assert [p.read_text() for p in one] == [p.read_text() for p in two]
+    assert len(one) == (1 if threshold else 0)
+    if threshold:
+        assert runs[1].shrink_runs > 0  # the shrink ran here, after the planned examples
+
+
+def test_the_planned_examples_are_the_search_s_examples(box, tmp_path):
+    """Step 3 of run_check replays the plan from the outcomes: no planned example runs twice,
+    so on a passing spec nothing runs outside the plan."""
+    r = run_check(str(box), max_examples=8, workers=1, store=tmp_path / "cx")
+    assert r.holds and r.examples == 8 and r.shrink_runs == 0
+
+
+class _InterruptAfter(Engine):
+    """Runs examples here and raises KeyboardInterrupt (a Ctrl-C) after ``n`` of them."""
+
+    def __init__(self, n):
+        self.n = n
+
+    def run(self, items, checks, *, on_tick=None, stop=lambda i: False):
+        for k, (i, sc) in enumerate(items):
+            if k == self.n:
+                raise KeyboardInterrupt
+            yield evaluate(i, sc, checks)
+
+
+def test_ctrl_c_reports_the_finished_examples_and_keeps_the_failure_found(box, tmp_path):
+    r = run_check(str(box), controller="fixed", threshold=3.0, max_examples=6, engine=_InterruptAfter(2),
+                  store=tmp_path / "cx")
+    assert r.interrupted and not r.holds and r.examples == 2
+    files = list((tmp_path / "cx").glob("check-*/*.json"))
+    assert len(files) == 1  # the unshrunk failure, kept
+    assert "interrupted before the shrink ended" in read_case(files[0]).note
+
+
+def test_ctrl_c_in_the_cli_prints_the_table_and_exits_130(box, tmp_path, capsys, monkeypatch):
+    import stlverify.check as check
+
+    monkeypatch.setattr(check, "InProcess", lambda: _InterruptAfter(3))
+    assert main(["check", str(box), "--store", str(tmp_path / "cx"), "--quiet", "--workers", "1"]) == 130
+    out = capsys.readouterr().out
+    assert "(3 of 10 examples run, 1 worker)" in out and "INTERRUPTED" in out
+    assert f"  {'funnel':14s}        3        0     0" in out
+
+
+def test_check_json_writes_the_table(box, tmp_path, capsys):
+    out_file = tmp_path / "report.json"
+    assert main(["check", str(box), "--store", str(tmp_path / "cx"), "--quiet", "--workers", "1", "--max-examples",
+                 "3", "--json", str(out_file)]) == 0
+    data = json.loads(out_file.read_text())
+    assert data["holds"] is True and data["examples"] == 3 and data["seed"] is None
+    assert set(data["properties"]) == {"funnel", "deviation", "zeno", "satisfaction", "certificate", "numerics"}
+    assert data["properties"]["funnel"]["examples"] == 3 and data["properties"]["funnel"]["worst"]["check"] == "funnel"
+
+
+def test_the_dev_profile_prints_its_seed_and_repeats_with_it(box, tmp_path, capsys):
+    assert main(["check", str(box), "--store", str(tmp_path / "cx"), "--quiet", "--workers", "1", "--profile", "dev",
+                 "--max-examples", "3", "--seed", "1234", "--json", str(tmp_path / "a.json")]) == 0
+    assert "(seed 1234)" in capsys.readouterr().out
+    main(["check", str(box), "--store", str(tmp_path / "cx"), "--quiet", "--workers", "1", "--profile", "dev",
+          "--max-examples", "3", "--seed", "1234", "--json", str(tmp_path / "b.json")])
+    a, b = (json.loads((tmp_path / f).read_text()) for f in ("a.json", "b.json"))
+    for d in (a, b):
+        d.pop("seconds")
+        for t in d["properties"].values():
+            t.pop("seconds")
+    assert a == b
