@@ -295,16 +295,19 @@ def point_matmul(a: ArrayLike, x: Interval) -> Interval:
     am = np.asarray(a, dtype=float)
     k = am.shape[-1]
     lo, hi = x.lo, x.hi
-    unbounded = ~(np.isfinite(lo) & np.isfinite(hi))
-    if unbounded.any():
-        # An infinite bound reaches the output through every non-zero coefficient; the
-        # finite bounds are enclosed as usual after the infinite ones are set aside.
+    lo_open, hi_open = ~np.isfinite(lo), ~np.isfinite(hi)
+    if lo_open.any() or hi_open.any():
+        # A bound that is not finite (infinite, or NaN from an overflow upstream: nothing is
+        # known on that side) reaches the output through every non-zero coefficient; the
+        # finite bounds are enclosed as usual after the others are set aside.  (Testing
+        # ``lo == -inf`` instead missed a lower bound of +inf or NaN, from a predicted state
+        # that overflowed, and recursed without end: found by the thorough soundness suite.)
         pos, neg = (am > 0).astype(float), (am < 0).astype(float)
-        lo_inf, hi_inf = (lo == -_INF).astype(float), (hi == _INF).astype(float)
+        lo_inf, hi_inf = lo_open.astype(float), hi_open.astype(float)
         out_lo_inf = (pos @ lo_inf + neg @ hi_inf) > 0
         out_hi_inf = (pos @ hi_inf + neg @ lo_inf) > 0
-        lo_f = np.where(lo == -_INF, np.where(np.isfinite(hi), hi, 0.0), lo)
-        hi_f = np.where(hi == _INF, np.where(np.isfinite(lo), lo, 0.0), hi)
+        lo_f = np.where(lo_open, np.where(hi_open, 0.0, hi), lo)
+        hi_f = np.where(hi_open, np.where(lo_open, 0.0, lo), hi)
         inner = point_matmul(am, Interval(lo_f, hi_f))
         return Interval._new(np.where(out_lo_inf, -_INF, inner.lo), np.where(out_hi_inf, _INF, inner.hi))
     m = x.mid

@@ -93,3 +93,18 @@ def test_reciprocal_of_an_interval_containing_zero_is_unbounded():
 def test_zero_times_infinite_bound_is_zero_not_nan():
     p = Interval(0.0, 0.0) * Interval(-np.inf, np.inf)
     assert float(p.lo) <= 0.0 <= float(p.hi) and not np.isnan(p.lo) and not np.isnan(p.hi)
+
+
+@pytest.mark.parametrize("lo, hi", [(np.inf, np.inf), (np.nan, np.nan), (-np.inf, np.nan), (1.0, np.inf)])
+def test_point_matmul_of_a_box_with_non_finite_bounds_is_open_on_those_sides(lo, hi):
+    """A bound that is not finite says nothing on its side: the product is open wherever a
+    non-zero coefficient carries it (it recursed without end on a lower bound of +inf or NaN,
+    the overflowed prediction the thorough soundness suite met)."""
+    a = np.array([[1.0, 0.0], [0.0, 2.0], [-1.0, 1.0]])
+    out = point_matmul(a, Interval(np.array([lo, 0.0]), np.array([hi, 1.0])))
+    lo_open, hi_open = not math.isfinite(lo), not math.isfinite(hi)
+    assert (out.lo[0] == -np.inf) if lo_open else (out.lo[0] <= lo and math.isfinite(out.lo[0]))
+    assert (out.hi[0] == np.inf) if hi_open else (out.hi[0] >= hi and math.isfinite(out.hi[0]))
+    assert out.lo[1] <= 0.0 and 2.0 <= out.hi[1] < 2.0 + 1e-12  # the finite input is enclosed as usual
+    assert (out.lo[2] == -np.inf) if hi_open else math.isfinite(out.lo[2])
+    assert (out.hi[2] == np.inf) if lo_open else (out.hi[2] >= 1.0 - lo and math.isfinite(out.hi[2]))

@@ -263,3 +263,15 @@ def test_a_run_refused_at_its_first_update_is_judged_not_crashed():
     assert not s["satisfied"] and s["robustness"]["exact"] == -np.inf
     failed = {v.check for v in judge(tr, spec) if not v.holds}
     assert failed == {"satisfaction", "numerics"}
+
+
+def test_a_piece_whose_predicted_motion_overflows_is_refused_with_its_reason():
+    """An unstable drift predicted over a long piece overflows a double; the piece is then
+    not certifiable (its box is not a box), and the chain shortens instead of enclosing
+    infinities (the thorough soundness suite met it: the velocity enclosure recursed)."""
+    from stlverify.pathcert import _piece
+
+    law, _ = _plane_law()
+    overflowed = lambda ss: np.full((len(ss), 2), np.inf)  # noqa: E731 - the prediction of an unstable drift
+    got = _piece(law, overflowed, 0.0, 0.0, 1.0, np.zeros(2), np.zeros(2), 0.0)
+    assert isinstance(got, str) and "overflows a double" in got
