@@ -1,12 +1,13 @@
 """The README's table of trigger rules on the paper's task: ``python -m benchmarks.paper_table``.
 
-Every rule under two laws: the example as shipped (the cure: ``gain = { balanced = 10 }``,
+Every rule under two laws: the example as shipped (the cure: ``gain = { balanced = 20 }``,
 ``xi0 = -2/3``) and the law before it (scalar ``k = 20000``, auto funnels, which start at
 ``xi = -1/2``), plus the design variants that lost.  Each row is one run of the whole task,
 judged by the six checks; the wall time is the run's (certification, integration and
 location; the assessment's convex programs and the trace are not in it).  Prints a markdown
 table; ``--rows`` picks rows by name, ``--quick`` skips the rules that take minutes under the
-scalar gain.
+scalar gain.  ``--over-check`` runs the balanced rates instead over the 10 initial states of
+``stlverify check``'s ci profile (the smallest funnel margin and the range of updates).
 """
 
 from __future__ import annotations
@@ -51,15 +52,16 @@ def variant(*, gain: str | None = None, auto_funnels: bool = False, t_star2: flo
 
 
 LAWS = {
-    "cure: balanced 10, xi0 -2/3": variant(),
+    "cure: balanced 20, xi0 -2/3": variant(),
     "k = 20000, auto funnels": variant(gain="20000.0", auto_funnels=True),
 }
 #: the designs that lost, each against the shipped one (rule etc-path unless named)
 VARIANTS = {
     "cure, t_star2 = 100": (variant(t_star2=100.0), "etc-path"),
     "balanced 5, xi0 -2/3": (variant(gain="{ balanced = 5.0 }"), "etc-path"),
-    "balanced 20, xi0 -2/3": (variant(gain="{ balanced = 20.0 }"), "etc-path"),
-    "balanced 10, auto funnels (xi0 -1/2)": (variant(auto_funnels=True), "etc-path"),
+    "balanced 10, xi0 -2/3": (variant(gain="{ balanced = 10.0 }"), "etc-path"),
+    "balanced 15, xi0 -2/3": (variant(gain="{ balanced = 15.0 }"), "etc-path"),
+    "balanced 20, auto funnels (xi0 -1/2)": (variant(auto_funnels=True), "etc-path"),
     "cure, J = the box's midpoint": (variant(), "etc-path"),
     "cure, balanced by Lipschitz scales": (variant(), "etc-path"),
 }
@@ -117,13 +119,44 @@ def _row(label: str, text: str, rule: str) -> str:
             f"| {tr.seconds:.2f} s ({wall:.2f} s) | {verdict} |")
 
 
+#: the balanced rates compared over the check's initial states
+RATES = (5.0, 10.0, 15.0, 20.0)
+
+
+def over_check(rule: str = "etc-path") -> None:
+    """Each balanced rate on the 10 initial states ``stlverify check`` draws (ci profile)."""
+    import dataclasses
+
+    from stlverify.check import plan_examples
+
+    plan = plan_examples(str(EXAMPLE), controller=rule)
+    print("| balanced rate | smallest funnel margin over the 10 (which) | updates, min to max (median) | checks |")
+    print("|---|---|---|---|")
+    for rate in RATES:
+        text = variant(gain=f"{{ balanced = {rate!r} }}")
+        margins, updates, failed = [], [], 0
+        for sc in plan:
+            spec, tr = dataclasses.replace(sc, spec_text=text).run()
+            margins.append(min(p.min_margin[0] for p in tr.phases))
+            updates.append(summary(tr, spec)["triggers"])
+            failed += any(not v.holds for v in judge(tr, spec))
+        k = int(np.argmin(margins))
+        print(f"| {rate:g} | {margins[k]:.3g} (example {k + 1}; the others from {sorted(margins)[1]:.3g}) | "
+              f"{min(updates)} to {max(updates)} ({int(np.median(updates))}) | "
+              f"{'all six hold on all 10' if not failed else f'{failed} of 10 fail a check'} |", flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rows", nargs="*", help="rules to run (default all)")
     ap.add_argument("--quick", action="store_true", help="skip the slow rules under the scalar gain")
     ap.add_argument("--variants", action="store_true", help="also the design variants that lost")
     ap.add_argument("--only-variants", action="store_true", help="only the design variants")
+    ap.add_argument("--over-check", action="store_true", help="the balanced rates over check's initial states")
     args = ap.parse_args(argv)
+    if args.over_check:
+        over_check()
+        return 0
     print("| law | rule | updates (phase 1 + 2) | samples at 100 Hz | shortest inter-event (its tau) | "
           "min funnel margin, phase 1 / 2 | max \\|\\|u - u_hat\\|\\| (delta_u 50) | rho^theta smooth / exact | "
           "run (with assessment and trace) | checks |")

@@ -119,6 +119,24 @@ def test_the_paper_100hz_check_is_found_unsafe():
     assert f.verdict.check in ("deviation", "funnel", "zeno", "satisfaction")
 
 
+def _without_comments(text: str) -> str:
+    """``text`` (TOML) without its comments, the same document: full-line comments and
+    trailing ``  # ...`` outside triple-quoted strings (the example has no other '#')."""
+    import tomllib
+
+    out, inside = [], False
+    for line in text.splitlines():
+        if not inside:
+            line = "" if line.lstrip().startswith("#") else line.split("  #")[0].rstrip()
+        if line.count('"""') % 2:
+            inside = not inside
+        if line or inside:
+            out.append(line)
+    stripped = "\n".join(out) + "\n"
+    assert tomllib.loads(stripped) == tomllib.loads(text)
+    return stripped
+
+
 def test_unit_gain_on_the_paper_plant_is_found_unsafe():
     """The paper's law as printed (gain 1) on its robots, initial states around the
     example's.  The continuous law is used: it fails the same way as the triggered rules
@@ -134,6 +152,7 @@ def test_unit_gain_on_the_paper_plant_is_found_unsafe():
     text, n = re.subn(r"^gain = .*$", "gain = 1.0", text, flags=re.M)
     text, m = re.subn(r"^xi0 = [-0-9.]+", 'gamma0 = "auto"', text, flags=re.M)
     assert (n, m) == (1, 2), "the example's gain or xi0 lines changed: re-pin them here"
+    text = _without_comments(text)  # the stored case's hash then ignores edits to the example's comments
     # no shrink phase: each example costs about a second (the 38 convex programs of the
     # assessment), and the first example Hypothesis draws is already the minimal one, the
     # example's own initial state (offsets all zero); the assertion below checks that

@@ -19,7 +19,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from hypothesis import HealthCheck, Phase, given, seed as hypothesis_seed, settings, strategies as st
@@ -31,7 +31,7 @@ from .spec import load_spec
 from .store import Case, write_case
 from .verdicts import CHECKS, Verdict, judge
 
-__all__ = ["CHECK_EXAMPLES", "X0_SPREAD", "CheckProgress", "CheckReport", "PropertyTally", "run_check", "spec_scenarios"]
+__all__ = ["CHECK_EXAMPLES", "X0_SPREAD", "CheckProgress", "CheckReport", "PropertyTally", "plan_examples", "run_check", "spec_scenarios"]
 
 #: examples per profile: each is a full closed-loop run of the spec
 CHECK_EXAMPLES = {"ci": 10, "dev": 25, "thorough": 500}
@@ -147,6 +147,36 @@ def _phases(spec: Any) -> Any:
     return assess(spec).phases
 
 
+def _search(strategy: st.SearchStrategy[Scenario], budget: int, derandomize: bool, seed: int | None,
+            body: Callable[[Scenario], None]) -> Callable[[], None]:
+    """The check's Hypothesis search over ``strategy``, calling ``body`` on each example.
+
+    One definition for every use, so that the examples drawn depend only on the strategy,
+    the budget and the seed: a derandomized search seeds itself from its test function's
+    source, which is this ``suite`` whatever ``body`` is."""
+
+    @settings(max_examples=budget, derandomize=derandomize, deadline=None, database=None,
+              suppress_health_check=[HealthCheck.too_slow], print_blob=False,
+              phases=[Phase.explicit, Phase.reuse, Phase.generate, Phase.shrink])
+    @given(strategy)
+    def suite(sc: Scenario) -> None:
+        body(sc)
+
+    return suite if seed is None else hypothesis_seed(seed)(suite)
+
+
+def plan_examples(path: str, *, controller: str = "etc", threshold: float | None = None, period: float = 0.01,
+                  profile: str = "ci", max_examples: int | None = None, seed: int | None = None) -> list[Scenario]:
+    """The examples ``run_check`` with the same arguments runs before any shrink (its step 1),
+    for studies over the same initial states (``benchmarks/paper_table.py --over-check``)."""
+    spec = load_spec(path)
+    budget = CHECK_EXAMPLES[profile] if max_examples is None else int(max_examples)
+    plan: list[Scenario] = []
+    _search(spec_scenarios(spec.text, str(path), controller, threshold, period), budget, profile == "ci", seed,
+            plan.append)()
+    return plan
+
+
 def run_check(path: str, *, controller: str | None = None, threshold: float | None = None, period: float = 0.01,
               profile: str = "ci", max_examples: int | None = None, properties: tuple[str, ...] | None = None,
               store: str | Path = "counterexamples", workers: int = 1, engine: Engine | None = None,
@@ -205,11 +235,7 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
     class _Failed(AssertionError):
         pass
 
-    @settings(max_examples=budget, derandomize=derandomize, deadline=None, database=None,
-              suppress_health_check=[HealthCheck.too_slow], print_blob=False,
-              phases=[Phase.explicit, Phase.reuse, Phase.generate, Phase.shrink])
-    @given(strategy)
-    def suite(sc: Scenario) -> None:
+    def body(sc: Scenario) -> None:
         if state["planning"]:
             plan.append(sc)
             return
@@ -224,8 +250,7 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
             state["failure"] = (sc, bad)
             raise _Failed(bad.message)
 
-    if seed is not None:
-        suite = hypothesis_seed(seed)(suite)
+    suite = _search(strategy, budget, derandomize, seed, body)
     run_engine = engine or (InProcess() if workers == 1 else LocalPool(workers))
     interrupted, flaky = False, False
     try:

@@ -166,3 +166,19 @@ def test_the_dev_profile_prints_its_seed_and_repeats_with_it(box, tmp_path, caps
         for t in d["properties"].values():
             t.pop("seconds")
     assert a == b
+
+
+def test_plan_examples_are_the_examples_the_check_runs(box, tmp_path):
+    from stlverify.check import plan_examples
+
+    got = []
+
+    class Record(Engine):
+        def run(self, items, checks, *, on_tick=None, stop=lambda i: False):
+            for i, sc in items:
+                got.append(sc)
+                yield evaluate(i, sc, checks)
+
+    run_check(str(box), max_examples=5, engine=Record(), store=tmp_path / "cx")
+    assert [s.dumps() for s in plan_examples(str(box), max_examples=5)] == [s.dumps() for s in got]
+    assert len({s.x0 for s in got}) == 5

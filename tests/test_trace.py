@@ -134,7 +134,7 @@ def _paper_guarantees(s):
 def test_paper_scenario_continuous(paper_spec):
     s = summary(simulate(paper_spec, Continuous(), dt=0.01), paper_spec)
     _paper_guarantees(s)
-    assert s["robustness"]["smooth"] == pytest.approx(1.1747, abs=2e-3)  # the balanced K (1.162 at k = 20000)
+    assert s["robustness"]["smooth"] == pytest.approx(1.1859, abs=2e-3)  # balanced 20 (1.175 at 10, 1.162 at k = 20000)
 
 
 def test_paper_scenario_first_order_rule_sends_fewer_updates_than_100hz(paper_spec):
