@@ -7,7 +7,7 @@
 * ``thorough``: long campaigns, 20x the examples.
 
 ``too_slow`` is suppressed in ``ci`` and ``thorough`` because the law strategies solve a
-cvxpy program per example (rho_opt), which is the point, not a generation problem.
+convex program per example (rho_opt), which is the point, not a generation problem.
 
 Select one with ``HYPOTHESIS_PROFILE=ci pytest`` or ``pytest --hypothesis-profile=ci``.
 """

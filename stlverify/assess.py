@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .convex import rho_opt, superlevel_bounds
+from .convex import rho_opt, superlevel_bounds, superlevel_unbounded
 from .errors import AssumptionError
 from .formula import And, Formula, Not, Or, Temporal, Until
 from .funnel import Design, design
@@ -89,7 +89,6 @@ class PhaseReport:
     argmax: np.ndarray
     nonsmooth: tuple[str, ...]
     rho_opt_smooth: float | None  # rho_opt of the smooth equivalent, if psi is not C^1
-    box: tuple[np.ndarray, np.ndarray]
     rho0: float | None
     design: Design
     rho_opt_written: float = math.nan  # rho_opt of psi as written (equal to rho_opt unless replaced)
@@ -120,12 +119,15 @@ class Assessment:
                                   "not_C1": [w for p in self.phases for w in p.nonsmooth]},
             },
             "controller": {"gain": gain_json(s.controller.gain), "delta_u": s.controller.delta_u},
-            "phases": [_phase_json(p) for p in self.phases],
+            "phases": [_phase_json(p, s.eta) for p in self.phases],
         }
 
 
-def _phase_json(p: PhaseReport) -> dict[str, Any]:
+def _phase_json(p: PhaseReport, eta: float) -> dict[str, Any]:
     f = p.design.funnel
+    # the box is reported, not needed (Assumption 4.2 is decided by the recession cone), and
+    # costs 2n conic programs, so only the JSON report computes it
+    box = superlevel_bounds(SoftMin(p.psi, eta))
     return {
         "index": p.index,
         "operator": str(p.phase),
@@ -138,7 +140,7 @@ def _phase_json(p: PhaseReport) -> dict[str, Any]:
         "not_C1": list(p.nonsmooth),
         "rho_opt_smooth_equivalent": p.rho_opt_smooth,
         "rho_opt_as_written": p.rho_opt_written,
-        "superlevel_box": {"lower": p.box[0].tolist(), "upper": p.box[1].tolist()},
+        "superlevel_box": None if box is None else {"lower": box[0].tolist(), "upper": box[1].tolist()},
         "rho_x0": p.rho0,
         "funnel": None if f is None else {
             "rho_max": f.rho_max, "r": f.r, "gamma0": f.gamma0, "gamma_inf": f.gamma_inf,
@@ -169,10 +171,7 @@ def assess(spec: Spec) -> Assessment:
         if not opt.value > 0:
             raise AssumptionError(f"{where}: rho_opt = {opt.value:.6g} <= 0 (Assumption 3): psi cannot be satisfied "
                                   f"robustly with eta = {spec.eta:g}; relax the predicates or raise eta")
-        box = superlevel_bounds(rho)
-        if box is None:  # pragma: no cover - rho_opt > 0 makes the set non-empty
-            raise AssumptionError(f"{where}: the set rho >= 0 is empty")
-        unbounded = [lab for lab, lo, hi in zip(spec.space.labels(), *box) if not (math.isfinite(lo) and math.isfinite(hi))]
+        unbounded = [lab for lab, below, above in zip(spec.space.labels(), *superlevel_unbounded(rho)) if below or above]
         if unbounded:
             raise AssumptionError(f"{where}: the set rho^psi(x) >= 0 is unbounded in {', '.join(unbounded)} "
                                   "(Assumption 4.2): add predicates that confine these components")
@@ -185,6 +184,6 @@ def assess(spec: Spec) -> Assessment:
         t_star_abs = d.t_star
         end = t_star_abs if phase.op == "F" else b
         reports.append(PhaseReport(k, phase, psi, (a, b), start, end, opt.value, opt.argmax, nonsmooth, rho_s,
-                                   box, rho0, d, rho_w))
+                                   rho0, d, rho_w))
         previous_t_star, start = t_star_abs, end
     return Assessment(spec, lam, tuple(reports))

@@ -66,7 +66,7 @@ def _render_spec(a: Assessment) -> str:
         f"  2    smooth conjunctions, eta = {format_number(s.eta)} > 0                        holds",
         "  3    rho_opt > 0: " + ", ".join(_fmt(p.rho_opt, 4) for p in a.phases).ljust(38) + "holds",
         "  4.1  every psi concave                                      holds",
-        "  4.2  {rho >= 0} bounded (2n convex programs)                holds",
+        "  4.2  {rho >= 0} bounded (its recession cone is {0})         holds",
     ]
     flagged = [w for p in a.phases for w in p.nonsmooth]
     if flagged:
