@@ -24,7 +24,7 @@ from .semantics import robustness
 from .spec import load_spec
 from .trace_io import read_csv_trace
 
-__all__ = ["main"]
+__all__ = ["main", "version"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -470,8 +470,34 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return 0 if report.holds else 1
 
 
+def version() -> str:
+    """The installed distribution's version, else the package's ``__version__`` (a source
+    tree on ``PYTHONPATH`` that was never installed)."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as installed
+
+    try:
+        return installed("stlverify")
+    except PackageNotFoundError:
+        from . import __version__
+
+        return __version__
+
+
+class _Version(argparse.Action):
+    """``--version``, looked up only when asked for (importlib.metadata costs 30 ms)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any) -> None:
+        print(f"stlverify {version()}")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="stlverify", description="Verify event-triggered STL controllers.")
+    p.add_argument("--version", action=_Version, help="print the version and exit")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     sp = sub.add_parser("spec", help="parse a spec, check Assumptions 1-4, report rho_opt and the funnels")
     sp.add_argument("file", help="spec file (TOML)")
@@ -503,7 +529,7 @@ def build_parser() -> argparse.ArgumentParser:
     vp.add_argument("--spec", required=True, help="the spec it was made for")
     vp.add_argument("--json", action="store_true")
     vp.set_defaults(run=_cmd_verify)
-    from .simulate import CONTROLLERS
+    from .rules import CONTROLLERS
     from .verdicts import CHECKS
 
     sm = sub.add_parser("simulate", help="run the closed loop and judge it (exit 0: completed and theta satisfied)")

@@ -26,8 +26,6 @@ from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
 
 from .certify import RefusalReason
 from .control import PhaseLaw
@@ -232,6 +230,8 @@ def _ivp(rhs: Any, span: tuple[float, float], y0: Array, *, method: str, rtol: f
     makes scipy's event bracketing fail (``brentq``: "f(a) and f(b) must have different
     signs", scipy issues 15262 and 17066), so such a span is retried with smaller steps,
     which moves the step ends off the root.  Raises ValueError if every retry fails."""
+    from scipy.integrate import solve_ivp  # scipy.integrate takes 0.4 s to import: only runs pay it
+
     width = span[1] - span[0]
     err: ValueError | None = None
     for max_step in (math.inf, width / 7.0, width / 61.0):
@@ -380,6 +380,8 @@ def _first_root(fun: Callable[[Array, Array], Array], traj: _Trajectory, ts: Arr
         b = _last_finite(g, a, b)
         if g(b) > 0:
             return b
+    from scipy.optimize import brentq
+
     tol = 4.0 * float(np.spacing(abs(b) + 1.0))  # brentq converges superlinearly: locate to rounding
     r = float(brentq(g, a, b, xtol=tol, rtol=4 * np.finfo(float).eps))
     # the end is where the margin is still >= 0: a threshold is never passed, only met

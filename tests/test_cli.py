@@ -125,3 +125,19 @@ def test_certify_rejects_a_non_numeric_time(capsys):
         main(["certify", str(PAPER), "--time", "soon"])
     assert e.value.code == 2
     assert "invalid float value: 'soon'" in capsys.readouterr().err
+
+
+def test_version_falls_back_to_the_package_version_outside_an_installation(monkeypatch, capsys):
+    import importlib.metadata
+
+    import stlverify
+    from stlverify.cli import version
+
+    def not_installed(name):
+        raise importlib.metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(importlib.metadata, "version", not_installed)
+    assert version() == stlverify.__version__
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out == f"stlverify {stlverify.__version__}\n"
