@@ -80,8 +80,25 @@ def read_csv_trace(path: str | Path, space: StateSpace | None = None) -> tuple[S
         raise TraceError(f"{src}: the header lacks column(s) {', '.join(missing)} for the spec's state "
                          f"({', '.join(labels)})")
     pick = [columns.index(lab) + 1 for lab in labels]
-    data = np.empty((len(rows) - 1, len(header)))
-    for i, row in enumerate(rows[1:], start=2):
+    data = _numbers(rows[1:], header, src)
+    try:
+        return space, Signal(data[:, 0], data[:, pick])
+    except TraceError as e:
+        raise TraceError(f"{src}: {e}") from None
+
+
+def _numbers(rows: list[list[str]], header: list[str], src: str) -> np.ndarray:
+    """The samples as an array, shape (len(rows), len(header)); on anything malformed the
+    rows are read one cell at a time, to say which line and column."""
+    try:
+        with np.errstate(all="ignore"):
+            data = np.array(rows, dtype=float)
+        if data.shape == (len(rows), len(header)) and np.all(np.isfinite(data)):
+            return data
+    except ValueError:  # a ragged row or a cell that is not a number
+        pass
+    data = np.empty((len(rows), len(header)))
+    for i, row in enumerate(rows, start=2):
         if len(row) != len(header):
             raise TraceError(f"{src}, line {i}: {len(row)} values for {len(header)} columns")
         for j, cell in enumerate(row):
@@ -92,7 +109,4 @@ def read_csv_trace(path: str | Path, space: StateSpace | None = None) -> tuple[S
             if not math.isfinite(v):
                 raise TraceError(f"{src}, line {i}, column {header[j]!r}: {cell.strip()!r} is not finite")
             data[i - 2, j] = v
-    try:
-        return space, Signal(data[:, 0], data[:, pick])
-    except TraceError as e:
-        raise TraceError(f"{src}: {e}") from None
+    return data
