@@ -87,6 +87,7 @@ def test_monitor_with_spec_on_the_paper_formula(tmp_path, capsys):
 
 @pytest.mark.parametrize("content, message", [
     ("time,x\n0,1\n1,abc\n", "{f}, line 3, column 'x': 'abc' is not a number"),
+    ("time,x\n0,1\n1,inf\n", "{f}, line 3, column 'x': 'inf' is not finite"),
     ("time,x\n0,1\n0,2\n", "{f}: times must be strictly increasing; sample 1 (t = 0.0) does not follow t = 0.0"),
     ("time\n0\n", "{f}: the header needs a time column and at least one state column"),
     ("time,x\n", "{f}: a trace needs a header row and at least one sample"),
@@ -125,3 +126,19 @@ def test_certify_rejects_a_non_numeric_time(capsys):
         main(["certify", str(PAPER), "--time", "soon"])
     assert e.value.code == 2
     assert "invalid float value: 'soon'" in capsys.readouterr().err
+
+
+def test_version_falls_back_to_the_package_version_outside_an_installation(monkeypatch, capsys):
+    import importlib.metadata
+
+    import stlverify
+    from stlverify.cli import version
+
+    def not_installed(name):
+        raise importlib.metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(importlib.metadata, "version", not_installed)
+    assert version() == stlverify.__version__
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out == f"stlverify {stlverify.__version__}\n"
