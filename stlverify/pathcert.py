@@ -296,9 +296,9 @@ def _u_minus(enc: LawEnclosure, u_hat: Array) -> tuple[Array, Array]:
 def _predictor(law: PhaseLaw, x: Array, u_hat: Array) -> Callable[[Array], Array]:
     """The motion under the held input without noise, ``s -> x(s)`` (N, n): the plant's
     closed form, else a numerical solution.  It only shapes the boxes."""
-    zero = np.zeros(x.size)
-    if law.plant.held_flow(x, u_hat, zero, np.zeros(1)) is not None:
-        return lambda s: law.plant.held_flow(x, u_hat, zero, s)
+    flow = law.plant.held(x, u_hat, np.zeros(x.size))
+    if flow is not None:
+        return lambda s: flow(np.asarray(s, dtype=float))
     from scipy.integrate import solve_ivp
 
     cache: dict[str, Any] = {}

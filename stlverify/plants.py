@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Sequence
+from typing import Any, Callable, ClassVar, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -83,6 +83,13 @@ class Plant:
         ``x(0) = x0`` with ``u`` (m,) and the disturbance ``w`` (n,) constant, at the elapsed
         times ``s`` (N,); shape (N, n).  ``None`` where the model has no closed form (the
         simulator then integrates numerically)."""
+        flow = self.held(x0, u, w)
+        return None if flow is None else flow(np.asarray(s, dtype=float))
+
+    def held(self, x0: Array, u: Array, w: Array) -> Callable[[Array], Array] | None:
+        """:meth:`held_flow` as a function of the elapsed times alone, ``s (N,) -> (N, n)``,
+        with everything that does not depend on ``s`` computed once (the simulator evaluates
+        one hold at many times); ``None`` where the model has no closed form."""
         return None
 
     def balanced_gain(self, p: Array, x: Array) -> Array:
@@ -146,8 +153,9 @@ class SingleIntegrator(Plant):
     def gram_lambda_min(self) -> float:
         return 1.0
 
-    def held_flow(self, x0: Array, u: Array, w: Array, s: Array) -> Array:
-        return x0[None, :] + np.asarray(s, dtype=float)[:, None] * (u + w)[None, :]
+    def held(self, x0: Array, u: Array, w: Array) -> Callable[[Array], Array]:
+        start, v = x0[None, :], (u + w)[None, :]
+        return lambda s: start + s[:, None] * v
 
     def balanced_gain(self, p: Array, x: Array) -> Array:
         return np.diag(np.asarray(p, dtype=float))
@@ -207,29 +215,28 @@ class LinearDrift(Plant):
     def gram_lambda_min(self) -> float:
         return _lambda_min_gram(self.B)
 
-    def held_flow(self, x0: Array, u: Array, w: Array, s: Array) -> Array:
+    def held(self, x0: Array, u: Array, w: Array) -> Callable[[Array], Array]:
         """``x(s) = e^(A s) x0 + (int_0^s e^(A r) dr) c`` with ``c = B u + w``: through the
-        eigenvectors of ``A`` when they are well conditioned, otherwise the matrix
-        exponential of ``[[A, c], [0, 0]]`` at every ``s``."""
-        s = np.asarray(s, dtype=float)
+        eigenvectors of ``A`` when they are well conditioned, otherwise through the
+        exponential of ``M = [[A, c], [0, 0]]`` (:class:`_SeriesFlow`)."""
         c = self.B @ u + w
         eig = self._eig
-        if eig is not None:
-            lam, vec, inv = eig
-            a, b = inv @ x0.astype(complex), inv @ c.astype(complex)
+        if eig is None:
+            n = self.n
+            aug = np.zeros((n + 1, n + 1))
+            aug[:n, :n], aug[:n, n] = self.A, c
+            return _SeriesFlow(aug, x0)
+        lam, vec, inv = eig
+        a, b = inv @ x0.astype(complex), inv @ c.astype(complex)
+        start = x0[None, :]
+
+        def flow(s: Array) -> Array:
             z = lam[None, :] * s[:, None]
             with np.errstate(invalid="ignore", divide="ignore"):
                 phi = np.where(z == 0, 1.0, np.expm1(z) / np.where(z == 0, 1.0, z))
             y = np.exp(z) * a[None, :] + phi * s[:, None] * b[None, :]
-            return np.where(s[:, None] == 0.0, x0[None, :], np.real(y @ vec.T))  # the start exactly
-        from scipy.linalg import expm
-
-        n = self.n
-        aug = np.zeros((n + 1, n + 1))
-        aug[:n, :n], aug[:n, n] = self.A, c
-        e = expm(s[:, None, None] * aug[None, :, :])
-        return e[:, :n, :n] @ x0 + e[:, :n, n]
-
+            return np.where(s[:, None] == 0.0, start, np.real(y @ vec.T))  # the start exactly
+        return flow
 
     def why_singular(self) -> str:
         return (f"B B^T is singular (B has rank {np.linalg.matrix_rank(self.B)} for {self.n} states): "
@@ -248,25 +255,74 @@ def _eigen(a: Array) -> tuple[Array, Array, Array] | None:
     return lam, vec, np.linalg.inv(vec)
 
 
+class _SeriesFlow:
+    """``x(s)``, the first ``n`` entries of ``e^(M s) (x0, 1)``, for any ``M`` (a Jordan block
+    has no eigenvector basis): the Taylor series about the anchor ``s_j = j / ||M||_1`` below
+    ``s``, where ``||M (s - s_j)||_1 <= 1`` makes :data:`SERIES_TERMS` terms exact to double
+    precision (the remainder is below ``e / 19!``, 2e-17, of the anchor's state).  The
+    anchors' states come from ``scipy.linalg.expm`` once each; the series coefficients
+    ``M^k y_j / k!`` are computed once per anchor, so each evaluation is one matrix product."""
+
+    def __init__(self, aug: Array, x0: Array) -> None:
+        self.aug, self.n = aug, x0.size
+        norm = float(np.abs(aug).sum(axis=0).max())
+        self.step = 1.0 / norm if norm > 0 else math.inf
+        self.powers = np.arange(SERIES_TERMS + 1)
+        self.coef: dict[int, Array] = {0: self._coefficients(np.append(x0, 1.0))}
+
+    def _coefficients(self, y: Array) -> Array:
+        out = np.empty((SERIES_TERMS + 1, y.size))
+        out[0] = y
+        for k in range(1, SERIES_TERMS + 1):
+            out[k] = (self.aug @ out[k - 1]) / k
+        return out
+
+    def _anchor(self, j: int) -> Array:
+        if j not in self.coef:
+            from scipy.linalg import expm
+
+            self.coef[j] = self._coefficients(expm(self.aug * (j * self.step)) @ self.coef[0][0])
+        return self.coef[j]
+
+    def __call__(self, s: Array) -> Array:
+        j = np.floor(s / self.step).astype(np.int64) if math.isfinite(self.step) else np.zeros(s.size, np.int64)
+        out = np.empty((s.size, self.n))
+        for a in np.unique(j).tolist():
+            sel = j == a
+            ds = s[sel] - a * self.step if a else s[sel]
+            out[sel] = ((ds[:, None] ** self.powers[None, :]) @ self._anchor(a))[:, :self.n]
+        return out
+
+
+#: terms of :class:`_SeriesFlow`'s Taylor series
+SERIES_TERMS = 18
+
+
 def _rotation(theta: float) -> Array:
     c, s = math.cos(theta), math.sin(theta)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def _team_flow(bases: Array, x0: Array, u: Array, w: Array, s: Array) -> Array:
-    """The held flows (N, A, 3) of ``A`` omnidirectional robots at once: bases (A, 3, 3),
-    states, inputs and disturbances (A, 3), elapsed times ``s`` (N,)."""
+def _team_flow(bases: Array, x0: Array, u: Array, w: Array) -> Callable[[Array], Array]:
+    """The held flows of ``A`` omnidirectional robots at once, as a function of the elapsed
+    times ``s`` (N,) -> (N, A, 3): bases (A, 3, 3), states, inputs and disturbances (A, 3)."""
     v = np.einsum("aij,aj->ai", bases, u)
-    rate = v[:, 2] + w[:, 2]
-    half = 0.5 * rate[None, :] * s[:, None]
-    sc = s[:, None] * np.sinc(half / math.pi)
-    mid = x0[None, :, 2] + half
-    c, sn = sc * np.cos(mid), sc * np.sin(mid)
-    out = np.empty((s.size, x0.shape[0], 3))
-    out[..., 0] = x0[None, :, 0] + c * v[None, :, 0] - sn * v[None, :, 1] + w[None, :, 0] * s[:, None]
-    out[..., 1] = x0[None, :, 1] + sn * v[None, :, 0] + c * v[None, :, 1] + w[None, :, 1] * s[:, None]
-    out[..., 2] = x0[None, :, 2] + rate[None, :] * s[:, None]
-    return out
+    rate = (v[:, 2] + w[:, 2])[None, :]
+    p1, p2, th = x0[None, :, 0], x0[None, :, 1], x0[None, :, 2]
+    v1, v2, w1, w2 = v[None, :, 0], v[None, :, 1], w[None, :, 0], w[None, :, 1]
+
+    def flow(s: Array) -> Array:
+        sc_ = s[:, None]
+        half = 0.5 * rate * sc_
+        sc = sc_ * np.sinc(half / math.pi)
+        mid = th + half
+        c, sn = sc * np.cos(mid), sc * np.sin(mid)
+        out = np.empty((s.size, x0.shape[0], 3))
+        out[..., 0] = p1 + c * v1 - sn * v2 + w1 * sc_
+        out[..., 1] = p2 + sn * v1 + c * v2 + w2 * sc_
+        out[..., 2] = th + rate * sc_
+        return out
+    return flow
 
 
 def _imul(alo: Array, ahi: Array, blo: Array, bhi: Array) -> tuple[Array, Array]:
@@ -377,12 +433,13 @@ class Omnidirectional(Plant):
         # Rot(x3) is orthogonal, so g g^T = Rot (M M^T) Rot^T has the eigenvalues of M M^T.
         return _lambda_min_gram(self.base)
 
-    def held_flow(self, x0: Array, u: Array, w: Array, s: Array) -> Array:
+    def held(self, x0: Array, u: Array, w: Array) -> Callable[[Array], Array]:
         """The heading turns at the constant rate ``Omega = (M u)_3 + w_3``; the position
         integrates the rotated body velocity: ``int_0^s Rot(th0 + Omega r) dr v =
         s [[C, -S], [S, C]] v`` with ``C + i S = exp(i (th0 + Omega s / 2)) sinc(Omega s / 2)``,
         which has no cancellation as ``Omega -> 0`` (:func:`_team_flow`)."""
-        return _team_flow(self.base[None], x0[None], u[None], w[None], np.asarray(s, dtype=float))[:, 0, :]
+        team = _team_flow(self.base[None], x0[None], u[None], w[None])
+        return lambda s: team(s)[:, 0, :]
 
     def balanced_gain(self, p: Array, x: Array) -> Array:
         """``K = M^-1 Rot(x3)^T diag(p) Rot(x3) M^-T``, so that ``g K g^T = diag(p)`` at the
@@ -526,18 +583,18 @@ class Stack(Plant):
     def gram_lambda_min(self) -> float:
         return min(a.gram_lambda_min() for a in self.agents)
 
-    def held_flow(self, x0: Array, u: Array, w: Array, s: Array) -> Array | None:
+    def held(self, x0: Array, u: Array, w: Array) -> Callable[[Array], Array] | None:
         bases = self._robots()
         if bases is not None:
-            s = np.asarray(s, dtype=float)
-            return _team_flow(bases, x0.reshape(-1, 3), u.reshape(-1, 3), w.reshape(-1, 3), s).reshape(s.size, -1)
+            team = _team_flow(bases, x0.reshape(-1, 3), u.reshape(-1, 3), w.reshape(-1, 3))
+            return lambda s: team(s).reshape(s.size, -1)
         parts = []
         for sx, su, a in self._slices():
-            part = a.held_flow(x0[sx], u[su], w[sx], s)
+            part = a.held(x0[sx], u[su], w[sx])
             if part is None:
                 return None
             parts.append(part)
-        return np.concatenate(parts, axis=1)
+        return lambda s: np.concatenate([p(s) for p in parts], axis=1)
 
     def balanced_gain(self, p: Array, x: Array) -> Array:
         out = np.zeros((self.m, self.m))

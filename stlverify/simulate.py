@@ -9,7 +9,8 @@ which rule it runs.  A run ends with a typed :class:`RunStatus` next to its mess
 Under a held input the plant ``x' = f(x) + g(x) u_hat + w`` is integrated in closed form
 where the plant has one (:meth:`~stlverify.plants.Plant.held_flow`) and the noise is
 constant between its jumps, and otherwise by ``solve_ivp`` (RK45, dense output); the
-continuous law is integrated by LSODA.  Noise jumps cut the hold into spans, so no step
+continuous law is integrated by LSODA.  ``flow="ode"`` sends every hold through
+``solve_ivp`` (the reference the closed forms are measured against).  Noise jumps cut the hold into spans, so no step
 straddles one.  The hold's end is located on the trajectory by one scan: a condition with a
 certified look-ahead (``safe``) is marched with steps it proves safe and refined to
 ``1e-10`` of the hold, so no crossing between samples can be missed; an uncertified one
@@ -31,12 +32,13 @@ from scipy.optimize import brentq
 
 from .certify import RefusalReason
 from .control import PhaseLaw
+from .errors import StlVerifyError
 from .funnel import EPS_RESOLVABLE, Funnel
 from .noise import Noise, ZeroNoise
 from .rules import CONTROLLERS, Hold, Refused, TriggerRule, controller_named
 
 __all__ = ["HoldEnd", "RunStatus", "Segment", "PhaseRun", "TaskRun", "run_phase", "run_task", "CONTROLLERS",
-           "controller_named", "simulate", "exit_diagnosis", "demand"]
+           "controller_named", "simulate", "exit_diagnosis", "demand", "FLOWS"]
 
 Array = NDArray[np.float64]
 
@@ -78,37 +80,39 @@ class _Trajectory:
 
 @dataclass(eq=False)
 class _Held(_Trajectory):
-    """The closed-form flow of a held input, span by span between the noise's jumps."""
+    """The closed-form flow of a held input, span by span between the noise's jumps
+    (:meth:`~stlverify.plants.Plant.held`, each span's flow built once)."""
 
-    plant: Any
-    u_hat: Array
-    noise: Noise
+    flows: list[Callable[[Array], Array]]
+    cuts: Array  # the spans' start times
     t0: float
     x0: Array
     t_max: float
     failed: str | None = None
-    cuts: Array = field(init=False)
-    starts: Array = field(init=False)
-    winds: Array = field(init=False)
 
-    def __post_init__(self) -> None:
-        spans = _spans(self.noise, self.t0, self.t_max) or [(self.t0, self.t0)]
-        self.cuts = np.array([a for a, _ in spans])
-        xs, ws, x = [], [], self.x0
-        for a, b in spans:
-            w = self.noise(0.5 * (a + b), x)
-            xs.append(x)
-            ws.append(w)
-            x = self.plant.held_flow(x, self.u_hat, w, np.array([b - a]))[0]
-        self.starts, self.winds = np.array(xs), np.array(ws)
+    @classmethod
+    def build(cls, plant: Any, u_hat: Array, noise: Noise, t0: float, x0: Array, t_max: float) -> "_Held | None":
+        """The hold's flow, or ``None`` if the plant has no closed form."""
+        spans = _spans(noise, t0, t_max) or [(t0, t0)]
+        flows, x = [], x0
+        for k, (a, b) in enumerate(spans):
+            flow = plant.held(x, u_hat, noise(0.5 * (a + b), x))
+            if flow is None:
+                return None
+            flows.append(flow)
+            if k + 1 < len(spans):
+                x = flow(np.array([b - a]))[0]
+        return cls(flows, np.array([a for a, _ in spans]), t0, x0, t_max)
 
     def __call__(self, ts: Array) -> Array:
         ts = np.asarray(ts, dtype=float)
+        if len(self.flows) == 1:
+            return self.flows[0](ts - self.cuts[0])
         k = np.clip(np.searchsorted(self.cuts, ts, side="right") - 1, 0, len(self.cuts) - 1)
         out = np.empty((ts.size, self.x0.size))
-        for j in np.unique(k):
+        for j in np.unique(k).tolist():
             sel = k == j
-            out[sel] = self.plant.held_flow(self.starts[j], self.u_hat, self.winds[j], ts[sel] - self.cuts[j])
+            out[sel] = self.flows[j](ts[sel] - self.cuts[j])
         return out
 
 
@@ -401,6 +405,17 @@ def _last_finite(g: Callable[[float], float], a: float, b: float) -> float:
     return a
 
 
+_STEPS = np.arange(_CHUNK + 1, dtype=float)
+
+
+def _grid(t: float, h: float, stop: float) -> Array:
+    """``t + h k`` for ``k = 0 .. _CHUNK``, cut at ``stop``, without repeated points (the
+    grid is non-decreasing, so a repeat is the same as its predecessor)."""
+    ts = np.minimum(t + h * _STEPS, stop)
+    keep = ts[1:] > ts[:-1]
+    return ts if keep.all() else ts[np.concatenate(([True], keep))]
+
+
 def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float) -> tuple[float, HoldEnd]:
     """Scan the hold from ``t0`` to ``stop`` for the first funnel exit or firing of its
     condition (continuously watched).
@@ -416,7 +431,7 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
     h = max(h0, _tolerance(t, t))
     watched = t  # the funnel has been watched up to here (a refinement re-scans no new time)
     while t < stop:
-        ts = np.unique(np.minimum(t + h * np.arange(_CHUNK + 1), stop))
+        ts = _grid(t, h, stop)
         xs = traj(ts)
         if traj.failed is not None and traj.t_max < ts[-1]:
             ok = ts <= traj.t_max
@@ -497,10 +512,13 @@ def _locate_at_samples(law: PhaseLaw, hold: Hold, traj: _Trajectory, t_end: floa
         k += _CHUNK
 
 
-def _hold_trajectory(law: PhaseLaw, hold: Hold, noise: Noise, stop: float, rtol: float, atol: float) -> _Trajectory:
+def _hold_trajectory(law: PhaseLaw, hold: Hold, noise: Noise, stop: float, rtol: float, atol: float,
+                     flow: str) -> _Trajectory:
     plant, u_hat = law.plant, hold.u_hat
-    if noise.constant_between_jumps and plant.held_flow(hold.x0, u_hat, np.zeros(plant.n), np.zeros(1)) is not None:
-        return _Held(plant, u_hat, noise, hold.t0, hold.x0, stop)
+    if flow == "closed" and noise.constant_between_jumps:
+        held = _Held.build(plant, u_hat, noise, hold.t0, hold.x0, stop)
+        if held is not None:
+            return held
 
     def rhs(t: float, x: Array) -> Array:
         return plant.f(x) + plant.g(x) @ u_hat + noise(t, x)
@@ -528,10 +546,10 @@ def _continuous_segment(law: PhaseLaw, hold: Hold, noise: Noise, t_end: float, r
 
 
 def _held_segment(law: PhaseLaw, hold: Hold, noise: Noise, t_end: float, rtol: float, atol: float,
-                  h0: float) -> Segment:
+                  h0: float, flow: str) -> Segment:
     stop = min(hold.horizon, t_end)
     span = t_end if hold.period is not None and not hold.look_ahead else stop
-    traj = _hold_trajectory(law, hold, noise, span, rtol, atol)
+    traj = _hold_trajectory(law, hold, noise, span, rtol, atol, flow)
     if hold.period is not None:
         t1, cause = _locate_at_samples(law, hold, traj, t_end)
     else:
@@ -540,6 +558,17 @@ def _held_segment(law: PhaseLaw, hold: Hold, noise: Noise, t_end: float, rtol: f
         cause = HoldEnd.END
     return Segment(hold.t0, float(t1), hold.x0, hold.u_hat, hold.delta_x, hold.delta_t, hold.tau, cause, traj,
                    hold.claim, hold.certificate, hold.resolution)
+
+
+#: how a hold is integrated: in closed form where the plant has one, or always by ``solve_ivp``
+FLOWS = ("closed", "ode")
+
+
+def _check_flow(flow: str) -> None:
+    if flow not in FLOWS:
+        raise StlVerifyError(f"flow={flow!r}: expected one of {', '.join(repr(f) for f in FLOWS)} (\"closed\" "
+                             "integrates a held input in closed form where the plant has one, \"ode\" always by "
+                             "solve_ivp)")
 
 
 def _first_step(hold: Hold, t_end: float, previous_length: float | None) -> float:
@@ -556,13 +585,17 @@ def _first_step(hold: Hold, t_end: float, previous_length: float | None) -> floa
 
 def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller: TriggerRule, delta_u: float,
               noise: Noise | None = None, rtol: float = 1e-9, atol: float = 1e-12, max_triggers: int = 1_000_000,
-              progress: Callable[[float, int], None] | None = None) -> PhaseRun:
+              progress: Callable[[float, int], None] | None = None, flow: str = "closed") -> PhaseRun:
     """Run ``law`` from ``(x0, t0)`` to ``t1`` under the rule ``controller``.
 
     A state that leaves the funnel, a refusal, the trigger budget or a numerical failure
     ends the run with that :class:`RunStatus` and a message saying where and why; it never
-    raises.  ``progress(t, triggers)``, if given, is called at every trigger.
+    raises.  ``progress(t, triggers)``, if given, is called at every trigger.  ``flow``:
+    ``"closed"`` integrates a hold in closed form where the plant has one
+    (:meth:`~stlverify.plants.Plant.held_flow`), ``"ode"`` always by ``solve_ivp`` at
+    ``rtol``/``atol``.
     """
+    _check_flow(flow)
     x = np.asarray(x0, dtype=float).copy()
     w = noise if noise is not None else ZeroNoise(x.size)
     segments: list[Segment] = []
@@ -587,7 +620,7 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
         if hold.u_hat is None:
             seg, rhs = _continuous_segment(law, hold, w, t1, rtol, atol)
         else:
-            seg = _held_segment(law, hold, w, t1, rtol, atol, _first_step(hold, t1, previous_length))
+            seg = _held_segment(law, hold, w, t1, rtol, atol, _first_step(hold, t1, previous_length), flow)
             u_hat = hold.u_hat
 
             def rhs(s: float, z: Array, u_hat: Array = u_hat) -> Array:
@@ -637,17 +670,18 @@ class TaskRun:
 def run_task(assessment: Any, *, controller: TriggerRule,
              noise: Noise | Callable[[PhaseLaw], Noise] | None = None, rtol: float = 1e-9, atol: float = 1e-12,
              progress: Callable[[int, float, int], None] | None = None,
-             max_triggers: int = 1_000_000) -> TaskRun:
+             max_triggers: int = 1_000_000, flow: str = "closed") -> TaskRun:
     """Run every phase of the assessed spec in turn; each funnel is designed at its switch.
 
     Phase k runs from its start to its end (``t_star`` for F, ``b`` for G, as
     :func:`stlverify.assess.assess` reports), its funnel designed from the state reached at
     the switch (time origin shifted to the switch).  ``noise`` is one noise for the whole
     run or a function of the phase's law (worst-case noise pushes against that phase's
-    ``grad rho``).  ``progress(phase, t, triggers)`` is called at every trigger.
+    ``grad rho``).  ``progress(phase, t, triggers)`` is called at every trigger; ``flow`` is
+    :func:`run_phase`'s.
     """
+    _check_flow(flow)
     from .control import phase_law
-    from .errors import StlVerifyError
 
     spec = assessment.spec
     x = spec.x0.copy()
@@ -661,7 +695,7 @@ def run_task(assessment: Any, *, controller: TriggerRule,
         w = noise(law) if callable(noise) and not isinstance(noise, Noise) else noise
         tick = None if progress is None else (lambda t, k, i=rep.index: progress(i, t, k))
         run = run_phase(law, x, rep.start, rep.end, controller=controller, delta_u=spec.controller.delta_u,
-                        noise=w, rtol=rtol, atol=atol, progress=tick, max_triggers=max_triggers)
+                        noise=w, rtol=rtol, atol=atol, progress=tick, max_triggers=max_triggers, flow=flow)
         runs.append(run)
         if not run.ok:
             return TaskRun(tuple(runs), run.status, f"phase {rep.index}: {run.message}")
@@ -671,9 +705,11 @@ def run_task(assessment: Any, *, controller: TriggerRule,
 
 def simulate(spec: Any, controller: TriggerRule, *, dt: float = 0.005, rtol: float = 1e-9, atol: float = 1e-12,
              noise: Noise | None = None, progress: Callable[[int, float, int], None] | None = None,
-             max_triggers: int = 1_000_000) -> Any:
+             max_triggers: int = 1_000_000, flow: str = "closed") -> Any:
     """Assess ``spec``, run its task under ``controller`` with the spec's noise (or ``noise``)
-    and return the :class:`~stlverify.trace.Trace` on a grid of step at most ``dt``."""
+    and return the :class:`~stlverify.trace.Trace` on a grid of step at most ``dt``;
+    ``flow`` is :func:`run_phase`'s."""
+    _check_flow(flow)
     import time
 
     from .assess import assess
@@ -690,6 +726,6 @@ def simulate(spec: Any, controller: TriggerRule, *, dt: float = 0.005, rtol: flo
 
     started = time.perf_counter()
     run = run_task(a, controller=controller, noise=noise_for, rtol=rtol, atol=atol, progress=progress,
-                   max_triggers=max_triggers)
+                   max_triggers=max_triggers, flow=flow)
     seconds = time.perf_counter() - started
     return trace(run, a, dt=dt, seconds=seconds)

@@ -2,8 +2,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from stlverify import SingleIntegrator, SoftMin, StateSpace, parse
+from stlverify import LinearDrift, Omnidirectional, SingleIntegrator, SoftMin, Stack, StateSpace, parse
 from stlverify.control import PhaseLaw
+from stlverify.errors import StlVerifyError
 from stlverify.funnel import Funnel, FunnelChoices, design
 from stlverify.noise import PiecewiseConstant
 from stlverify.rules import Continuous, FixedThreshold, Threshold
@@ -166,3 +167,55 @@ def test_holding_eps_matches_its_closed_form_and_says_when_a_double_cannot_give_
     assert law.holding_eps(x19, 0.3)[0] == pytest.approx(19.0, rel=1e-9)
     assert "which this run resolves" in demand(law, x19, 0.3, 0.0, -1e-3, rtol=1e-10)
     assert "may be the integration's" in demand(law, x19, 0.3, 0.0, -1e-3, rtol=1e-6)
+
+
+CLOSED_FORM_PLANTS = [
+    SingleIntegrator(2),
+    LinearDrift(np.array([[0.0, 1.0], [-2.0, -0.5]]), np.array([[1.0, 0.0], [0.3, 2.0]])),  # eigenvectors
+    LinearDrift(np.array([[0.0, 1.0], [0.0, 0.0]]), np.eye(2)),  # a Jordan block: no eigenvector basis
+    Omnidirectional(L=0.3, R=0.05),
+    Stack((Omnidirectional(L=0.3, R=0.05), SingleIntegrator(1))),
+    Stack((Omnidirectional(), Omnidirectional(L=0.3, R=0.05))),  # the team's flow, all robots at once
+]
+
+
+def _ball_law(plant):
+    """Into a ball, under the balanced gain (``g K g^T = I``: every plant moves like a unit-gain
+    single integrator, the robots too)."""
+    sp = StateSpace.from_dims({"x": plant.n})
+    centre = ", ".join(["1.5"] * plant.n)
+    rho = SoftMin(parse(f"norm(x - [{centre}])^2 < 4", sp), 1.0)
+    x0 = np.linspace(-0.5, 0.3, plant.n)
+    d = design("F", 0.0, 2.0, start=0.0, rho0=float(rho.value(x0)), rho_opt=4.0, choices=FunnelChoices())
+    return PhaseLaw(rho, d.funnel, plant, plant.balanced_gain(np.ones(plant.n), x0), 0.0), x0
+
+
+@pytest.mark.parametrize("plant", CLOSED_FORM_PLANTS, ids=lambda p: p.describe() + (str(p.A[1, 0]) if p.name == "linear" else ""))
+def test_closed_form_holds_match_solve_ivp_at_tight_tolerances(plant):
+    """The first 30 updates of a run with every hold in closed form and with every hold
+    through ``solve_ivp`` (rtol 1e-12, atol 1e-14): the same updates, at the same times and
+    states to 1e-9, inside the holds too (across the noise's jumps)."""
+    law, x0 = _ball_law(plant)
+    probe = run_phase(law, x0, 0.0, 1.0, controller=Threshold(), delta_u=0.5, max_triggers=5)
+    # the noise jumps twice per hold on average, so holds straddle jumps
+    noise = PiecewiseConstant.seeded(plant.n, 0.05, hold=0.5 * float(np.mean(np.diff(probe.triggers))), horizon=2.0,
+                                     seed=3)
+    closed, ode = (run_phase(law, x0, 0.0, 1.0, controller=Threshold(), delta_u=0.5, noise=noise, rtol=1e-12,
+                             atol=1e-14, max_triggers=30, flow=flow) for flow in ("closed", "ode"))
+    assert closed.status is ode.status and len(closed.segments) == len(ode.segments) > 5, (closed.message, ode.message)
+    assert type(closed.segments[0].trajectory).__name__ == "_Held" and type(ode.segments[0].trajectory).__name__ == "_Ode"
+    scale = float(np.abs([s.x0 for s in ode.segments]).max())
+    np.testing.assert_allclose(closed.triggers, ode.triggers, rtol=1e-9, atol=1e-12)
+    for sc, so in zip(closed.segments, ode.segments):
+        assert sc.cause is so.cause
+        np.testing.assert_allclose(sc.x0, so.x0, rtol=1e-9, atol=1e-9 * scale)
+        ts = np.linspace(max(sc.t0, so.t0), min(sc.t1, so.t1), 9)
+        np.testing.assert_allclose(sc.states(ts), so.states(ts), rtol=1e-9, atol=1e-9 * scale)
+    cuts = sum(len(s.trajectory.cuts) > 1 for s in closed.segments)
+    assert cuts > 0  # some hold straddles a jump of the noise
+
+
+def test_an_unknown_flow_is_refused_with_the_choices():
+    law, x0 = _line()
+    with pytest.raises(StlVerifyError, match="flow='exact': expected one of 'closed', 'ode'"):
+        run_phase(law, x0, 0.0, 1.0, controller=Threshold(), delta_u=1.0, flow="exact")
