@@ -43,7 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 from .control import OutsideFunnelError, PhaseLaw
 from .errors import StlVerifyError
 from .intervals import (TRANSCENDENTAL_ULPS, Interval, point_matmul, scalar_add, scalar_div, scalar_down,
-                        scalar_exp, scalar_log, scalar_mul, scalar_up)
+                        scalar_exp, scalar_log, scalar_mul, scalar_up, sum_up)
 from .predicates import Affine
 from .semantics import SoftMin
 
@@ -204,7 +204,7 @@ class LawEnclosure:
     def lipschitz(self) -> float:
         """``L_z``: exact interval inf-norm, rounded up."""
         m = self.row_mag
-        return float(Interval(m, m).sum(axis=1).hi.max())
+        return float(sum_up(m, axis=1).max())
 
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {}
@@ -468,7 +468,7 @@ def speed_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float) 
     """``v_j >= sup |f_j(x) + (g(x) u_hat)_j| + W`` over ``box`` (the trigger region)."""
     plant = law.plant
     xdot = plant.enclose_f(box) + (plant.enclose_g(box) * Interval.point(u_hat)[None, :]).sum(axis=1)
-    return (Interval.point(xdot.mag) + noise_bound).hi
+    return np.nextafter(xdot.mag + noise_bound, np.inf)  # rounded up
 
 
 def _point_magnitudes(law: PhaseLaw, x: Array, t: float, engine: str) -> Array:
@@ -588,7 +588,7 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
             prev = None
             continue
         enc, mag = got
-        load = float(Interval(mag * weights, mag * weights).sum(axis=1).hi.max())
+        load = float(sum_up(mag * weights, axis=1).max())
         # rounded down, with room for the rounding of the thresholds cap * w_j and of the
         # products M_kj * delta_j when the bound is rechecked
         cap = math.nextafter(delta_u / load * (1.0 - _THRESHOLD_MARGIN), 0.0)
@@ -617,7 +617,7 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     region = _box(xa, thresholds[:n])
     speed = speed_bound(law, region, u_hat, noise_bound)
     tau = zeno_bound(thresholds[:n], float(thresholds[n]), speed)
-    lz = float(Interval(mag, mag).sum(axis=1).hi.max())
+    lz = float(sum_up(mag, axis=1).max())
     method = ("aniso" if aniso else "iso") + "-interval" + (f"-split{splits}" if splits else "") \
         + ("-tangent" if tangent else "")
     return Certificate(spec_sha256, phase, xa.copy(), float(t), box.lo, box.hi, float(t + d_box[n]), u_hat,
@@ -706,10 +706,10 @@ def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: 
     if isinstance(got, str):
         return Verdict(False, tuple(reasons + [f"the box cannot be certified: {got}"]))
     _, mag = got
-    lz = float(Interval(mag, mag).sum(axis=1).hi.max())
+    lz = float(sum_up(mag, axis=1).max())
     if cert["lipschitz"] < lz:
         reasons.append(f"claimed L_z = {cert['lipschitz']:.6g} is below the recomputed bound {lz:.6g}")
-    load = Interval(mag * steps, mag * steps).sum(axis=1).hi.max()
+    load = sum_up(mag * steps, axis=1).max()
     if not load <= delta_u:
         reasons.append(f"the thresholds allow ||u - u_hat||_inf up to {float(load):.6g} > delta_u = {delta_u:g}")
     if cert["delta"] > float(min(dx.min(), dt)):

@@ -110,10 +110,11 @@ class PhaseLaw:
     def u(self, x: ArrayLike, t: float) -> Array:
         """``u(x, t)``, shape (m,); raises :class:`OutsideFunnelError` outside the funnel."""
         xa = np.asarray(x, dtype=float)
-        xi = self.xi(xa, t)
+        rho, grad = self.rho.value_and_gradient(xa)
+        xi = float(self.funnel.xi(rho, t - self.start))
         if not -1.0 < xi < 0.0:
             raise OutsideFunnelError(f"xi = {xi:.6g} at t = {t:g}: the state is outside the funnel (-1 < xi < 0)")
-        return self._u(xa, xi)
+        return -float(Funnel.eps(xi)) * (self.input_map(xa).T @ grad)
 
     def u_many(self, xs: ArrayLike, ts: ArrayLike) -> Array:
         """``u`` at each row of ``xs`` (N, n) and time of ``ts`` (N,): shape (N, m).

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["Interval", "TRANSCENDENTAL_ULPS", "point_matmul", "scalar_add", "scalar_mul", "scalar_div", "scalar_exp",
-           "scalar_log", "scalar_trig", "scalar_down", "scalar_up"]
+           "scalar_log", "scalar_trig", "scalar_down", "scalar_up", "sum_up"]
 
 TRANSCENDENTAL_ULPS = 8
 _U = np.finfo(float).eps / 2.0  # unit round-off
@@ -79,7 +79,8 @@ class Interval:
     def __init__(self, lo: ArrayLike, hi: ArrayLike | None = None) -> None:
         lo_a = np.asarray(lo, dtype=float)
         hi_a = lo_a if hi is None else np.asarray(hi, dtype=float)
-        lo_a, hi_a = np.broadcast_arrays(lo_a, hi_a)
+        if lo_a.shape != hi_a.shape:
+            lo_a, hi_a = np.broadcast_arrays(lo_a, hi_a)
         object.__setattr__(self, "lo", np.array(lo_a, dtype=float))
         object.__setattr__(self, "hi", np.array(hi_a, dtype=float))
 
@@ -102,7 +103,7 @@ class Interval:
         """The box ``centre +- radius``, rounded outward."""
         c = np.asarray(centre, dtype=float)
         r = np.asarray(radius, dtype=float)
-        return cls(_down(c - r), _up(c + r))
+        return cls._new(_down(c - r), _up(c + r))
 
     @classmethod
     def hull(cls, *parts: "Interval") -> "Interval":
@@ -231,7 +232,8 @@ class Interval:
         return _periodic(self, np.sin, peak=np.pi / 2)
 
     def sum(self, axis: int | None = None) -> "Interval":
-        """Sum along ``axis`` with the a-posteriori rounding bound."""
+        """Sum along ``axis`` with the a-posteriori rounding bound (:func:`sum_up` is its
+        upper end alone)."""
         k = self.lo.size if axis is None else self.lo.shape[axis]
         g = _gamma(max(k - 1, 0))
         slo = self.lo.sum(axis=axis)
@@ -244,6 +246,14 @@ class Interval:
         """Intersection (the caller knows both contain the true value)."""
         o = _as_interval(other)
         return Interval._new(np.maximum(self.lo, o.lo), np.minimum(self.hi, o.hi))
+
+
+def sum_up(x: NDArray[np.float64], axis: int | None = None) -> NDArray[np.float64]:
+    """``Interval(x, x).sum(axis).hi``: an upper bound of the exact sum of the floats ``x``
+    along ``axis``, without building the interval or its lower end."""
+    k = x.size if axis is None else x.shape[axis]
+    e = _gamma(max(k - 1, 0)) * np.abs(x).sum(axis=axis) + k * _TINY
+    return _up(x.sum(axis=axis) + _up(e))
 
 
 def _as_interval(x: "Interval | ArrayLike") -> Interval:

@@ -193,8 +193,9 @@ class _ThresholdCondition:
 
     def _safe(self, ts: Array, xs: Array, h: Array) -> Array:
         # inside the trigger region the speed bound holds, so x stays within x +- speed h
-        reach = np.abs(xs - self.x0) + self.speed[None, :] * np.broadcast_to(np.asarray(h, dtype=float), ts.shape)[:, None]
-        return np.all(reach <= self.delta_x, axis=1)
+        h = np.asarray(h, dtype=float)
+        reach = np.abs(xs - self.x0) + self.speed * (h[:, None] if h.ndim else h)
+        return (reach <= self.delta_x).all(axis=1)
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -290,6 +290,13 @@ class SoftMin:
         """``rho(x)`` for ``x`` of shape ``(..., n)``; result ``(...)``."""
         return self._weights(self._h(np.asarray(x, dtype=float)))[1]
 
+    def value_and_gradient(self, x: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(value(x), gradient(x))`` with the leaves and weights evaluated once."""
+        xa = np.asarray(x, dtype=float)
+        w, value = self._weights(self._h(xa))
+        grads = np.stack([p.gradient(xa) for p in self.leaves], axis=-2)
+        return value, np.einsum("...i,...ij->...j", w, grads)
+
     def exact(self, x: ArrayLike) -> NDArray[np.float64]:
         """``min_i h_i(x)``, the exact (non-smooth) robustness of psi."""
         return self._h(np.asarray(x, dtype=float)).min(axis=-1)
