@@ -232,10 +232,14 @@ class LinearDrift(Plant):
 
         def flow(s: Array) -> Array:
             z = lam[None, :] * s[:, None]
+            zero = z == 0
             with np.errstate(invalid="ignore", divide="ignore"):
-                phi = np.where(z == 0, 1.0, np.expm1(z) / np.where(z == 0, 1.0, z))
+                phi = np.expm1(z) / (np.where(zero, 1.0, z) if zero.any() else z)
+            phi[zero] = 1.0  # phi(0) = 1
             y = np.exp(z) * a[None, :] + phi * s[:, None] * b[None, :]
-            return np.where(s[:, None] == 0.0, start, np.real(y @ vec.T))  # the start exactly
+            out = np.real(y @ vec.T)
+            out[s == 0.0] = start  # the start exactly
+            return out
         return flow
 
     def why_singular(self) -> str:

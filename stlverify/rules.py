@@ -211,9 +211,11 @@ class BoxClaim:
     x0: Array
 
     def bound(self, ts: Array, xs: Array) -> Array:
-        out = np.full((ts.size, self.mag.shape[0]), np.nan)
-        inside = np.all((xs >= self.lo) & (xs <= self.hi), axis=1) & (ts >= self.t0) & (ts <= self.t_hi)
+        inside = ((xs >= self.lo) & (xs <= self.hi)).all(axis=1) & (ts >= self.t0) & (ts <= self.t_hi)
         dz = np.column_stack([np.abs(xs - self.x0), ts - self.t0])
+        if inside.all():
+            return dz @ self.mag.T
+        out = np.full((ts.size, self.mag.shape[0]), np.nan)
         out[inside] = dz[inside] @ self.mag.T
         return out
 

@@ -229,9 +229,11 @@ def _claim_bound(seg: Any, ts: Array, xs: Array, m: int) -> Array:
     claim speaks (NaN elsewhere, and everywhere for an uncertified hold)."""
     if seg.claim is None or seg.u_hat is None:
         return np.full((ts.size, m), np.nan)
-    fin = np.all(np.isfinite(xs), axis=1)
+    fin = np.isfinite(xs).all(axis=1)
+    if fin.all():
+        return seg.claim.bound(ts, xs)
     out = np.full((ts.size, m), np.nan)
-    if np.any(fin):
+    if fin.any():
         out[fin] = seg.claim.bound(ts[fin], xs[fin])
     return out
 
