@@ -280,15 +280,20 @@ class SoftMin:
     def _h(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.stack([p.value(x) for p in self.leaves], axis=-1)
 
-    def _weights(self, h: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def _sums(self, h: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Shifted exponentials (overflow-free), their sum and the soft-min."""
         hmin = h.min(axis=-1, keepdims=True)
         e = np.exp(-self.eta * (h - hmin))
         s = e.sum(axis=-1, keepdims=True)
-        return e / s, (hmin - np.log(s) / self.eta)[..., 0]
+        return e, s, (hmin - np.log(s) / self.eta)[..., 0]
+
+    def _weights(self, h: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        e, s, value = self._sums(h)
+        return e / s, value
 
     def value(self, x: ArrayLike) -> NDArray[np.float64]:
         """``rho(x)`` for ``x`` of shape ``(..., n)``; result ``(...)``."""
-        return self._weights(self._h(np.asarray(x, dtype=float)))[1]
+        return self._sums(self._h(np.asarray(x, dtype=float)))[2]
 
     def value_and_gradient(self, x: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(value(x), gradient(x))`` with the leaves and weights evaluated once."""
