@@ -4,7 +4,7 @@ random search with the same budget.
     pytest benchmarks/test_bench_suite.py --benchmark-enable --benchmark-only -s
 
 * ``examples per second``: the default suite (certified ``etc`` on random scenarios) over
-  20 derandomized examples; every example is judged by all six properties at once, so the
+  20 derandomized examples, after one warm-up example outside the timing; every example is judged by all six properties at once, so the
   rate is the same for each property (the judging itself is under 1 % of a run);
 * ``first counterexample``: for each mutant of ``properties/mutants.py``, the examples and
   seconds until a failure, for Hypothesis's generation and for plain random search, which
@@ -175,6 +175,20 @@ def psytaliro_search(mutant: str, budget: int = 60, seed: int = 1):
     return found[0] is not None, runs[0], time.perf_counter() - started, found[0]
 
 
+def _warm_up() -> None:
+    """The one-off start-up, outside the timing (as the closed-loop benchmarks do): numba's
+    cache load of the certifier's kernel, cvxpy's and scipy's first calls.  About 0.4 s,
+    which the 20 examples would otherwise carry as if it were a cost per example."""
+    rng = np.random.default_rng(0)
+    sc = None
+    while sc is None:
+        sc = random_scenario(rng)
+    try:
+        check_scenario("bench-warm-up", sc)
+    except PropertyFailure:
+        pass  # only the start-up matters here; the suite below judges its own examples
+
+
 @pytest.mark.benchmark(group="suite-throughput")
 def test_suite_examples_per_second(benchmark):
     if benchmark.disabled:
@@ -189,6 +203,7 @@ def test_suite_examples_per_second(benchmark):
     def suite(scenario):
         check_scenario("bench", scenario)
 
+    _warm_up()
     benchmark.pedantic(suite, rounds=1, iterations=1)
     rate = 20 / benchmark.stats.stats.median
     benchmark.extra_info["examples_per_second"] = rate
