@@ -193,8 +193,9 @@ class _ThresholdCondition:
 
     def _safe(self, ts: Array, xs: Array, h: Array) -> Array:
         # inside the trigger region the speed bound holds, so x stays within x +- speed h
-        reach = np.abs(xs - self.x0) + self.speed[None, :] * np.broadcast_to(np.asarray(h, dtype=float), ts.shape)[:, None]
-        return np.all(reach <= self.delta_x, axis=1)
+        h = np.asarray(h, dtype=float)
+        reach = np.abs(xs - self.x0) + self.speed * (h[:, None] if h.ndim else h)
+        return (reach <= self.delta_x).all(axis=1)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -210,9 +211,11 @@ class BoxClaim:
     x0: Array
 
     def bound(self, ts: Array, xs: Array) -> Array:
-        out = np.full((ts.size, self.mag.shape[0]), np.nan)
-        inside = np.all((xs >= self.lo) & (xs <= self.hi), axis=1) & (ts >= self.t0) & (ts <= self.t_hi)
+        inside = ((xs >= self.lo) & (xs <= self.hi)).all(axis=1) & (ts >= self.t0) & (ts <= self.t_hi)
         dz = np.column_stack([np.abs(xs - self.x0), ts - self.t0])
+        if inside.all():
+            return dz @ self.mag.T
+        out = np.full((ts.size, self.mag.shape[0]), np.nan)
         out[inside] = dz[inside] @ self.mag.T
         return out
 
