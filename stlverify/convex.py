@@ -112,8 +112,17 @@ def _check_kinds(rho: SoftMin) -> None:
             raise TypeError(f"no recession cone or rounding for {type(p).__name__}")  # pragma: no cover
 
 
+#: rho_opt of the soft-mins solved in this process, by their exact content (see rho_opt)
+_SOLVED: dict[bytes, Optimum] = {}
+_SOLVED_MAX = 4096
+
+
 def rho_opt(rho: SoftMin) -> Optimum:
     """``sup_x rho(x)``, from below: ``rho`` at the maximiser of its rounding (module doc).
+
+    A soft-min solved before in this process is not solved again: the strategies solve the
+    drawn task's, and the assessment of the same scenario solves it again.  The key is the
+    pickled predicates and ``eta``, so only an identical problem (bit for bit) shares it.
 
     Returns
     -------
@@ -123,6 +132,19 @@ def rho_opt(rho: SoftMin) -> Optimum:
         robustness there, and status ``"optimal"`` or the solver's message if a solve
         stopped at its iteration limit (the value is still attained, so still a lower bound).
     """
+    import pickle
+
+    key = pickle.dumps((rho.leaves, float(rho.eta)), protocol=pickle.HIGHEST_PROTOCOL)
+    got = _SOLVED.get(key)
+    if got is None:
+        got = _solve_rho_opt(rho)
+        if len(_SOLVED) >= _SOLVED_MAX:
+            _SOLVED.pop(next(iter(_SOLVED)))
+        _SOLVED[key] = got
+    return Optimum(got.value, None if got.argmax is None else got.argmax.copy(), got.solver_value, got.status)
+
+
+def _solve_rho_opt(rho: SoftMin) -> Optimum:
     from scipy.optimize import minimize
 
     _check_kinds(rho)
