@@ -153,6 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variants", action="store_true", help="also the design variants that lost")
     ap.add_argument("--only-variants", action="store_true", help="only the design variants")
     ap.add_argument("--over-check", action="store_true", help="the balanced rates over check's initial states")
+    ap.add_argument("--law", choices=("cure", "scalar"), help="only the rows of this law (default both)")
     args = ap.parse_args(argv)
     if args.over_check:
         over_check()
@@ -161,7 +162,9 @@ def main(argv: list[str] | None = None) -> int:
           "min funnel margin, phase 1 / 2 | max \\|\\|u - u_hat\\|\\| (delta_u 50) | rho^theta smooth / exact | "
           "run (with assessment and trace) | checks |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for label, text in ({} if args.only_variants else LAWS).items():
+    laws = {} if args.only_variants else {k: v for k, v in LAWS.items()
+                                          if args.law is None or k.startswith("cure") == (args.law == "cure")}
+    for label, text in laws.items():
         for rule in args.rows or RULES:
             if args.quick and label.startswith("k =") and rule in SLOW:
                 continue

@@ -40,8 +40,14 @@ def _patch(obj, name, value) -> Iterator[None]:
 
 @contextlib.contextmanager
 def sign_of_u() -> Iterator[None]:
-    original = PhaseLaw._u
-    with _patch(PhaseLaw, "_u", lambda self, x, xi: -original(self, x, xi)):
+    # every place the law is evaluated: u (the rules' held input), u_many (the trace) and _u
+    # (the continuous law's right-hand side).  Patching _u alone became a no-op for the
+    # triggered rules once u stopped calling it, and this mutant survived the suite: the
+    # suite's own mutation test caught that.
+    u, u_many, u_xi = PhaseLaw.u, PhaseLaw.u_many, PhaseLaw._u
+    with _patch(PhaseLaw, "u", lambda self, x, t: -u(self, x, t)), \
+            _patch(PhaseLaw, "u_many", lambda self, xs, ts: -u_many(self, xs, ts)), \
+            _patch(PhaseLaw, "_u", lambda self, x, xi: -u_xi(self, x, xi)):
         yield
 
 
