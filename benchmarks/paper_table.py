@@ -13,12 +13,11 @@ scalar gain.  ``--over-check`` runs the balanced rates instead over the 10 initi
 from __future__ import annotations
 
 import argparse
-import contextlib
 import re
 import sys
 import time
 from pathlib import Path
-from typing import Iterator
+from unittest import mock
 
 import numpy as np
 
@@ -67,16 +66,6 @@ VARIANTS = {
 }
 
 
-@contextlib.contextmanager
-def _patched(obj: object, name: str, value: object) -> Iterator[None]:
-    old = getattr(obj, name)
-    setattr(obj, name, value)
-    try:
-        yield
-    finally:
-        setattr(obj, name, old)
-
-
 def _lipschitz_balanced(plant, rho, x, scale):
     """The balanced gain with each component scaled by its predicates' Lipschitz scale (the
     column norms) instead of their gradients at the design state, at heading 0."""
@@ -93,7 +82,7 @@ PATCHES = {
 
 def row(label: str, text: str, rule: str) -> str:
     if label in PATCHES:
-        with _patched(*PATCHES[label]):
+        with mock.patch.object(*PATCHES[label]):
             return _row(label, text, rule)
     return _row(label, text, rule)
 

@@ -15,6 +15,7 @@ one fault by monkeypatching, so tests and ``python -m properties.mutants`` share
 from __future__ import annotations
 
 import contextlib
+from unittest import mock
 import dataclasses
 import time
 from typing import Iterator
@@ -28,14 +29,7 @@ from stlverify.funnel import Funnel
 from stlverify.intervals import Interval
 
 
-@contextlib.contextmanager
-def _patch(obj, name, value) -> Iterator[None]:
-    old = getattr(obj, name)
-    setattr(obj, name, value)
-    try:
-        yield
-    finally:
-        setattr(obj, name, old)
+_patch = mock.patch.object  # plants one fault for the length of a with block
 
 
 @contextlib.contextmanager
