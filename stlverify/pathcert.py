@@ -328,11 +328,13 @@ def _piece(law: PhaseLaw, predict: Callable[[Array], Array], t: float, s: float,
     xs = predict(ss)
     ts = t + ss
     anchor = np.append(xs[0], ts[0])
+    if not np.all(np.isfinite(xs)):  # an unstable drift over a long piece
+        return f"the predicted motion overflows a double on [{ts[0]:.6g}, {ts[-1]:.6g}]"
     lo, hi = xs.min(axis=0), xs.max(axis=0)
     pad = BOX_PAD * (hi - lo) + pad_abs
     lo, hi = lo - pad, hi + pad
-    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):  # an unstable drift over a long piece
-        return f"the predicted motion overflows a double on [{ts[0]:.6g}, {ts[-1]:.6g}]"
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):  # finite states, a padded box past the range
+        return f"the box around the predicted motion overflows a double on [{ts[0]:.6g}, {ts[-1]:.6g}]"
     enc = enclose_law(law, Interval(lo, hi), float(ts[0]), float(ts[-1]))
     if isinstance(enc, str):
         return enc
