@@ -36,7 +36,8 @@ BASELINE = [sys.executable, "-c", "import numpy"]
 
 def _run(argv: list[str]) -> None:
     proc = subprocess.run(argv, capture_output=True, text=True, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr
+    # monitor exits 1 on a violated formula (the paper's spec on a trace that never moves)
+    assert proc.returncode in ((0, 1) if "monitor" in argv else (0,)) and not proc.stderr, proc.stderr
 
 
 def _median_seconds(argv: list[str], rounds: int = ROUNDS) -> float:

@@ -18,7 +18,7 @@ import numpy as np
 
 from .assess import Assessment, assess
 from .errors import StlVerifyError
-from .formula import format_number
+from .formula import format_number, horizon
 from .gain import gain_text
 from .parser import parse
 from .semantics import robustness
@@ -118,17 +118,44 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
         space, signal = read_csv_trace(args.inputs[1], spec.space)
         formula = spec.formula
         trace_path = args.inputs[1]
+    t0, t_end = float(signal.times[0]), float(signal.times[-1])
+    needed = t0 + horizon(formula)
+    base = {"formula": str(formula), "trace": trace_path, "samples": len(signal), "t0": t0, "t_end": t_end}
+    if t_end < needed:  # the windows at t0 reach past the last sample: the future decides
+        if args.json:
+            print(json.dumps(_jsonable({**base, "verdict": "undetermined", "robustness": None, "satisfied": None,
+                                        "needed_until": needed, "missing": [t_end, needed]})))
+        else:
+            print(f"undetermined at t = {t0:g}: the formula looks up to t = {needed:g} and the trace ends at "
+                  f"t = {t_end:g}; the samples of ({t_end:g}, {needed:g}] are missing ({len(signal)} samples)")
+        return MONITOR_UNDETERMINED
     rho = float(robustness(formula, signal)[0])
+    verdict = "satisfied" if rho > 0 else "violated" if rho < 0 else "on the boundary"
     if args.json:
-        out = {"robustness": rho, "satisfied": rho > 0, "formula": str(formula), "trace": trace_path,
-               "samples": len(signal), "t0": float(signal.times[0]), "t_end": float(signal.times[-1])}
+        out = {**base, "verdict": verdict, "robustness": rho, "satisfied": rho > 0}
         if math.isinf(rho):  # JSON has no infinity: robustness is null and this says which
             out["robustness_infinite"] = "+inf" if rho > 0 else "-inf"
         print(json.dumps(_jsonable(out)))
     else:
-        verdict = "satisfied" if rho > 0 else "violated" if rho < 0 else "on the boundary"
-        print(f"robustness at t = {signal.times[0]:g}: {rho:.10g}  ({verdict}; {len(signal)} samples)")
-    return 0
+        print(f"robustness at t = {t0:g}: {rho:.10g}  ({verdict}; {len(signal)} samples)")
+    return 0 if rho > 0 else 1
+
+
+#: monitor's exit code when the trace is too short for the formula (0 satisfied, 1 not, 2 bad input)
+MONITOR_UNDETERMINED = 3
+
+MONITOR_HELP = """\
+exit codes: 0 satisfied (robustness > 0), 1 not satisfied (robustness <= 0), 2 bad input,
+3 undetermined: the trace ends before the formula's horizon at its first time (F[a,b] and
+G[a,b] look b ahead, nested operators add up), so the samples it would need are missing.
+
+TRACE.csv: a header row, then one row per sample.  The first column is time (any name),
+strictly increasing; the other columns are state components, in any order: a scalar
+component is one column named after it (x), a vector component p of dimension d is the
+columns p[0] ... p[d-1].  With a spec, the header must have the spec's components; with
+--formula, the header defines them.  Every value must be a finite number.  Robustness is
+evaluated at the samples (docs/trace-format.md).
+"""
 
 
 def _parse_state(text: str, n: int, labels: list[str]) -> np.ndarray:
@@ -520,10 +547,13 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("file", help="spec file (TOML)")
     sp.add_argument("--json", action="store_true", help="print the report as JSON")
     sp.set_defaults(run=_cmd_spec)
-    mp = sub.add_parser("monitor", help="exact robustness at time 0 of a CSV trace")
+    mp = sub.add_parser("monitor", help="exact robustness at time 0 of a CSV trace", epilog=MONITOR_HELP,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
     mp.add_argument("inputs", nargs="+", metavar="SPEC TRACE.csv", help="a spec and a trace, or a trace with --formula")
     mp.add_argument("--formula", help="formula text instead of a spec; components are named by the CSV header")
-    mp.add_argument("--json", action="store_true", help="print an object with the key 'robustness'")
+    mp.add_argument("--json", action="store_true",
+                    help="print an object with the keys 'verdict' (satisfied, violated, on the boundary or "
+                         "undetermined) and 'robustness' (null when undetermined or infinite)")
     mp.set_defaults(run=_cmd_monitor)
     cp_ = sub.add_parser("certify", help="certify the triggering threshold delta_i at a state and time")
     cp_.add_argument("spec", help="spec file (TOML)")

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from .errors import SpecError
 
 __all__ = [
+    "horizon",
     "Component",
     "StateSpace",
     "Term",
@@ -362,3 +363,16 @@ class Until(Formula):
 
     def _text(self, parent_prec: int) -> str:
         return _wrap(f"{self.left._text(3)} U{self.bounds} {self.right._text(3)}", 3, parent_prec)
+
+
+def horizon(f: Formula) -> float:
+    """How far past the evaluation time the robustness of ``f`` looks: 0 for a formula
+    without temporal operators, ``b + horizon(child)`` for ``F[a,b]`` and ``G[a,b]``,
+    ``b + max(horizon(left), horizon(right))`` for ``U[a,b]``, the largest of its parts
+    otherwise.  A trace from ``t0`` determines ``f`` at ``t0`` only if it reaches
+    ``t0 + horizon(f)``."""
+    if isinstance(f, Temporal):
+        return f.bounds.b + horizon(f.child)
+    if isinstance(f, Until):
+        return f.bounds.b + max(horizon(f.left), horizon(f.right))
+    return max((horizon(c) for c in f.children), default=0.0)

@@ -13,8 +13,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "examples" / "paper_three_robots.toml"
 
 
-def _json(capsys, argv):
-    assert main(argv) == 0
+def _json(capsys, argv, code=0):
+    assert main(argv) == code
     return json.loads(capsys.readouterr().out)
 
 
@@ -79,7 +79,7 @@ def test_monitor_with_spec_on_the_paper_formula(tmp_path, capsys):
     t = np.linspace(0, 100, 201)
     x = np.tile(spec.x0, (t.size, 1))
     _write_csv(tmp_path / "still.csv", ["t"] + labels, np.column_stack([t, x]))
-    out = _json(capsys, ["monitor", str(PAPER), str(tmp_path / "still.csv"), "--json"])
+    out = _json(capsys, ["monitor", str(PAPER), str(tmp_path / "still.csv"), "--json"], code=1)  # violated
     # the robots never move: the worst predicate at x0 is robot 1's distance to [90, 90] in psi2
     assert out["robustness"] == pytest.approx(10 - 80 * np.sqrt(2), abs=1e-12)
     assert out["satisfied"] is False
@@ -116,9 +116,35 @@ def test_console_script_runs_the_main_job():
 
 
 def test_monitor_json_reports_infinite_robustness_explicitly(tmp_path, capsys):
-    _write_csv(tmp_path / "tr.csv", ["time", "x"], [[0.0, 1.0], [1.0, 2.0]])
-    out = _json(capsys, ["monitor", "--formula", "G[5,9] x >= 0", str(tmp_path / "tr.csv"), "--json"])
+    # the trace reaches the window's end but has no sample in [5, 6]: G over no samples is +inf
+    _write_csv(tmp_path / "tr.csv", ["time", "x"], [[0.0, 1.0], [10.0, 2.0]])
+    out = _json(capsys, ["monitor", "--formula", "G[5,6] x >= 0", str(tmp_path / "tr.csv"), "--json"])
     assert out["robustness"] is None and out["robustness_infinite"] == "+inf" and out["satisfied"] is True
+
+
+@pytest.mark.parametrize("formula, times, needed", [
+    ("G[0,5] x > 0", [0.0], 5.0),                          # one sample
+    ("G[0,20] x <= 2", list(np.linspace(0, 10, 11)), 20.0),  # a 10 s trace
+    ("F[0,2] G[1,3] x > 0", [0.0, 1.0, 4.9], 5.0),          # nested operators add up
+    ("x > 0 U[0,2] F[0,1.5] x > 5", [0.0, 3.0], 3.5),      # until: b + the larger side
+    ("G[5,9] x >= 0", [0.0, 1.0], 9.0),                    # a window wholly past the end
+])
+def test_monitor_on_a_trace_shorter_than_the_horizon_is_undetermined_and_exits_3(tmp_path, capsys, formula, times,
+                                                                                needed):
+    _write_csv(tmp_path / "tr.csv", ["time", "x"], [[t, 1.0] for t in times])
+    assert main(["monitor", "--formula", formula, str(tmp_path / "tr.csv")]) == 3
+    out = capsys.readouterr().out
+    assert out.startswith("undetermined at t = 0") and f"({times[-1]:g}, {needed:g}] are missing" in out
+    assert main(["monitor", "--formula", formula, str(tmp_path / "tr.csv"), "--json"]) == 3
+    data = json.loads(capsys.readouterr().out)
+    assert data["verdict"] == "undetermined" and data["robustness"] is None and data["missing"] == [times[-1], needed]
+
+
+def test_monitor_exit_codes_say_satisfied_or_violated_once_the_trace_covers_the_horizon(tmp_path, capsys):
+    _write_csv(tmp_path / "tr.csv", ["time", "x"], [[t, 1.0] for t in (0.0, 1.0, 4.0, 5.0)])
+    assert main(["monitor", "--formula", "F[0,2] G[1,3] x > 0", str(tmp_path / "tr.csv")]) == 0  # horizon 5, reached
+    assert main(["monitor", "--formula", "F[0,2] G[1,3] x > 2", str(tmp_path / "tr.csv")]) == 1
+    assert "(violated; 4 samples)" in capsys.readouterr().out.splitlines()[-1]
 
 
 def test_certify_rejects_a_non_numeric_time(capsys):

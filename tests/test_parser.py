@@ -123,3 +123,13 @@ def test_deep_nesting_is_a_parse_error_not_a_crash():
 def test_numbers_beyond_double_range_are_parse_errors():
     with pytest.raises(ParseError, match="the number 1e400 is too large for a double"):
         parse("th1 >= 1e400", PAPER)
+
+
+@pytest.mark.parametrize("text, h", [
+    ("x > 0", 0.0), ("!(x > 0) & x < 3", 0.0), ("F[0,4] x > 0", 4.0), ("G[2,3] F[1,5] x > 0", 8.0),
+    ("F[0,1] x > 0 | G[0,7] x < 3", 7.0), ("x > 0 U[1,2] G[0,3] x > 1", 5.0), ("G[0,2] x > 0 U[0,1] x > 1", 3.0),
+])
+def test_horizon_is_how_far_the_robustness_looks_ahead(text, h):
+    from stlverify.formula import StateSpace, horizon
+
+    assert horizon(parse(text, StateSpace.from_dims({"x": 1}))) == h

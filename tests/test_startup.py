@@ -71,13 +71,13 @@ def test_help_imports_nothing_heavy():
 
 def test_monitor_with_a_spec_imports_nothing_heavy(still_trace):
     code, out, heavy = loaded("monitor", str(PAPER), str(still_trace))
-    assert code == 0 and "violated" in out
+    assert code == 1 and "violated" in out  # exit 1: not satisfied
     assert heavy == set()
 
 
 def test_monitor_with_a_formula_imports_nothing_heavy(still_trace):
-    code, _, heavy = loaded("monitor", "--formula", "F[0,50] norm(p1 - [20, 30]) < 10", str(still_trace))
-    assert code == 0
+    code, out, heavy = loaded("monitor", "--formula", "F[0,50] norm(p1 - [10, 12]) < 10", str(still_trace))
+    assert code == 0 and "satisfied" in out
     assert heavy == set()
 
 
