@@ -183,19 +183,9 @@ def _law_for(spec: Any, a: Assessment, phase: int | None, t: float, state: np.nd
 
 
 def _atomic_write(path: str, text: str) -> None:
-    import os
-    import tempfile
+    from .store import atomic_write
 
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".cert-", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(path, text)
 
 
 CERT_RULES = ("etc", "etc-aniso", "etc-linear", "etc-path")

@@ -27,7 +27,7 @@ from .errors import StlVerifyError
 from .scenario import Scenario, ScenarioError
 from .verdicts import CHECKS
 
-__all__ = ["SCHEMA", "Case", "CaseError", "write_case", "read_case", "case_files", "DEFAULT_ROOT"]
+__all__ = ["SCHEMA", "Case", "CaseError", "atomic_write", "write_case", "read_case", "case_files", "DEFAULT_ROOT"]
 
 SCHEMA = 1
 KIND = "stlverify-counterexample"
@@ -78,6 +78,33 @@ def _versions() -> dict[str, str]:
     return out
 
 
+def atomic_write(path: str | os.PathLike[str], text: str) -> None:
+    """Write ``text`` to ``path`` so that readers see the old file or the whole new one
+    (a temporary file in the same folder, flushed to disk, then renamed over ``path``), with
+    the mode a plain ``open`` would give (0666 less the umask; a temporary file is 0600)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=path.suffix, dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)  # the only way to read it; set back at once
+    os.umask(mask)
+    return mask
+
+
 def write_case(case: Case, root: str | os.PathLike[str] = DEFAULT_ROOT) -> tuple[Path, bool]:
     """Write ``case`` atomically; returns its path and whether it is new (False: the same
     case was stored already and is left as it is)."""
@@ -88,20 +115,7 @@ def write_case(case: Case, root: str | os.PathLike[str] = DEFAULT_ROOT) -> tuple
     path = folder / f"{case.digest[:16]}.json"
     if path.exists():
         return path, False
-    text = json.dumps(case.to_json(), indent=2, sort_keys=True) + "\n"
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)  # atomic: readers see the old state or the whole new file
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    atomic_write(path, json.dumps(case.to_json(), indent=2, sort_keys=True) + "\n")
     return path, True
 
 

@@ -127,3 +127,23 @@ def test_a_failure_inside_a_flaky_group_is_found_and_marked_flaky():
     group = ExceptionGroup("Hypothesis found a flaky failure", [ValueError("other"), f])
     assert _failure_in(group) == (f, True)
     assert _failure_in(ValueError("unrelated")) == (None, False)
+
+
+def test_files_are_written_with_the_users_umask(tmp_path):
+    """A temporary file is 0600; what the tool writes gets the mode of a plain open
+    (0666 less the umask), as a user expects of a certificate or a report (issue 12)."""
+    import os
+    import stat
+
+    from stlverify.store import atomic_write
+
+    old = os.umask(0o022)
+    try:
+        atomic_write(tmp_path / "report.json", "{}\n")
+        path, _ = write_case(_case(), tmp_path / "cx")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "report.json").stat().st_mode) == 0o644
+    assert stat.S_IMODE(path.stat().st_mode) == 0o644
+    assert (tmp_path / "report.json").read_text() == "{}\n"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".tmp-")]
