@@ -7,6 +7,7 @@ Unknown keys are errors, so a typo never silently falls back to a default.
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import math
 import tomllib
@@ -108,7 +109,9 @@ class _Section:
         self.used.add(key)
         if key not in self.data:
             if required:
-                raise SpecError(f"{self.where(key)} is missing")
+                near = difflib.get_close_matches(key, [k for k in self.data if k not in self.used], n=1, cutoff=0.6)
+                hint = f"; the table has the unknown key `{near[0]}`: did you mean `{key}`?" if near else ""
+                raise SpecError(f"{self.where(key)} is missing{hint}")
             return default
         return self.data[key]
 
@@ -154,7 +157,9 @@ class _Section:
         extra = sorted(set(self.data) - self.used)
         if extra:
             known = ", ".join(sorted(self.used)) or "none"
-            raise SpecError(f"{self.src}: [{self.path or 'top level'}] has unknown key(s) {', '.join(extra)}; "
+            near = [(k, difflib.get_close_matches(k, sorted(self.used), n=1, cutoff=0.6)) for k in extra]
+            hints = "".join(f"; `{k}`: did you mean `{m[0]}`?" for k, m in near if m)
+            raise SpecError(f"{self.src}: [{self.path or 'top level'}] has unknown key(s) {', '.join(extra)}{hints}; "
                             f"known keys here: {known}")
 
 

@@ -106,7 +106,11 @@ CASES = {
     "gain_not_positive": ([("gain = 1.0", "gain = -2.0")],
                           "{f}: controller.gain: a scalar gain must be a finite number > 0, got -2.0"),
     "misspelt_key": ([("gain = 1.0", "gian = 1.0")],
-                     "{f}: [controller] has unknown key(s) gian; known keys here: delta_u, gain, phase, predicates"),
+                     "{f}: [controller] has unknown key(s) gian; `gian`: did you mean `gain`?; known keys here: "
+                     "delta_u, gain, phase, predicates"),
+    "misspelt_required_key": ([("delta_u = 0.5", "delat_u = 0.5")],
+                              "{f}: controller.delta_u is missing; the table has the unknown key `delat_u`: did you "
+                              "mean `delta_u`?"),
     "initial_state_missing_component": ([("p = [0.0, 0.0]", "q = [0.0, 0.0]")],
                                         "{f}: initial: component 'p' is missing; give it 2 value(s)"),
     "initial_state_wrong_dimension": ([("p = [0.0, 0.0]", "p = [0.0, 0.0, 1.0]")],
