@@ -28,9 +28,11 @@ import os
 import queue as queue_mod
 import time
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, Callable, Iterator, Sequence
 
+from .errors import StlVerifyError
 from .scenario import Scenario
 
 __all__ = ["Outcome", "Tick", "Engine", "InProcess", "LocalPool", "DaskCluster", "evaluate", "default_workers",
@@ -38,6 +40,8 @@ __all__ = ["Outcome", "Tick", "Engine", "InProcess", "LocalPool", "DaskCluster",
 
 #: progress ticks from inside an example are sent at most this often (wall seconds)
 TICK_SECONDS = 0.2
+#: how long --scheduler waits for the scheduler to answer
+CONNECT_SECONDS = 10
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,9 +78,23 @@ def evaluate(index: int, scenario: Scenario, checks: tuple[str, ...],
             last[0] = now
             tick(Tick(index, phase, float(t), int(updates), now - started))
 
-    spec, tr = scenario.run(progress=progress if tick is not None else None)
-    verdicts = judge(tr, spec, checks)
-    return Outcome(index, tuple(verdicts), time.perf_counter() - started)
+    try:
+        spec, tr = scenario.run(progress=progress if tick is not None else None)
+        verdicts = tuple(judge(tr, spec, checks))
+    except Exception as e:  # an example the tool cannot run is a failure to store, not the end of the campaign
+        verdicts = (_raised(e, checks),)
+    return Outcome(index, verdicts, time.perf_counter() - started)
+
+
+def _raised(e: Exception, checks: tuple[str, ...]) -> Any:
+    """The verdict on an example whose run or judgement raised: ``numerics`` fails (the run
+    could not be carried out to a verdict on the law; the other checks are not judged), or
+    the first check asked if ``numerics`` is not among them."""
+    from .verdicts import Verdict
+
+    check = "numerics" if "numerics" in checks else checks[0]
+    return Verdict(check, False, -math.inf, None, None,
+                   f"the run raised {type(e).__name__}: {e} (the other checks were not judged)")
 
 
 def default_workers() -> int:
@@ -160,8 +178,13 @@ class LocalPool(Engine):
             done, _ = wait(list(running), timeout=TICK_SECONDS, return_when=FIRST_COMPLETED)
             self._drain(on_tick)
             for f in done:
-                del running[f]
-                yield f.result()
+                i = running.pop(f)
+                try:
+                    out = f.result()
+                except BrokenProcessPool as e:
+                    raise StlVerifyError(f"a worker process died while running example {i + 1} ({e}); rerun with "
+                                         "--workers 1 to see what ended it") from None
+                yield out
 
     def _drain(self, on_tick: Callable[[Tick], None] | None) -> None:
         while True:
@@ -187,11 +210,13 @@ class DaskCluster(Engine):
         try:
             from distributed import Client
         except ImportError as e:  # pragma: no cover - depends on the install
-            from .errors import StlVerifyError
-
             raise StlVerifyError("a Dask scheduler needs the cluster extra: pip install 'stlverify[cluster]'") from e
         self._own = not isinstance(address, Client)
-        self.client = Client(address) if self._own else address
+        try:
+            self.client = Client(address, timeout=CONNECT_SECONDS) if self._own else address
+        except (OSError, ValueError, TimeoutError) as e:
+            raise StlVerifyError(f"--scheduler {address}: cannot reach a Dask scheduler there ({e}); start one with "
+                                 "`dask scheduler` and give its tcp://HOST:PORT") from None
         self.workers = max(sum(w.get("nthreads", 1) for w in self.client.scheduler_info()["workers"].values()), 1)
 
     def run(self, items, checks, *, on_tick=None, stop=lambda i: False):

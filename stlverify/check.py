@@ -23,6 +23,7 @@ from typing import Any, Callable
 
 import numpy as np
 from hypothesis import HealthCheck, Phase, given, seed as hypothesis_seed, settings, strategies as st
+from hypothesis.errors import Flaky, FlakyFailure
 
 from .campaign import Engine, InProcess, LocalPool, Outcome, Tick, evaluate
 from .errors import StlVerifyError
@@ -153,10 +154,14 @@ def _search(strategy: st.SearchStrategy[Scenario], budget: int, derandomize: boo
 
     One definition for every use, so that the examples drawn depend only on the strategy,
     the budget and the seed: a derandomized search seeds itself from its test function's
-    source, which is this ``suite`` whatever ``body`` is."""
+    source, which is this ``suite`` whatever ``body`` is.  The search stops generating at
+    its first failure (``report_multiple_bugs=False``; otherwise Hypothesis goes on
+    generating for 10 s of wall time after it, so what it found would depend on the
+    machine's speed).  Hypothesis also ends a shrink after 300 s of wall time; a shrink that
+    long stops at a point that depends on the machine."""
 
     @settings(max_examples=budget, derandomize=derandomize, deadline=None, database=None,
-              suppress_health_check=[HealthCheck.too_slow], print_blob=False,
+              suppress_health_check=[HealthCheck.too_slow], print_blob=False, report_multiple_bugs=False,
               phases=[Phase.explicit, Phase.reuse, Phase.generate, Phase.shrink])
     @given(strategy)
     def suite(sc: Scenario) -> None:
@@ -221,6 +226,9 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
         raise StlVerifyError(f"--property {', '.join(unknown)}: expected one of {', '.join(CHECKS)}")
     horizon = _phases(spec)[-1].end  # assumptions and funnel design checked once, with their own messages
     derandomize = profile == "ci"
+    if derandomize and seed is not None:
+        raise StlVerifyError(f"--seed {seed}: the ci profile is derandomized (its examples are fixed); a seed applies "
+                             "to the dev and thorough profiles")
     if not derandomize and seed is None:
         seed = int(np.random.SeedSequence().entropy % 2**32)  # printed, so the run can be repeated
     progress = progress or CheckProgress()
@@ -235,6 +243,10 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
     class _Failed(AssertionError):
         pass
 
+    # one exception type per check: Hypothesis tells failures apart by their type and place,
+    # so the shrink keeps to the check that failed first instead of sliding to another one
+    failed_as = {c: type(f"Failed_{c}", (_Failed,), {}) for c in names}
+
     def body(sc: Scenario) -> None:
         if state["planning"]:
             plan.append(sc)
@@ -248,7 +260,7 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
         bad = next((v for v in out.verdicts if not v.holds), None)
         if bad is not None:
             state["failure"] = (sc, bad)
-            raise _Failed(bad.message)
+            raise failed_as[bad.check](bad.message)
 
     suite = _search(strategy, budget, derandomize, seed, body)
     run_engine = engine or (InProcess() if workers == 1 else LocalPool(workers))
@@ -272,20 +284,22 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
             suite()  # 3. search (and shrink)
         except _Failed:
             pass
-        except Exception:  # Hypothesis's flaky-failure report: the failure did not reproduce
+        except (Flaky, FlakyFailure):  # the failure did not reproduce on its final replay
             if state["failure"] is None:
                 raise
             flaky = True
     except KeyboardInterrupt:
         interrupted = True
-        if not seen:  # stopped before the search: the finished examples, in plan order
-            for k, sc in enumerate(plan):
+        if not seen:  # stopped before the search: the finished examples, in plan order, to the first failure
+            for sc in plan:
                 out = outcomes.get(sc.dumps())
-                if out is not None:
-                    seen.append((sc, out))
-                    bad = next((v for v in out.verdicts if not v.holds), None)
-                    if bad is not None and state["failure"] is None:
-                        state["failure"] = (sc, bad)
+                if out is None:
+                    continue
+                seen.append((sc, out))
+                bad = next((v for v in out.verdicts if not v.holds), None)
+                if bad is not None:
+                    state["failure"] = (sc, bad)
+                    break
     finally:
         if engine is None:
             run_engine.close()

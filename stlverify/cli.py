@@ -466,8 +466,12 @@ def _cmd_check(args: argparse.Namespace) -> int:
     workers = default_workers() if args.workers is None else args.workers
     if workers < 1:
         raise StlVerifyError(f"--workers {workers}: expected at least 1")
-    if args.json and not os.path.isdir(os.path.dirname(os.path.abspath(args.json))):
-        raise StlVerifyError(f"--json {args.json}: its folder does not exist; create it or choose another path")
+    if args.json:
+        folder = os.path.dirname(os.path.abspath(args.json))
+        if not os.path.isdir(folder):
+            raise StlVerifyError(f"--json {args.json}: its folder does not exist; create it or choose another path")
+        if os.path.isdir(args.json) or not os.access(folder, os.W_OK):
+            raise StlVerifyError(f"--json {args.json}: cannot write a file there (a folder, or no write access)")
     engine = DaskCluster(args.scheduler) if args.scheduler else None
     props = tuple(args.property) if args.property else None
     progress = check_progress(f"check {args.spec}", not args.quiet)
@@ -497,7 +501,10 @@ def _cmd_check(args: argparse.Namespace) -> int:
         verdict = f"{'all' if report.holds else 'NOT all'} properties hold"
     print(f"  {verdict}  ({report.seconds:.1f} s)")
     if args.json:
-        _atomic_write(args.json, json.dumps(report.to_json(), indent=2) + "\n")
+        try:
+            _atomic_write(args.json, json.dumps(report.to_json(), indent=2) + "\n")
+        except OSError as e:
+            raise StlVerifyError(f"--json {args.json}: cannot write the report ({e}); the table above is the result")
         print(f"  report     {args.json}")
     if report.interrupted:
         return 130

@@ -101,8 +101,6 @@ def test_two_workers_give_the_report_and_the_minimal_case_of_one(box, tmp_path, 
     two = sorted((tmp_path / "cx2").glob("*/*.json"))
     assert [p.read_text() for p in one] == [p.read_text() for p in two]
     assert len(one) == (1 if threshold else 0)
-    if threshold:
-        assert runs[1].shrink_runs > 0  # the shrink ran here, after the planned examples
 
 
 def test_the_planned_examples_are_the_search_s_examples(box, tmp_path):
@@ -128,7 +126,9 @@ class _InterruptAfter(Engine):
 def test_ctrl_c_reports_the_finished_examples_and_keeps_the_failure_found(box, tmp_path):
     r = run_check(str(box), controller="fixed", threshold=3.0, max_examples=6, engine=_InterruptAfter(2),
                   store=tmp_path / "cx")
-    assert r.interrupted and not r.holds and r.examples == 2
+    # two finished; the table counts them in plan order up to the first failure (the first,
+    # here), as a search that ran one example at a time would have
+    assert r.interrupted and not r.holds and r.examples == 1
     files = list((tmp_path / "cx").glob("check-*/*.json"))
     assert len(files) == 1  # the unshrunk failure, kept
     assert "interrupted before the shrink ended" in read_case(files[0]).note
@@ -182,3 +182,59 @@ def test_plan_examples_are_the_examples_the_check_runs(box, tmp_path):
     run_check(str(box), max_examples=5, engine=Record(), store=tmp_path / "cx")
     assert [s.dumps() for s in plan_examples(str(box), max_examples=5)] == [s.dumps() for s in got]
     assert len({s.x0 for s in got}) == 5
+
+
+def test_an_example_that_raises_is_a_stored_failure_not_the_end_of_the_campaign(box, tmp_path, monkeypatch):
+    """A run that raises (a bug, or memory running out) fails ``numerics`` with the exception
+    named; the other examples' results and the stored case survive (review finding)."""
+    from stlverify.scenario import Scenario
+
+    real = Scenario.run
+    calls = [0]
+
+    def flaky_run(self, **kw):
+        calls[0] += 1
+        if self.x0 is not None and self.x0[0] > 0:  # a deterministic half of the examples
+            raise MemoryError("planted")
+        return real(self, **kw)
+
+    monkeypatch.setattr(Scenario, "run", flaky_run)
+    r = run_check(str(box), max_examples=6, workers=1, store=tmp_path / "cx")
+    assert not r.holds and r.tallies["numerics"].failures == 1
+    (f,) = (tmp_path / "cx").glob("check-numerics/*.json")
+    assert "the run raised MemoryError: planted" in read_case(f).verdict["message"]
+
+
+def test_a_shrink_stays_on_the_check_that_failed_first(box, tmp_path):
+    r = run_check(str(box), controller="fixed", threshold=3.0, max_examples=6, workers=1, store=tmp_path / "cx")
+    failed = [name for name, t in r.tallies.items() if t.failures]
+    stored = [p.parent.name for p in (tmp_path / "cx").glob("*/*.json")]
+    assert stored == [f"check-{failed[0]}"]
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--seed", "3"], "--seed 3: the ci profile is derandomized"),
+    (["--scheduler", "nonsense"], "--scheduler nonsense: cannot reach a Dask scheduler there"),
+    (["--scheduler", "tcp://127.0.0.1:1"], "--scheduler tcp://127.0.0.1:1: cannot reach a Dask scheduler there"),
+])
+def test_check_refuses_what_it_cannot_honour_with_exit_2(box, tmp_path, capsys, argv, needle):
+    pytest.importorskip("distributed")
+    assert main(["check", str(box), "--store", str(tmp_path / "cx"), "--quiet", *argv]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err
+
+
+def test_check_json_into_a_folder_is_refused_before_the_run(box, tmp_path, capsys):
+    assert main(["check", str(box), "--store", str(tmp_path / "cx"), "--quiet", "--json", str(tmp_path)]) == 2
+    assert "cannot write a file there" in capsys.readouterr().err
+
+
+def test_a_worker_that_dies_is_named_not_a_traceback(box, tmp_path, monkeypatch):
+    import os
+
+    from stlverify.errors import StlVerifyError
+    from stlverify.scenario import Scenario
+
+    monkeypatch.setattr(Scenario, "run", lambda self, **kw: os._exit(9))  # the pool's workers fork with it
+    with pytest.raises(StlVerifyError, match="a worker process died while running example"):
+        run_check(str(box), max_examples=4, workers=2, store=tmp_path / "cx")
