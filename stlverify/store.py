@@ -119,18 +119,34 @@ def write_case(case: Case, root: str | os.PathLike[str] = DEFAULT_ROOT) -> tuple
     return path, True
 
 
+def _not_json(p: Path, text: str, e: json.JSONDecodeError) -> str:
+    """Why a file is not a readable case: another kind of file, or a case that was damaged."""
+    import tomllib
+
+    if not text.lstrip().startswith("{"):
+        try:
+            tomllib.loads(text)
+            kind = "a TOML file (a spec? `stlverify check` and `simulate` take specs)"
+        except tomllib.TOMLDecodeError:
+            kind = "not JSON"
+        return (f"{p}: not a counterexample file: {kind}; replay and inspect take a case written by a suite, "
+                "a .json file under counterexamples/<property>/")
+    return (f"{p}: a damaged counterexample file: not valid JSON (line {e.lineno}, column {e.colno}: {e.msg}); "
+            "restore it from version control, or rerun the suite that wrote it")
+
+
 def read_case(path: str | os.PathLike[str]) -> Case:
     """Read and validate one stored case; :class:`CaseError` names the file and the fault."""
     p = Path(path)
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))
+        text = p.read_text(encoding="utf-8")
+        data = json.loads(text)
     except FileNotFoundError:
         raise CaseError(f"{p}: no such file") from None
     except (OSError, UnicodeDecodeError) as e:
-        raise CaseError(f"{p}: cannot be read ({e})") from None
+        raise CaseError(f"{p}: cannot be read ({e}); a counterexample is a JSON file under counterexamples/") from None
     except json.JSONDecodeError as e:
-        raise CaseError(f"{p}: not valid JSON (line {e.lineno}, column {e.colno}: {e.msg}); "
-                        "the file is corrupt: restore it from version control or delete it") from None
+        raise CaseError(_not_json(p, text, e)) from None
     if not isinstance(data, dict) or data.get("kind") != KIND:
         raise CaseError(f"{p}: not a stlverify counterexample (the key 'kind' must be {KIND!r})")
     if data.get("schema") != SCHEMA:

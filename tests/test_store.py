@@ -76,7 +76,9 @@ def test_concurrent_writers_leave_one_whole_file(tmp_path):
 
 
 @pytest.mark.parametrize("content, needle", [
-    ("{not json", "not valid JSON (line 1"),
+    ("{not json", "a damaged counterexample file: not valid JSON (line 1"),
+    ('[system]\nn = 2\n', "not a counterexample file: a TOML file (a spec?"),  # a spec given by mistake
+    ("time,x\n0,1\n", "not a counterexample file: not JSON; replay and inspect take a case written by a suite"),
     ("[]", "not a stlverify counterexample"),
     (json.dumps({"kind": "stlverify-counterexample", "schema": 99}), "schema 99, but this stlverify reads schema 1"),
     (json.dumps({"kind": "stlverify-counterexample", "schema": 1, "property": "x", "verdict": {"check": "nope"}}),
