@@ -72,6 +72,10 @@ def _render_spec(a: Assessment) -> str:
     flagged = [w for p in a.phases for w in p.nonsmooth]
     if flagged:
         lines.append(f"  C^1  {len(flagged)} predicate(s) are not C^1 (the paper's predicates must be):  WARNING")
+        lines.append("       the law has no gradient at the points listed under each phase; nothing unsound follows: the")
+        lines.append("       certifier never encloses across one (it shrinks the box, so a run that nears one ends at the")
+        lines.append("       trigger budget or a refusal, which `simulate` and `check` report); it matters only if a run")
+        lines.append("       goes there")
     lines.append("")
     for p in a.phases:
         lines.append(f"phase {p.index}  {p.phase.op}{p.phase.bounds}  window [{_fmt(p.window[0])}, {_fmt(p.window[1])}], "
