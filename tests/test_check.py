@@ -217,11 +217,17 @@ def test_a_shrink_stays_on_the_check_that_failed_first(box, tmp_path):
     (["--scheduler", "nonsense"], "--scheduler nonsense: cannot reach a Dask scheduler there"),
     (["--scheduler", "tcp://127.0.0.1:1"], "--scheduler tcp://127.0.0.1:1: cannot reach a Dask scheduler there"),
 ])
-def test_check_refuses_what_it_cannot_honour_with_exit_2(box, tmp_path, capsys, argv, needle):
+def test_check_refuses_what_it_cannot_honour_with_exit_2(box, tmp_path, argv, needle):
+    # in a fresh process: a Dask client that failed to connect may leave its event-loop
+    # thread behind, and the suites that run later in this process must not share it
+    import subprocess
+    import sys
+
     pytest.importorskip("distributed")
-    assert main(["check", str(box), "--store", str(tmp_path / "cx"), "--quiet", *argv]) == 2
-    err = capsys.readouterr().err
-    assert needle in err and "Traceback" not in err
+    proc = subprocess.run([sys.executable, "-m", "stlverify", "check", str(box), "--store", str(tmp_path / "cx"),
+                           "--quiet", *argv], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert needle in proc.stderr and "Traceback" not in proc.stderr
 
 
 def test_check_json_into_a_folder_is_refused_before_the_run(box, tmp_path, capsys):
