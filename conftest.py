@@ -10,15 +10,28 @@
 convex program per example (rho_opt), which is the point, not a generation problem.
 
 Select one with ``HYPOTHESIS_PROFILE=ci pytest`` or ``pytest --hypothesis-profile=ci``.
+
+Every stlverify module, and the properties' helper modules, are imported here, before any
+test draws: Hypothesis mixes the literals of every loaded local module into its draws, so
+without this the ``ci`` profile drew one set of examples for a test run alone and another
+in the full run (:func:`stlverify.strategies.load_every_module` says more).  The draws of a
+derandomized run then depend only on the test and the sources, whatever else is selected.
 """
 
+import importlib
 import os
 
 from hypothesis import HealthCheck, settings
+
+from stlverify.strategies import load_every_module
 
 settings.register_profile("ci", derandomize=True, deadline=None, max_examples=60, print_blob=True,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.register_profile("dev", deadline=None, max_examples=100, print_blob=True)
 settings.register_profile("thorough", deadline=None, max_examples=2000, print_blob=True,
                           suppress_health_check=[HealthCheck.too_slow])
+load_every_module()
+for helper in ("properties.conftest", "properties.mutants"):  # local modules the suites load
+    importlib.import_module(helper)
+
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))

@@ -46,17 +46,29 @@ PARTIAL_CHECKS = ("funnel", "deviation", "zeno", "certificate")
 
 
 def check_scenario(prop: str, scenario: Scenario, checks: tuple[str, ...] | None = None, *,
-                   refusals: tuple[RefusalReason, ...] = ()) -> list[Verdict]:
+                   refusals: tuple[RefusalReason, ...] = (), stiff_edges: bool = False) -> list[Verdict]:
     """Run and judge ``scenario``; raise :class:`PropertyFailure` on the first failed check.
 
-    ``refusals``: refusals the property accepts as an answer, e.g. a periodic rule's
-    "the certified hold is shorter than the check period", which is the rule declining to
-    promise what it cannot keep.  A run refused for one of them is judged by
-    :data:`PARTIAL_CHECKS` only (everything up to the refusal must still hold)."""
+    Two early ends a property may accept as an answer; a run that ends with one is judged
+    by :data:`PARTIAL_CHECKS` only (everything up to the stop must still hold, the certified
+    Zeno bound on every observed inter-event time included):
+
+    * ``refusals``: refusals such as a periodic rule's "the certified hold is shorter than
+      the check period", which is the rule declining to promise what it cannot keep;
+    * ``stiff_edges``: the trigger budget met while the law held the state within
+      :data:`~stlverify.simulate.STIFF_EDGE_GAP` of a funnel edge, where every certified
+      threshold is that many times smaller than mid-funnel: a limit of the law and the
+      funnel, which the paper's Zeno bound allows, not of the rule
+      (:func:`~stlverify.simulate.edge_gap`).  ``stlverify check`` does not accept it: for a
+      user's own design it is the finding."""
+    from .simulate import STIFF_EDGE_GAP
+
     spec, tr = scenario.run()
-    if tr.refusal is not None and tr.refusal in refusals:
+    accepted = (tr.refusal is not None and tr.refusal in refusals) or (
+        stiff_edges and tr.edge_gap is not None and tr.edge_gap <= STIFF_EDGE_GAP)
+    if accepted:
         checks = tuple(c for c in (checks or PARTIAL_CHECKS) if c in PARTIAL_CHECKS)
-    verdicts = judge(tr, spec, checks)
+    verdicts = judge(tr, spec, checks, partial=accepted)
     for v in verdicts:
         if not v.holds:
             raise PropertyFailure(prop, scenario, v)

@@ -211,6 +211,7 @@ class PhaseRun:
     status: RunStatus
     message: str
     refusal: RefusalReason | None = None  # why, when the rule refused to certify a hold
+    edge_gap: float | None = None  # at the trigger budget: :func:`edge_gap` where it ran out
 
     @property
     def ok(self) -> bool:
@@ -315,6 +316,38 @@ def _authority(law: PhaseLaw, x: Array) -> float:
     """``v^T K v`` with ``v = g(x)^T grad rho(x)``: how fast the law moves rho per unit eps."""
     v = law.plant.g(x).T @ law.rho.gradient(x)
     return float(v @ law.gain @ v)
+
+
+#: A run that meets its trigger budget while the law holds the state within this distance
+#: (in xi, the funnel's normalised width) of a funnel edge has met the method's own limit
+#: there (:func:`edge_gap`), not a defect of its rule.
+STIFF_EDGE_GAP = 1e-6
+
+
+def edge_gap(law: PhaseLaw, x: Array, t: float, noise_bound: float) -> float:
+    """How close to the nearer funnel edge the law keeps the state at ``(x, t)``: the larger
+    of the state's own distance to that edge and the distance at which ``eps`` reaches what
+    holding the edge needs (:meth:`PhaseLaw.holding_eps`), both in ``xi``.
+
+    A small gap is a stiff edge: the drift and the noise push towards the edge with a force
+    that only an ``eps`` near its pole at the edge outweighs, so the law holds the state in
+    a sliver of width ``gap``.  There ``eps' ~ 1/gap``, and every certified threshold,
+    which shrinks with ``1/eps'`` (its box must also fit in the sliver), is ``gap``
+    times its size mid-funnel: holds become ``gap`` times shorter whichever certified rule
+    runs.  That is the paper's law and funnel at work (its Zeno bound ``tau_i > 0`` still
+    holds, observed or not), so a property may accept a budget stop at a gap below
+    :data:`STIFF_EDGE_GAP` as the end of the run (:func:`stlverify.capture.check_scenario`).
+    """
+    xi = law.xi(x, t)
+    if not -1.0 < xi < 0.0:
+        return math.inf
+    up, low = law.holding_eps(x, t, noise_bound)
+    with np.errstate(over="ignore"):
+        if xi > -0.5:  # the upper edge xi = 0, where eps -> +inf: eps = up at -xi = 1 / (1 + e^up)
+            hold = 1.0 / (1.0 + math.exp(min(up, 700.0)))
+            return max(-xi, hold)
+        hold = 1.0 / (1.0 + math.exp(min(-low, 700.0)))  # the lower edge xi = -1, eps -> -inf
+        return max(1.0 + xi, hold)
 
 
 def _cap_diagnosis(law: PhaseLaw, x: Array, t: float, noise_bound: float, rtol: float, atol: float) -> str:
@@ -605,15 +638,16 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
     previous: Hold | None = None
     previous_length: float | None = None
 
-    def end(status: RunStatus, message: str, refusal: RefusalReason | None = None) -> PhaseRun:
-        return PhaseRun(law, controller.name, tuple(segments), status, message, refusal)
+    def end(status: RunStatus, message: str, refusal: RefusalReason | None = None,
+            gap: float | None = None) -> PhaseRun:
+        return PhaseRun(law, controller.name, tuple(segments), status, message, refusal, gap)
 
     while t < t1:
         if progress is not None:
             progress(t, len(segments))
         if len(segments) >= max_triggers:
             return end(RunStatus.TRIGGER_BUDGET, f"more than {max_triggers} triggers before t = {t:.6g}: "
-                       f"{_cap_diagnosis(law, x, t, w.bound, rtol, atol)}")
+                       f"{_cap_diagnosis(law, x, t, w.bound, rtol, atol)}", gap=edge_gap(law, x, t, w.bound))
         hold = controller.hold(law, x, t, t1, delta_u=delta_u, noise_bound=w.bound, previous=previous)
         if isinstance(hold, Refused):
             if hold.reason is RefusalReason.OUTSIDE_FUNNEL:
@@ -657,6 +691,10 @@ class TaskRun:
     @property
     def refusal(self) -> RefusalReason | None:
         return self.phases[-1].refusal if self.phases else None
+
+    @property
+    def edge_gap(self) -> float | None:
+        return self.phases[-1].edge_gap if self.phases else None
 
     @property
     def triggers(self) -> Array:

@@ -28,8 +28,32 @@ from .semantics import SoftMin
 if TYPE_CHECKING:
     from .scenario import Scenario
 
-__all__ = ["plants", "formulas_around", "gains", "spec_gains", "LawCase", "law_cases", "noise_knots", "scenarios", "KINDS",
+__all__ = ["load_every_module", "plants", "formulas_around", "gains", "spec_gains", "LawCase", "law_cases", "noise_knots", "scenarios", "KINDS",
            "any_predicates", "any_formulas", "traces"]
+
+def load_every_module() -> None:
+    """Import every module of stlverify, so that what Hypothesis draws does not depend on
+    which of them happened to be imported before.
+
+    Hypothesis (6.131 on) mixes into its draws the literals of every *local* module in
+    ``sys.modules`` (its "local constants": code outside site-packages and the stdlib, test
+    files excepted), rescanning whenever a module is added.  stlverify imports most of itself
+    lazily, so without this a derandomized search draws one set of examples in a test run
+    alone and another in the full run (where other tests have imported more of stlverify),
+    and a check's plan and its search could draw differently once the run step had imported
+    the rules.  With every module loaded first, the draws depend only on the seed, the
+    strategy and the installed sources (an editable install, whose modules are local, draws
+    differently from a wheel, whose modules are not).
+    """
+    import importlib
+    import pkgutil
+
+    import stlverify
+
+    for info in pkgutil.walk_packages(stlverify.__path__, "stlverify."):
+        if info.name != "stlverify.__main__":  # running it is the CLI
+            importlib.import_module(info.name)
+
 
 _coord = st.floats(-3, 3, allow_nan=False, allow_infinity=False)
 

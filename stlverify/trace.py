@@ -112,6 +112,9 @@ class Trace:
     message: str
     seconds: float  # wall time of the run (integration and certification)
     refusal: RefusalReason | None = None  # why, when the rule refused to certify a hold
+    #: at the trigger budget: how close to a funnel edge the law held the state there
+    #: (:func:`stlverify.simulate.edge_gap`)
+    edge_gap: float | None = None
 
     @property
     def ok(self) -> bool:
@@ -273,7 +276,8 @@ def trace(task_run: Any, assessment: Any, *, dt: float = 0.005, seconds: float =
         status, message = bad.status, f"phase {bad.index}: {bad.message}"
     controller = task_run.phases[0].controller if task_run.phases else "?"
     refusal = task_run.refusal if status is RunStatus.REFUSED else None
-    return Trace(controller, tuple(phases), status, message, seconds, refusal)
+    gap = task_run.edge_gap if status is RunStatus.TRIGGER_BUDGET else None
+    return Trace(controller, tuple(phases), status, message, seconds, refusal, gap)
 
 
 def summary(tr: Trace, spec: Any, *, sample_rate: float = 100.0) -> dict[str, Any]:

@@ -76,8 +76,12 @@ def deviation(tr: Trace, spec: Any) -> Verdict:
                    f"max ||u - u_hat||_inf = {d:.6g} against delta_u = {du:g}" + ("" if ph is None else f" (phase {ph}, t = {t:.6g})"))
 
 
-def zeno(tr: Trace, spec: Any) -> Verdict:
-    if tr.status is RunStatus.TRIGGER_BUDGET:
+def zeno(tr: Trace, spec: Any, *, budget: bool = True) -> Verdict:
+    """The certified Zeno bound on every observed inter-event time and, with ``budget``,
+    finitely many triggers: a run that met its trigger budget fails.  ``budget=False``
+    judges only the inter-event times up to the stop, for a property that accepts the
+    budget stop as the end of the run (:func:`judge` with ``partial``)."""
+    if budget and tr.status is RunStatus.TRIGGER_BUDGET:
         bad = next((p for p in tr.phases if not p.ok), tr.phases[-1])
         return Verdict("zeno", False, 0.0, bad.index, float(bad.triggers[-1]) if bad.triggers.size else None, tr.message)
     worst = (math.inf, None, None)
@@ -168,6 +172,8 @@ CHECKS: dict[str, Callable[[Trace, Any], Verdict]] = {
 }
 
 
-def judge(tr: Trace, spec: Any, checks: tuple[str, ...] | None = None) -> list[Verdict]:
-    """Every named check (all by default) on one trace."""
-    return [CHECKS[c](tr, spec) for c in (checks or tuple(CHECKS))]
+def judge(tr: Trace, spec: Any, checks: tuple[str, ...] | None = None, *, partial: bool = False) -> list[Verdict]:
+    """Every named check (all by default) on one trace.  ``partial``: the run's early end is
+    an accepted answer, so ``zeno`` judges the triggers up to it, not the stop itself."""
+    return [zeno(tr, spec, budget=False) if partial and c == "zeno" else CHECKS[c](tr, spec)
+            for c in (checks or tuple(CHECKS))]

@@ -219,3 +219,49 @@ def test_an_unknown_flow_is_refused_with_the_choices():
     law, x0 = _line()
     with pytest.raises(StlVerifyError, match="flow='exact': expected one of 'closed', 'ode'"):
         run_phase(law, x0, 0.0, 1.0, controller=Threshold(), delta_u=1.0, flow="exact")
+
+
+def test_edge_gap_is_the_larger_of_the_state_s_and_the_hold_point_s_distance_to_the_edge():
+    """The same law as above: at x = 76 c / 77 holding the upper edge needs eps = 19 (without
+    noise), i.e. the law's hold point is 1 / (1 + e^19) = 5.6e-9 from the edge in xi."""
+    from stlverify.plants import LinearDrift
+    from stlverify.simulate import STIFF_EDGE_GAP, edge_gap
+
+    sp = StateSpace.from_dims({"x": 1})
+    c, k = 0.625, 2.0
+    rho = SoftMin(parse(f"norm(x - {c})^2 < 1", sp), 1.0)
+    x19 = np.array([76.0 * c / 77.0])
+    r19 = float(rho.value(x19))
+    hold = 1.0 / (1.0 + np.exp(19.0))
+    for distance, expected in ((1e-11, hold), (1e-3, 1e-3)):  # the state nearer the edge than the hold point, then farther
+        gamma = 0.02
+        f = Funnel(rho_max=r19 + distance * gamma, r=0.5, gamma0=gamma, gamma_inf=gamma, decay=0.0, t_star=1.0)
+        law = PhaseLaw(rho, f, LinearDrift(np.array([[1.0]]), np.array([[1.0]])), k, 0.0)
+        assert law.xi(x19, 0.3) == pytest.approx(-distance, rel=1e-2)
+        assert edge_gap(law, x19, 0.3, 0.0) == pytest.approx(expected, rel=1e-3)
+    assert hold < STIFF_EDGE_GAP < 1e-3
+    # outside the funnel there is no gap to speak of
+    f = Funnel(rho_max=r19 - 1e-3, r=0.5, gamma0=0.02, gamma_inf=0.02, decay=0.0, t_star=1.0)
+    law = PhaseLaw(rho, f, LinearDrift(np.array([[1.0]]), np.array([[1.0]])), k, 0.0)
+    assert edge_gap(law, x19, 0.3, 0.0) == np.inf
+
+
+def test_a_budget_stop_at_a_stiff_edge_fails_zeno_but_is_judged_up_to_the_stop_when_accepted():
+    """The stored case where x' = x + u climbs a squared ball's slope to its upper edge: 100
+    triggers reach the edge's sliver (t = 0.169), where the budget stops the run."""
+    from pathlib import Path
+
+    from stlverify.capture import PARTIAL_CHECKS
+    from stlverify.simulate import STIFF_EDGE_GAP, RunStatus
+    from stlverify.store import read_case
+    from stlverify.verdicts import judge
+
+    case = read_case(Path(__file__).resolve().parents[1] / "counterexamples" / "certified-etc-linear-always"
+                     / "49044147deaf5c9b.json")
+    spec, tr = case.scenario.run(max_triggers=100)
+    assert tr.status is RunStatus.TRIGGER_BUDGET and tr.edge_gap <= STIFF_EDGE_GAP
+    whole = {v.check: v for v in judge(tr, spec)}
+    assert not whole["zeno"].holds and "more than 100 triggers" in whole["zeno"].message
+    part = judge(tr, spec, PARTIAL_CHECKS, partial=True)
+    assert [v.check for v in part] == list(PARTIAL_CHECKS) and all(v.holds for v in part), part
+    assert "smallest inter-event time minus certified tau" in part[2].message
