@@ -132,7 +132,7 @@ class PhaseLaw:
         xa = np.asarray(xs, dtype=float)
         return self.funnel.xi(self.rho.value(xa), np.asarray(ts, dtype=float) - self.start)
 
-    def holding_eps(self, x: ArrayLike, t: float, noise_bound: float = 0.0) -> tuple[float, float]:
+    def holding_eps(self, x: ArrayLike, t: float, noise_bound: float = 0.0, held: float = 0.0) -> tuple[float, float]:
         """The ``eps`` the law needs at ``(x, t)`` to keep ``rho`` off each funnel edge.
 
         ``d rho/dt = grad rho . (f + w) - eps q`` with ``q = v^T K v``, ``v = g^T grad rho``
@@ -143,13 +143,16 @@ class PhaseLaw:
         ``(up, low)``; ``(inf, -inf)`` where ``v = 0``.  The theorem lets ``eps`` grow without
         bound at the edges; a double does not (:data:`~stlverify.funnel.EPS_RESOLVABLE`), so a
         demand beyond that bound marks a funnel the law cannot hold in floating point.
+        ``held``: the input applied is held within ``held`` of the law's (``||e||_inf <=
+        delta_u``), which can push rho by ``held ||v||_1`` more, so ``W ||grad rho||_1``
+        becomes ``W ||grad rho||_1 + held ||v||_1`` in both bounds.
         """
         xa = np.asarray(x, dtype=float)
         grad = self.rho.gradient(xa)
         v = self.plant.g(xa).T @ grad
         q = float(v @ self.gain @ v)
         drift = float(grad @ self.plant.f(xa))
-        push = float(noise_bound) * float(np.sum(np.abs(grad)))
+        push = float(noise_bound) * float(np.sum(np.abs(grad))) + float(held) * float(np.sum(np.abs(v)))
         if not q > 0:
             return math.inf, -math.inf
         return (drift + push) / q, (drift - push + float(self.funnel.dgamma(t - self.start))) / q

@@ -259,9 +259,10 @@ def _funnel_event(law: PhaseLaw) -> Any:
 
 
 def exit_diagnosis(law: PhaseLaw, x: Array, t: float, xdot: Array, noise_bound: float = 0.0,
-                   rtol: float = 1e-9, atol: float = 1e-12) -> str:
+                   rtol: float = 1e-9, atol: float = 1e-12, held: float = 0.0) -> str:
     """Where and why the state left the funnel: which edge, the rates that met there, and
-    the ``eps`` the law would have needed to hold the state (:func:`demand`)."""
+    the ``eps`` the law would have needed to hold the state (:func:`demand`; ``held``: the
+    input was held within this of the law's)."""
     f = law.funnel
     tau = t - law.start
     rho = float(law.rho.value(x))
@@ -273,9 +274,9 @@ def exit_diagnosis(law: PhaseLaw, x: Array, t: float, xdot: Array, noise_bound: 
         return (f"left the funnel through its lower edge at t = {t:.6g}: rho = {rho:.6g}, edge rho_max - gamma = "
                 f"{f.rho_max - gamma:.6g}; rho rose at {drho:.4g}/s while the edge rose at {edge_rate:.4g}/s "
                 f"(the input could not keep rho ahead of the shrinking funnel; "
-                f"{demand(law, x, t, noise_bound, xi, rtol, atol)})")
+                f"{demand(law, x, t, noise_bound, xi, rtol, atol, held)})")
     return (f"left the funnel through its upper edge at t = {t:.6g}: rho = {rho:.6g} reached rho_max = {f.rho_max:g} "
-            f"(rising at {drho:.4g}/s; {demand(law, x, t, noise_bound, xi, rtol, atol)})")
+            f"(rising at {drho:.4g}/s; {demand(law, x, t, noise_bound, xi, rtol, atol, held)})")
 
 
 #: The integrator's resolution of xi in :func:`demand` is a first-order estimate from one
@@ -286,7 +287,7 @@ INTEGRATION_MARGIN = 10.0
 
 
 def demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float, rtol: float = 1e-9,
-           atol: float = 1e-12) -> str:
+           atol: float = 1e-12, held: float = 0.0) -> str:
     """What holding the state at the nearer funnel edge asks of ``eps``, against what the run
     can resolve (:meth:`PhaseLaw.holding_eps`).
 
@@ -294,7 +295,33 @@ def demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float, rto
     :data:`~stlverify.funnel.XI_RESOLUTION` (``|eps| <= 29.9``); the integrator, whose state
     carries an error of about ``rtol |x| + atol``, resolves it only to
     ``(rtol |x|_inf + atol) ||grad rho||_1 / gamma``, which is usually coarser.  A demand
-    finer than that makes an exit the integration's as much as the law's."""
+    finer than that makes an exit the integration's as much as the law's.
+
+    ``held > 0`` (a sample-and-hold rule, whose input is within ``held = delta_u`` of the
+    law's): the text adds what holding the edge needs when the held input's error pushes
+    too, and says so when no double gives that."""
+    return _law_demand(law, x, t, noise_bound, xi, rtol, atol) + _held_demand(law, x, t, noise_bound, xi, held)
+
+
+def _held_demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float, held: float) -> str:
+    """:func:`demand`'s addition for a held input: the ``eps`` holding the edge needs when
+    the held input's error pushes too, and the largest ``delta_u`` a double can cover."""
+    if not held > 0:
+        return ""
+    side = -1.0 if xi <= -0.5 else 1.0  # lower edge: eps must stay below low; upper: above up
+    k = 0 if side > 0 else 1
+    need, need_h = law.holding_eps(x, t, noise_bound)[k], law.holding_eps(x, t, noise_bound, held)[k]
+    if not (abs(need) <= EPS_RESOLVABLE and math.isfinite(need_h)):
+        return ""
+    text = f"; with the input held up to delta_u = {held:g} from the law's, eps = {need_h:.4g}"
+    if abs(need_h) <= EPS_RESOLVABLE:
+        return text
+    most = (EPS_RESOLVABLE - side * need) * held / (side * (need_h - need))
+    return (text + f", beyond the |eps| <= {EPS_RESOLVABLE:.3g} that double precision resolves: no rule that holds the "
+            f"input within {held:g} of the law's is sure to keep this edge, one within {most:.3g} is")
+
+
+def _law_demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float, rtol: float, atol: float) -> str:
     up, low = law.holding_eps(x, t, noise_bound)
     need, edge = (low, "lower") if xi <= -0.5 else (up, "upper")
     text = f"holding rho at the {edge} edge here needs eps = {need:.4g}"
@@ -667,7 +694,8 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
         if seg.cause is HoldEnd.FUNNEL:
             xe = seg.state(seg.t1)
             xdot = rhs(seg.t1, xe) if np.isfinite(law.xi(xe, seg.t1)) else xe * 0
-            return end(RunStatus.LEFT_FUNNEL, exit_diagnosis(law, xe, seg.t1, xdot, w.bound, rtol, atol))
+            held = delta_u if hold.u_hat is not None else 0.0
+            return end(RunStatus.LEFT_FUNNEL, exit_diagnosis(law, xe, seg.t1, xdot, w.bound, rtol, atol, held))
         if seg.cause is HoldEnd.END:
             break
         previous_length = seg.t1 - seg.t0

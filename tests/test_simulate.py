@@ -167,6 +167,16 @@ def test_holding_eps_matches_its_closed_form_and_says_when_a_double_cannot_give_
     assert law.holding_eps(x19, 0.3)[0] == pytest.approx(19.0, rel=1e-9)
     assert "which this run resolves" in demand(law, x19, 0.3, 0.0, -1e-3, rtol=1e-10)
     assert "may be the integration's" in demand(law, x19, 0.3, 0.0, -1e-3, rtol=1e-6)
+    # an input held within delta of the law's pushes rho by up to delta |v| more, v = 2 (c - x):
+    # holding the edge then needs eps = 19 + delta / (k |v|), and a double covers
+    # delta <= (29.9 - 19) k |v|
+    v = 2 * (c - x19[0])
+    assert law.holding_eps(x19, 0.3, 0.0, held=6 * k * v)[0] == pytest.approx(25.0, rel=1e-9)
+    held = demand(law, x19, 0.3, 0.0, -1e-3, rtol=1e-10, held=6 * k * v)
+    assert held.endswith(f"with the input held up to delta_u = {6 * k * v:g} from the law's, eps = 25")  # a double gives it
+    text = demand(law, x19, 0.3, 0.0, -1e-3, rtol=1e-10, held=1.0)
+    most = (EPS_RESOLVABLE - 19.0) * k * v
+    assert f"eps = {19.0 + 1.0 / (k * v):.4g}, beyond" in text and f"one within {most:.3g} is" in text
 
 
 CLOSED_FORM_PLANTS = [
