@@ -149,3 +149,51 @@ def test_files_are_written_with_the_users_umask(tmp_path):
     assert stat.S_IMODE(path.stat().st_mode) == 0o644
     assert (tmp_path / "report.json").read_text() == "{}\n"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".tmp-")]
+
+
+def _variant(field):
+    """The base case of ``_case()`` with one field of what is run changed."""
+    import dataclasses
+
+    c = _case()
+    sc = c.scenario
+    change = {
+        "spec_text": dict(spec_text=box(4.5)),
+        "controller": dict(controller="etc"),
+        "threshold": dict(threshold=3.0000000000000004),  # one ulp
+        "noise_bound": dict(noise_bound=0.2),
+        "noise_times": dict(noise_times=(0.0, 1.5)),
+        "noise_values": dict(noise_values=((0.05, -0.05), (0.1, 1e-300))),
+        "x0": dict(x0=(0.5, 0.5)),
+        "period": dict(period=0.02),
+    }
+    if field == "property":
+        return dataclasses.replace(c, prop="another-property")
+    return dataclasses.replace(c, scenario=dataclasses.replace(sc, **change[field]))
+
+
+IDENTITY = ("spec_text", "controller", "threshold", "noise_bound", "noise_times", "noise_values", "x0", "period",
+            "property")
+
+
+@pytest.mark.parametrize("field", IDENTITY)
+def test_two_cases_that_differ_in_what_is_run_are_two_files(tmp_path, field):
+    base, other = _case(), _variant(field)
+    assert other != base
+    p1, new1 = write_case(base, tmp_path)
+    p2, new2 = write_case(other, tmp_path)
+    assert new1 and new2 and p1 != p2
+    assert read_case(p2).scenario == other.scenario and read_case(p1).scenario == base.scenario
+
+
+def test_what_a_case_says_about_its_run_is_not_its_identity(tmp_path):
+    """Verdict, note, expected and flaky describe the run; a second finding of the same run
+    is the same file, left as it was (the first word stays)."""
+    import dataclasses
+
+    first, _ = write_case(_case(), tmp_path)
+    again = dataclasses.replace(_case(expected=False), verdict=dict(VERDICT, margin=-0.25), note="other", flaky=True)
+    p, new = write_case(again, tmp_path)
+    assert p == first and not new
+    kept = read_case(p)
+    assert kept.expected and kept.verdict == VERDICT and not kept.flaky
