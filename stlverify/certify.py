@@ -646,6 +646,17 @@ def _arr(data: dict[str, Any], key: str, n: int | None = None) -> Array:
     return a
 
 
+def _matrix(data: dict[str, Any], key: str, where: str = "", *, finite: bool = True) -> Array:
+    """An array of numbers of any shape (an enclosure's bound may be infinite, never NaN)."""
+    try:
+        a = np.asarray(data.get(key), dtype=float)
+    except (TypeError, ValueError):
+        raise CertificationError(f"certificate field {where + key!r} is not an array of numbers") from None
+    if a.dtype != np.float64 or np.any(np.isnan(a)) or (finite and not np.all(np.isfinite(a))):
+        raise CertificationError(f"certificate field {where + key!r} must hold {'finite ' if finite else ''}numbers")
+    return a
+
+
 def _num(data: dict[str, Any], key: str) -> float:
     v = data.get(key)
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -672,6 +683,17 @@ def parse_certificate(data: object, n: int) -> dict[str, Any]:
         "funnel": data["funnel"], "phase": data.get("phase"), "spec_sha256": data.get("spec_sha256"),
         "splits": data.get("splits", 0), "tangent": data.get("tangent", False),
     }
+    out["row_mag"] = _matrix(data, "row_mag")
+    out["speed"] = _arr(data, "speed", n)
+    bounds = data.get("bounds")
+    if not isinstance(bounds, dict):
+        raise CertificationError("certificate field 'bounds' is missing or not an object")
+    out["bounds"] = {}
+    for name, iv in bounds.items():
+        if not isinstance(iv, dict):
+            raise CertificationError(f"certificate field 'bounds.{name}' must be an object with 'lo' and 'hi'")
+        out["bounds"][name] = (_matrix(iv, "lo", f"bounds.{name}.", finite=False),
+                               _matrix(iv, "hi", f"bounds.{name}.", finite=False))
     if not isinstance(out["tangent"], bool):
         raise CertificationError("certificate field 'tangent' must be true or false")
     if not isinstance(out["splits"], int) or isinstance(out["splits"], bool) or not 0 <= out["splits"] <= 64:
@@ -681,15 +703,40 @@ def parse_certificate(data: object, n: int) -> dict[str, Any]:
     return out
 
 
-def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: str) -> Verdict:
+def _weaker(name: str, stored: Array, recomputed: Array, side: str) -> list[str]:
+    """Where ``stored`` claims more than ``recomputed`` supports: a lower end above the
+    recomputed one (``side="lo"``) or an upper bound below it (``"hi"``); one reason naming
+    the first such entry and how many there are."""
+    if stored.shape != recomputed.shape:
+        return [f"{name} has shape {stored.shape}, the recomputed bound {recomputed.shape}"]
+    with np.errstate(invalid="ignore"):
+        bad = stored > recomputed if side == "lo" else stored < recomputed
+    if not np.any(bad):
+        return []
+    k = tuple(int(i) for i in np.argwhere(bad)[0])
+    index = "".join(f"[{i}]" for i in k)
+    word = "above the recomputed lower end" if side == "lo" else "below the recomputed bound"
+    more = f" ({int(bad.sum())} entries)" if bad.sum() > 1 else ""
+    return [f"{name}{index} = {float(stored[k]):.17g} is {word} {float(recomputed[k]):.17g}{more}"]
+
+
+def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: str,
+           noise_bound: float | None = None) -> Verdict:
     """Recheck a parsed certificate from the spec's law and the stored box alone.
 
     The stored bounds are not trusted: the enclosure is recomputed on the stored box, and
-    every claim (``L_z``, the thresholds, ``tau``) must follow from the recomputed one.
+    every claim must follow from the recomputed one: each stored enclosure (``bounds``)
+    must contain the recomputed one, each stored magnitude (``row_mag``, ``speed``,
+    ``lipschitz``) be at least the recomputed one, and ``delta``, the thresholds and
+    ``tau`` follow from them.  ``noise_bound``: the spec's, which the certificate's must
+    cover.
     """
     reasons: list[str] = []
     if cert["spec_sha256"] != spec_sha256:
         reasons.append("the certificate was made for another spec (sha256 differs)")
+    if noise_bound is not None and cert["noise_bound"] < noise_bound:
+        reasons.append(f"the certificate assumes noise up to {cert['noise_bound']:g}, less than the spec's "
+                       f"{noise_bound:g}")
     fun = law.funnel
     mine = {"rho_max": fun.rho_max, "r": fun.r, "gamma0": fun.gamma0, "gamma_inf": fun.gamma_inf,
             "decay": fun.decay, "t_star": fun.t_star, "start": law.start}
@@ -705,7 +752,15 @@ def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: 
                           tangent=cert["tangent"])
     if isinstance(got, str):
         return Verdict(False, tuple(reasons + [f"the box cannot be certified: {got}"]))
-    _, mag = got
+    whole, mag = got
+    reasons += _weaker("row_mag", cert["row_mag"], mag, "hi")
+    for name, iv in whole.to_json().items():
+        if name not in cert["bounds"]:
+            reasons.append(f"bounds.{name} is missing")
+            continue
+        lo_s, hi_s = cert["bounds"][name]
+        reasons += _weaker(f"bounds.{name}.lo", lo_s, np.asarray(iv["lo"], dtype=float), "lo")
+        reasons += _weaker(f"bounds.{name}.hi", hi_s, np.asarray(iv["hi"], dtype=float), "hi")
     lz = float(sum_up(mag, axis=1).max())
     if cert["lipschitz"] < lz:
         reasons.append(f"claimed L_z = {cert['lipschitz']:.6g} is below the recomputed bound {lz:.6g}")
@@ -722,6 +777,7 @@ def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: 
         reasons.append("u_hat is not u(x_i, t_i)")
     region = Interval.around(x, dx)
     speed = speed_bound(law, region, u_hat, cert["noise_bound"])
+    reasons += _weaker("speed", cert["speed"], speed, "hi")
     tau = zeno_bound(dx, dt, speed)
     if cert["tau"] > tau:
         reasons.append(f"claimed tau = {cert['tau']:.6g} exceeds the recomputed Zeno bound {tau:.6g}")

@@ -301,7 +301,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         raise StlVerifyError(f"{args.cert}: phase {phase} does not exist in {spec.source}")
     law = phase_law(a, phase, cert.design_state if first_order else cert["design_state"])
     check = verify_path if first_order else verify
-    verdict = check(cert, law, delta_u=spec.controller.delta_u, spec_sha256=spec.digest)
+    verdict = check(cert, law, delta_u=spec.controller.delta_u, spec_sha256=spec.digest, noise_bound=spec.noise.bound)
     if args.json:
         print(json.dumps({"holds": verdict.holds, "reasons": list(verdict.reasons)}))
     elif verdict.holds:

@@ -595,18 +595,22 @@ def parse_path_certificate(data: dict[str, Any], n: int, m: int) -> PathCertific
                            str(data.get("method", RULE)))
 
 
-def verify_path(cert: PathCertificate, law: PhaseLaw, *, delta_u: float, spec_sha256: str) -> Verdict:
+def verify_path(cert: PathCertificate, law: PhaseLaw, *, delta_u: float, spec_sha256: str,
+                noise_bound: float | None = None) -> Verdict:
     """Recheck a first-order certificate from the spec's law and its stored boxes alone.
 
     Nothing stored is trusted: every remainder must be at least the one recomputed from the
     enclosure over its box, every ``d`` must contain the recomputed enclosure of
     ``u(a) - u_hat``, the anchors must lie in their boxes and the pieces must cover
     ``[t_i, horizon]`` without gaps, and the speed bound and ``tau`` must follow from the
-    recomputed values.  Each failure is a reason naming the field.
+    recomputed values.  Each failure is a reason naming the field.  ``noise_bound``: the
+    spec's, which the certificate's must cover.
     """
     reasons: list[str] = []
     if cert.spec_sha256 != spec_sha256:
         reasons.append("the certificate was made for another spec (sha256 differs)")
+    if noise_bound is not None and cert.noise_bound < noise_bound:
+        reasons.append(f"the certificate assumes noise up to {cert.noise_bound:g}, less than the spec's {noise_bound:g}")
     mine = _funnel(law)
     if any(not isinstance(cert.funnel.get(k), (int, float)) or float(cert.funnel[k]) != v for k, v in mine.items()):
         reasons.append("the funnel in the certificate is not the one the spec designs from its design_state")
