@@ -29,6 +29,8 @@ stored one from the spec alone.
 
 from __future__ import annotations
 
+import dataclasses
+
 import hashlib
 import json
 import math
@@ -625,6 +627,7 @@ def verify_path(cert: PathCertificate, law: PhaseLaw, *, delta_u: float, spec_sh
     if not np.allclose(u_hat, cert.u_hat, rtol=1e-9, atol=1e-12):
         reasons.append("u_hat is not u(x_i, t_i)")
     prev = cert.t
+    recomputed: list[Piece] = []  # each piece with its recomputed d, remainder and velocity
     for i, p in enumerate(cert.pieces):
         where = f"pieces[{i}]"
         if p.s0 != prev or not p.s1 > p.s0:
@@ -650,12 +653,17 @@ def verify_path(cert: PathCertificate, law: PhaseLaw, *, delta_u: float, spec_sh
         dev = _at_anchor(law, p.anchor, cert.u_hat)
         if isinstance(dev, str):
             reasons.append(f"{where}.anchor: {dev}")
-        elif np.any(dev[1] < p.d_lo) or np.any(dev[2] > p.d_hi):
-            reasons.append(f"{where}.d does not contain the recomputed enclosure of u(anchor) - u_hat")
+        else:
+            if np.any(dev[1] < p.d_lo) or np.any(dev[2] > p.d_hi):
+                reasons.append(f"{where}.d does not contain the recomputed enclosure of u(anchor) - u_hat")
+            recomputed.append(dataclasses.replace(p, d_lo=np.asarray(dev[1], dtype=float),
+                                                  d_hi=np.asarray(dev[2], dtype=float), rem=need,
+                                                  vel_lo=np.asarray(vel.lo, dtype=float),
+                                                  vel_hi=np.asarray(vel.hi, dtype=float)))
     if abs(cert.pieces[0].s0 - cert.t) != 0.0:
         reasons.append("pieces[0].t must start at the certificate's time t_i")
-    if not reasons:  # tau follows from the pieces only once they are all sound
-        tau = zeno_bound(cert)
+    if not reasons:  # tau follows from the recomputed pieces, not the stored ones, once all are sound
+        tau = zeno_bound(dataclasses.replace(cert, pieces=tuple(recomputed)))
         if cert.tau > tau:
             reasons.append(f"claimed tau = {cert.tau:.6g} exceeds the recomputed Zeno bound {tau:.6g}")
     return Verdict(not reasons, tuple(reasons))

@@ -134,3 +134,75 @@ def test_a_certificate_for_less_noise_than_the_spec_has_is_rejected(written):
     d["noise_bound"] = spec.noise.bound / 2 if spec.noise.bound > 0 else -1.0
     verdict = _verdict(d, spec, law)
     assert not verdict.holds and any("assumes noise up to" in r for r in verdict.reasons)
+
+
+# -- the first-order rule's certificates (certify --rule etc-path) ---------------------------
+
+@pytest.fixture(scope="module")
+def written_path(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pathcert") / "c.json"
+    assert main(["certify", str(PAPER), "--rule", "etc-path", "--state", STATE, "--time", "2", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    spec = load_spec(str(PAPER))
+    law = phase_law(assess(spec), data["phase"], np.array(data["design_state"]))
+    return data, spec, law
+
+
+def _path_verdict(data, spec, law):
+    from stlverify.pathcert import parse_path_certificate, verify_path
+
+    cert = parse_path_certificate(data, spec.space.dim, spec.plant.m)
+    return verify_path(cert, law, delta_u=spec.controller.delta_u, spec_sha256=spec.digest,
+                       noise_bound=spec.noise.bound)
+
+
+def _path_claims(data):
+    """Each piece's enclosures (d, velocity: an interval each), its remainder (a magnitude),
+    and tau.  Left out: the anchor Jacobian, the box and the times, whose edits are not
+    stronger or weaker as such (a box edit, say, moves the anchor's containment and the
+    remainder's recomputation together); verify_path rechecks them all the same."""
+    out = []
+    for i, p in enumerate(data["pieces"]):
+        for key in ("d", "velocity"):
+            for side, grow in (("lo", +1), ("hi", -1)):
+                for k in np.ndindex(np.shape(p[key][side])):
+                    out.append((("pieces", i, key, side), k, grow, f"pieces[{i}].{key}"))
+        for k in np.ndindex(np.shape(p["remainder"])):
+            out.append((("pieces", i, "remainder"), k, -1, f"pieces[{i}].remainder"))
+    return out + [(("tau",), (), +1, "tau")]
+
+
+def test_the_written_path_certificate_holds_and_each_claim_is_tight(written_path):
+    data, spec, law = written_path
+    assert _path_verdict(data, spec, law).holds
+    loose = []
+    for path, k, grow, name in _path_claims(data):
+        v = _get(data, path, k)
+        d = copy.deepcopy(data)
+        _set(d, path, k, float(np.nextafter(v, np.inf * grow)))
+        verdict = _path_verdict(d, spec, law)
+        if verdict.holds:
+            loose.append((path, k))
+        else:
+            assert any(name in r for r in verdict.reasons), (path, k, verdict.reasons)
+    assert not loose, f"{len(loose)} claims are looser than the recomputation (first {loose[0]})"
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_a_path_certificate_edit_is_rejected_exactly_when_it_claims_more(written_path, data):
+    cert, spec, law = written_path
+    path, k, grow, name = data.draw(st.sampled_from(_path_claims(cert)), label="field")
+    old = _get(cert, path, k)
+    how = data.draw(st.sampled_from(["smaller", "larger", "sign"]), label="edit")
+    size = data.draw(st.floats(1e-9, 0.5), label="relative size")
+    new = -old if how == "sign" else old + (1 if how == "larger" else -1) * size * (abs(old) if old != 0 else 1.0)
+    if new == old:
+        return
+    d = copy.deepcopy(cert)
+    _set(d, path, k, float(new))
+    verdict = _path_verdict(d, spec, law)
+    if (new - old) * grow > 0:
+        assert not verdict.holds and any(name in r for r in verdict.reasons), (path, k, old, new, verdict.reasons)
+    else:
+        assert verdict.holds, (path, k, old, new, verdict.reasons)

@@ -1,0 +1,96 @@
+"""Faults planted in the checker itself (issue 12, item 6): the verdicts' decision logic,
+the certificate recheck and the store's case identity.  Each is one source edit, and each
+must be killed by the unit tests named beside it, which drive the check to its threshold.
+
+    python -m properties.checker_mutants        # the README table (about 5 s a fault)
+
+A fault is planted in a copy of the package in a temporary folder (the working tree is never
+edited) and the named tests run there in a fresh process; the fault is killed when they fail.
+``tests/test_checker_mutants.py`` checks that every edit still applies to the sources, so the
+table cannot go stale silently.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: name: (file, text, replacement, the tests that must kill it)
+CHECKER_MUTANTS: dict[str, tuple[str, str, str, str]] = {
+    "funnel: a margin of 0 counts as inside": (
+        "stlverify/verdicts.py", "    holds = m > 0\n", "    holds = m >= 0\n", "tests/test_verdict_thresholds.py"),
+    "deviation: delta_u itself counts as too far": (
+        "stlverify/verdicts.py", 'Verdict("deviation", d <= du,', 'Verdict("deviation", d < du,',
+        "tests/test_verdict_thresholds.py"),
+    "zeno: an excess of 0 counts as enough": (
+        "stlverify/verdicts.py", 'Verdict("zeno", m > 0 if', 'Verdict("zeno", m >= 0 if',
+        "tests/test_verdict_thresholds.py"),
+    "zeno: the numerics slack dropped": (
+        "stlverify/trace.py", "return np.where(certified, gaps - np.nan_to_num(tau) + slack, gaps)",
+        "return np.where(certified, gaps - np.nan_to_num(tau), gaps)", "tests/test_verdict_thresholds.py"),
+    "zeno: the trigger budget never fails": (
+        "stlverify/verdicts.py", "    if budget and tr.status is RunStatus.TRIGGER_BUDGET:",
+        "    if False and tr.status is RunStatus.TRIGGER_BUDGET:", "tests/test_verdict_thresholds.py"),
+    "numerics: a design failure passes": (
+        "stlverify/verdicts.py", "NUMERICAL = (RunStatus.NUMERICAL_FAILURE, RunStatus.REFUSED, RunStatus.DESIGN_FAILED)",
+        "NUMERICAL = (RunStatus.NUMERICAL_FAILURE, RunStatus.REFUSED)", "tests/test_verdict_thresholds.py"),
+    "verify-cert: stored upper bounds not checked": (
+        "stlverify/certify.py", '        reasons += _weaker(f"bounds.{name}.hi", hi_s, np.asarray(iv["hi"], dtype=float), "hi")\n',
+        "", "tests/test_cert_tamper.py"),
+    "verify-cert: row_mag not checked": (
+        "stlverify/certify.py", '    reasons += _weaker("row_mag", cert["row_mag"], mag, "hi")\n', "",
+        "tests/test_cert_tamper.py"),
+    "store: the period left out of a case's identity": (
+        "stlverify/scenario.py", "        if self.period != 0.01:  # likewise", "        if False:  # likewise",
+        "tests/test_store.py"),
+    "store: the threshold left out of a case's identity": (
+        "stlverify/scenario.py", '"controller": self.controller, "threshold": self.threshold,',
+        '"controller": self.controller, "threshold": None,', "tests/test_store.py"),
+}
+
+
+def applies(name: str) -> bool:
+    """The fault's text occurs exactly once in its file."""
+    path, text, _, _ = CHECKER_MUTANTS[name]
+    return (ROOT / path).read_text().count(text) == 1
+
+
+def run(name: str | None, tests: str | None = None) -> tuple[bool, float]:
+    """Plant ``name`` in a copy and run its tests; returns ``(killed, seconds)``.  ``None``
+    plants nothing and runs ``tests``: the control, which must pass."""
+    path, text, new, tests = CHECKER_MUTANTS[name] if name is not None else ("conftest.py", "", "", tests)
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        for part in ("stlverify", "tests", "properties", "examples", "counterexamples"):
+            shutil.copytree(ROOT / part, Path(tmp) / part, ignore=shutil.ignore_patterns("__pycache__"))
+        for f in ("conftest.py", "pyproject.toml"):
+            shutil.copy(ROOT / f, Path(tmp) / f)
+        target = Path(tmp) / path
+        source = target.read_text()
+        if name is not None:
+            if source.count(text) != 1:
+                raise ValueError(f"{name}: the text to replace is not in {path} exactly once")
+            target.write_text(source.replace(text, new))
+        env = dict(os.environ, PYTHONPATH=tmp, HYPOTHESIS_PROFILE="ci")
+        proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", tests],
+                              cwd=tmp, env=env, capture_output=True, text=True)
+    return proc.returncode != 0, time.perf_counter() - started
+
+
+if __name__ == "__main__":
+    print("| planted fault | killed by | killed | seconds |")
+    print("|---|---|---|---|")
+    for tests in sorted({t for *_, t in CHECKER_MUTANTS.values()}):
+        failed, secs = run(None, tests)
+        print(f"| none (the control: must pass) | `{tests}` | {'NO, the tests fail unmutated' if failed else 'passes'} "
+              f"| {secs:.1f} |")
+    for name, (_, _, _, tests) in CHECKER_MUTANTS.items():
+        killed, secs = run(name)
+        print(f"| {name} | `{tests}` | {'yes' if killed else 'NO'} | {secs:.1f} |")
