@@ -11,7 +11,7 @@ convex program per example (rho_opt), which is the point, not a generation probl
 
 Select one with ``HYPOTHESIS_PROFILE=ci pytest`` or ``pytest --hypothesis-profile=ci``.
 
-Every stlverify module, and the properties' helper modules, are imported here, before any
+Every stlverify module, and the helper modules of properties/ and benchmarks/, are imported here, before any
 test draws: Hypothesis mixes the literals of every loaded local module into its draws, so
 without this the ``ci`` profile drew one set of examples for a test run alone and another
 in the full run (:func:`stlverify.strategies.load_every_module` says more).  The draws of a
@@ -20,9 +20,12 @@ derandomized run then depend only on the test and the sources, whatever else is 
 
 import importlib
 import os
+import pkgutil
 
 from hypothesis import HealthCheck, settings
 
+import benchmarks
+import properties
 from stlverify.strategies import load_every_module
 
 settings.register_profile("ci", derandomize=True, deadline=None, max_examples=60, print_blob=True,
@@ -31,7 +34,11 @@ settings.register_profile("dev", deadline=None, max_examples=100, print_blob=Tru
 settings.register_profile("thorough", deadline=None, max_examples=2000, print_blob=True,
                           suppress_health_check=[HealthCheck.too_slow])
 load_every_module()
-for helper in ("properties.conftest", "properties.mutants"):  # local modules the suites load
+# the helper modules of the properties and the benchmarks (not test files, so Hypothesis
+# reads their literals too; the benchmarks are collected by the full run)
+HELPERS = tuple(f"{pkg.__name__}.{m.name}" for pkg in (properties, benchmarks) for m in pkgutil.iter_modules(pkg.__path__)
+                if not m.name.startswith("test_"))
+for helper in HELPERS:
     importlib.import_module(helper)
 
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))

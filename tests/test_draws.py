@@ -12,3 +12,13 @@ def test_every_stlverify_module_is_loaded_before_any_test_draws():
     names = {i.name for i in pkgutil.walk_packages(stlverify.__path__, "stlverify.")} - {"stlverify.__main__"}
     assert names, "no modules found"
     assert sorted(names - set(sys.modules)) == []
+
+
+def test_every_helper_module_of_the_properties_and_benchmarks_is_loaded_too():
+    import benchmarks
+    import properties
+
+    helpers = {f"{pkg.__name__}.{m.name}" for pkg in (properties, benchmarks) for m in pkgutil.iter_modules(pkg.__path__)
+               if not m.name.startswith("test_")}
+    assert {"properties.conftest", "properties.mutants", "properties.checker_mutants", "benchmarks.paper_phase1"} <= helpers
+    assert sorted(helpers - set(sys.modules)) == []
