@@ -18,9 +18,7 @@ in the full run (:func:`stlverify.strategies.load_every_module` says more).  The
 derandomized run then depend only on the test and the sources, whatever else is selected.
 """
 
-import importlib
 import os
-import pkgutil
 
 from hypothesis import HealthCheck, settings
 
@@ -33,12 +31,8 @@ settings.register_profile("ci", derandomize=True, deadline=None, max_examples=60
 settings.register_profile("dev", deadline=None, max_examples=100, print_blob=True)
 settings.register_profile("thorough", deadline=None, max_examples=2000, print_blob=True,
                           suppress_health_check=[HealthCheck.too_slow])
-load_every_module()
-# the helper modules of the properties and the benchmarks (not test files, so Hypothesis
+# with the helper modules of the properties and the benchmarks (not test files, so Hypothesis
 # reads their literals too; the benchmarks are collected by the full run)
-HELPERS = tuple(f"{pkg.__name__}.{m.name}" for pkg in (properties, benchmarks) for m in pkgutil.iter_modules(pkg.__path__)
-                if not m.name.startswith("test_"))
-for helper in HELPERS:
-    importlib.import_module(helper)
+load_every_module(properties, benchmarks)
 
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))

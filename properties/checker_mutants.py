@@ -68,10 +68,11 @@ def run(name: str | None, tests: str | None = None) -> tuple[bool, float]:
     path, text, new, tests = CHECKER_MUTANTS[name] if name is not None else ("conftest.py", "", "", tests)
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        for part in ("stlverify", "tests", "properties", "examples", "counterexamples"):
-            shutil.copytree(ROOT / part, Path(tmp) / part, ignore=shutil.ignore_patterns("__pycache__"))
-        for f in ("conftest.py", "pyproject.toml"):
-            shutil.copy(ROOT / f, Path(tmp) / f)
+        # the whole checkout (conftest.py imports properties/ and benchmarks/ too), without
+        # version control, virtual environments and caches
+        tmp = str(Path(tmp) / "copy")
+        shutil.copytree(ROOT, tmp, ignore=shutil.ignore_patterns(".git", ".*venv*", "__pycache__", ".hypothesis",
+                                                                 ".pytest_cache", ".benchmarks"))
         target = Path(tmp) / path
         source = target.read_text()
         if name is not None:

@@ -300,17 +300,21 @@ def demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float, rto
     ``held > 0`` (a sample-and-hold rule, whose input is within ``held = delta_u`` of the
     law's): the text adds what holding the edge needs when the held input's error pushes
     too, and says so when no double gives that."""
-    return _law_demand(law, x, t, noise_bound, xi, rtol, atol) + _held_demand(law, x, t, noise_bound, xi, held)
+    up, low = law.holding_eps(x, t, noise_bound)
+    lower = xi <= -0.5
+    need, edge = (low, "lower") if lower else (up, "upper")
+    return (_law_demand(law, x, t, need, edge, rtol, atol)
+            + _held_demand(law, x, t, noise_bound, need, lower, held))
 
 
-def _held_demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float, held: float) -> str:
+def _held_demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, need: float, lower: bool,
+                 held: float) -> str:
     """:func:`demand`'s addition for a held input: the ``eps`` holding the edge needs when
     the held input's error pushes too, and the largest ``delta_u`` a double can cover."""
     if not held > 0:
         return ""
-    side = -1.0 if xi <= -0.5 else 1.0  # lower edge: eps must stay below low; upper: above up
-    k = 0 if side > 0 else 1
-    need, need_h = law.holding_eps(x, t, noise_bound)[k], law.holding_eps(x, t, noise_bound, held)[k]
+    side = -1.0 if lower else 1.0  # lower edge: eps must stay below low; upper: above up
+    need_h = law.holding_eps(x, t, noise_bound, held)[1 if lower else 0]
     if not (abs(need) <= EPS_RESOLVABLE and math.isfinite(need_h)):
         return ""
     text = f"; with the input held up to delta_u = {held:g} from the law's, eps = {need_h:.4g}"
@@ -321,9 +325,7 @@ def _held_demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: floa
             f"input within {held:g} of the law's is sure to keep this edge, one within {most:.3g} is")
 
 
-def _law_demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float, rtol: float, atol: float) -> str:
-    up, low = law.holding_eps(x, t, noise_bound)
-    need, edge = (low, "lower") if xi <= -0.5 else (up, "upper")
+def _law_demand(law: PhaseLaw, x: Array, t: float, need: float, edge: str, rtol: float, atol: float) -> str:
     text = f"holding rho at the {edge} edge here needs eps = {need:.4g}"
     if abs(need) > EPS_RESOLVABLE:
         return (text + f", beyond the |eps| <= {EPS_RESOLVABLE:.3g} that double precision resolves: the funnel is not "

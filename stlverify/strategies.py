@@ -31,9 +31,9 @@ if TYPE_CHECKING:
 __all__ = ["load_every_module", "plants", "formulas_around", "gains", "spec_gains", "LawCase", "law_cases", "noise_knots", "scenarios", "KINDS",
            "any_predicates", "any_formulas", "traces"]
 
-def load_every_module() -> None:
-    """Import every module of stlverify, so that what Hypothesis draws does not depend on
-    which of them happened to be imported before.
+def load_every_module(*packages: Any) -> None:
+    """Import every module of stlverify (and of ``packages``, test files excepted), so that
+    what Hypothesis draws does not depend on which of them happened to be imported before.
 
     Hypothesis (6.131 on) mixes into its draws the literals of every *local* module in
     ``sys.modules`` (its "local constants": code outside site-packages and the stdlib, test
@@ -50,9 +50,11 @@ def load_every_module() -> None:
 
     import stlverify
 
-    for info in pkgutil.walk_packages(stlverify.__path__, "stlverify."):
-        if info.name != "stlverify.__main__":  # running it is the CLI
-            importlib.import_module(info.name)
+    for package in (stlverify, *packages):
+        for info in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
+            last = info.name.rsplit(".", 1)[-1]
+            if last != "__main__" and not last.startswith("test_"):  # running __main__ is the CLI
+                importlib.import_module(info.name)
 
 
 _coord = st.floats(-3, 3, allow_nan=False, allow_infinity=False)

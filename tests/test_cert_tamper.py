@@ -1,43 +1,35 @@
 """The certificate tamper campaign (issue 12): one numeric claim of a written certificate
 edited at a time.  An edit that claims more than the recomputation supports is rejected
-with a reason naming the field; an edit that claims less is accepted."""
+with a reason naming the field; an edit that claims less is accepted.  The same campaign
+runs on the threshold rules' certificates (iso, aniso) and the first-order rule's
+(etc-path)."""
 
 import copy
 import json
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 from stlverify.assess import assess
 from stlverify.certify import parse_certificate, verify
 from stlverify.cli import main
 from stlverify.control import phase_law
+from stlverify.pathcert import parse_path_certificate, verify_path
 from stlverify.spec import load_spec
 
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper_three_robots.toml"
 STATE = "12,11,0.3,31,41,0.2,68,22,0.25"
+RULE_ARGS = {"iso": ["--splits", "2"], "aniso": ["--splits", "2", "--aniso"], "etc-path": ["--rule", "etc-path"]}
 
 
-@pytest.fixture(scope="module", params=["iso", "aniso"])
-def written(request, tmp_path_factory):
-    out = tmp_path_factory.mktemp("cert") / "c.json"
-    extra = ["--aniso"] if request.param == "aniso" else []
-    assert main(["certify", str(PAPER), "--state", STATE, "--time", "2", "--splits", "2", "--out", str(out), *extra]) == 0
-    data = json.loads(out.read_text())
-    spec = load_spec(str(PAPER))
-    law = phase_law(assess(spec), data["phase"], np.array(data["design_state"]))
-    return data, spec, law
-
-
-def _verdict(data, spec, law):
-    cert = parse_certificate(data, spec.space.dim)
-    return verify(cert, law, delta_u=spec.controller.delta_u, spec_sha256=spec.digest, noise_bound=spec.noise.bound)
-
-
-def _claims(data):
-    """(path, index, direction in which the claim grows stronger, the name a reason uses)."""
+def _threshold_claims(data):
+    """Every entry of every stored enclosure (``bounds``: its lower end grows stronger
+    upwards, its upper end downwards), the magnitudes ``row_mag`` and ``speed``, ``L_z`` and
+    ``tau``."""
     out = []
     for name, iv in data["bounds"].items():
         for side, grow in (("lo", +1), ("hi", -1)):
@@ -47,113 +39,7 @@ def _claims(data):
         out.append((("row_mag",), k, -1, "row_mag"))
     for k in np.ndindex(np.shape(data["speed"])):
         out.append((("speed",), k, -1, "speed"))
-    out += [(("lipschitz",), (), -1, "L_z"), (("tau",), (), +1, "tau")]
-    return out
-
-
-def _get(data, path, k):
-    v = data
-    for p in path:
-        v = v[p]
-    for i in k:
-        v = v[i]
-    return v
-
-
-def _set(data, path, k, value):
-    v = data
-    for p in path[:-1]:
-        v = v[p]
-    if not k:
-        v[path[-1]] = value
-        return
-    v = v[path[-1]]
-    for i in k[:-1]:
-        v = v[i]
-    v[k[-1]] = value
-
-
-def test_the_written_certificate_holds_and_each_claim_is_tight(written):
-    data, spec, law = written
-    assert _verdict(data, spec, law).holds
-    # the campaign below relies on this: certify writes exactly what verify recomputes, so
-    # an edit in the stronger direction is always beyond the truth
-    for path, k, grow, name in _claims(data)[::7]:
-        v = _get(data, path, k)
-        if not np.isfinite(v):
-            continue
-        d = copy.deepcopy(data)
-        _set(d, path, k, float(np.nextafter(v, np.inf * grow)))
-        verdict = _verdict(d, spec, law)
-        assert not verdict.holds and any(name in r for r in verdict.reasons), (path, k, verdict.reasons)
-
-
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(data=st.data())
-def test_an_edit_is_rejected_exactly_when_it_claims_more(written, data):
-    cert, spec, law = written
-    path, k, grow, name = data.draw(st.sampled_from(_claims(cert)), label="field")
-    old = _get(cert, path, k)
-    if not np.isfinite(old):  # an unbounded end claims nothing; making it finite claims more
-        new = 0.0 if old * grow < 0 else None
-    else:
-        how = data.draw(st.sampled_from(["smaller", "larger", "sign"]), label="edit")
-        size = data.draw(st.floats(1e-9, 0.5), label="relative size")
-        if how == "sign":
-            new = -old
-        else:
-            step = size * (abs(old) if old != 0 else 1.0)
-            new = old + step if how == "larger" else old - step
-    if new is None or new == old:
-        return
-    d = copy.deepcopy(cert)
-    _set(d, path, k, float(new))
-    verdict = _verdict(d, spec, law)
-    stronger = (new - old) * grow > 0
-    if stronger:
-        assert not verdict.holds and any(name in r for r in verdict.reasons), (path, k, old, new, verdict.reasons)
-    else:
-        assert verdict.holds, (path, k, old, new, verdict.reasons)
-
-
-def test_verify_cert_names_an_edited_field_and_exits_1(written, tmp_path, capsys):
-    data, spec, law = written
-    d = copy.deepcopy(data)
-    hi = d["bounds"]["eps"]["hi"]  # a scalar interval; lowering its upper end claims more
-    d["bounds"]["eps"]["hi"] = hi - 0.1 * abs(hi) - 1e-3
-    f = tmp_path / "edited.json"
-    f.write_text(json.dumps(d))
-    capsys.readouterr()
-    assert main(["verify-cert", str(f), "--spec", str(PAPER)]) == 1
-    assert "bounds.eps.hi" in capsys.readouterr().out
-
-
-def test_a_certificate_for_less_noise_than_the_spec_has_is_rejected(written):
-    data, spec, law = written
-    d = copy.deepcopy(data)
-    d["noise_bound"] = spec.noise.bound / 2 if spec.noise.bound > 0 else -1.0
-    verdict = _verdict(d, spec, law)
-    assert not verdict.holds and any("assumes noise up to" in r for r in verdict.reasons)
-
-
-# -- the first-order rule's certificates (certify --rule etc-path) ---------------------------
-
-@pytest.fixture(scope="module")
-def written_path(tmp_path_factory):
-    out = tmp_path_factory.mktemp("pathcert") / "c.json"
-    assert main(["certify", str(PAPER), "--rule", "etc-path", "--state", STATE, "--time", "2", "--out", str(out)]) == 0
-    data = json.loads(out.read_text())
-    spec = load_spec(str(PAPER))
-    law = phase_law(assess(spec), data["phase"], np.array(data["design_state"]))
-    return data, spec, law
-
-
-def _path_verdict(data, spec, law):
-    from stlverify.pathcert import parse_path_certificate, verify_path
-
-    cert = parse_path_certificate(data, spec.space.dim, spec.plant.m)
-    return verify_path(cert, law, delta_u=spec.controller.delta_u, spec_sha256=spec.digest,
-                       noise_bound=spec.noise.bound)
+    return out + [(("lipschitz",), (), -1, "L_z"), (("tau",), (), +1, "tau")]
 
 
 def _path_claims(data):
@@ -172,37 +58,112 @@ def _path_claims(data):
     return out + [(("tau",), (), +1, "tau")]
 
 
-def test_the_written_path_certificate_holds_and_each_claim_is_tight(written_path):
-    data, spec, law = written_path
-    assert _path_verdict(data, spec, law).holds
-    loose = []
-    for path, k, grow, name in _path_claims(data):
-        v = _get(data, path, k)
-        d = copy.deepcopy(data)
-        _set(d, path, k, float(np.nextafter(v, np.inf * grow)))
-        verdict = _path_verdict(d, spec, law)
-        if verdict.holds:
-            loose.append((path, k))
-        else:
-            assert any(name in r for r in verdict.reasons), (path, k, verdict.reasons)
-    assert not loose, f"{len(loose)} claims are looser than the recomputation (first {loose[0]})"
+@dataclass(frozen=True)
+class Written:
+    """A certificate as ``certify --out`` wrote it, and how to recheck it."""
+
+    data: dict[str, Any]
+    claims: list[tuple[tuple[Any, ...], tuple[int, ...], int, str]]  # (path, index, stronger direction, name)
+    verdict: Callable[[dict[str, Any]], Any]
+
+
+@pytest.fixture(scope="module", params=list(RULE_ARGS))
+def written(request, tmp_path_factory):
+    out = tmp_path_factory.mktemp("cert") / "c.json"
+    assert main(["certify", str(PAPER), "--state", STATE, "--time", "2", "--out", str(out),
+                 *RULE_ARGS[request.param]]) == 0
+    data = json.loads(out.read_text())
+    spec = load_spec(str(PAPER))
+    law = phase_law(assess(spec), data["phase"], np.array(data["design_state"]))
+    first_order = request.param == "etc-path"
+
+    def verdict(d):
+        check = dict(delta_u=spec.controller.delta_u, spec_sha256=spec.digest, noise_bound=spec.noise.bound)
+        if first_order:
+            return verify_path(parse_path_certificate(d, spec.space.dim, spec.plant.m), law, **check)
+        return verify(parse_certificate(d, spec.space.dim), law, **check)
+
+    return Written(data, (_path_claims if first_order else _threshold_claims)(data), verdict)
+
+
+def _get(data, path, k):
+    v = data
+    for p in path:
+        v = v[p]
+    for i in k:
+        v = v[i]
+    return v
+
+
+def _edited(data, path, k, value):
+    d = copy.deepcopy(data)
+    v = d
+    for p in path[:-1]:
+        v = v[p]
+    if not k:
+        v[path[-1]] = value
+        return d
+    v = v[path[-1]]
+    for i in k[:-1]:
+        v = v[i]
+    v[k[-1]] = value
+    return d
+
+
+def _judged(w, path, k, grow, name, new):
+    """Apply one edit and assert the campaign's statement about it."""
+    old = _get(w.data, path, k)
+    verdict = w.verdict(_edited(w.data, path, k, float(new)))
+    if (new - old) * grow > 0:  # claims more
+        assert not verdict.holds and any(name in r for r in verdict.reasons), (path, k, old, new, verdict.reasons)
+    else:
+        assert verdict.holds, (path, k, old, new, verdict.reasons)
+
+
+def test_the_written_certificate_holds_and_each_claim_is_tight(written):
+    """The campaign below relies on this: certify writes exactly what verify recomputes, so
+    an edit in the stronger direction, even by one ulp, is beyond the truth (about 300
+    claims per certificate, evenly spread)."""
+    assert written.verdict(written.data).holds
+    claims = written.claims
+    for path, k, grow, name in claims[::max(1, len(claims) // 300)]:
+        v = _get(written.data, path, k)
+        if np.isfinite(v):
+            _judged(written, path, k, grow, name, np.nextafter(v, np.inf * grow))
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
-def test_a_path_certificate_edit_is_rejected_exactly_when_it_claims_more(written_path, data):
-    cert, spec, law = written_path
-    path, k, grow, name = data.draw(st.sampled_from(_path_claims(cert)), label="field")
-    old = _get(cert, path, k)
-    how = data.draw(st.sampled_from(["smaller", "larger", "sign"]), label="edit")
-    size = data.draw(st.floats(1e-9, 0.5), label="relative size")
-    new = -old if how == "sign" else old + (1 if how == "larger" else -1) * size * (abs(old) if old != 0 else 1.0)
-    if new == old:
-        return
-    d = copy.deepcopy(cert)
-    _set(d, path, k, float(new))
-    verdict = _path_verdict(d, spec, law)
-    if (new - old) * grow > 0:
-        assert not verdict.holds and any(name in r for r in verdict.reasons), (path, k, old, new, verdict.reasons)
+def test_an_edit_is_rejected_exactly_when_it_claims_more(written, data):
+    path, k, grow, name = data.draw(st.sampled_from(written.claims), label="field")
+    old = _get(written.data, path, k)
+    if not np.isfinite(old):
+        # an unbounded end claims nothing; making it finite claims more (the other direction
+        # has no edit: it stays unbounded)
+        assume(old * grow < 0)
+        new = 0.0
     else:
-        assert verdict.holds, (path, k, old, new, verdict.reasons)
+        how = data.draw(st.sampled_from(["smaller", "larger", "sign"]), label="edit")
+        size = data.draw(st.floats(1e-9, 0.5), label="relative size")
+        step = size * (abs(old) if old != 0 else 1.0)
+        new = -old if how == "sign" else old + step if how == "larger" else old - step
+        assume(new != old)  # the sign of 0, or a step below its ulp: no edit at all
+    _judged(written, path, k, grow, name, new)
+
+
+def test_verify_cert_names_an_edited_field_and_exits_1(written, tmp_path, capsys):
+    path, k, grow, name = next(c for c in written.claims if np.isfinite(_get(written.data, c[0], c[1])))
+    old = _get(written.data, path, k)
+    f = tmp_path / "edited.json"
+    f.write_text(json.dumps(_edited(written.data, path, k, old + grow * (0.1 * abs(old) + 1e-3))))
+    capsys.readouterr()
+    assert main(["verify-cert", str(f), "--spec", str(PAPER)]) == 1
+    assert name in capsys.readouterr().out
+
+
+def test_a_certificate_for_less_noise_than_the_spec_has_is_rejected(written):
+    spec = load_spec(str(PAPER))
+    d = copy.deepcopy(written.data)
+    d["noise_bound"] = spec.noise.bound / 2 if spec.noise.bound > 0 else -1.0
+    verdict = written.verdict(d)
+    assert not verdict.holds and any("assumes noise up to" in r for r in verdict.reasons)
