@@ -158,13 +158,12 @@ def _search(strategy: st.SearchStrategy[Scenario], budget: int, derandomize: boo
     its first failure (``report_multiple_bugs=False``; otherwise Hypothesis goes on
     generating for 10 s of wall time after it, so what it found would depend on the
     machine's speed).  Hypothesis also ends a shrink after 300 s of wall time; a shrink that
-    long stops at a point that depends on the machine.  Every stlverify module is loaded
-    first (:func:`~stlverify.strategies.load_every_module`): Hypothesis draws from the
-    literals of the loaded local modules, and the run step imports the rules, so otherwise
-    the search could draw other examples than the plan did."""
-    from .strategies import load_every_module
+    long stops at a point that depends on the machine.  The draws do not depend on which
+    modules are loaded or on the package's literals (:func:`~stlverify.strategies.pin_draws`),
+    so the search draws the plan's examples although the run step imports the rules."""
+    from .strategies import pin_draws
 
-    load_every_module()
+    pin_draws()
 
     @settings(max_examples=budget, derandomize=derandomize, deadline=None, database=None,
               suppress_health_check=[HealthCheck.too_slow], print_blob=False, report_multiple_bugs=False,

@@ -28,33 +28,34 @@ from .semantics import SoftMin
 if TYPE_CHECKING:
     from .scenario import Scenario
 
-__all__ = ["load_every_module", "plants", "formulas_around", "gains", "spec_gains", "LawCase", "law_cases", "noise_knots", "scenarios", "KINDS",
+__all__ = ["pin_draws", "plants", "formulas_around", "gains", "spec_gains", "LawCase", "law_cases", "noise_knots", "scenarios", "KINDS",
            "any_predicates", "any_formulas", "traces"]
 
-def load_every_module(*packages: Any) -> None:
-    """Import every module of stlverify (and of ``packages``, test files excepted), so that
-    what Hypothesis draws does not depend on which of them happened to be imported before.
+def pin_draws() -> None:
+    """Make what Hypothesis draws a function of the test, the strategy and the seed alone.
 
     Hypothesis (6.131 on) mixes into its draws the literals of every *local* module in
     ``sys.modules`` (its "local constants": code outside site-packages and the stdlib, test
-    files excepted), rescanning whenever a module is added.  stlverify imports most of itself
-    lazily, so without this a derandomized search draws one set of examples in a test run
-    alone and another in the full run (where other tests have imported more of stlverify),
-    and a check's plan and its search could draw differently once the run step had imported
-    the rules.  With every module loaded first, the draws depend only on the seed, the
-    strategy and the installed sources (an editable install, whose modules are local, draws
-    differently from a wheel, whose modules are not).
+    files excepted), rescanning whenever a module is added.  A derandomized run then draws
+    one set of examples for a test run alone and another in the full run (where other tests
+    have imported more of stlverify), an editable install draws differently from a wheel
+    (whose modules are not local), and any edit to a number anywhere in the package (a
+    figure's margin) moves every suite's ``ci`` examples.  A verification suite must not
+    change what it checks when unrelated code changes, so stlverify's suites and ``check``
+    draw with an empty local pool (Hypothesis's own constants still apply).  This replaces
+    a private function of Hypothesis; ``tests/test_draws.py`` checks the effect itself
+    (draws unchanged by loading a module of new literals), so a Hypothesis that renames it
+    fails that test instead of silently drawing differently.
     """
-    import importlib
-    import pkgutil
-
-    import stlverify
-
-    for package in (stlverify, *packages):
-        for info in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
-            last = info.name.rsplit(".", 1)[-1]
-            if last != "__main__" and not last.startswith("test_"):  # running __main__ is the CLI
-                importlib.import_module(info.name)
+    try:
+        from hypothesis.internal.conjecture import providers
+    except ImportError:  # pragma: no cover - a Hypothesis without the module has no pool
+        return
+    if not hasattr(providers, "_get_local_constants"):
+        return  # pragma: no cover - see the docstring: tests/test_draws.py notices
+    empty = providers.Constants()
+    providers._get_local_constants = lambda: empty
+    providers.CONSTANTS_CACHE.cache.clear()  # permitted values computed from the old pool
 
 
 _coord = st.floats(-3, 3, allow_nan=False, allow_infinity=False)

@@ -1,24 +1,57 @@
-"""What a derandomized test draws depends only on the test and the sources (conftest.py)."""
+"""What a derandomized test draws depends only on the test, the strategy and the seed
+(conftest.py pins it with :func:`stlverify.strategies.pin_draws`)."""
 
-import pkgutil
+import importlib.util
 import sys
 
-import stlverify
+from hypothesis import given, settings, strategies as st
+from hypothesis.internal.conjecture import providers
+
+_NEW_FLOAT, _NEW_INT, _NEW_TEXT = 7.2915e-3, 816_357, "qzxwv"
 
 
-def test_every_stlverify_module_is_loaded_before_any_test_draws():
-    # Hypothesis mixes the literals of every loaded local module into its draws; a module
-    # first imported during the session would change what the tests after it draw
-    names = {i.name for i in pkgutil.walk_packages(stlverify.__path__, "stlverify.")} - {"stlverify.__main__"}
-    assert names, "no modules found"
-    assert sorted(names - set(sys.modules)) == []
+def _draws() -> list:
+    seen: list = []
+
+    @settings(derandomize=True, database=None, max_examples=300, deadline=None)
+    @given(st.floats(allow_nan=False), st.integers(), st.text(max_size=8))
+    def collect(x, i, s):
+        seen.append((x, i, s))
+
+    collect()
+    return seen
 
 
-def test_every_helper_module_of_the_properties_and_benchmarks_is_loaded_too():
-    import benchmarks
-    import properties
+def _hits(draws: list) -> int:
+    return sum((x == _NEW_FLOAT) + (i == _NEW_INT) + (s == _NEW_TEXT) for x, i, s in draws)
 
-    helpers = {f"{pkg.__name__}.{m.name}" for pkg in (properties, benchmarks) for m in pkgutil.iter_modules(pkg.__path__)
-               if not m.name.startswith("test_")}
-    assert {"properties.conftest", "properties.mutants", "properties.checker_mutants", "benchmarks.paper_phase1"} <= helpers
-    assert sorted(helpers - set(sys.modules)) == []
+
+def test_loading_a_module_of_new_literals_changes_no_draw(tmp_path):
+    before = _draws()
+    path = tmp_path / "stlverify_draws_probe.py"
+    path.write_text(f"A = {_NEW_FLOAT!r}\nB = {_NEW_INT}\nC = {_NEW_TEXT!r}\n")
+    spec = importlib.util.spec_from_file_location("stlverify_draws_probe", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    try:
+        spec.loader.exec_module(module)
+        after = _draws()
+    finally:
+        del sys.modules[spec.name]
+    assert after == before
+    assert _hits(after) == 0
+
+
+def test_the_check_above_would_see_a_pool_that_reached_the_draws(monkeypatch):
+    # the control: with Hypothesis's pool holding the probe's literals (what it collects from
+    # a local module when nothing pins it) the same test draws them and draws differently
+    pool = providers.Constants(integers={_NEW_INT}, floats={_NEW_FLOAT}, strings={_NEW_TEXT})
+    pinned = _draws()
+    monkeypatch.setattr(providers, "_get_local_constants", lambda: pool)
+    providers.CONSTANTS_CACHE.cache.clear()
+    try:
+        unpinned = _draws()
+    finally:
+        providers.CONSTANTS_CACHE.cache.clear()
+    assert _hits(unpinned) > 0
+    assert unpinned != pinned
