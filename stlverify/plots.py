@@ -1,8 +1,12 @@
 """PNG figures of a closed-loop trace, in the spirit of the paper's figures 1 to 3.
 
 * ``trajectories.png``: every planar agent's path, with triangles showing its heading;
-* ``funnels.png``: ``rho^psi_k`` of each phase inside its funnel, with the triggers marked;
-* ``inputs.png``: the held inputs ``u_hat`` (steps) and the continuous law ``u`` (thin);
+* ``trajectories.png`` also shades, in each agent's plane, where each phase's predicates on
+  that agent alone hold;
+* ``funnels.png``: ``rho^psi_k`` of each phase inside its funnel, zoomed to the band from
+  below ``r`` to above ``rho_max`` with the full range inset, and the trigger rate beneath;
+* ``inputs.png``: the held inputs ``u_hat`` (steps) and the continuous law ``u`` (thin), and
+  the trigger rate beneath;
 * ``inter_event.png``: the time between triggers against the certified Zeno bound ``tau_i``.
 
 matplotlib is an optional dependency (``pip install "stlverify[plot]"``).
@@ -58,51 +62,129 @@ def _trajectories(plt: Any, tr: Trace, spec: Any, path: Path) -> None:
         ax.plot(x[0, off], x[0, off + 1], "o", color=line.get_color(), ms=4)
     ax.set_xlabel("x1")
     ax.set_ylabel("x2")
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")
+    relating, other = _goal_regions(ax, spec)
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
-    ax.set_title(f"trajectories ({tr.controller}); triangles show the heading")
+    ax.set_title(f"trajectories ({tr.controller}); triangles show the heading", fontsize=10)
+    if relating or other:
+        ax.text(0.01, 0.01, f"not drawn: {relating} predicate(s) relating agents, {other} on coordinates off "
+                "the planes", transform=ax.transAxes, fontsize=7, color="0.35")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
+def _goal_regions(ax: Any, spec: Any) -> tuple[int, int]:
+    """Shade, in each agent's plane, the set where each predicate of each phase holds, for
+    the predicates that depend on that agent's two planar coordinates only (their matrix
+    has no other nonzero column), and widen the axes to show those sets whole.  Returns how
+    many predicates are not drawn: ``(relating agents, on other coordinates)``."""
+    from .semantics import leaves
+
+    agents = [(off, agent) for off, agent in _agents(spec.plant)]
+    planes = [(off, off + 1) for off, agent in agents if agent.n >= 2]
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    wx, wy = x1 - x0, y1 - y0
+    gx, gy = np.meshgrid(np.linspace(x0 - 0.5 * wx, x1 + 0.5 * wx, 320), np.linspace(y0 - 0.5 * wy, y1 + 0.5 * wy, 320))
+    relating = other = 0
+    for k, phase in enumerate(spec.task.phases, start=1):
+        color = f"C{k + 4}"
+        labelled = False
+        for pred in leaves(phase.psi):
+            support = set(np.flatnonzero(np.any(pred.expr.matrix != 0, axis=0)).tolist())
+            plane = next((pl for pl in planes if support <= set(pl)), None)
+            if plane is None:
+                owners = {i for i, (off, agent) in enumerate(agents) if support & set(range(off, off + agent.n))}
+                relating, other = (relating + 1, other) if len(owners) > 1 else (relating, other + 1)
+                continue
+            states = np.zeros(gx.shape + (spec.space.dim,))
+            states[..., plane[0]], states[..., plane[1]] = gx, gy
+            h = pred.value(states)
+            inside = h >= 0.0
+            if not np.any(inside):
+                continue
+            ax.contourf(gx, gy, h, levels=[0.0, np.inf], colors=[color], alpha=0.15)
+            ax.contour(gx, gy, h, levels=[0.0], colors=[color], linewidths=0.8)
+            x0, x1 = min(x0, float(gx[inside].min())), max(x1, float(gx[inside].max()))
+            y0, y1 = min(y0, float(gy[inside].min())), max(y1, float(gy[inside].max()))
+            if not labelled:
+                ax.plot([], [], color=color, lw=6, alpha=0.3, label=f"where phase {k}'s predicates hold")
+                labelled = True
+    pad = 0.03 * max(x1 - x0, y1 - y0)
+    ax.set_xlim(x0 - pad, x1 + pad)
+    ax.set_ylim(y0 - pad, y1 + pad)
+    return relating, other
+
+
+def _trigger_rate(ax: Any, triggers: np.ndarray, start: float, end: float) -> None:
+    """Triggers per second as a histogram strip (1 s bins; finer for phases under 10 s)."""
+    width = 1.0 if end - start >= 10.0 else (end - start) / 10.0
+    edges = np.arange(start, end + width, width)
+    if triggers.size and edges.size > 1:
+        ax.hist(triggers, bins=edges, weights=np.full(triggers.size, 1.0 / width), color="0.3")
+    ax.set_ylabel("triggers/s", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.grid(alpha=0.3)
+
+
 def _funnels(plt: Any, tr: Trace, path: Path) -> None:
-    fig, axes = plt.subplots(len(tr.phases), 1, figsize=(7, 2.6 * len(tr.phases)), squeeze=False)
-    for ax, p in zip(axes[:, 0], tr.phases):
-        ax.fill_between(p.t, p.funnel.rho_max - p.gamma, p.funnel.rho_max, color="tab:blue", alpha=0.15, label="funnel")
-        ax.plot(p.t, p.rho, color="tab:blue", lw=1.2, label=rf"$\rho^{{\psi_{p.index}}}(x(t))$")
-        ax.axhline(p.funnel.r, color="tab:green", ls="--", lw=0.8, label=f"r = {p.funnel.r:g}")
-        if p.triggers.size:
-            ax.plot(p.triggers, np.interp(p.triggers, p.t, p.rho), "|", color="k", ms=6, label="triggers")
-        ax.set_xlabel("t (s)")
-        ax.set_title(f"phase {p.index}: min margin {p.min_margin[0]:.3g}", fontsize=9)
+    """Each phase zoomed to the band that matters, from below ``r`` to above ``rho_max``
+    (the approach to ``r`` and the upper edge), the full range inset, and the trigger rate
+    beneath."""
+    n = len(tr.phases)
+    fig = plt.figure(figsize=(7.5, 3.6 * n), layout="constrained")
+    outer = fig.add_gridspec(n, 1)
+    for i, p in enumerate(tr.phases):
+        inner = outer[i].subgridspec(2, 1, height_ratios=[3.0, 1.0], hspace=0.0)
+        ax = fig.add_subplot(inner[0])
+        rate = fig.add_subplot(inner[1], sharex=ax)
+        lower, top, r = p.funnel.rho_max - p.gamma, p.funnel.rho_max, p.funnel.r
+        label = rf"$\rho^{{\psi_{p.index}}}(x(t))$"
+        for a, full in ((ax, False), (ax.inset_axes([0.05, 0.5, 0.3, 0.4]), True)):
+            a.fill_between(p.t, lower, top, color="tab:blue", alpha=0.15, label=None if full else "funnel")
+            a.plot(p.t, p.rho, color="tab:blue", lw=1.2, label=None if full else label)
+            a.axhline(r, color="tab:green", ls="--", lw=0.8, label=None if full else f"r = {r:g}")
+        span = top - r
+        lo, hi = r - 1.5 * span, top + 0.5 * span
+        ax.set_ylim(lo, hi)
+        ins = ax.child_axes[0]
+        ins.axhspan(lo, hi, color="tab:orange", alpha=0.25)
+        ins.set_title("full range (zoom in orange)", fontsize=6)
+        ins.tick_params(labelsize=5)
+        ax.set_ylabel("rho", fontsize=9)
+        ax.set_title(f"phase {p.index}: min margin {p.min_margin[0]:.3g}, {p.triggers.size} triggers", fontsize=9)
         ax.grid(alpha=0.3)
-        ax.legend(loc="lower right", fontsize=7)
-    fig.tight_layout()
+        ax.legend(loc="lower right", fontsize=7, framealpha=0.9)
+        ax.tick_params(labelbottom=False)
+        _trigger_rate(rate, p.triggers, p.start, p.end)
+        rate.set_xlabel("t (s)", fontsize=9)
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
 def _inputs(plt: Any, tr: Trace, spec: Any, path: Path) -> None:
     agents = _agents(spec.plant)
-    fig, axes = plt.subplots(len(agents), 1, figsize=(7, 2.4 * len(agents)), squeeze=False, sharex=True)
+    fig, axes = plt.subplots(len(agents) + 1, 1, figsize=(7, 2.4 * len(agents) + 1.2), squeeze=False, sharex=True,
+                             gridspec_kw={"height_ratios": [2.4] * len(agents) + [1.0]})
     mo = 0
-    for ax, (k, (_, agent)) in zip(axes[:, 0], enumerate(agents, start=1)):
+    for ax, (k, (_, agent)) in zip(axes[:-1, 0], enumerate(agents, start=1)):
         for j in range(agent.m):
             color = f"C{j}"
             for p in tr.phases:
                 ax.plot(p.t, p.u_hat[:, mo + j], color=color, lw=1.0, drawstyle="steps-post",
                         label=f"u{j + 1}" if p is tr.phases[0] else None)
                 ax.plot(p.t, p.u[:, mo + j], color=color, lw=0.5, alpha=0.5)
-        for t in tr.triggers:
-            ax.axvline(t, color="k", lw=0.2, alpha=0.3)
         mo += agent.m
         ax.set_ylabel(f"agent {k}")
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=7, ncol=agent.m)
+    start, end = tr.horizon
+    _trigger_rate(axes[-1, 0], tr.triggers, start, end)
     axes[-1, 0].set_xlabel("t (s)")
-    axes[0, 0].set_title(f"held inputs u_hat (steps), law u (thin), {tr.triggers.size} triggers (grey)", fontsize=9)
+    axes[0, 0].set_title(f"held inputs u_hat (steps), law u (thin); {tr.triggers.size} triggers, their rate below",
+                         fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -154,14 +236,18 @@ def plot_case(tr: Trace, spec: Any, verdict: dict[str, Any], path: str | os.Path
     for p in tr.phases:
         ax.fill_between(p.t, p.funnel.rho_max - p.gamma, p.funnel.rho_max, color="tab:blue", alpha=0.15)
         ax.plot(p.t, p.rho, color="tab:blue", lw=1.2)
-        if p.triggers.size:
-            ax.plot(p.triggers, np.interp(p.triggers, p.t, p.rho), "|", color="k", ms=6)
+        if p.triggers.size:  # a rug along the bottom, off the curve
+            ax.plot(p.triggers, np.zeros(p.triggers.size), "|", color="k", ms=8, alpha=0.5,
+                    transform=ax.get_xaxis_transform(), label="triggers" if p is tr.phases[0] else None)
     t_bad = verdict.get("time")
     if t_bad is not None:
         ax.axvline(t_bad, color="tab:red", lw=1.0, label=f"{verdict['check']} fails")
         ax.legend(loc="lower right", fontsize=8)
     ax.set_xlabel("t (s)")
-    ax.set_title(f"rho in its funnel; {verdict['check']}: margin {verdict.get('margin')}", fontsize=9)
+    ax.set_ylabel("rho")
+    margin = verdict.get("margin")
+    ax.set_title(f"rho in its funnel; {verdict['check']} fails"
+                 + (f", margin {margin:.3g}" if isinstance(margin, (int, float)) else ""), fontsize=9)
     ax.grid(alpha=0.3)
     ax = axes[1]
     sig = tr.signal()
