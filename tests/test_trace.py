@@ -183,3 +183,25 @@ def test_a_failed_solve_that_took_no_step_is_sampled_as_missing_not_a_crash():
     traj.sols, traj.t_max = [good.sol, bad.sol], t1
     ts, xs = _sample_segment(SimpleNamespace(t0=7.0, t1=t1, x0=np.ones(1), states=traj), 0.1)
     assert ts[-1] == t1 and np.isfinite(xs[:-1]).all() and np.isclose(xs[-2, 0], np.exp(-(ts[-2] - 7.0)), rtol=1e-2)
+
+
+def test_the_trajectory_figure_shades_the_goal_discs_and_counts_what_it_cannot_draw():
+    """The paper's psi1 has three discs on one robot each, one relation between robots and
+    three headings; psi2 one disc, two relations, three headings."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from stlverify.plots import _goal_regions
+    from stlverify.spec import load_spec
+
+    spec = load_spec(str(Path(__file__).resolve().parents[1] / "examples" / "paper_three_robots.toml"))
+    fig, ax = plt.subplots()
+    ax.set_xlim(10, 90)
+    ax.set_ylim(10, 80)
+    assert _goal_regions(ax, spec) == (3, 6)
+    # the axes grow to show every disc whole: psi2's disc reaches (100, 100)
+    assert ax.get_xlim()[1] >= 99.5 and ax.get_ylim()[1] >= 99.5
+    assert ax.get_xlim()[0] <= 10.5  # psi1's disc around (20, 30) reaches x = 10
+    plt.close(fig)
