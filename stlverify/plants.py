@@ -250,13 +250,28 @@ class LinearDrift(Plant):
 #: ``A``'s eigenvector matrix is used for the held flow only below this condition number,
 #: so the flow's relative error stays near ``1e-12``; otherwise the matrix exponential.
 EIGEN_COND_MAX = 1e4
+#: ... and only if it reproduces ``A``: ``max |V diag(lam) V^-1 - A|`` at most this times
+#: ``max |A|`` (a correct decomposition with ``cond(V) <= 1e4`` is within about 1e-12)
+EIGEN_RESIDUAL_MAX = 1e-10
 
 
 def _eigen(a: Array) -> tuple[Array, Array, Array] | None:
+    """``A``'s eigen-decomposition, or ``None`` where it is ill-conditioned or wrong.
+
+    LAPACK's ``geev`` can return a wrong decomposition with a perfectly conditioned
+    eigenvector matrix: for ``A = [[0, 1.1e-308], [-0.22, -0.11]]`` (a subnormal entry, drawn
+    by the always-task suite) it gives the eigenvector ``(1, 0)`` for the eigenvalue 0, so the
+    held flow ignored ``A[1, 0] x_0`` and the state moved faster than the certified speed
+    bound (counterexamples/certified-etc-always/a3f97210b7ddfb2c).  The residual check sends
+    such a matrix to the matrix exponential."""
     lam, vec = np.linalg.eig(a)
     if not np.all(np.isfinite(vec)) or np.linalg.cond(vec) > EIGEN_COND_MAX:
         return None
-    return lam, vec, np.linalg.inv(vec)
+    inv = np.linalg.inv(vec)
+    residual = float(np.abs(vec @ (lam[:, None] * inv) - a).max())
+    if not residual <= EIGEN_RESIDUAL_MAX * max(float(np.abs(a).max()), np.finfo(float).tiny):
+        return None
+    return lam, vec, inv
 
 
 class _SeriesFlow:

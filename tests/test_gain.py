@@ -19,6 +19,9 @@ FLOW_PLANTS = [
     SingleIntegrator(2),
     LinearDrift(np.array([[0.0, 1.0], [-2.0, -0.5]]), np.array([[1.0, 0.0], [0.3, 2.0]])),  # diagonalisable
     LinearDrift(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[1.0, 0.0], [0.0, 1.0]])),  # a Jordan block
+    # a subnormal entry: LAPACK's eig returns a wrong, well-conditioned eigenvector basis
+    # (counterexamples/certified-etc-always/a3f97210b7ddfb2c)
+    LinearDrift(np.array([[0.0, 1.1125369292536007e-308], [-0.22042145549057587, -0.11475434862007741]]), np.eye(2)),
     Omnidirectional(),
     Stack((Omnidirectional(L=0.3, R=0.05), SingleIntegrator(1))),
 ]
