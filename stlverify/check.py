@@ -159,11 +159,10 @@ def _search(strategy: st.SearchStrategy[Scenario], budget: int, derandomize: boo
     generating for 10 s of wall time after it, so what it found would depend on the
     machine's speed).  Hypothesis also ends a shrink after 300 s of wall time; a shrink that
     long stops at a point that depends on the machine.  The draws do not depend on which
-    modules are loaded or on the package's literals (:func:`~stlverify.strategies.pin_draws`),
+    modules are loaded or on the package's literals (:func:`~stlverify.strategies.pinned_draws`,
+    which leaves the caller's own Hypothesis tests as it found them),
     so the search draws the plan's examples although the run step imports the rules."""
-    from .strategies import pin_draws
-
-    pin_draws()
+    from .strategies import pinned_draws
 
     @settings(max_examples=budget, derandomize=derandomize, deadline=None, database=None,
               suppress_health_check=[HealthCheck.too_slow], print_blob=False, report_multiple_bugs=False,
@@ -172,7 +171,13 @@ def _search(strategy: st.SearchStrategy[Scenario], budget: int, derandomize: boo
     def suite(sc: Scenario) -> None:
         body(sc)
 
-    return suite if seed is None else hypothesis_seed(seed)(suite)
+    search = suite if seed is None else hypothesis_seed(seed)(suite)
+
+    def run() -> None:
+        with pinned_draws():
+            search()
+
+    return run
 
 
 def plan_examples(path: str, *, controller: str = "etc", threshold: float | None = None, period: float = 0.01,

@@ -10,8 +10,9 @@ gradient, and perturbed states whose funnel window is empty.
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Iterator
 
 import numpy as np
 from hypothesis import assume, strategies as st
@@ -28,7 +29,7 @@ from .semantics import SoftMin
 if TYPE_CHECKING:
     from .scenario import Scenario
 
-__all__ = ["pin_draws", "plants", "formulas_around", "gains", "spec_gains", "LawCase", "law_cases", "noise_knots", "scenarios", "KINDS",
+__all__ = ["pin_draws", "pinned_draws", "plants", "formulas_around", "gains", "spec_gains", "LawCase", "law_cases", "noise_knots", "scenarios", "KINDS",
            "any_predicates", "any_formulas", "traces"]
 
 def pin_draws() -> None:
@@ -47,15 +48,44 @@ def pin_draws() -> None:
     (draws unchanged by loading a module of new literals), so a Hypothesis that renames it
     fails that test instead of silently drawing differently.
     """
+    providers = _providers()
+    if providers is not None:
+        providers._get_local_constants = _empty_pool
+        providers.CONSTANTS_CACHE.cache.clear()  # permitted values computed from the old pool
+
+
+@contextlib.contextmanager
+def pinned_draws() -> Iterator[None]:
+    """:func:`pin_draws` for the duration of a block, with Hypothesis's own pool restored
+    after it (``stlverify check`` as a library call leaves the caller's tests as it found
+    them)."""
+    providers = _providers()
+    if providers is None:  # pragma: no cover - see pin_draws
+        yield
+        return
+    before = providers._get_local_constants
+    pin_draws()
+    try:
+        yield
+    finally:
+        providers._get_local_constants = before
+        providers.CONSTANTS_CACHE.cache.clear()
+
+
+def _providers() -> Any:
+    """Hypothesis's providers module if it has the local pool :func:`pin_draws` replaces."""
     try:
         from hypothesis.internal.conjecture import providers
     except ImportError:  # pragma: no cover - a Hypothesis without the module has no pool
-        return
-    if not hasattr(providers, "_get_local_constants"):
-        return  # pragma: no cover - see the docstring: tests/test_draws.py notices
-    empty = providers.Constants()
-    providers._get_local_constants = lambda: empty
-    providers.CONSTANTS_CACHE.cache.clear()  # permitted values computed from the old pool
+        return None
+    return providers if hasattr(providers, "_get_local_constants") else None
+
+
+def _empty_pool() -> Any:
+    """What :func:`pin_draws` has Hypothesis read as the local pool: no constants."""
+    from hypothesis.internal.conjecture.providers import Constants
+
+    return Constants()
 
 
 _coord = st.floats(-3, 3, allow_nan=False, allow_infinity=False)

@@ -55,3 +55,16 @@ def test_the_check_above_would_see_a_pool_that_reached_the_draws(monkeypatch):
         providers.CONSTANTS_CACHE.cache.clear()
     assert _hits(unpinned) > 0
     assert unpinned != pinned
+
+
+def test_a_check_pins_the_draws_only_while_it_searches(monkeypatch):
+    # stlverify check called from a user's own test session must leave their Hypothesis as
+    # it found it: pinned_draws restores whatever pool function was there before
+    from stlverify.strategies import pinned_draws
+
+    pool = providers.Constants(floats={_NEW_FLOAT})
+    found = lambda: pool  # noqa: E731
+    monkeypatch.setattr(providers, "_get_local_constants", found)
+    with pinned_draws():
+        assert len(providers._get_local_constants()) == 0
+    assert providers._get_local_constants is found
