@@ -251,7 +251,8 @@ class LinearDrift(Plant):
 #: so the flow's relative error stays near ``1e-12``; otherwise the matrix exponential.
 EIGEN_COND_MAX = 1e4
 #: ... and only if it reproduces ``A``: ``max |V diag(lam) V^-1 - A|`` at most this times
-#: ``max |A|`` (a correct decomposition with ``cond(V) <= 1e4`` is within about 1e-12)
+#: ``max |A|`` (correct decompositions with ``cond(V) <= 1e4``, n from 2 to 12, were measured
+#: within 1.1e-12; rejecting one only costs speed, the exponential is exact too)
 EIGEN_RESIDUAL_MAX = 1e-10
 
 

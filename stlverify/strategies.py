@@ -46,7 +46,11 @@ def pin_draws() -> None:
     draw with an empty local pool (Hypothesis's own constants still apply).  This replaces
     a private function of Hypothesis; ``tests/test_draws.py`` checks the effect itself
     (draws unchanged by loading a module of new literals), so a Hypothesis that renames it
-    fails that test instead of silently drawing differently.
+    fails that test instead of silently drawing differently, and this warns.  The cost: the
+    suites no longer try the package's own boundary values (``XI_GUARD``, ``EIGEN_COND_MAX``)
+    as draws; the strategies draw edges of their own ranges, which Hypothesis still does.
+    Process-wide: :func:`pinned_draws` must not overlap in two threads (nothing in stlverify
+    draws from threads; pytest-xdist and check's workers are processes).
     """
     providers = _providers()
     if providers is not None:
@@ -77,8 +81,14 @@ def _providers() -> Any:
     try:
         from hypothesis.internal.conjecture import providers
     except ImportError:  # pragma: no cover - a Hypothesis without the module has no pool
+        providers = None
+    if not (hasattr(providers, "_get_local_constants") and hasattr(getattr(providers, "CONSTANTS_CACHE", None), "cache")):
+        import warnings
+
+        warnings.warn("stlverify cannot pin Hypothesis's draws in this Hypothesis version (its local-constant pool "
+                      "moved): derandomized draws may depend on the loaded modules", RuntimeWarning, stacklevel=3)
         return None
-    return providers if hasattr(providers, "_get_local_constants") else None
+    return providers
 
 
 def _empty_pool() -> Any:

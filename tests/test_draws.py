@@ -6,6 +6,7 @@ import sys
 
 from hypothesis import given, settings, strategies as st
 from hypothesis.internal.conjecture import providers
+from hypothesis.internal.constants_ast import is_local_module_file
 
 _NEW_FLOAT, _NEW_INT, _NEW_TEXT = 7.2915e-3, 816_357, "qzxwv"
 
@@ -30,6 +31,9 @@ def test_loading_a_module_of_new_literals_changes_no_draw(tmp_path):
     before = _draws()
     path = tmp_path / "stlverify_draws_probe.py"
     path.write_text(f"A = {_NEW_FLOAT!r}\nB = {_NEW_INT}\nC = {_NEW_TEXT!r}\n")
+    # the probe must be code Hypothesis reads literals from (a path under a folder named
+    # tests/ would not be), or this test would pass with the pin broken
+    assert is_local_module_file(str(path))
     spec = importlib.util.spec_from_file_location("stlverify_draws_probe", path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module
@@ -68,3 +72,29 @@ def test_a_check_pins_the_draws_only_while_it_searches(monkeypatch):
     with pinned_draws():
         assert len(providers._get_local_constants()) == 0
     assert providers._get_local_constants is found
+
+
+def test_check_draws_its_plan_with_the_pool_pinned(tmp_path, monkeypatch):
+    # conftest pins the draws for the whole test session, so this plants a filled pool to
+    # see that stlverify check pins them itself (it runs outside pytest), and, as the
+    # control, that the same pool does reach its plan when check's own pin is bypassed
+    import contextlib
+
+    import stlverify.strategies
+    from stlverify.check import plan_examples
+
+    from .specs import box
+
+    path = tmp_path / "box.toml"
+    path.write_text(box(4.0))
+    pool = providers.Constants(floats={0.0137, -0.0071, 0.0193, -0.0119, 0.0049})
+
+    def plan() -> list[str]:
+        providers.CONSTANTS_CACHE.cache.clear()
+        return [s.dumps() for s in plan_examples(str(path), max_examples=10)]
+
+    pinned = plan()
+    monkeypatch.setattr(providers, "_get_local_constants", lambda: pool)
+    assert plan() == pinned
+    monkeypatch.setattr(stlverify.strategies, "pinned_draws", contextlib.nullcontext)
+    assert plan() != pinned
