@@ -556,7 +556,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="print an object with the keys 'verdict' (satisfied, violated, on the boundary or "
                          "undetermined) and 'robustness' (null when undetermined or infinite)")
     mp.set_defaults(run=_cmd_monitor)
-    cp_ = sub.add_parser("certify", help="certify the triggering threshold delta_i at a state and time")
+    cp_ = sub.add_parser("certify", help="certify the triggering threshold delta_i at a state and time",
+                         description="Certify the triggering threshold delta_i (or a first-order certificate) at a "
+                                     "state and time.  Exit codes: 0 certified, 2 bad input, 4 nothing could be "
+                                     "certified there (outside the funnel, the law not finite, or no certifiable "
+                                     "box).")
     cp_.add_argument("spec", help="spec file (TOML)")
     cp_.add_argument("--state", help="comma-separated state (default: the spec's initial state)")
     cp_.add_argument("--time", type=float, default=0.0, help="absolute time t_i (default 0)")
@@ -626,11 +630,30 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: the exit code when the input is valid but nothing could be certified there (the state is
+#: outside the funnel, the law is not finite, or no box around the state can be certified):
+#: not bad input (2), so a script can tell "fix the command" from "this state has no
+#: certificate"
+EXIT_NOT_CERTIFIED = 4
+
+
+def _refused(e: StlVerifyError) -> bool:
+    """Whether ``e`` is a certifier's refusal (not a malformed certificate file).  Only a
+    command that certified something can raise one, and it has imported the certifier, so
+    the check imports nothing (an error's exit stays as fast as the command's start)."""
+    certify = sys.modules.get(f"{__package__}.certify")
+    return (certify is not None and isinstance(e, certify.CertificationError)
+            and e.reason is not certify.RefusalReason.MALFORMED)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.run(args))
     except StlVerifyError as e:
+        if _refused(e):
+            print(f"not certified: {e}", file=sys.stderr)
+            return EXIT_NOT_CERTIFIED
         print(f"error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # pragma: no cover

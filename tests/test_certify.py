@@ -196,6 +196,14 @@ def test_certify_cli_rejects_a_bad_state(capsys):
     assert capsys.readouterr().err.startswith("error: --state has 2 value(s) but the state has 9 (p1[0], p1[1], th1")
 
 
+def test_certify_cli_says_nothing_could_be_certified_with_its_own_exit_code(capsys):
+    # valid input, but the state is outside phase 1's funnel at t = 39: not bad input (2)
+    assert main(["certify", str(PAPER), "--state", "10,10,0,30,40,0,70,20,0", "--time", "39"]) == 4
+    err = capsys.readouterr().err
+    assert err.startswith("not certified: cannot certify at t = 39") and "outside the funnel" in err
+    assert "Traceback" not in err
+
+
 json_values = st.recursive(
     st.one_of(st.none(), st.booleans(), st.integers(-3, 3), st.floats(allow_nan=True), st.text(max_size=4)),
     lambda c: st.one_of(st.lists(c, max_size=4), st.dictionaries(st.sampled_from(["x", "t", "lo"]), c, max_size=3)),
