@@ -4,11 +4,23 @@
 import importlib.util
 import sys
 
+import pytest
 from hypothesis import given, settings, strategies as st
 from hypothesis.internal.conjecture import providers
 from hypothesis.internal.constants_ast import is_local_module_file
 
 _NEW_FLOAT, _NEW_INT, _NEW_TEXT = 7.2915e-3, 816_357, "qzxwv"
+
+
+@pytest.fixture(autouse=True)
+def _no_pool_leaks_into_later_tests():
+    # Hypothesis caches the permitted constants per choice type (CONSTANTS_CACHE) across
+    # tests; a test here that fills the pool must not leave that cache behind, or every
+    # later test of this worker draws from it (a first version of these tests did, and the
+    # etc-path suite drew another example in one worker than in a clean run)
+    providers.CONSTANTS_CACHE.cache.clear()
+    yield
+    providers.CONSTANTS_CACHE.cache.clear()
 
 
 def _draws() -> list:
