@@ -307,15 +307,17 @@ class _SeriesFlow:
     def __call__(self, s: Array) -> Array:
         j = np.floor(s / self.step).astype(np.int64) if math.isfinite(self.step) else np.zeros(s.size, np.int64)
         if s.size and j[0] == j[-1] and (j == j[0]).all():  # the usual scan chunk: one anchor
-            a = int(j[0])
-            ds = s - a * self.step if a else s
-            return ((ds[:, None] ** self.powers[None, :]) @ self._anchor(a))[:, :self.n]
+            return self._series(int(j[0]), s)
         out = np.empty((s.size, self.n))
         for a in np.unique(j).tolist():
             sel = j == a
-            ds = s[sel] - a * self.step if a else s[sel]
-            out[sel] = ((ds[:, None] ** self.powers[None, :]) @ self._anchor(a))[:, :self.n]
+            out[sel] = self._series(a, s[sel])
         return out
+
+    def _series(self, a: int, s: Array) -> Array:
+        """The states at the times ``s`` (all past anchor ``a``) from that anchor's series."""
+        ds = s - a * self.step if a else s
+        return ((ds[:, None] ** self.powers[None, :]) @ self._anchor(a))[:, :self.n]
 
 
 #: terms of :class:`_SeriesFlow`'s Taylor series

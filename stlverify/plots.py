@@ -1,8 +1,7 @@
 """PNG figures of a closed-loop trace, in the spirit of the paper's figures 1 to 3.
 
-* ``trajectories.png``: every planar agent's path, with triangles showing its heading;
-* ``trajectories.png`` also shades, in each agent's plane, where each phase's predicates on
-  that agent alone hold;
+* ``trajectories.png``: every planar agent's path, with triangles showing its heading, and
+  shaded in each agent's plane where each phase's predicates on that agent alone hold;
 * ``funnels.png``: ``rho^psi_k`` of each phase inside its funnel, zoomed to the band from
   below ``r`` to above ``rho_max`` with the full range inset, and the trigger rate beneath;
 * ``inputs.png``: the held inputs ``u_hat`` (steps) and the continuous law ``u`` (thin), and
@@ -82,7 +81,7 @@ def _goal_regions(ax: Any, spec: Any) -> tuple[int, int]:
     many predicates are not drawn: ``(relating agents, on other coordinates)``."""
     from .semantics import leaves
 
-    agents = [(off, agent) for off, agent in _agents(spec.plant)]
+    agents = list(_agents(spec.plant))
     planes = [(off, off + 1) for off, agent in agents if agent.n >= 2]
     x0, x1 = ax.get_xlim()
     y0, y1 = ax.get_ylim()

@@ -52,7 +52,10 @@ def pin_draws() -> None:
     Process-wide: :func:`pinned_draws` must not overlap in two threads (nothing in stlverify
     draws from threads; pytest-xdist and check's workers are processes).
     """
-    providers = _providers()
+    _pin(_providers())
+
+
+def _pin(providers: Any) -> None:
     if providers is not None:
         providers._get_local_constants = _empty_pool
         providers.CONSTANTS_CACHE.cache.clear()  # permitted values computed from the old pool
@@ -68,7 +71,7 @@ def pinned_draws() -> Iterator[None]:
         yield
         return
     before = providers._get_local_constants
-    pin_draws()
+    _pin(providers)
     try:
         yield
     finally:
