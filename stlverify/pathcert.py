@@ -414,7 +414,7 @@ def certify_path(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, t_end
         return noise_bound * e + 16.0 * np.spacing(1.0 + np.abs(xa))
 
     if max_pieces == 1:
-        pieces = _single_piece(law, predict, xa, t, u_hat, delta_u, room, length, pad_for, noise_bound)
+        pieces = _single_piece(law, predict, t, u_hat, delta_u, room, length, pad_for, noise_bound, at0)
     else:
         pieces = _chain(law, predict, t, u_hat, delta_u, room, length, pad_for, max_pieces, noise_bound)
     if isinstance(pieces, str):
@@ -479,37 +479,51 @@ def _chain(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_hat: Ar
     return (pieces, expected[0]) if pieces else reason
 
 
-def _single_piece(law: PhaseLaw, predict: Callable[[Array], Array], x: Array, t: float, u_hat: Array,
-                  delta_u: float, room: float, length: float, pad_for: Callable[[float], Array],
-                  noise_bound: float) -> tuple[list[Piece], float] | str:
-    """One box anchored at ``z_i``, its length chosen among a few to make the predicted hold
-    (the time its bound stays below ``delta_u`` along the prediction) longest."""
+def _single_piece(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_hat: Array, delta_u: float,
+                  room: float, length: float, pad_for: Callable[[float], Array], noise_bound: float,
+                  at: tuple[Array, Array, Array]) -> tuple[list[Piece], float] | str:
+    """One box anchored at ``z_i`` (its terms ``at``), its length chosen among ``length 2^k``
+    to make the predicted hold (the time its bound stays below ``delta_u`` along the
+    prediction) longest: ``length`` is the previous update's, where the best rarely moves, so
+    the search climbs from it, doubling while the hold grows, else halving while it grows; if
+    ``length`` cannot be certified (next to a funnel edge), it halves until one can."""
     threshold = delta_u * (1.0 - BOUND_MARGIN)
-    best: tuple[float, Piece] | None = None
     reason = ""
-    # a few lengths around the guess; if none can be certified (next to a funnel edge),
-    # shorter ones until one can
-    factors = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0) + tuple(2.0 ** -k for k in range(4, MAX_SHORTENINGS))
-    at = _at_anchor(law, np.append(x, t), u_hat)  # the one anchor, z_i, for every length
-    if isinstance(at, str):
-        return at
-    for i, factor in enumerate(factors):
-        if i >= 6 and best is not None:
-            break
+
+    def held(factor: float) -> tuple[float, Piece] | None:
+        nonlocal reason
         e = min(length * factor, room)
         got = _piece(law, predict, t, 0.0, e, u_hat, pad_for(e), noise_bound, at)
         if isinstance(got, str):
             reason = got
-            continue
+            return None
         piece, ts, xs = got
         end = _predicted_hold(piece, ts, xs, threshold)
-        held = (end if end is not None else piece.s1) - t
-        if best is not None and held < best[0]:
-            break  # the predicted hold peaked at the previous length
-        best = (held, piece)
-        if e >= room:
+        return (end if end is not None else piece.s1) - t, piece
+
+    factor, best = 1.0, held(1.0)
+    steps: tuple[float, ...] = (2.0, 0.5)
+    if best is None:
+        steps = (0.5,)  # longer boxes fail too
+        for k in range(1, MAX_SHORTENINGS):
+            factor = 2.0 ** -k
+            if (best := held(factor)) is not None:
+                break
+        else:
+            return reason
+    for step in steps:
+        f, climbed = factor, False
+        for _ in range(MAX_SHORTENINGS):
+            if step > 1.0 and length * f >= room:
+                break  # the box already reaches the phase's end
+            f *= step
+            got = held(f)
+            if got is None or got[0] <= best[0]:
+                break  # the predicted hold peaked (or the longer box cannot be certified)
+            best, factor, climbed = got, f, True
+        if climbed:
             break
-    return ([best[1]], t + best[0]) if best is not None else reason
+    return [best[1]], t + best[0]
 
 
 def zeno_bound(cert: PathCertificate) -> float:
