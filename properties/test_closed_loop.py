@@ -13,8 +13,6 @@ counterexample, and store it as an expected failure.
 
 from __future__ import annotations
 
-import os
-
 import pytest
 from hypothesis import given, settings
 
@@ -84,19 +82,17 @@ def test_the_periodic_paper_rule_keeps_its_promises_or_refuses(scenario):
                    stiff_edges=True)
 
 
-# The two-phase suite is opt-in (STLVERIFY_TWO_PHASES=1): random campaigns on it meet two
-# limits of the method, not of the event-triggered rule, whose examples each run into the
-# 20,000-trigger budget (about 20 s), so a shrink takes many minutes; which 60 examples the
-# derandomized ci profile draws changes with this file's text, so a passing ci run here says
-# little.  Every such stop now names its cause (the eps that holding the state would need).
-# - A switch state next to psi2's maximiser with drift pushing through it: condition (7) puts
-#   rho_max just above rho0, and holding rho below it needs an eps no double gives
-#   (counterexamples/certified-etc-two-phases/, an expected failure: 86.6 needed at gain 1,
-#   29.9 available; with gain 5 the same task is satisfied).
-# - A switch state far below psi2 with a G window soon after the switch: the funnel must
-#   climb fast (gamma' = -166/s), eps sits near -7 and the certified thresholds need more
-#   than the trigger budget (1 of 40 random draws, gain 5; the continuous law holds).
-@pytest.mark.skipif(os.environ.get("STLVERIFY_TWO_PHASES") != "1", reason="opt-in: known limits, see comment")
+# The two-phase suite draws its funnels above the optimum (rho_max_side = "above", the
+# strategies' default; docs/funnel-above-optimum.md).  Under the paper's condition (7) it met
+# two limits of the method, not of the event-triggered rule, and was opt-in: a switch state
+# next to psi2's maximiser left rho_max just above rho0 and an eps no double gives
+# (counterexamples/certified-etc-two-phases/, an expected failure, replayed with the rule it
+# was found under), and practical Zeno runs at the 20,000-trigger budget.  Above the optimum
+# the first cannot happen (the upper edge is out of reach); what remains is the second limit,
+# a switch state far below psi2 with a G window soon after the switch, where the funnel must
+# climb fast and eps sits at -13 (1 of 100 random draws, README "Which side of the optimum").
+# 60 derandomized examples run in about 76 s of one core; a failure's shrink is bounded by
+# Hypothesis's own limit (300 s).
 @given(scenarios(controller="etc", temporal="F&G"))
 def test_certified_etc_keeps_a_two_phase_task(scenario):
     """theta_s1 with two phases: the hybrid strategy designs phase 2's funnel at the switch."""

@@ -92,7 +92,9 @@ def _render_spec(a: Assessment) -> str:
         else:
             lines.append(f"  rho(x0)  {p.rho0:.6g}")
             lines.append(f"  funnel   rho_max {f.rho_max:.6g}  r {f.r:.6g}  gamma0 {f.gamma0:.6g}  gamma_inf "
-                         f"{f.gamma_inf:.6g}  l {f.decay:.6g}  t* {p.design.t_star:.6g}  chi {p.design.chi:.4g}")
+                         f"{f.gamma_inf:.6g}  l {f.decay:.6g}  t* {p.design.t_star:.6g}  "
+                         + (f"chi {p.design.chi:.4g}" if p.design.chi > 0 else
+                            f"{-p.design.chi:.4g} above rho_opt (upper edge out of reach)"))
         for note in p.design.notes:
             lines.append(f"  auto     {note}")
         lines.append("")

@@ -23,6 +23,9 @@ __all__ = ["Funnel", "FunnelChoices", "design", "AUTO"]
 
 AUTO: Literal["auto"] = "auto"
 Choice = float | Literal["auto"]
+Side = Literal["below", "above"]
+#: the values of :attr:`FunnelChoices.side`
+SIDES: tuple[Side, ...] = ("below", "above")
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,6 +80,9 @@ class FunnelChoices:
     decay: Choice = AUTO
     #: the normalised error at the phase start instead of gamma0: ``gamma0 = (rho_max - rho0) / -xi0``
     xi0: Choice = AUTO
+    #: which side of rho_opt ``rho_max = "auto"`` takes: "below" is the paper's (7), "above"
+    #: puts the upper edge where rho cannot reach it (docs/funnel-above-optimum.md)
+    side: Side = "below"
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,7 +104,13 @@ EPS_RESOLVABLE = math.log((1.0 - XI_RESOLUTION) / XI_RESOLUTION)
 
 #: rho_max = max(0, rho0) + RHO_MAX_FRACTION * (rho_opt - max(0, rho0)) when "auto"
 RHO_MAX_FRACTION = 0.97
-#: r = R_FRACTION * rho_max when "auto"
+#: rho_max = (1 + ABOVE_FRACTION) rho_opt when "auto" under the rule "above"
+ABOVE_FRACTION = 0.25
+#: ``rho_max`` within ``OPTIMUM_TOL max(1, |rho_opt|)`` of rho_opt is refused: rho_opt is a
+#: value rho attains (a lower bound of ``sup rho`` within the optimiser's gap,
+#: docs/rho-opt.md), so neither side of the optimum can be told apart there
+OPTIMUM_TOL = 1e-6
+#: r = R_FRACTION * min(rho_max, rho_opt) when "auto"
 R_FRACTION = 0.5
 #: t* = a + T_STAR_FRACTION * (b - a) for F[a,b] when "auto" (G always uses t* = a)
 T_STAR_FRACTION = 0.8
@@ -133,11 +145,8 @@ def design(op: str, a: float, b: float, *, start: float, rho0: float | None, rho
     """
     notes: list[str] = []
     low = max(0.0, rho0) if rho0 is not None else 0.0
-    if not rho_opt > low:
-        raise FunnelError(
-            f"{where}: rho_opt = {rho_opt:.6g} <= max(0, rho(x0)) = {low:.6g}, so condition (7) leaves no room "
-            "for rho_max" + ("; Assumption 3 needs rho_opt > 0" if rho_opt <= 0 else
-                             ": the state already attains the optimum, so no funnel below rho_opt contains it"))
+    if not rho_opt > 0:
+        raise FunnelError(f"{where}: rho_opt = {rho_opt:.6g} <= 0, so no state satisfies psi (Assumption 3)")
     # (6) t*
     if choices.t_star == AUTO:
         t_abs = a if op == "G" else max(a + T_STAR_FRACTION * (b - a), min(start, b))
@@ -152,24 +161,34 @@ def design(op: str, a: float, b: float, *, start: float, rho0: float | None, rho
     if t_star < 0:
         raise FunnelError(f"{where}: t_star = {t_abs:g} comes before the phase starts at t = {start:g}; "
                           "the previous phase ends too late for this one")
-    # (7) rho_max and chi
+    # (7) rho_max, below rho_opt (the paper's) or above it (the upper edge out of reach)
     if rho0 is None and choices.rho_max == AUTO:
         notes.append("rho_max, r, gamma0, gamma_inf and l: auto, chosen from the state at the switching time")
         return Design(None, math.nan, t_abs, tuple(notes))
-    if choices.rho_max == AUTO:
+    if choices.rho_max == AUTO and choices.side == "above":
+        rho_max = (1.0 + ABOVE_FRACTION) * rho_opt
+        notes.append(f"rho_max = {rho_max:.6g} (auto: (1 + {ABOVE_FRACTION}) rho_opt, above the optimum, so rho "
+                     "never reaches the upper edge; docs/funnel-above-optimum.md)")
+    elif choices.rho_max == AUTO:
+        if not rho_opt > low:
+            raise FunnelError(f"{where}: rho_opt = {rho_opt:.6g} <= max(0, rho(x0)) = {low:.6g}, so condition (7) "
+                              "leaves no room below the optimum: the state already attains it; choose rho_max above "
+                              f"rho_opt (docs/funnel-above-optimum.md)")
         rho_max = low + RHO_MAX_FRACTION * (rho_opt - low)
         notes.append(f"rho_max = {rho_max:.6g} (auto: max(0, rho0) + {RHO_MAX_FRACTION} (rho_opt - max(0, rho0)))")
     else:
         rho_max = float(choices.rho_max)
-    if not (low < rho_max < rho_opt):
+    tol = OPTIMUM_TOL * max(1.0, abs(rho_opt))
+    if not (rho_max > low and (rho_max < rho_opt or rho_max >= rho_opt + tol)):
         raise FunnelError(
-            f"{where}: rho_max = {rho_max:g} is infeasible: condition (7) needs max(0, rho(x0)) = {low:.6g} "
-            f"< rho_max <= rho_opt - chi < rho_opt = {rho_opt:.6g}; choose rho_max in that range")
-    chi = rho_opt - rho_max  # the largest chi that (7) allows; chi < rho_opt - max(0, rho0) holds
+            f"{where}: rho_max = {rho_max:.10g} is infeasible: condition (7) needs max(0, rho(x0)) = {low:.6g} "
+            f"< rho_max <= rho_opt - chi < rho_opt = {rho_opt:.6g}, or rho_max >= rho_opt + {tol:.3g} (above the "
+            "optimum, docs/funnel-above-optimum.md); choose rho_max in one of those ranges")
+    chi = rho_opt - rho_max  # below: the largest chi that (7) allows; above: minus the height over the optimum
     # (8) r
     if choices.r == AUTO:
-        r = R_FRACTION * rho_max
-        notes.append(f"r = {r:.6g} (auto: {R_FRACTION} rho_max)")
+        r = R_FRACTION * min(rho_max, rho_opt)
+        notes.append(f"r = {r:.6g} (auto: {R_FRACTION} min(rho_max, rho_opt))")
     else:
         r = float(choices.r)
     if not (0 < r < rho_max):
@@ -203,14 +222,23 @@ def design(op: str, a: float, b: float, *, start: float, rho0: float | None, rho
         raise FunnelError(f"{where}: with t_star = 0, gamma0 = {gamma0:g} must be <= rho_max - r = {rho_max - r:g} (condition (9))")
     # (10) gamma_inf
     cap = min(gamma0, rho_max - r)
+    # above the optimum the lower edge must end below it (gamma_inf > rho_max - rho_opt), where
+    # grad rho is bounded away from zero; below it any gamma_inf > 0 keeps it there
+    floor = max(0.0, rho_max - rho_opt)
+    if not cap > floor:
+        raise FunnelError(f"{where}: rho_max = {rho_max:g} is {floor:g} above rho_opt, so gamma_inf must exceed {floor:g} "
+                          f"(the lower edge must end below the optimum), but condition (10) caps it at min(gamma0, "
+                          f"rho_max - r) = {cap:g}; choose a smaller rho_max or r, or a larger gamma0")
     if choices.gamma_inf == AUTO:
-        gamma_inf = 0.5 * cap
-        notes.append(f"gamma_inf = {gamma_inf:.6g} (auto: half of min(gamma0, rho_max - r))")
+        gamma_inf = 0.5 * (floor + cap)
+        notes.append(f"gamma_inf = {gamma_inf:.6g} (auto: " + ("half of min(gamma0, rho_max - r))" if floor == 0 else
+                     "midway between rho_max - rho_opt and min(gamma0, rho_max - r))"))
     else:
         gamma_inf = float(choices.gamma_inf)
-    if not (0 < gamma_inf <= cap):
-        raise FunnelError(f"{where}: gamma_inf = {gamma_inf:g} must lie in (0, min(gamma0, rho_max - r)] = (0, {cap:g}] "
-                          "(condition (10))")
+    if not (floor < gamma_inf <= cap):
+        raise FunnelError(f"{where}: gamma_inf = {gamma_inf:g} must lie in (" + ("0" if floor == 0 else "rho_max - rho_opt")
+                          + f", min(gamma0, rho_max - r)] = ({floor:g}, {cap:g}] (condition (10)"
+                          + ("" if floor == 0 else "; above the optimum the lower edge must end below it") + ")")
     # (11) decay l
     needs_decay = rho_max - gamma0 < r
     if needs_decay:

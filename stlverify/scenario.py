@@ -73,16 +73,19 @@ def gain_toml(gain: Any) -> str:
 
 
 def spec_text(plant: Any, formula: str, *, eta: float, gain: Any, delta_u: float, x0: Any,
-              noise_bound: float = 0.0) -> str:
+              noise_bound: float = 0.0, rho_max_side: str = "below") -> str:
     """A spec as TOML text for a plant over one component ``x`` and a task formula.
 
     The controller climbs the C^1 equivalents of the predicates (the paper's Assumption 1
     asks for C^1 predicates): a ball's centre or a band's kink can be the maximiser the law
     drives to, where no Lipschitz bound exists and the certified thresholds collapse to
-    rounding (found by the random suite: delta_t = 1e-16 at a band's kink)."""
+    rounding (found by the random suite: delta_t = 1e-16 at a band's kink).  ``rho_max_side``
+    is written only when it is not the default "below", so the text of a case stored
+    before the key existed is the text it is replayed from."""
     text = (plant_toml(plant)
             + f'\n[task]\nformula = "{formula}"\neta = {float(eta)!r}\n'
             + f'\n[controller]\ngain = {gain_toml(gain)}\ndelta_u = {float(delta_u)!r}\npredicates = "smooth_equivalent"\n'
+            + (f'rho_max_side = "{rho_max_side}"\n' if rho_max_side != "below" else "")
             + "\n[initial]\nx = " + _vec(x0) + "\n")
     if noise_bound > 0:
         text += f'\n[noise]\nkind = "piecewise_constant"\nbound = {float(noise_bound)!r}\n'

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from .errors import FragmentError, PlantError, SpecError
 from .formula import Formula, StateSpace
-from .funnel import AUTO, FunnelChoices
+from .funnel import AUTO, SIDES, FunnelChoices
 from .gain import Balanced, gain_matrix
 from .parser import parse
 from .plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle
@@ -280,6 +280,7 @@ def _controller(top: _Section, nphases: int, m: int) -> ControllerSpec:
     gain = _gain(sec, m)
     delta_u = sec.number("delta_u", positive=True)
     mode = sec.text("predicates", default="as_written", choices=PREDICATE_MODES)
+    side = sec.text("rho_max_side", default="below", choices=SIDES)
     phases: list[FunnelChoices] = []
     if sec.has("phase"):
         tables = sec.tables("phase")
@@ -291,7 +292,7 @@ def _controller(top: _Section, nphases: int, m: int) -> ControllerSpec:
                 rho_max=ps.number("rho_max", auto=True), r=ps.number("r", auto=True),
                 t_star=ps.number("t_star", auto=True, nonneg=True), gamma0=ps.number("gamma0", auto=True),
                 gamma_inf=ps.number("gamma_inf", auto=True), decay=ps.number("decay", auto=True),
-                xi0=ps.number("xi0", auto=True))
+                xi0=ps.number("xi0", auto=True), side=ps.text("rho_max_side", default=side, choices=SIDES))
             if choice.xi0 != AUTO and not -1.0 < float(choice.xi0) < 0.0:
                 raise SpecError(f"{ps.where('xi0')}: expected a number in (-1, 0), the funnel's inside (xi0 = -1/2 is "
                                 f"what \"auto\" gamma0 gives), got {choice.xi0!r}")
@@ -301,7 +302,7 @@ def _controller(top: _Section, nphases: int, m: int) -> ControllerSpec:
             phases.append(choice)
             ps.done()
     else:
-        phases = [FunnelChoices() for _ in range(nphases)]
+        phases = [FunnelChoices(side=side) for _ in range(nphases)]
     sec.done()
     return ControllerSpec(gain, delta_u, mode, tuple(phases))
 

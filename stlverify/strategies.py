@@ -282,14 +282,19 @@ def noise_knots(draw: st.DrawFn, n: int, horizon: float, *, max_bound: float = 0
 @st.composite
 def scenarios(draw: st.DrawFn, *, controller: str = "etc", threshold: float | None = None, max_dim: int = 2,
               max_predicates: int = 3, noise: bool = True, kinds: tuple[str, ...] = KINDS,
-              temporal: str = "F") -> "Scenario":
+              temporal: str = "F", rho_max_side: str = "above") -> "Scenario":
     """A whole closed-loop scenario that satisfies the assumptions by construction: a plant,
     a formula around a feasible point, an initial state away from it (so the funnel has work
     to do), gain, ``delta_u`` and bounded noise.
 
     ``temporal``: ``"F"`` (``F[0,T] psi``), ``"G"`` (``G[T/2,T] psi``), or ``"F&G"``
     (``F[0,T/2] psi1 & G[3T/4,T] psi2``, two phases of the hybrid strategy, psi2 around a
-    second point)."""
+    second point).
+
+    ``rho_max_side``: the side of rho_opt the funnels' ``rho_max = "auto"`` takes.  "above"
+    (docs/funnel-above-optimum.md) by default: measured on 100 derandomized examples per
+    suite it held every G example where "below" met the upper edge's limit in 5, and ran
+    about 9 times faster (README, "Which side of the optimum")."""
     if temporal not in ("F", "G", "F&G"):
         raise ValueError(f"scenarios(temporal={temporal!r}): expected 'F', 'G' or 'F&G'")
     from .scenario import Scenario, spec_text
@@ -327,7 +332,8 @@ def scenarios(draw: st.DrawFn, *, controller: str = "etc", threshold: float | No
         psi2 = draw(formulas_around(space, x_two, max_predicates=max_predicates, kinds=kinds))
         assume(rho_opt(SoftMin(smooth_equivalent(psi2), eta)).value > 1e-2)
         task = f"F[0,{horizon / 2:g}] ({psi}) & G[{0.75 * horizon:g},{horizon:g}] ({psi2})"
-    text = spec_text(plant, task, eta=eta, gain=gain, delta_u=delta_u, x0=x0, noise_bound=bound)
+    text = spec_text(plant, task, eta=eta, gain=gain, delta_u=delta_u, x0=x0, noise_bound=bound,
+                     rho_max_side=rho_max_side)
     return Scenario(text, controller, threshold, bound, times, values, source="random scenario")
 
 

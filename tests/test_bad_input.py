@@ -64,9 +64,11 @@ CASES = {
                              "{f}: phase 1 (F[0,10] (norm(p - [1, 2]) < 3 & norm(p - [9, 2]) < 3)): rho_opt = -1.69315 "
                              "<= 0 (Assumption 3): psi cannot be satisfied robustly with eta = 1; relax the predicates "
                              "or raise eta"),
-    "infeasible_rho_max": ([("rho_max = 2.0", "rho_max = 3.5")],
-                           "{f}: " + PHASE1 + ": rho_max = 3.5 is infeasible: condition (7) needs max(0, rho(x0)) = "
-                           "0.763932 < rho_max <= rho_opt - chi < rho_opt = 3; choose rho_max in that range"),
+    # rho_max at the optimum: below it (7) needs chi > 0, above it the tolerance of the optimiser
+    "infeasible_rho_max": ([("rho_max = 2.0", "rho_max = 3.000001")],
+                           "{f}: " + PHASE1 + ": rho_max = 3.000001 is infeasible: condition (7) needs max(0, rho(x0)) = "
+                           "0.763932 < rho_max <= rho_opt - chi < rho_opt = 3, or rho_max >= rho_opt + 3e-06 (above "
+                           "the optimum, docs/funnel-above-optimum.md); choose rho_max in one of those ranges"),
     "unicycle_plant": ([('model = "single_integrator"\ncomponents = { p = 2 }', 'model = "unicycle"\ncomponents = { p = 2, th = 1 }'),
                         ("p = [0.0, 0.0]", "p = [0.0, 0.0]\nth = 0.0")],
                        "error: Assumption 1 fails for the unicycle (n=3, m=2) plant: the unicycle has 2 inputs for 3 "
@@ -107,7 +109,7 @@ CASES = {
                           "{f}: controller.gain: a scalar gain must be a finite number > 0, got -2.0"),
     "misspelt_key": ([("gain = 1.0", "gian = 1.0")],
                      "{f}: [controller] has unknown key(s) gian; `gian`: did you mean `gain`?; known keys here: "
-                     "delta_u, gain, phase, predicates"),
+                     "delta_u, gain, phase, predicates, rho_max_side"),
     "misspelt_required_key": ([("delta_u = 0.5", "delat_u = 0.5")],
                               "{f}: controller.delta_u is missing; the table has the unknown key `delat_u`: did you "
                               "mean `delta_u`?"),
@@ -151,9 +153,10 @@ CASES = {
     "dimension_not_an_integer": ([('components = { p = 2 }', 'components = { p = 2.5 }')],
                                  "{f}: system.plant[1].components.p: dimension must be a positive integer, got 2.5"),
     "initial_state_at_the_optimum": ([("p = [0.0, 0.0]", "p = [1.0, 2.0]")],
-                                     "{f}: " + PHASE1 + ": rho_opt = 3 <= max(0, rho(x0)) = 3, so condition (7) leaves "
-                                     "no room for rho_max: the state already attains the optimum, so no funnel below "
-                                     "rho_opt contains it"),
+                                     "{f}: " + PHASE1 + ": rho_max = 2 is infeasible: condition (7) needs max(0, "
+                                     "rho(x0)) = 3 < rho_max <= rho_opt - chi < rho_opt = 3, or rho_max >= rho_opt + "
+                                     "3e-06 (above the optimum, docs/funnel-above-optimum.md); choose rho_max in one of "
+                                     "those ranges"),
 }
 
 

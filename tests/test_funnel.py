@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from stlverify.errors import FunnelError
+from stlverify.errors import FunnelError, SpecError
 from stlverify.funnel import Funnel, FunnelChoices, design
 
 
@@ -29,12 +29,21 @@ def test_no_decay_needed_when_the_funnel_starts_above_r():
 
 
 @pytest.mark.parametrize("kwargs, choices, message", [
-    (dict(rho0=-1.0, rho_opt=2.0), FunnelChoices(rho_max=2.5),
-     "f: rho_max = 2.5 is infeasible: condition (7) needs max(0, rho(x0)) = 0 < rho_max <= rho_opt - chi < rho_opt = 2; "
-     "choose rho_max in that range"),
+    (dict(rho0=-1.0, rho_opt=2.0), FunnelChoices(rho_max=2.0000005),
+     "f: rho_max = 2.0000005 is infeasible: condition (7) needs max(0, rho(x0)) = 0 < rho_max <= rho_opt - chi < rho_opt = 2, "
+     "or rho_max >= rho_opt + 2e-06 (above the optimum, docs/funnel-above-optimum.md); choose rho_max in one of those ranges"),
     (dict(rho0=1.5, rho_opt=2.0), FunnelChoices(rho_max=1.2),
-     "f: rho_max = 1.2 is infeasible: condition (7) needs max(0, rho(x0)) = 1.5 < rho_max <= rho_opt - chi < rho_opt = 2; "
-     "choose rho_max in that range"),
+     "f: rho_max = 1.2 is infeasible: condition (7) needs max(0, rho(x0)) = 1.5 < rho_max <= rho_opt - chi < rho_opt = 2, "
+     "or rho_max >= rho_opt + 2e-06 (above the optimum, docs/funnel-above-optimum.md); choose rho_max in one of those ranges"),
+    (dict(rho0=-1.0, rho_opt=2.0), FunnelChoices(rho_max=2.5, r=0.5, gamma_inf=0.4),
+     "f: gamma_inf = 0.4 must lie in (rho_max - rho_opt, min(gamma0, rho_max - r)] = (0.5, 2] (condition (10); above the "
+     "optimum the lower edge must end below it)"),
+    (dict(rho0=-1.0, rho_opt=2.0), FunnelChoices(rho_max=4.0, r=2.5),
+     "f: rho_max = 4 is 2 above rho_opt, so gamma_inf must exceed 2 (the lower edge must end below the optimum), but "
+     "condition (10) caps it at min(gamma0, rho_max - r) = 1.5; choose a smaller rho_max or r, or a larger gamma0"),
+    (dict(rho0=2.0, rho_opt=2.0), FunnelChoices(),
+     "f: rho_opt = 2 <= max(0, rho(x0)) = 2, so condition (7) leaves no room below the optimum: the state already attains "
+     "it; choose rho_max above rho_opt (docs/funnel-above-optimum.md)"),
     (dict(rho0=-1.0, rho_opt=2.0), FunnelChoices(rho_max=1.5, r=1.5),
      "f: r = 1.5 must lie in (0, rho_max) = (0, 1.5) (condition (8))"),
     (dict(rho0=-1.0, rho_opt=2.0), FunnelChoices(rho_max=1.5, r=0.5, gamma0=2.0),
@@ -49,12 +58,57 @@ def test_no_decay_needed_when_the_funnel_starts_above_r():
     (dict(rho0=-1.0, rho_opt=2.0), FunnelChoices(t_star=60),
      "f: t_star = 60 lies outside [a, b] = [0, 50] (condition (6))"),
     (dict(rho0=-1.0, rho_opt=-0.5), FunnelChoices(),
-     "f: rho_opt = -0.5 <= max(0, rho(x0)) = 0, so condition (7) leaves no room for rho_max; Assumption 3 needs rho_opt > 0"),
+     "f: rho_opt = -0.5 <= 0, so no state satisfies psi (Assumption 3)"),
 ])
 def test_infeasible_parameters_name_the_condition(kwargs, choices, message):
     with pytest.raises(FunnelError) as e:
         design("F", 0, 50, start=0, choices=choices, where="f", **kwargs)
     assert str(e.value) == message
+
+
+@pytest.mark.parametrize("rho0", [2.0, 1.999, -3.0])
+def test_a_funnel_above_the_optimum_keeps_its_lower_edge_below_it(rho0):
+    """docs/funnel-above-optimum.md: the upper edge out of reach (xi <= -h / gamma0 < 0 for
+    every rho <= rho_opt), the lower edge ending kappa below the optimum, r reached at t*;
+    a state at the maximiser (rho0 = rho_opt, no funnel below it) is designable."""
+    rho_opt = 2.0
+    d = design("F", 0, 50, start=0, rho0=rho0, rho_opt=rho_opt, choices=FunnelChoices(rho_max=2.5), where="f")
+    f = d.funnel
+    h = f.rho_max - rho_opt
+    assert d.chi == pytest.approx(-h)
+    assert f.gamma_inf > h  # the lower edge ends below the optimum
+    ts = np.linspace(0, 200, 2001)
+    assert np.all(f.xi(rho_opt, ts) <= -h / f.gamma0) and -h / f.gamma0 < 0  # the upper side, for every state
+    assert np.all(f.rho_max - f.gamma(ts) < rho_opt)
+    assert -1 < float(f.xi(rho0, 0)) < 0
+    assert f.rho_max - f.gamma(f.t_star) >= f.r * (1 - 1e-12)  # satisfaction: the lower edge at r by t*
+    assert f.r == pytest.approx(0.5 * rho_opt)  # auto r: half of min(rho_max, rho_opt)
+
+
+def test_the_auto_side_above_chooses_rho_max_over_the_optimum():
+    import stlverify.funnel as funnel
+
+    d = design("F", 0, 50, start=0, rho0=2.0, rho_opt=2.0, choices=FunnelChoices(side="above"), where="f")
+    assert d.funnel.rho_max == pytest.approx(2.0 * (1 + funnel.ABOVE_FRACTION))
+    assert any("above the optimum" in n for n in d.notes)
+    below = design("F", 0, 50, start=0, rho0=1.0, rho_opt=2.0, choices=FunnelChoices(), where="f").funnel
+    assert below.rho_max == pytest.approx(1.0 + funnel.RHO_MAX_FRACTION * 1.0)
+    assert below.gamma_inf == pytest.approx(0.5 * min(below.gamma0, below.rho_max - below.r))
+
+
+def test_the_spec_key_rho_max_side_reaches_each_phase():
+    from stlverify.spec import loads_spec
+
+    base = ('[[system.plant]]\nmodel = "single_integrator"\ncomponents = {{ x = 2 }}\n[task]\nformula = "F[0,5] (norm(x - [0, 0]) < 1) & '
+            'G[6,9] (norm(x - [3, 0]) < 1)"\n[controller]\ndelta_u = 1.0\n{extra}[initial]\nx = [2.0, 2.0]\n')
+    assert [p.side for p in loads_spec(base.format(extra=""), source="s").controller.phases] == ["below", "below"]
+    above = loads_spec(base.format(extra='rho_max_side = "above"\n'), source="s")
+    assert [p.side for p in above.controller.phases] == ["above", "above"]
+    mixed = loads_spec(base.format(extra='rho_max_side = "above"\n[[controller.phase]]\nrho_max_side = "below"\n'
+                                         '[[controller.phase]]\n'), source="s")
+    assert [p.side for p in mixed.controller.phases] == ["below", "above"]
+    with pytest.raises(SpecError, match="rho_max_side.*'aside' is not one of 'below', 'above'"):
+        loads_spec(base.format(extra='rho_max_side = "aside"\n'), source="s")
 
 
 def test_t_star_zero_needs_rho0_above_r():

@@ -1,0 +1,73 @@
+"""Which side of rho_opt an auto ``rho_max`` should take, measured on the random suites:
+``python -m benchmarks.funnel_side N controller[:temporal] ...`` (the README's table
+"Which side of the optimum").
+
+For each rule and each side ("below", the paper's condition (7), and "above",
+docs/funnel-above-optimum.md) the same N derandomized examples of
+:func:`stlverify.strategies.scenarios` are drawn (the side is not a draw, so both columns
+judge the same plants, formulas, initial states, gains and noise) and judged as the
+property suites judge them: every check, a trigger-budget stop at a stiff edge accepted
+(``check_scenario(..., stiff_edges=True)``).  No shrinking, nothing stored.  Prints one row
+per rule and side: examples held, failed (with the failed check), stiff stops, the median
+and largest update count, and the wall time.
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+from collections import Counter
+
+from hypothesis import HealthCheck, Phase, given, settings
+
+from stlverify.simulate import STIFF_EDGE_GAP
+from stlverify.strategies import pinned_draws, scenarios
+from stlverify.capture import PARTIAL_CHECKS
+from stlverify.verdicts import judge
+
+
+def campaign(n: int, controller: str, temporal: str, side: str) -> dict:
+    held = stiff = 0
+    fails: Counter[str] = Counter()
+    updates: list[int] = []
+
+    @settings(max_examples=n, derandomize=True, deadline=None, database=None, phases=[Phase.generate],
+              suppress_health_check=list(HealthCheck))
+    @given(scenarios(controller=controller, temporal=temporal, rho_max_side=side))
+    def one(scenario):
+        nonlocal held, stiff
+        spec, tr = scenario.run()
+        updates.append(len(tr.triggers))
+        at_stiff_edge = tr.edge_gap is not None and tr.edge_gap <= STIFF_EDGE_GAP  # as check_scenario
+        failed = [v.check for v in judge(tr, spec, PARTIAL_CHECKS if at_stiff_edge else None, partial=at_stiff_edge)
+                  if not v.holds]
+        if failed:
+            fails[failed[0]] += 1
+        elif at_stiff_edge:
+            stiff += 1
+        else:
+            held += 1
+
+    t0 = time.perf_counter()
+    with pinned_draws():
+        one()
+    return {"held": held, "fails": dict(fails), "stiff": stiff, "median": statistics.median(updates),
+            "max": max(updates), "wall": time.perf_counter() - t0, "n": len(updates)}
+
+
+def main(argv: list[str]) -> None:
+    n, rules = int(argv[0]), argv[1:]
+    print("| rule | side | examples | held | failed | stiff stops | updates median / max | wall s |")
+    print("|---|---|---|---|---|---|---|---|")
+    for rule in rules:
+        controller, _, temporal = rule.partition(":")
+        for side in ("below", "above"):
+            r = campaign(n, controller, temporal or "F", side)
+            failed = ", ".join(f"{k} {v}" for k, v in sorted(r["fails"].items())) or "0"
+            print(f"| {controller} {temporal or 'F'} | {side} | {r['n']} | {r['held']} | {failed} | {r['stiff']} | "
+                  f"{r['median']:g} / {r['max']} | {r['wall']:.0f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
