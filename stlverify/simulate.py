@@ -75,6 +75,11 @@ class _Trajectory:
     def extend(self, t: float) -> None:
         """Make the trajectory reach ``t`` if it can (``t_max`` says how far it got)."""
 
+    def aux(self, ts: Array) -> Array:
+        """Integrated columns beyond the plant's state at each time (N, k): the continuous
+        law's eps (k = 1); none (k = 0) for a hold."""
+        return np.zeros((np.asarray(ts).size, 0))
+
 
 @dataclass(eq=False)
 class _Held(_Trajectory):
@@ -129,6 +134,9 @@ class _Ode(_Trajectory):
     events: list[Any] = field(default_factory=list)
     failed: str | None = None
     sols: list[Any] = field(default_factory=list)
+    #: how many leading columns are the plant's state (the rest auxiliary, as the continuous
+    #: law's eps); None: all of them
+    n_state: int | None = None
     t_max: float = field(init=False)
     hit: bool = field(init=False, default=False)  # a terminal event stopped it
     x_end: Array = field(init=False)
@@ -158,6 +166,16 @@ class _Ode(_Trajectory):
                 self.hit = True
 
     def __call__(self, ts: Array) -> Array:
+        out = self.full(ts)
+        return out if self.n_state is None else out[:, :self.n_state]
+
+    def aux(self, ts: Array) -> Array:
+        """The integrated columns after the plant's state (N, k); (N, 0) if there are none."""
+        out = self.full(ts)
+        return out[:, self.n_state:] if self.n_state is not None else out[:, :0]
+
+    def full(self, ts: Array) -> Array:
+        """Every integrated column at each time of ``ts``: shape (N, len(x0))."""
         ts = np.asarray(ts, dtype=float)
         if ts.size and float(ts.max()) > self.t_max:
             self.extend(float(ts.max()))
@@ -259,10 +277,11 @@ def _funnel_event(law: PhaseLaw) -> Any:
 
 
 def exit_diagnosis(law: PhaseLaw, x: Array, t: float, xdot: Array, noise_bound: float = 0.0,
-                   rtol: float = 1e-9, atol: float = 1e-12, held: float = 0.0) -> str:
+                   rtol: float = 1e-9, atol: float = 1e-12, held: float = 0.0, resolved: bool = False) -> str:
     """Where and why the state left the funnel: which edge, the rates that met there, and
     the ``eps`` the law would have needed to hold the state (:func:`demand`; ``held``: the
-    input was held within this of the law's)."""
+    input was held within this of the law's; ``resolved``: the run integrated eps itself,
+    so its resolution of xi is not x's)."""
     f = law.funnel
     tau = t - law.start
     rho = float(law.rho.value(x))
@@ -274,9 +293,9 @@ def exit_diagnosis(law: PhaseLaw, x: Array, t: float, xdot: Array, noise_bound: 
         return (f"left the funnel through its lower edge at t = {t:.6g}: rho = {rho:.6g}, edge rho_max - gamma = "
                 f"{f.rho_max - gamma:.6g}; rho rose at {drho:.4g}/s while the edge rose at {edge_rate:.4g}/s "
                 f"(the input could not keep rho ahead of the shrinking funnel; "
-                f"{demand(law, x, t, noise_bound, xi, rtol, atol, held)})")
+                f"{demand(law, x, t, noise_bound, xi, rtol, atol, held, resolved)})")
     return (f"left the funnel through its upper edge at t = {t:.6g}: rho = {rho:.6g} reached rho_max = {f.rho_max:g} "
-            f"(rising at {drho:.4g}/s; {demand(law, x, t, noise_bound, xi, rtol, atol, held)})")
+            f"(rising at {drho:.4g}/s; {demand(law, x, t, noise_bound, xi, rtol, atol, held, resolved)})")
 
 
 #: The integrator's resolution of xi in :func:`demand` is a first-order estimate from one
@@ -287,7 +306,7 @@ INTEGRATION_MARGIN = 10.0
 
 
 def demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float, rtol: float = 1e-9,
-           atol: float = 1e-12, held: float = 0.0) -> str:
+           atol: float = 1e-12, held: float = 0.0, resolved: bool = False) -> str:
     """What holding the state at the nearer funnel edge asks of ``eps``, against what the run
     can resolve (:meth:`PhaseLaw.holding_eps`).
 
@@ -295,7 +314,9 @@ def demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float, rto
     :data:`~stlverify.funnel.XI_RESOLUTION` (``|eps| <= 29.9``); the integrator, whose state
     carries an error of about ``rtol |x| + atol``, resolves it only to
     ``(rtol |x|_inf + atol) ||grad rho||_1 / gamma``, which is usually coarser.  A demand
-    finer than that makes an exit the integration's as much as the law's.
+    finer than that makes an exit the integration's as much as the law's.  ``resolved``: the
+    run integrated eps itself (the continuous law), which resolves xi to its own relative
+    error wherever ``|eps| <= 29.9``, so no such doubt arises.
 
     ``held > 0`` (a sample-and-hold rule, whose input is within ``held = delta_u`` of the
     law's): the text adds what holding the edge needs when the held input's error pushes
@@ -303,7 +324,7 @@ def demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float, rto
     up, low = law.holding_eps(x, t, noise_bound)
     lower = xi <= -0.5
     need, edge = (low, "lower") if lower else (up, "upper")
-    return (_law_demand(law, x, t, need, edge, rtol, atol)
+    return (_law_demand(law, x, t, need, edge, rtol, atol, resolved)
             + _held_demand(law, x, t, noise_bound, need, lower, held))
 
 
@@ -325,13 +346,16 @@ def _held_demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, need: fl
             f"input within {held:g} of the law's is sure to keep this edge, one within {most:.3g} is")
 
 
-def _law_demand(law: PhaseLaw, x: Array, t: float, need: float, edge: str, rtol: float, atol: float) -> str:
+def _law_demand(law: PhaseLaw, x: Array, t: float, need: float, edge: str, rtol: float, atol: float,
+                resolved: bool = False) -> str:
     text = f"holding rho at the {edge} edge here needs eps = {need:.4g}"
     if abs(need) > EPS_RESOLVABLE:
         return (text + f", beyond the |eps| <= {EPS_RESOLVABLE:.3g} that double precision resolves: the funnel is not "
                 f"realisable at gain {law.gain_text()} (the drift, noise or funnel speed outweighs v^T K v = "
                 f"{_authority(law, x):.3g}, v = g^T grad rho)")
     gap = 1.0 / (1.0 + math.exp(abs(need)))
+    if resolved:
+        return text + f", i.e. xi within {gap:.2g} of the edge, which this run resolves (it integrates eps itself)"
     grad1 = float(np.sum(np.abs(law.rho.gradient(x))))
     step = (rtol * float(np.max(np.abs(x))) + atol) * grad1 / float(law.funnel.gamma(t - law.start))
     if gap < INTEGRATION_MARGIN * step:
@@ -590,15 +614,54 @@ def _hold_trajectory(law: PhaseLaw, hold: Hold, noise: Noise, stop: float, rtol:
     return _Ode(rhs, noise, hold.t0, hold.x0, stop, "RK45", rtol, atol)
 
 
-def _continuous_segment(law: PhaseLaw, hold: Hold, noise: Noise, t_end: float, rtol: float,
-                        atol: float) -> tuple[Segment, Callable[[float, Array], Array]]:
-    def rhs(t: float, z: Array) -> Array:
-        # outside the funnel the law is undefined; the clip lets a step reach past the
-        # edge so that the exit event is located on it (nothing after the exit is used)
+def _continuous_segment(law: PhaseLaw, hold: Hold, noise: Noise, t_end: float, rtol: float, atol: float,
+                        eps_stop: float = EPS_RESOLVABLE) -> tuple[Segment, Callable[[float, Array], Array]]:
+    """The continuous law integrated in the coordinates ``(x, eps)``, ``eps = ln((1 + xi) / -xi)``.
+
+    ``eps`` is the log of the ratio of the state's distances to the two funnel edges, so the
+    integrator controls its error relative to the nearer distance: at eps = -19 the state
+    is 5e-9 gamma above the lower edge, which an error of ``rtol |x|`` in x cannot resolve
+    (the omnidirectional exit of the README) but an error of ``rtol |eps|`` in eps does, to
+    eight digits.  The law is fed the integrated eps (the exact law's, not one recomputed
+    from the integrated x), ``d eps/dt = eps'(xi) (d rho/dt - xi gamma') / gamma`` with
+    ``eps'(xi) = 2 + 2 cosh(eps)`` and ``-xi = 1 / (1 + e^eps)``.
+
+    The exact law never leaves (Theorem 1: eps grows without bound); the run ends as a
+    funnel exit when ``|eps|`` reaches :data:`~stlverify.funnel.EPS_RESOLVABLE` (29.9, xi
+    within 1e-13 of an edge), the most a law that computes xi from rho in double precision
+    can give: past it such a law's eps stops growing and its state leaves.  So a reported
+    exit is the law's at double precision, never the integrator's.  (Integrated further, as a
+    test does, a gain too weak for the funnel holds it at eps = -45; the paper's robots with
+    gain 1 need eps beyond -34, where LSODA itself stops converging.)  Returns the segment and
+    the x-only right-hand side (for the exit's diagnosis)."""
+    from scipy.special import expit
+
+    n = hold.x0.size
+    f = law.funnel
+
+    def rhs_eps(t: float, y: Array) -> Array:
+        # eps is clipped a little past the terminal event's |eps|: a trial stage of the stiff
+        # solver may try a wild value (1e143 was seen), and the event sees accepted steps only
+        x, eps = y[:n], min(max(float(y[n]), -eps_stop - 10.0), eps_stop + 10.0)
+        tau = t - law.start
+        rho_grad = law.rho.gradient(x)
+        xdot = law.plant.f(x) + law.plant.g(x) @ (-eps * (law.input_map(x).T @ rho_grad)) + noise(t, x)
+        minus_xi = float(expit(-eps))
+        deps = (2.0 + 2.0 * math.cosh(eps)) * (float(rho_grad @ xdot)
+                                                                 + minus_xi * float(f.dgamma(tau))) / float(f.gamma(tau))
+        return np.append(xdot, deps)
+
+    def unresolvable(t: float, y: Array) -> float:
+        return eps_stop - abs(float(y[n]))
+    unresolvable.terminal = True  # type: ignore[attr-defined]
+    unresolvable.direction = -1  # type: ignore[attr-defined]
+
+    def rhs(t: float, z: Array) -> Array:  # x alone, eps from x: for the diagnosis at an exit
         xi = min(max(law.xi(z, t), -1.0 + 1e-15), -1e-15)
         return law.plant.f(z) + law.plant.g(z) @ law._u(z, xi) + noise(t, z)
 
-    traj = _Ode(rhs, noise, hold.t0, hold.x0, t_end, "LSODA", rtol, atol, [_funnel_event(law)])
+    y0 = np.append(hold.x0, float(Funnel.eps(law.xi(hold.x0, hold.t0))))
+    traj = _Ode(rhs_eps, noise, hold.t0, y0, t_end, "LSODA", rtol, atol, [unresolvable], n_state=n)
     traj.extend(t_end)
     if traj.failed is not None:
         cause = HoldEnd.FAILURE
@@ -697,7 +760,8 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
             xe = seg.state(seg.t1)
             xdot = rhs(seg.t1, xe) if np.isfinite(law.xi(xe, seg.t1)) else xe * 0
             held = delta_u if hold.u_hat is not None else 0.0
-            return end(RunStatus.LEFT_FUNNEL, exit_diagnosis(law, xe, seg.t1, xdot, w.bound, rtol, atol, held))
+            return end(RunStatus.LEFT_FUNNEL, exit_diagnosis(law, xe, seg.t1, xdot, w.bound, rtol, atol, held,
+                                                             resolved=hold.u_hat is None))
         if seg.cause is HoldEnd.END:
             break
         previous_length = seg.t1 - seg.t0

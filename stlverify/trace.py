@@ -170,7 +170,7 @@ def _sample_segment(seg: Any, dt: float) -> tuple[Array, Array]:
 def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> PhaseTrace:
     law = run.law
     n, m = law.plant.n, law.plant.m
-    ts_l, xs_l, uh_l, cl_l = [], [], [], []
+    ts_l, xs_l, uh_l, cl_l, eps_l = [], [], [], [], []
     trig, delta, delta_t, tau, causes, res = [], [], [], [], [], []
     for seg in run.segments:
         if seg.t1 <= seg.t0 and seg.cause is not HoldEnd.FAILURE:
@@ -178,6 +178,8 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
         ts, xs = _sample_segment(seg, dt) if seg.t1 > seg.t0 else (np.array([seg.t0]), seg.x0[None, :].copy())
         ts_l.append(ts)
         xs_l.append(xs)
+        aux = seg.trajectory.aux(ts) if seg.t1 > seg.t0 else np.zeros((ts.size, 0))
+        eps_l.append(aux[:, 0] if aux.shape[1] == 1 else np.full(ts.size, np.nan))
         uh_l.append(np.full((ts.size, m), np.nan) if seg.u_hat is None else np.broadcast_to(seg.u_hat, (ts.size, m)))
         cl_l.append(_claim_bound(seg, ts, xs, m))
         causes.append(seg.cause)
@@ -198,6 +200,21 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
     xi = f.xi(rho, tau_f)
     margin = f.margin(rho, tau_f)
     u = law.u_many(x, t) if t.size else np.zeros((0, m))
+    near = np.minimum(1.0 + xi, -xi)  # the normalised distance to the nearer edge
+    eps = np.concatenate(eps_l) if eps_l else np.zeros(0)
+    known = np.isfinite(eps)
+    if np.any(known):
+        # the continuous law, integrated in eps coordinates (simulate._continuous_segment):
+        # where the funnel is is eps's to say, which resolves the distance to the nearer edge
+        # where xi recomputed from x would carry the integrator's error in x
+        from scipy.special import expit
+
+        e = eps[known]
+        xi[known] = -expit(-e)
+        near[known] = np.minimum(expit(e), expit(-e))
+        margin[known] = gamma[known] * near[known]
+        v = np.einsum("kim,ki->km", law.input_map_many(x[known]), law.rho.gradient(x[known]))
+        u[known] = -e[:, None] * v
     if np.all(np.isnan(u_hat)):  # the continuous law: u_hat is u itself
         u_hat = u.copy()
     with np.errstate(invalid="ignore"):
@@ -217,11 +234,13 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
             k = int(np.argmin(margin))
             status, message = RunStatus.LEFT_FUNNEL, (f"left the funnel between samples at t = {t[k]:.6g} "
                                                       f"(margin {margin[k]:.3g}, rho {rho[k]:.6g}, xi {xi[k]:.6g})")
-        elif np.any(np.minimum(1.0 + xi, -xi) < EPS_SATURATION):
-            k = int(np.argmin(np.minimum(1.0 + xi, -xi)))
+        elif np.any(near < EPS_SATURATION):
+            k = int(np.argmin(near))
+            at = (f"eps = {eps[k]:.4g}, xi within {near[k]:.3g}" if known[k] else f"xi = {xi[k]!r}, within {near[k]:.3g}")
             status, message = RunStatus.NUMERICAL_FAILURE, (
                 f"numerical failure: eps saturated in floating point at t = {t[k]:.6g} "
-                f"(xi = {xi[k]!r}, within {EPS_SATURATION:g} of the funnel's edge)")
+                f"({at} of the funnel's edge, below the {EPS_SATURATION:g} a double resolves when xi is "
+                "computed from rho)")
     return PhaseTrace(index, start, end, f, t, x, rho, gamma, xi, margin, u, u_hat, deviation,
                       np.array(trig), np.array(delta), np.array(delta_t), np.array(tau), tuple(causes), status,
                       message, claim_excess, np.array(res))

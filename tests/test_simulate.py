@@ -71,16 +71,83 @@ def test_continuous_run_matches_an_independent_integration_of_rho():
         assert abs(float(law.rho.value(run.state(t))) - ref.sol(t)[0]) <= 1e-7
 
 
-@pytest.mark.parametrize("controller", [Continuous(), FixedThreshold(0.5)], ids=["continuous", "fixed"])
-def test_a_run_that_leaves_the_funnel_is_reported_not_raised(controller):
+def test_a_run_that_leaves_the_funnel_is_reported_not_raised():
     law, x0 = _line(gain=0.01)  # far too weak to follow the funnel
-    run = run_phase(law, x0, 0.0, 5.0, controller=controller, delta_u=1.0)
+    run = run_phase(law, x0, 0.0, 5.0, controller=FixedThreshold(0.5), delta_u=1.0)
     assert not run.ok and run.message.startswith("left the funnel through its lower edge at t = ")
     assert "rho rose at" in run.message and "while the edge rose at" in run.message
     # the exit is located by an event: the last state sits on the lower edge
     t_exit = run.segments[-1].t1
     assert run.segments[-1].cause is HoldEnd.FUNNEL
     assert law.xi(run.state(t_exit), t_exit) == pytest.approx(-1.0, abs=1e-9)
+
+
+
+def test_the_continuous_law_in_eps_coordinates_leaves_only_where_a_double_cannot_hold_it():
+    """Gain 0.01 is far too weak to follow the funnel, yet the exact law keeps the state
+    inside (Theorem 1: eps grows without bound).  Integrated in eps, the law holds the lower
+    edge at eps = -45 (an independent integration of the one-dimensional eps equation at two
+    precisions agrees, and so does the closed form of its stiff limit), so the run reports
+    the exit where |eps| passes the 29.9 that a double resolves, and says so; integrated in
+    x, the state's error of ``rtol |x|`` decided where it left."""
+    from stlverify.funnel import EPS_RESOLVABLE
+    from stlverify.rules import Hold
+    from stlverify.simulate import _continuous_segment
+    from stlverify.noise import ZeroNoise
+
+    law, x0 = _line(gain=0.01)
+    f, k = law.funnel, law.scalar_gain
+    # the exact law, integrated past the double's limit
+    seg, _ = _continuous_segment(law, Hold(0.0, x0.copy(), None, 5.0), ZeroNoise(1), 5.0, 1e-9, 1e-12, eps_stop=60.0)
+    assert seg.cause is HoldEnd.END
+    ts = np.linspace(0.0, 5.0, 51)
+    eps = seg.trajectory.aux(ts)[:, 0]
+
+    # rho' = 2 x' = -4 k eps; eps' = (2 + 2 cosh eps) (rho' + gamma' / (1 + e^eps)) / gamma
+    def eps_dot(t, e):
+        return [(2 + 2 * np.cosh(e[0])) * (-4 * k * e[0] + float(f.dgamma(t)) / (1 + np.exp(e[0]))) / float(f.gamma(t))]
+
+    refs = [solve_ivp(eps_dot, (0.0, 5.0), [0.0], method="LSODA", rtol=r, atol=1e-12, dense_output=True) for r in
+            (1e-9, 1e-12)]  # (Radau and BDF stop at the edge: "required step size is less than spacing")
+    assert all(r.status == 0 for r in refs)
+    for r in refs:
+        assert np.max(np.abs(r.sol(ts)[0] - eps)) <= 1e-6 * np.max(np.abs(eps))
+    # at the edge rho rises with it: -4 k eps = -gamma', so eps = gamma' / (4 k), the closed
+    # form of the stiff limit; it holds to 1e-4 while eps < -20 (t <= 3 s), and the lag
+    # grows to 3 % at t = 5 s, where eps = -6 and the limit is no longer stiff
+    edge = (ts >= 1.5) & (ts <= 3.0)
+    assert np.allclose(eps[edge], f.dgamma(ts[edge]) / (4 * k), rtol=1e-4)
+    assert np.min(eps) < -40  # 1 + xi = e^eps < 5e-18, far below x's resolution
+
+    # the run: the exit where a double's eps stops, at eps = -29.93, found in eps itself
+    run = run_phase(law, x0, 0.0, 5.0, controller=Continuous(), delta_u=1.0)
+    assert not run.ok and run.message.startswith("left the funnel through its lower edge at t = ")
+    t_exit = run.segments[-1].t1
+    assert run.segments[-1].trajectory.aux(np.array([t_exit]))[0, 0] == pytest.approx(-EPS_RESOLVABLE, rel=1e-4)  # eps moves fast there
+    first = ts[np.argmax(eps <= -EPS_RESOLVABLE)]
+    assert first - 0.1 <= t_exit <= first
+    assert "beyond the |eps| <= 29.9 that double precision resolves" in run.message
+
+    # gain 0.015: the exact law holds the edge at eps = -29.65, inside what a double gives,
+    # so the run completes; integrated in x at rtol 1e-9 the same law left the funnel at
+    # t = 1.48, an exit that was the integrator's
+    law, x0 = _line(gain=0.015)
+    run = run_phase(law, x0, 0.0, 5.0, controller=Continuous(), delta_u=1.0)
+    assert run.ok, run.message
+    ts = np.linspace(0.0, 5.0, 5001)
+    eps = run.segments[0].trajectory.aux(ts)[:, 0]
+    assert -EPS_RESOLVABLE < np.min(eps) < -29.0
+
+    def x_dot(t, x):
+        xi = min(max(law.xi(x, t), -1 + 1e-15), -1e-15)
+        return law._u(x, xi)
+
+    def at_edge(t, x):
+        xi = law.xi(x, t)
+        return min(1 + xi, -xi)
+    at_edge.terminal, at_edge.direction = True, -1
+    in_x = solve_ivp(x_dot, (0.0, 5.0), x0, method="LSODA", rtol=1e-9, atol=1e-12, events=at_edge)
+    assert in_x.status == 1 and in_x.t[-1] < 2.0
 
 
 TWO_PHASES = """
