@@ -35,7 +35,12 @@ from .conftest import STORE
 # the deviation and the certificates.  The full run's ci draws met two such scenarios
 # (counterexamples/certified-etc-linear-always/, expected failures: gaps 3.6e-9, 1.9e-7).
 # stlverify check does not accept it: on a user's own design it is the finding.
-@given(scenarios(controller="etc"))
+# The default suite draws the omnidirectional robot too (omnidirectional=True): with the
+# continuous law integrated in eps coordinates and gains drawn relative to the input's
+# authority, 30 of 30 omnidirectional draws hold under etc, etc-path and the continuous law
+# (README, "The integrator and the funnel's edge").  About 1.7 s each under etc, so the other
+# suites leave it out.
+@given(scenarios(controller="etc", omnidirectional=True))
 def test_certified_etc_keeps_its_promises(scenario):
     check_scenario("certified-etc", scenario, stiff_edges=True)
 

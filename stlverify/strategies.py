@@ -11,6 +11,7 @@ gradient, and perturbed states whose funnel window is empty.
 from __future__ import annotations
 
 import contextlib
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Iterator
 
@@ -107,8 +108,10 @@ _coord = st.floats(-3, 3, allow_nan=False, allow_infinity=False)
 KINDS = ("squared_ball", "affine", "ball", "band")
 
 
-def plants(*, max_dim: int = 3) -> st.SearchStrategy[Plant]:
-    """Single integrators, linear plants with invertible ``B``, and the omnidirectional robot."""
+def plants(*, max_dim: int = 3, omnidirectional: bool | None = None) -> st.SearchStrategy[Plant]:
+    """Single integrators and linear plants with invertible ``B`` of dimension up to
+    ``max_dim``, and the omnidirectional robot (n = 3) if ``omnidirectional`` (by default
+    when ``max_dim >= 3``)."""
     if not (isinstance(max_dim, int) and max_dim >= 1):
         raise ValueError(f"plants(max_dim={max_dim!r}): max_dim must be a positive integer")
 
@@ -120,7 +123,7 @@ def plants(*, max_dim: int = 3) -> st.SearchStrategy[Plant]:
         return LinearDrift(a, np.eye(n) + pert)  # |pert| < 1/n keeps B invertible
 
     options = [st.integers(1, max_dim).map(SingleIntegrator), linear()]
-    if max_dim >= 3:
+    if omnidirectional or (omnidirectional is None and max_dim >= 3):
         options.append(st.builds(Omnidirectional, L=st.floats(0.1, 0.5), R=st.floats(0.05, 0.5)))
     return st.one_of(*options)
 
@@ -282,7 +285,7 @@ def noise_knots(draw: st.DrawFn, n: int, horizon: float, *, max_bound: float = 0
 @st.composite
 def scenarios(draw: st.DrawFn, *, controller: str = "etc", threshold: float | None = None, max_dim: int = 2,
               max_predicates: int = 3, noise: bool = True, kinds: tuple[str, ...] = KINDS,
-              temporal: str = "F", rho_max_side: str = "above") -> "Scenario":
+              temporal: str = "F", rho_max_side: str = "above", omnidirectional: bool = False) -> "Scenario":
     """A whole closed-loop scenario that satisfies the assumptions by construction: a plant,
     a formula around a feasible point, an initial state away from it (so the funnel has work
     to do), gain, ``delta_u`` and bounded noise.
@@ -290,6 +293,8 @@ def scenarios(draw: st.DrawFn, *, controller: str = "etc", threshold: float | No
     ``temporal``: ``"F"`` (``F[0,T] psi``), ``"G"`` (``G[T/2,T] psi``), or ``"F&G"``
     (``F[0,T/2] psi1 & G[3T/4,T] psi2``, two phases of the hybrid strategy, psi2 around a
     second point).
+
+    ``omnidirectional``: draw the omnidirectional robot too (n = 3, whatever ``max_dim``).
 
     ``rho_max_side``: the side of rho_opt the funnels' ``rho_max = "auto"`` takes.  "above"
     (docs/funnel-above-optimum.md) by default: measured on 100 derandomized examples per
@@ -299,7 +304,7 @@ def scenarios(draw: st.DrawFn, *, controller: str = "etc", threshold: float | No
         raise ValueError(f"scenarios(temporal={temporal!r}): expected 'F', 'G' or 'F&G'")
     from .scenario import Scenario, spec_text
 
-    plant = draw(plants(max_dim=max_dim))
+    plant = draw(plants(max_dim=max_dim, omnidirectional=omnidirectional or None))
     n = plant.n
     space = StateSpace.from_dims({"x": n})
     x_star = np.array(draw(st.lists(_coord, min_size=n, max_size=n)))
@@ -320,8 +325,23 @@ def scenarios(draw: st.DrawFn, *, controller: str = "etc", threshold: float | No
     # ball's slope of 5 is a law 25 times weaker than gain 1, too weak for the funnels drawn
     # here: counterexamples/certified-etc, expected failures)
     slope = float(np.max([np.abs(p.gradient(x0)) for p in rho.leaves]))
-    gain = draw(spec_gains(plant.m, draw(st.sampled_from([1.0, 5.0, 20.0])), balanced_scale=max(slope, 1.0) ** 2))
-    delta_u = draw(st.sampled_from([0.5, 2.0, 10.0]))
+    # the gain's scale is drawn as an authority: k over the input's least authority at x0,
+    # lambda_min(g g^T), where that is below a single integrator's 1.  The omnidirectional
+    # robot's g g^T is of the order R^2 (wheel radius 0.05 to 0.5), so a bare k of 1 to 20
+    # was a law 4 to 400 times weaker than on x' = u: its funnels needed eps of -80 to -180
+    # at the lower edge, beyond a double's 29.9, and 7 of 30 omnidirectional draws left
+    # them (README, "The integrator and the funnel's edge").  The balanced gain normalises by
+    # g itself, so its rate is not scaled.
+    # ``delta_u`` likewise, over sqrt(authority): an input error delta_u moves the state by
+    # about sqrt(authority) delta_u, so this keeps the held input's error in the state's
+    # units what it is on x' = u (with the gain alone scaled, a robot at gain 1073 and
+    # delta_u 0.5 needed more than 20,000 updates of the paper's rule in 8 s,
+    # counterexamples/certified-etc/59daaa88bfe512fe.json; with delta_u 3.66, 3,262)
+    g0 = plant.g(x0)
+    authority = min(1.0, float(np.linalg.eigvalsh(g0 @ g0.T).min()))
+    k = draw(st.sampled_from([1.0, 5.0, 20.0]))
+    gain = draw(spec_gains(plant.m, k / authority, balanced_scale=authority * max(slope, 1.0) ** 2))
+    delta_u = draw(st.sampled_from([0.5, 2.0, 10.0])) / math.sqrt(authority)
     bound, times, values = draw(noise_knots(n, horizon)) if noise else (0.0, (), ())
     if temporal == "F":
         task = f"F[0,{horizon:g}] ({psi})"
