@@ -96,8 +96,12 @@ def test_first_order_certificates_are_sound_where_sampled(case, pieces):
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(case=law_cases(max_dim=2), data=st.data())
 def test_the_look_ahead_is_sound_for_any_motion_within_the_velocity_enclosures(case, data):
-    """Where ``safe(t, x, h)`` says the rule cannot fire within ``h``, no straight motion
-    with a velocity inside the enclosures makes it fire: the margin stays positive."""
+    """Where ``safe(t, x, h)`` says the rule cannot fire within ``h``, no motion whose
+    velocity lies in each piece's enclosure during that piece makes it fire: the margin
+    stays positive.  (The motion is piecewise straight, one velocity per piece: a single
+    velocity drawn from the hull of every piece's enclosure, as this test first did, is not
+    a motion the certificate speaks of, and the dev profile found one such velocity, from a
+    later piece, that drove the state out of the first piece's box within h.)"""
     try:
         cert = certify_path(case.law, case.x, case.t, delta_u=case.delta_u, t_end=case.t + 2.0,
                             noise_bound=case.noise_bound)
@@ -113,12 +117,13 @@ def test_the_look_ahead_is_sound_for_any_motion_within_the_velocity_enclosures(c
         * (p.hi[:-1] - p.lo[:-1])
     if not cert.safe(np.array([t]), x[None, :], h)[0]:
         return
-    vlo, vhi = cert._stack["vlo"].min(axis=0), cert._stack["vhi"].max(axis=0)
+    vlo, vhi, s0 = cert._stack["vlo"], cert._stack["vhi"], cert._stack["s0"]
+    ts = np.unique(np.concatenate([t + np.linspace(0.0, h, 50), s0[(s0 > t) & (s0 < t + h)]]))
+    ks = cert._piece_of(ts[:-1])  # the piece of each step [ts_i, ts_i+1)
     rng = np.random.default_rng(data.draw(st.integers(0, 2**16)))
     for _ in range(20):
-        v = vlo + rng.random(x.size) * (vhi - vlo)
-        ts = t + np.linspace(0.0, h, 50)
-        xs = x + (ts - t)[:, None] * v
+        v = vlo + rng.random(vlo.shape) * (vhi - vlo)  # one velocity per piece, in its enclosure
+        xs = x + np.vstack([np.zeros(x.size), np.cumsum(np.diff(ts)[:, None] * v[ks], axis=0)])
         assert np.all(cert.margin(ts, xs) > -1e-12 * case.delta_u)
 
 
