@@ -1,6 +1,7 @@
 """Which side of rho_opt an auto ``rho_max`` should take, measured on the random suites:
-``python -m benchmarks.funnel_side N controller[:temporal] ...`` (the README's table
-"Which side of the optimum").
+``python -m benchmarks.funnel_side [--omni] N controller[:temporal] ...`` (the README's table
+"Which side of the optimum"; ``--omni`` draws omnidirectional robots only, which the default
+suite leaves out).
 
 For each rule and each side ("below", the paper's condition (7), and "above",
 docs/funnel-above-optimum.md) the same N derandomized examples of
@@ -19,7 +20,7 @@ import sys
 import time
 from collections import Counter
 
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import HealthCheck, Phase, given, seed, settings
 
 from stlverify.simulate import STIFF_EDGE_GAP
 from stlverify.strategies import pinned_draws, scenarios
@@ -27,14 +28,24 @@ from stlverify.capture import PARTIAL_CHECKS
 from stlverify.verdicts import judge
 
 
-def campaign(n: int, controller: str, temporal: str, side: str) -> dict:
+SEED = 20261218
+
+
+def campaign(n: int, controller: str, temporal: str, side: str, omni: bool = False) -> dict:
     held = stiff = 0
     fails: Counter[str] = Counter()
     updates: list[int] = []
 
-    @settings(max_examples=n, derandomize=True, deadline=None, database=None, phases=[Phase.generate],
+    drawn = scenarios(controller=controller, temporal=temporal, rho_max_side=side, max_dim=3 if omni else 2)
+    if omni:
+        drawn = drawn.filter(lambda s: 'model = "omnidirectional"' in s.spec_text)
+
+    # a fixed seed, not derandomize: derandomize seeds from this function's source text, so
+    # an edit to this file would change which examples the table is about
+    @seed(SEED)
+    @settings(max_examples=n, deadline=None, database=None, phases=[Phase.generate],
               suppress_health_check=list(HealthCheck))
-    @given(scenarios(controller=controller, temporal=temporal, rho_max_side=side))
+    @given(drawn)
     def one(scenario):
         nonlocal held, stiff
         spec, tr = scenario.run()
@@ -57,15 +68,17 @@ def campaign(n: int, controller: str, temporal: str, side: str) -> dict:
 
 
 def main(argv: list[str]) -> None:
+    omni = "--omni" in argv
+    argv = [a for a in argv if a != "--omni"]
     n, rules = int(argv[0]), argv[1:]
     print("| rule | side | examples | held | failed | stiff stops | updates median / max | wall s |")
     print("|---|---|---|---|---|---|---|---|")
     for rule in rules:
         controller, _, temporal = rule.partition(":")
         for side in ("below", "above"):
-            r = campaign(n, controller, temporal or "F", side)
+            r = campaign(n, controller, temporal or "F", side, omni)
             failed = ", ".join(f"{k} {v}" for k, v in sorted(r["fails"].items())) or "0"
-            print(f"| {controller} {temporal or 'F'} | {side} | {r['n']} | {r['held']} | {failed} | {r['stiff']} | "
+            print(f"| {controller} {temporal or 'F'}{' omni' if omni else ''} | {side} | {r['n']} | {r['held']} | {failed} | {r['stiff']} | "
                   f"{r['median']:g} / {r['max']} | {r['wall']:.0f} |", flush=True)
 
 

@@ -84,7 +84,7 @@ def random_scenario(rng: np.random.Generator, rule: str = "etc") -> Scenario | N
         times = tuple(sorted(set(float(t) for t in rng.uniform(0, horizon, int(rng.integers(0, 5))))))
         values = tuple(tuple(float(v) for v in rng.uniform(-1, 1, n) * bound) for _ in times)
     text = spec_text(plant, f"F[0,{horizon:g}] ({psi})", eta=eta, gain=float(rng.choice([1.0, 5.0, 20.0])),
-                     delta_u=float(rng.choice([0.5, 2.0, 10.0])), x0=x0, noise_bound=bound)
+                     delta_u=float(rng.choice([0.5, 2.0, 10.0])), x0=x0, noise_bound=bound, rho_max_side="above")
     return Scenario(text, rule, None, bound, times, values, source="random search")
 
 
@@ -190,7 +190,10 @@ def _warm_up() -> None:
 
 
 @pytest.mark.benchmark(group="suite-throughput")
-def test_suite_examples_per_second(benchmark):
+@pytest.mark.parametrize("side", ["below", "above"])
+def test_suite_examples_per_second(benchmark, side):
+    """The suite's draws (funnels above the optimum) against the same 20 examples with the
+    paper's condition (7), the baseline measured beside it."""
     if benchmark.disabled:
         pytest.skip("minutes of closed-loop runs: run with --benchmark-enable")
     from hypothesis import HealthCheck, Phase, given, settings
@@ -199,7 +202,7 @@ def test_suite_examples_per_second(benchmark):
 
     @settings(max_examples=20, derandomize=True, deadline=None, database=None, phases=[Phase.generate],
               suppress_health_check=[HealthCheck.too_slow])
-    @given(scenarios(controller="etc"))
+    @given(scenarios(controller="etc", rho_max_side=side))
     def suite(scenario):
         check_scenario("bench", scenario)
 
@@ -207,7 +210,7 @@ def test_suite_examples_per_second(benchmark):
     benchmark.pedantic(suite, rounds=1, iterations=1)
     rate = 20 / benchmark.stats.stats.median
     benchmark.extra_info["examples_per_second"] = rate
-    print(f"\nsuite: {rate:.2f} examples per second (each judged by all six properties)")
+    print(f"\nsuite, rho_max {side} rho_opt: {rate:.2f} examples per second (each judged by all six properties)")
 
 
 @pytest.mark.benchmark(group="first-counterexample")
