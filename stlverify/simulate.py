@@ -9,7 +9,8 @@ which rule it runs.  A run ends with a typed :class:`RunStatus` next to its mess
 Under a held input the plant ``x' = f(x) + g(x) u_hat + w`` is integrated in closed form
 where the plant has one (:meth:`~stlverify.plants.Plant.held_flow`) and the noise is
 constant between its jumps, and otherwise by ``solve_ivp`` (RK45, dense output); the
-continuous law is integrated by LSODA.  ``flow="ode"`` sends every hold through
+continuous law is integrated by LSODA in the coordinates ``(x, eps)``, so that the distance
+to the nearer funnel edge is resolved relative to itself (:func:`_continuous_segment`).  ``flow="ode"`` sends every hold through
 ``solve_ivp`` (the reference the closed forms are measured against).  Noise jumps cut the hold into spans, so no step
 straddles one.  The hold's end is located on the trajectory by one scan: a condition with a
 certified look-ahead (``safe``) is marched with steps it proves safe and refined to
@@ -264,16 +265,6 @@ def _ivp(rhs: Any, span: tuple[float, float], y0: Array, *, method: str, rtol: f
         except ValueError as e:  # only event bracketing and OdeSolution construction raise here
             err = e
     raise ValueError(f"event location failed on [{span[0]:.17g}, {span[1]:.17g}] after 3 step choices: {err}")
-
-
-def _funnel_event(law: PhaseLaw) -> Any:
-    """Zero where the state reaches either funnel edge (xi = -1 or xi = 0): terminal."""
-    def ev(t: float, x: Array) -> float:
-        xi = law.xi(x, t)
-        return float(min(1.0 + xi, -xi))
-    ev.terminal = True  # type: ignore[attr-defined]
-    ev.direction = -1  # type: ignore[attr-defined]
-    return ev
 
 
 def exit_diagnosis(law: PhaseLaw, x: Array, t: float, xdot: Array, noise_bound: float = 0.0,
@@ -647,8 +638,8 @@ def _continuous_segment(law: PhaseLaw, hold: Hold, noise: Noise, t_end: float, r
         rho_grad = law.rho.gradient(x)
         xdot = law.plant.f(x) + law.plant.g(x) @ (-eps * (law.input_map(x).T @ rho_grad)) + noise(t, x)
         minus_xi = float(expit(-eps))
-        deps = (2.0 + 2.0 * math.cosh(eps)) * (float(rho_grad @ xdot)
-                                                                 + minus_xi * float(f.dgamma(tau))) / float(f.gamma(tau))
+        rho_dot = float(rho_grad @ xdot)
+        deps = (2.0 + 2.0 * math.cosh(eps)) * (rho_dot + minus_xi * float(f.dgamma(tau))) / float(f.gamma(tau))
         return np.append(xdot, deps)
 
     def unresolvable(t: float, y: Array) -> float:
