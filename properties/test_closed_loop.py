@@ -38,8 +38,8 @@ from .conftest import STORE
 # The default suite draws the omnidirectional robot too (omnidirectional=True): with the
 # continuous law integrated in eps coordinates and gains drawn relative to the input's
 # authority, 30 of 30 omnidirectional draws hold under etc, etc-path and the continuous law
-# (README, "The integrator and the funnel's edge").  About 1.7 s each under etc, so the other
-# suites leave it out.
+# (README, "The integrator and the funnel's edge").  About 0.4 s each under etc against 0.1 s
+# for the others, so the other suites leave it out.
 @given(scenarios(controller="etc", omnidirectional=True))
 def test_certified_etc_keeps_its_promises(scenario):
     check_scenario("certified-etc", scenario, stiff_edges=True)
