@@ -3,8 +3,9 @@ random search with the same budget.
 
     pytest benchmarks/test_bench_suite.py --benchmark-enable --benchmark-only -s
 
-* ``examples per second``: the default suite (certified ``etc`` on random scenarios) over
-  20 derandomized examples, after one warm-up example outside the timing; every example is judged by all six properties at once, so the
+* ``examples per second``: the default suite (certified ``etc`` on its random scenarios,
+  omnidirectional robots included), with funnels above the optimum and, as the baseline
+  beside it, below, over 20 derandomized examples, after one warm-up example outside the timing; every example is judged by all six properties at once, so the
   rate is the same for each property (the judging itself is under 1 % of a run);
 * ``first counterexample``: for each mutant of ``properties/mutants.py``, the examples and
   seconds until a failure, for Hypothesis's generation and for plain random search, which
@@ -202,7 +203,7 @@ def test_suite_examples_per_second(benchmark, side):
 
     @settings(max_examples=20, derandomize=True, deadline=None, database=None, phases=[Phase.generate],
               suppress_health_check=[HealthCheck.too_slow])
-    @given(scenarios(controller="etc", rho_max_side=side))
+    @given(scenarios(controller="etc", rho_max_side=side, omnidirectional=True))  # the default suite's draws
     def suite(scenario):
         check_scenario("bench", scenario)
 
