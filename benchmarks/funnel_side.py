@@ -4,11 +4,11 @@
 suite leaves out).
 
 For each rule and each side ("below", the paper's condition (7), and "above",
-docs/funnel-above-optimum.md) the same N derandomized examples of
-:func:`stlverify.strategies.scenarios` are drawn (the side is not a draw, so both columns
-judge the same plants, formulas, initial states, gains and noise) and judged as the
-property suites judge them: every check, a trigger-budget stop at a stiff edge accepted
-(``check_scenario(..., stiff_edges=True)``).  No shrinking, nothing stored.  Prints one row
+docs/funnel-above-optimum.md) the same N examples of :func:`stlverify.strategies.scenarios`
+are drawn from a fixed seed (the side is not a draw, so both columns judge the same plants,
+formulas, initial states, gains and noise) and judged as the property suites judge them:
+every check, a trigger-budget stop at a stiff edge accepted (``judge_scenario(...,
+stiff_edges=True)``, as ``check_scenario``).  No shrinking, nothing stored.  Prints one row
 per rule and side: examples held, failed (with the failed check), stiff stops, the median
 and largest update count, and the wall time.
 """
@@ -22,10 +22,8 @@ from collections import Counter
 
 from hypothesis import HealthCheck, Phase, given, seed, settings
 
-from stlverify.simulate import STIFF_EDGE_GAP
+from stlverify.capture import judge_scenario
 from stlverify.strategies import pinned_draws, scenarios
-from stlverify.capture import PARTIAL_CHECKS
-from stlverify.verdicts import judge
 
 
 SEED = 20261218
@@ -44,15 +42,13 @@ def campaign(n: int, controller: str, temporal: str, side: str, omni: bool = Fal
     # an edit to this file would change which examples the table is about
     @seed(SEED)
     @settings(max_examples=n, deadline=None, database=None, phases=[Phase.generate],
-              suppress_health_check=list(HealthCheck))
+              suppress_health_check=[HealthCheck.too_slow])
     @given(drawn)
     def one(scenario):
         nonlocal held, stiff
-        spec, tr = scenario.run()
+        _, tr, verdicts, at_stiff_edge = judge_scenario(scenario, stiff_edges=True)  # as the suites judge
         updates.append(len(tr.triggers))
-        at_stiff_edge = tr.edge_gap is not None and tr.edge_gap <= STIFF_EDGE_GAP  # as check_scenario
-        failed = [v.check for v in judge(tr, spec, PARTIAL_CHECKS if at_stiff_edge else None, partial=at_stiff_edge)
-                  if not v.holds]
+        failed = [v.check for v in verdicts if not v.holds]
         if failed:
             fails[failed[0]] += 1
         elif at_stiff_edge:
@@ -63,6 +59,8 @@ def campaign(n: int, controller: str, temporal: str, side: str, omni: bool = Fal
     t0 = time.perf_counter()
     with pinned_draws():
         one()
+    if len(updates) != n:  # every row is about exactly n examples (none lost to the omni filter)
+        raise SystemExit(f"{controller} {temporal} {side}: Hypothesis ran {len(updates)} examples, not {n}")
     return {"held": held, "fails": dict(fails), "stiff": stiff, "median": statistics.median(updates),
             "max": max(updates), "wall": time.perf_counter() - t0, "n": len(updates)}
 

@@ -26,7 +26,7 @@ from .scenario import Scenario
 from .store import Case, read_case
 from .verdicts import Verdict, judge
 
-__all__ = ["PropertyFailure", "check_scenario", "stored_property", "replay", "Replay", "REPLAY_TOLERANCE"]
+__all__ = ["PropertyFailure", "check_scenario", "judge_scenario", "stored_property", "replay", "Replay", "REPLAY_TOLERANCE"]
 
 #: A shrunk case sits at its failure threshold: a replay whose check holds by no more than
 #: this fraction of the stored violation still counts as reproducing it.
@@ -45,6 +45,22 @@ class PropertyFailure(AssertionError):
 PARTIAL_CHECKS = ("funnel", "deviation", "zeno", "certificate")
 
 
+def judge_scenario(scenario: Scenario, checks: tuple[str, ...] | None = None, *,
+                   refusals: tuple[RefusalReason, ...] = (), stiff_edges: bool = False
+                   ) -> tuple[Any, Any, list[Verdict], bool]:
+    """Run and judge ``scenario`` as :func:`check_scenario` does, without raising: returns
+    the spec, the trace, every verdict, and whether the run's early end was accepted (then
+    only :data:`PARTIAL_CHECKS` were judged)."""
+    from .simulate import STIFF_EDGE_GAP
+
+    spec, tr = scenario.run()
+    accepted = (tr.refusal is not None and tr.refusal in refusals) or (
+        stiff_edges and tr.edge_gap is not None and tr.edge_gap <= STIFF_EDGE_GAP)
+    if accepted:
+        checks = tuple(c for c in (checks or PARTIAL_CHECKS) if c in PARTIAL_CHECKS)
+    return spec, tr, judge(tr, spec, checks, partial=accepted), accepted
+
+
 def check_scenario(prop: str, scenario: Scenario, checks: tuple[str, ...] | None = None, *,
                    refusals: tuple[RefusalReason, ...] = (), stiff_edges: bool = False) -> list[Verdict]:
     """Run and judge ``scenario``; raise :class:`PropertyFailure` on the first failed check.
@@ -61,14 +77,7 @@ def check_scenario(prop: str, scenario: Scenario, checks: tuple[str, ...] | None
       funnel, which the paper's Zeno bound allows, not of the rule
       (:func:`~stlverify.simulate.edge_gap`).  ``stlverify check`` does not accept it: for a
       user's own design it is the finding."""
-    from .simulate import STIFF_EDGE_GAP
-
-    spec, tr = scenario.run()
-    accepted = (tr.refusal is not None and tr.refusal in refusals) or (
-        stiff_edges and tr.edge_gap is not None and tr.edge_gap <= STIFF_EDGE_GAP)
-    if accepted:
-        checks = tuple(c for c in (checks or PARTIAL_CHECKS) if c in PARTIAL_CHECKS)
-    verdicts = judge(tr, spec, checks, partial=accepted)
+    verdicts = judge_scenario(scenario, checks, refusals=refusals, stiff_edges=stiff_edges)[2]
     for v in verdicts:
         if not v.holds:
             raise PropertyFailure(prop, scenario, v)
@@ -94,8 +103,8 @@ def stored_property(prop: str, *, checks: tuple[str, ...] | None = None) -> Call
 
     def deco(fn: Callable[..., Any]) -> Callable[..., Any]:
         def test(scenario: Scenario) -> Any:
-            spec, tr = scenario.run()
-            for v in judge(tr, spec, checks):
+            _, tr, verdicts, _ = judge_scenario(scenario, checks)
+            for v in verdicts:
                 if not v.holds:
                     raise PropertyFailure(prop, scenario, v)
             return fn(scenario, tr)

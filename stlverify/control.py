@@ -125,8 +125,14 @@ class PhaseLaw:
         xi = self.xi_many(xa, ts)
         with np.errstate(invalid="ignore", divide="ignore"):
             eps = np.where((xi > -1.0) & (xi < 0.0), Funnel.eps(np.clip(xi, -1.0, 0.0)), np.nan)
+        return self.u_many_at_eps(xa, eps)
+
+    def u_many_at_eps(self, xs: ArrayLike, eps: ArrayLike) -> Array:
+        """``-eps K g^T grad rho`` at each row of ``xs`` (N, n) with its ``eps`` (N,) given, as
+        the continuous law's run integrates it (:func:`stlverify.simulate.run_phase`)."""
+        xa = np.asarray(xs, dtype=float)
         v = np.einsum("kim,ki->km", self.input_map_many(xa), self.rho.gradient(xa))
-        return -eps[:, None] * v
+        return -np.asarray(eps, dtype=float)[:, None] * v
 
     def xi_many(self, xs: ArrayLike, ts: ArrayLike) -> Array:
         xa = np.asarray(xs, dtype=float)
@@ -158,8 +164,12 @@ class PhaseLaw:
         return (drift + push) / q, (drift - push + float(self.funnel.dgamma(t - self.start))) / q
 
     def _u(self, x: Array, xi: float) -> Array:
-        eps = float(Funnel.eps(xi))
-        return -eps * (self.input_map(x).T @ self.rho.gradient(x))
+        return self.u_at_eps(x, float(Funnel.eps(xi)))
+
+    def u_at_eps(self, x: Array, eps: float, grad: Array | None = None) -> Array:
+        """``-eps K g^T grad rho`` at ``x`` with ``eps`` given (``grad``: ``grad rho(x)`` if
+        the caller has it)."""
+        return -eps * (self.input_map(x).T @ (self.rho.gradient(x) if grad is None else grad))
 
     def jacobian(self, x: ArrayLike, t: float) -> Array:
         """``du/dz`` with ``z = (x, t)``: shape (m, n + 1), the last column ``du/dt``."""

@@ -636,7 +636,7 @@ def _continuous_segment(law: PhaseLaw, hold: Hold, noise: Noise, t_end: float, r
         x, eps = y[:n], min(max(float(y[n]), -eps_stop - 10.0), eps_stop + 10.0)
         tau = t - law.start
         rho_grad = law.rho.gradient(x)
-        xdot = law.plant.f(x) + law.plant.g(x) @ (-eps * (law.input_map(x).T @ rho_grad)) + noise(t, x)
+        xdot = law.plant.f(x) + law.plant.g(x) @ law.u_at_eps(x, eps, rho_grad) + noise(t, x)
         minus_xi = float(expit(-eps))
         rho_dot = float(rho_grad @ xdot)
         deps = (2.0 + 2.0 * math.cosh(eps)) * (rho_dot + minus_xi * float(f.dgamma(tau))) / float(f.gamma(tau))

@@ -213,8 +213,7 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
         xi[known] = -expit(-e)
         near[known] = np.minimum(expit(e), expit(-e))
         margin[known] = gamma[known] * near[known]
-        v = np.einsum("kim,ki->km", law.input_map_many(x[known]), law.rho.gradient(x[known]))
-        u[known] = -e[:, None] * v
+        u[known] = law.u_many_at_eps(x[known], e)
     if np.all(np.isnan(u_hat)):  # the continuous law: u_hat is u itself
         u_hat = u.copy()
     with np.errstate(invalid="ignore"):
