@@ -14,7 +14,7 @@ Select one with ``HYPOTHESIS_PROFILE=ci pytest`` or ``pytest --hypothesis-profil
 The draws depend only on the test, the strategy and the seed: Hypothesis would otherwise mix
 the literals of every loaded local module into them, so that a suite drew one set of
 examples run alone and another in the full run, and any edit to a number anywhere in the
-package moved every suite's ``ci`` examples (:func:`stlverify.strategies.pin_draws` says
+package moved every suite's ``ci`` examples (:func:`stlverify.testing.strategies.pin_draws` says
 more; ``tests/test_draws.py`` checks it).
 """
 
@@ -22,7 +22,7 @@ import os
 
 from hypothesis import HealthCheck, settings
 
-from stlverify.strategies import pin_draws
+from stlverify.testing.strategies import pin_draws
 
 settings.register_profile("ci", derandomize=True, deadline=None, max_examples=60, print_blob=True,
                           suppress_health_check=[HealthCheck.too_slow])

@@ -4,7 +4,7 @@
 suite leaves out).
 
 For each rule and each side ("below", the paper's condition (7), and "above",
-docs/funnel-above-optimum.md) the same N examples of :func:`stlverify.strategies.scenarios`
+docs/funnel-above-optimum.md) the same N examples of :func:`stlverify.testing.strategies.scenarios`
 are drawn from a fixed seed (the side is not a draw, so both columns judge the same plants,
 formulas, initial states, gains and noise) and judged as the property suites judge them:
 every check, a trigger-budget stop at a stiff edge accepted (``judge_scenario(...,
@@ -22,8 +22,8 @@ from collections import Counter
 
 from hypothesis import HealthCheck, Phase, given, seed, settings
 
-from stlverify.capture import judge_scenario
-from stlverify.strategies import pinned_draws, scenarios
+from stlverify.testing.capture import judge_scenario
+from stlverify.testing.strategies import pinned_draws, scenarios
 
 
 SEED = 20261218

@@ -21,13 +21,13 @@ from unittest import mock
 
 import numpy as np
 
-import stlverify.control as control
-import stlverify.pathcert as pathcert
+import stlverify.control.law as control
+import stlverify.certificate.path as pathcert
 
 from stlverify import loads_spec
-from stlverify.simulate import controller_named, simulate
-from stlverify.trace import summary
-from stlverify.verdicts import judge
+from stlverify.sim.loop import controller_named, simulate
+from stlverify.sim.traces import summary
+from stlverify.testing.verdicts import judge
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "paper_three_robots.toml"
 
@@ -116,7 +116,7 @@ def over_check(rule: str = "etc-path") -> None:
     """Each balanced rate on the 10 initial states ``stlverify check`` draws (ci profile)."""
     import dataclasses
 
-    from stlverify.check import plan_examples
+    from stlverify.testing.runner import plan_examples
 
     plan = plan_examples(str(EXAMPLE), controller=rule)
     print("| balanced rate | smallest funnel margin over the 10 (which) | updates, min to max (median) | checks |")

@@ -7,7 +7,7 @@ Each benchmark certifies at the state of the paper-phase-1 trajectory at t = 20 
 
 import pytest
 
-from stlverify.certify import certify
+from stlverify.certificate.threshold import certify
 
 from .paper_phase1 import scenario
 

@@ -3,7 +3,7 @@
     pytest benchmarks/test_bench_check.py --benchmark-enable --benchmark-only -s
 
 Each round is the README's main job (``examples/paper_three_robots.toml``, ``etc-path``, the
-ci profile's 10 examples, all six properties), through :func:`stlverify.check.run_check`
+ci profile's 10 examples, all six properties), through :func:`stlverify.testing.runner.run_check`
 (what the CLI runs, without printing).  The speed-up is the median of the one-worker runs
 over the median of the two-worker runs; the reports must be identical.  Run only with
 ``--benchmark-enable`` (tens of seconds per round).
@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from stlverify.check import run_check
+from stlverify.testing.runner import run_check
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "examples" / "paper_three_robots.toml"

@@ -20,11 +20,12 @@ from pathlib import Path
 
 import pytest
 
-from stlverify import assess, load_spec, loads_spec
-from stlverify.noise import noise_from_spec
-from stlverify.rules import controller_named
-from stlverify.simulate import run_task, simulate
-from stlverify.trace import summary
+from stlverify import load_spec, loads_spec
+from stlverify import assess
+from stlverify.sim.noise import noise_from_spec
+from stlverify.sim.rules import controller_named
+from stlverify.sim.loop import run_task, simulate
+from stlverify.sim.traces import summary
 from tests.specs import box
 
 ROOT = Path(__file__).resolve().parents[1]

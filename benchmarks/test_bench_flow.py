@@ -3,7 +3,7 @@
     pytest benchmarks/test_bench_flow.py --benchmark-enable --benchmark-only -s
 
 ``examples/paper_three_robots.toml`` under ``etc-path`` over its 77.25 s, once with every hold
-in closed form (:meth:`~stlverify.plants.Plant.held`, the default) and once with every hold
+in closed form (:meth:`~stlverify.control.plants.Plant.held`, the default) and once with every hold
 through ``solve_ivp`` (``flow="ode"``, RK45 at rtol 1e-12, atol 1e-14, far tighter than the
 default run's 1e-9 / 1e-12).  The assessment's convex programs are done once, outside the
 timing.  Both runs must make the same updates, with the states at the update times equal to
@@ -19,10 +19,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stlverify import assess, load_spec
-from stlverify.noise import noise_from_spec
-from stlverify.rules import controller_named
-from stlverify.simulate import run_task
+from stlverify import load_spec
+from stlverify import assess
+from stlverify.sim.noise import noise_from_spec
+from stlverify.sim.rules import controller_named
+from stlverify.sim.loop import run_task
 
 ROOT = Path(__file__).resolve().parents[1]
 RTOL, ATOL = 1e-12, 1e-14

@@ -23,19 +23,19 @@ import numpy as np
 import pytest
 
 from properties.mutants import MUTANTS, first_counterexample
-from stlverify.formula import AffineExpr, And, StateSpace, Term
-from stlverify.plants import LinearDrift, SingleIntegrator
-from stlverify.predicates import Affine, Ball, Band, SquaredBall
-from stlverify.pytest_plugin import PropertyFailure, check_scenario
-from stlverify.scenario import Scenario, spec_text
+from stlverify.logic.formula import AffineExpr, And, StateSpace, Term
+from stlverify.control.plants import LinearDrift, SingleIntegrator
+from stlverify.logic.predicates import Affine, Ball, Band, SquaredBall
+from stlverify.testing.pytest_plugin import PropertyFailure, check_scenario
+from stlverify.testing.scenario import Scenario, spec_text
 
 
 def random_scenario(rng: np.random.Generator, rule: str = "etc") -> Scenario | None:
     """The strategy's distribution, drawn uniformly (None: the draw is invalid, as the
     strategy's ``assume`` would reject it)."""
-    from stlverify.assess import smooth_equivalent
-    from stlverify.convex import rho_opt
-    from stlverify.semantics import SoftMin
+    from stlverify.control.assessment import smooth_equivalent
+    from stlverify.control.convex import rho_opt
+    from stlverify.logic.semantics import SoftMin
 
     n = int(rng.integers(1, 3))
     plant = SingleIntegrator(n) if rng.random() < 0.5 else LinearDrift(rng.uniform(-1, 1, (n, n)),
@@ -148,7 +148,7 @@ def psytaliro_search(mutant: str, budget: int = 60, seed: int = 1):
     import staliro
     from staliro.optimizers import DualAnnealing
 
-    from stlverify.verdicts import judge
+    from stlverify.testing.verdicts import judge
 
     runs, found = [0], [None]
 
@@ -199,7 +199,7 @@ def test_suite_examples_per_second(benchmark, side):
         pytest.skip("minutes of closed-loop runs: run with --benchmark-enable")
     from hypothesis import HealthCheck, Phase, given, settings
 
-    from stlverify.strategies import scenarios
+    from stlverify.testing.strategies import scenarios
 
     @settings(max_examples=20, derandomize=True, deadline=None, database=None, phases=[Phase.generate],
               suppress_health_check=[HealthCheck.too_slow])

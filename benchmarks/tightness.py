@@ -17,7 +17,7 @@ import sys
 import numpy as np
 from scipy.optimize import minimize
 
-from stlverify.certify import certify
+from stlverify.certificate.threshold import certify
 
 from .paper_phase1 import scenario
 

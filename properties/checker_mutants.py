@@ -25,33 +25,33 @@ ROOT = Path(__file__).resolve().parents[1]
 #: name: (file, text, replacement, the tests that must kill it)
 CHECKER_MUTANTS: dict[str, tuple[str, str, str, str]] = {
     "funnel: a margin of 0 counts as inside": (
-        "stlverify/verdicts.py", "    holds = m > 0\n", "    holds = m >= 0\n", "tests/test_verdict_thresholds.py"),
+        "stlverify/testing/verdicts.py", "    holds = m > 0\n", "    holds = m >= 0\n", "tests/test_verdict_thresholds.py"),
     "deviation: delta_u itself counts as too far": (
-        "stlverify/verdicts.py", 'Verdict("deviation", d <= du,', 'Verdict("deviation", d < du,',
+        "stlverify/testing/verdicts.py", 'Verdict("deviation", d <= du,', 'Verdict("deviation", d < du,',
         "tests/test_verdict_thresholds.py"),
     "zeno: an excess of 0 counts as enough": (
-        "stlverify/verdicts.py", 'Verdict("zeno", m > 0 if', 'Verdict("zeno", m >= 0 if',
+        "stlverify/testing/verdicts.py", 'Verdict("zeno", m > 0 if', 'Verdict("zeno", m >= 0 if',
         "tests/test_verdict_thresholds.py"),
     "zeno: the numerics slack dropped": (
-        "stlverify/trace.py", "return np.where(certified, gaps - np.nan_to_num(tau) + slack, gaps)",
+        "stlverify/sim/traces.py", "return np.where(certified, gaps - np.nan_to_num(tau) + slack, gaps)",
         "return np.where(certified, gaps - np.nan_to_num(tau), gaps)", "tests/test_verdict_thresholds.py"),
     "zeno: the trigger budget never fails": (
-        "stlverify/verdicts.py", "    if budget and tr.status is RunStatus.TRIGGER_BUDGET:",
+        "stlverify/testing/verdicts.py", "    if budget and tr.status is RunStatus.TRIGGER_BUDGET:",
         "    if False and tr.status is RunStatus.TRIGGER_BUDGET:", "tests/test_verdict_thresholds.py"),
     "numerics: a design failure passes": (
-        "stlverify/verdicts.py", "NUMERICAL = (RunStatus.NUMERICAL_FAILURE, RunStatus.REFUSED, RunStatus.DESIGN_FAILED)",
+        "stlverify/testing/verdicts.py", "NUMERICAL = (RunStatus.NUMERICAL_FAILURE, RunStatus.REFUSED, RunStatus.DESIGN_FAILED)",
         "NUMERICAL = (RunStatus.NUMERICAL_FAILURE, RunStatus.REFUSED)", "tests/test_verdict_thresholds.py"),
     "verify-cert: stored upper bounds not checked": (
-        "stlverify/certify.py", '        reasons += _weaker(f"bounds.{name}.hi", hi_s, np.asarray(iv["hi"], dtype=float), "hi")\n',
+        "stlverify/certificate/threshold.py", '        reasons += _weaker(f"bounds.{name}.hi", hi_s, np.asarray(iv["hi"], dtype=float), "hi")\n',
         "", "tests/test_cert_tamper.py"),
     "verify-cert: row_mag not checked": (
-        "stlverify/certify.py", '    reasons += _weaker("row_mag", cert["row_mag"], mag, "hi")\n', "",
+        "stlverify/certificate/threshold.py", '    reasons += _weaker("row_mag", cert["row_mag"], mag, "hi")\n', "",
         "tests/test_cert_tamper.py"),
     "store: the period left out of a case's identity": (
-        "stlverify/scenario.py", "        if self.period != 0.01:  # likewise", "        if False:  # likewise",
+        "stlverify/testing/scenario.py", "        if self.period != 0.01:  # likewise", "        if False:  # likewise",
         "tests/test_store.py"),
     "store: the threshold left out of a case's identity": (
-        "stlverify/scenario.py", '"controller": self.controller, "threshold": self.threshold,',
+        "stlverify/testing/scenario.py", '"controller": self.controller, "threshold": self.threshold,',
         '"controller": self.controller, "threshold": None,', "tests/test_store.py"),
 }
 

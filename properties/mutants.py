@@ -22,11 +22,11 @@ from typing import Iterator
 
 import numpy as np
 
-import stlverify.certify as cert_mod
-import stlverify.rules as rules_mod
-from stlverify.control import PhaseLaw
-from stlverify.funnel import Funnel
-from stlverify.intervals import Interval
+import stlverify.certificate.threshold as cert_mod
+import stlverify.sim.rules as rules_mod
+from stlverify.control.law import PhaseLaw
+from stlverify.control.funnel import Funnel
+from stlverify.core.intervals import Interval
 
 
 _patch = mock.patch.object  # plants one fault for the length of a with block
@@ -135,8 +135,8 @@ def first_counterexample(mutant: str, *, max_examples: int = 60, controller: str
     controller = controller or rule
     from hypothesis import HealthCheck, Phase, given, settings
 
-    from stlverify.pytest_plugin import PropertyFailure, check_scenario
-    from stlverify.strategies import scenarios
+    from stlverify.testing.pytest_plugin import PropertyFailure, check_scenario
+    from stlverify.testing.strategies import scenarios
 
     count = [0]
 

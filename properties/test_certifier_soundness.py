@@ -12,10 +12,10 @@ of u on the certified box never exceed L_z (and never exceed the row-wise bounds
 import pytest
 from hypothesis import HealthCheck, event, given, settings
 
-from stlverify.certify import CertificationError, certify
-from stlverify.checks import check_certificate, check_path_certificate
-from stlverify.pathcert import certify_path
-from stlverify.strategies import law_cases
+from stlverify.certificate.threshold import CertificationError, certify
+from stlverify.certificate.recheck import check_certificate, check_path_certificate
+from stlverify.certificate.path import certify_path
+from stlverify.testing.strategies import law_cases
 
 PAIRS = 10_000
 

@@ -16,10 +16,10 @@ from __future__ import annotations
 import pytest
 from hypothesis import given, settings
 
-from stlverify.certify import RefusalReason
-from stlverify.pytest_plugin import PropertyFailure, check_scenario
-from stlverify.store import Case, write_case
-from stlverify.strategies import scenarios
+from stlverify.certificate.threshold import RefusalReason
+from stlverify.testing.pytest_plugin import PropertyFailure, check_scenario
+from stlverify.testing.store import Case, write_case
+from stlverify.testing.strategies import scenarios
 
 from .conftest import STORE
 
@@ -158,7 +158,7 @@ def test_unit_gain_on_the_paper_plant_is_found_unsafe():
     run spends minutes on thresholds that collapse as xi nears -1 before it gets there."""
     from pathlib import Path
 
-    from stlverify.check import spec_scenarios
+    from stlverify.testing.runner import spec_scenarios
 
     import re
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import pytest
 
-from stlverify.pytest_plugin import replay
-from stlverify.store import case_files
+from stlverify.testing.pytest_plugin import replay
+from stlverify.testing.store import case_files
 
 from .conftest import STORE
 

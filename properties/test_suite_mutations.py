@@ -19,8 +19,8 @@ def test_the_default_suite_kills_the_mutant(name):
 def test_without_a_mutant_the_same_budget_finds_nothing(rule):
     from hypothesis import HealthCheck, Phase, given, settings
 
-    from stlverify.pytest_plugin import check_scenario
-    from stlverify.strategies import scenarios
+    from stlverify.testing.pytest_plugin import check_scenario
+    from stlverify.testing.strategies import scenarios
 
     @settings(max_examples=60, derandomize=True, deadline=None, database=None, phases=[Phase.generate],
               suppress_health_check=[HealthCheck.too_slow])

@@ -16,16 +16,16 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .assess import Assessment, assess
-from .errors import StlVerifyError
-from .formula import format_number, horizon
-from .gain import gain_text
-from .parser import parse
-from .semantics import robustness
-from .spec import load_spec
-from .trace_io import read_csv_trace
+from .control.assessment import Assessment, assess
+from .core.errors import StlVerifyError
+from .logic.formula import format_number, horizon
+from .control.gain import gain_text
+from .logic.parser import parse
+from .logic.semantics import robustness
+from .control.spec import load_spec
+from .logic.trace_io import read_csv_trace
 
-__all__ = ["main", "version"]
+__all__ = ["main", "version", "build_parser"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -176,7 +176,7 @@ def _parse_state(text: str, n: int, labels: list[str]) -> np.ndarray:
 
 
 def _law_for(spec: Any, a: Assessment, phase: int | None, t: float, state: np.ndarray) -> tuple[int, Any, np.ndarray]:
-    from .control import phase_law
+    from .control.law import phase_law
 
     if phase is None:
         phase = next((p.index for p in a.phases if p.start <= t < p.end), len(a.phases))
@@ -189,7 +189,7 @@ def _law_for(spec: Any, a: Assessment, phase: int | None, t: float, state: np.nd
 
 
 def _atomic_write(path: str, text: str) -> None:
-    from .store import atomic_write
+    from .testing.store import atomic_write
 
     atomic_write(path, text)
 
@@ -198,7 +198,7 @@ CERT_RULES = ("etc", "etc-aniso", "etc-linear", "etc-path")
 
 
 def _cmd_certify(args: argparse.Namespace) -> int:
-    from .certify import certify
+    from .certificate.threshold import certify
 
     spec = load_spec(args.spec)
     a = assess(spec)
@@ -250,7 +250,7 @@ def _print_tail(cert: Any, out: str | None) -> None:
 
 def _certify_first_order(args: argparse.Namespace, spec: Any, a: Assessment, rule: str, phase: int, law: Any,
                          state: np.ndarray, t: float, design_state: np.ndarray) -> int:
-    from .pathcert import certify_path
+    from .certificate.path import certify_path
 
     end = a.phases[phase - 1].end
     cert = certify_path(law, state, t, delta_u=spec.controller.delta_u, t_end=end, noise_bound=spec.noise.bound,
@@ -278,8 +278,8 @@ def _certify_first_order(args: argparse.Namespace, spec: Any, a: Assessment, rul
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from .certify import CertificationError, parse_certificate, verify
-    from .control import phase_law
+    from .certificate.threshold import CertificationError, parse_certificate, verify
+    from .control.law import phase_law
 
     spec = load_spec(args.spec)
     try:
@@ -289,7 +289,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         raise StlVerifyError(f"{args.cert}: no such file") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise StlVerifyError(f"{args.cert}: not a readable JSON certificate ({e})") from None
-    from .pathcert import RULE, parse_path_certificate, verify_path
+    from .certificate.path import RULE, parse_path_certificate, verify_path
 
     first_order = isinstance(data, dict) and data.get("rule") == RULE and data.get("kind") == "stlverify-certificate"
     try:
@@ -368,8 +368,8 @@ def _render_simulation(s: dict[str, Any], source: str) -> str:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .simulate import controller_named, simulate
-    from .trace import summary
+    from .sim.loop import controller_named, simulate
+    from .sim.traces import summary
 
     spec = load_spec(args.spec)
     controller = controller_named(args.controller, threshold=args.threshold, period=_period(args.period))
@@ -436,7 +436,7 @@ def _render_case(case: Any) -> list[str]:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from .capture import replay
+    from .testing.capture import replay
 
     r = replay(args.file)
     for line in _render_case(r.case):
@@ -450,7 +450,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
-    from .store import read_case
+    from .testing.store import read_case
 
     case = read_case(args.file)
     for line in _render_case(case):
@@ -465,8 +465,8 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from .campaign import DaskCluster, default_workers
-    from .check import CHECK_EXAMPLES, run_check
+    from .testing.campaign import DaskCluster, default_workers
+    from .testing.runner import CHECK_EXAMPLES, run_check
     from .live import check_progress
 
     workers = default_workers() if args.workers is None else args.workers
@@ -526,7 +526,7 @@ def version() -> str:
     try:
         return installed("stlverify")
     except PackageNotFoundError:
-        from . import __version__
+        from .core.version import __version__
 
         return __version__
 
@@ -583,8 +583,8 @@ def build_parser() -> argparse.ArgumentParser:
     vp.add_argument("--spec", required=True, help="the spec it was made for")
     vp.add_argument("--json", action="store_true")
     vp.set_defaults(run=_cmd_verify)
-    from .rules import CONTROLLERS
-    from .verdicts import CHECKS
+    from .sim.rules import CONTROLLERS
+    from .testing.verdicts import CHECKS
 
     sm = sub.add_parser("simulate", help="run the closed loop and judge it (exit 0: completed and theta satisfied)")
     sm.add_argument("spec", help="spec file (TOML)")
@@ -643,7 +643,7 @@ def _refused(e: StlVerifyError) -> bool:
     """Whether ``e`` is a certifier's refusal (not a malformed certificate file).  Only a
     command that certified something can raise one, and it has imported the certifier, so
     the check imports nothing (an error's exit stays as fast as the command's start)."""
-    certify = sys.modules.get(f"{__package__}.certify")
+    certify = sys.modules.get(f"{__package__}.certificate.threshold")
     return (certify is not None and isinstance(e, certify.CertificationError)
             and e.reason is not certify.RefusalReason.MALFORMED)
 

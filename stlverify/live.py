@@ -3,7 +3,7 @@
 One line per running example (phase, simulated time against the task's horizon, updates,
 elapsed, an estimate of what is left) under a header with the examples done and an
 estimate for the whole run; a finished example leaves one permanent line with its
-verdicts.  :func:`check_progress` gives the plain :class:`~stlverify.check.CheckProgress`
+verdicts.  :func:`check_progress` gives the plain :class:`~stlverify.testing.runner.CheckProgress`
 (silent) when stderr is not a terminal, so piped output and CI logs get only the report.
 """
 
@@ -13,8 +13,8 @@ import sys
 import time
 from typing import Any
 
-from .campaign import Outcome, Tick
-from .check import CheckProgress
+from .testing.campaign import Outcome, Tick
+from .testing.runner import CheckProgress
 
 __all__ = ["LiveProgress", "check_progress", "eta"]
 

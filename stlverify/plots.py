@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import StlVerifyError
-from .trace import Trace
+from .core.errors import StlVerifyError
+from .sim.traces import Trace
 
 __all__ = ["plot_trace", "plot_case"]
 
@@ -79,7 +79,7 @@ def _goal_regions(ax: Any, spec: Any) -> tuple[int, int]:
     the predicates that depend on that agent's two planar coordinates only (their matrix
     has no other nonzero column), and widen the axes to show those sets whole.  Returns how
     many predicates are not drawn: ``(relating agents, on other coordinates)``."""
-    from .semantics import leaves
+    from .logic.semantics import leaves
 
     agents = list(_agents(spec.plant))
     planes = [(off, off + 1) for off, agent in agents if agent.n >= 2]

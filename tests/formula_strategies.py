@@ -1,6 +1,6 @@
 """Test helpers: the core tests' state space, and the rtamt oracle.
 
-The strategies themselves live in :mod:`stlverify.strategies` (``any_formulas``,
+The strategies themselves live in :mod:`stlverify.testing.strategies` (``any_formulas``,
 ``any_predicates``, ``traces``); these wrappers only bind the tests' state space.
 """
 
@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from stlverify import strategies as S
-from stlverify.formula import AffineExpr, Always, And, Eventually, Formula, Not, Or, StateSpace, Until
-from stlverify.predicates import Affine, Ball, Band, SquaredBall
+from stlverify.testing import strategies as S
+from stlverify.logic.formula import AffineExpr, Always, And, Eventually, Formula, Not, Or, StateSpace, Until
+from stlverify.logic.predicates import Affine, Ball, Band, SquaredBall
 
 SPACE = StateSpace.from_dims({"a": 1, "b": 1, "p": 2})
 

@@ -1,8 +1,9 @@
 import pytest
 
-from stlverify import assess, loads_spec
-from stlverify.errors import FunnelError
-from stlverify.predicates import SquaredBall
+from stlverify import loads_spec
+from stlverify import assess
+from stlverify.core.errors import FunnelError
+from stlverify.logic.predicates import SquaredBall
 
 THETA_S2 = '''
 [[system.plant]]
@@ -75,7 +76,7 @@ def test_g_phase_with_t_star_zero_and_auto_parameters():
 
 
 def test_overlapping_f_phases_in_the_g_example_are_rejected():
-    from stlverify.errors import FragmentError
+    from stlverify.core.errors import FragmentError
 
     with pytest.raises(FragmentError, match="overlap in time"):
         loads_spec(G_PHASE)

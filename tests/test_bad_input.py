@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from stlverify.cli import main
-from stlverify.errors import StlVerifyError
-from stlverify.spec import loads_spec
+from stlverify.core.errors import StlVerifyError
+from stlverify.control.spec import loads_spec
 
 BASE = '''[[system.plant]]
 model = "single_integrator"

@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
-from stlverify.assess import assess
-from stlverify.certify import parse_certificate, verify
+from stlverify.control.assessment import assess
+from stlverify.certificate.threshold import parse_certificate, verify
 from stlverify.cli import main
-from stlverify.control import phase_law
-from stlverify.pathcert import parse_path_certificate, verify_path
-from stlverify.spec import load_spec
+from stlverify.control.law import phase_law
+from stlverify.certificate.path import parse_path_certificate, verify_path
+from stlverify.control.spec import load_spec
 
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper_three_robots.toml"
 STATE = "12,11,0.3,31,41,0.2,68,22,0.25"

@@ -1,6 +1,6 @@
 """Deliberate faults in the bound must be caught by the soundness property.
 
-Each test plants one fault at a seam of :mod:`stlverify.certify` and runs the same
+Each test plants one fault at a seam of :mod:`stlverify.certificate.threshold` and runs the same
 property as ``properties/test_certifier_soundness.py`` under a fixed, derandomized budget;
 the property must fail.  A mutant that survives means the property is too weak to guard
 that term of the bound.
@@ -9,9 +9,9 @@ that term of the bound.
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 
-import stlverify.certify as cert_mod
-from stlverify.intervals import Interval
-from stlverify.strategies import law_cases
+import stlverify.certificate.threshold as cert_mod
+from stlverify.core.intervals import Interval
+from stlverify.testing.strategies import law_cases
 
 from properties.test_certifier_soundness import certificate_holds
 

@@ -7,12 +7,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from stlverify import Interval, SingleIntegrator, SoftMin, StateSpace, parse
-from stlverify._mpeval import rho_exact, u_exact_mp, xi_exact
-from stlverify.certify import CertificationError, certify, enclose_law
+from stlverify.certificate._mpeval import rho_exact, u_exact_mp, xi_exact
+from stlverify.certificate.threshold import CertificationError, certify, enclose_law
 from stlverify.cli import main
-from stlverify.control import PhaseLaw
-from stlverify.funnel import Funnel
-from stlverify.strategies import law_cases
+from stlverify.control.law import PhaseLaw
+from stlverify.control.funnel import Funnel
+from stlverify.testing.strategies import law_cases
 
 from .specs import paper
 
@@ -236,7 +236,7 @@ def test_verify_cert_never_crashes_on_corrupted_fields(valid_cert, key, value, t
 
 
 def test_zeno_bound_is_the_papers_lemma_2_form_for_one_threshold():
-    from stlverify.certify import zeno_bound
+    from stlverify.certificate.threshold import zeno_bound
 
     speed = np.array([0.5, 4.0, 2.0])
     tau = zeno_bound(np.full(3, 0.1), 0.1, speed)

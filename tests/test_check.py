@@ -5,10 +5,10 @@ import json
 
 import pytest
 
-from stlverify.campaign import Engine, evaluate
-from stlverify.check import run_check
+from stlverify.testing.campaign import Engine, evaluate
+from stlverify.testing.runner import run_check
 from stlverify.cli import main
-from stlverify.store import read_case
+from stlverify.testing.store import read_case
 
 from .test_trace import BOX
 
@@ -69,7 +69,7 @@ def test_the_cli_and_the_capture_api_do_not_need_pytest():
     import subprocess
     import sys
 
-    code = "import sys; sys.modules['pytest'] = None; import stlverify.cli, stlverify.capture, stlverify.check"
+    code = "import sys; sys.modules['pytest'] = None; import stlverify.cli, stlverify.testing.capture, stlverify.testing.runner"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
 
@@ -135,7 +135,7 @@ def test_ctrl_c_reports_the_finished_examples_and_keeps_the_failure_found(box, t
 
 
 def test_ctrl_c_in_the_cli_prints_the_table_and_exits_130(box, tmp_path, capsys, monkeypatch):
-    import stlverify.check as check
+    import stlverify.testing.runner as check
 
     monkeypatch.setattr(check, "InProcess", lambda: _InterruptAfter(3))
     assert main(["check", str(box), "--store", str(tmp_path / "cx"), "--quiet", "--workers", "1"]) == 130
@@ -169,7 +169,7 @@ def test_the_dev_profile_prints_its_seed_and_repeats_with_it(box, tmp_path, caps
 
 
 def test_plan_examples_are_the_examples_the_check_runs(box, tmp_path):
-    from stlverify.check import plan_examples
+    from stlverify.testing.runner import plan_examples
 
     got = []
 
@@ -187,7 +187,7 @@ def test_plan_examples_are_the_examples_the_check_runs(box, tmp_path):
 def test_an_example_that_raises_is_a_stored_failure_not_the_end_of_the_campaign(box, tmp_path, monkeypatch):
     """A run that raises (a bug, or memory running out) fails ``numerics`` with the exception
     named; the other examples' results and the stored case survive (review finding)."""
-    from stlverify.scenario import Scenario
+    from stlverify.testing.scenario import Scenario
 
     real = Scenario.run
     calls = [0]
@@ -238,8 +238,8 @@ def test_check_json_into_a_folder_is_refused_before_the_run(box, tmp_path, capsy
 def test_a_worker_that_dies_is_named_not_a_traceback(box, tmp_path, monkeypatch):
     import os
 
-    from stlverify.errors import StlVerifyError
-    from stlverify.scenario import Scenario
+    from stlverify.core.errors import StlVerifyError
+    from stlverify.testing.scenario import Scenario
 
     monkeypatch.setattr(Scenario, "run", lambda self, **kw: os._exit(9))  # the pool's workers fork with it
     with pytest.raises(StlVerifyError, match="a worker process died while running example"):

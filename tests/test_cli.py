@@ -37,8 +37,8 @@ def test_spec_json_reports_rho_opt_of_the_printed_formulas(capsys):
 def test_paper_rho_opt_with_bands_split_as_design_md_suggests():
     # |a| < 5 written as a < 5 & -a < 5, balls kept: the variant DESIGN.md section 5 offers
     from stlverify import SoftMin, load_spec, rho_opt
-    from stlverify.formula import And
-    from stlverify.semantics import leaves
+    from stlverify.logic.formula import And
+    from stlverify.logic.semantics import leaves
 
     spec = load_spec(PAPER)
     got = []

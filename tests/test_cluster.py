@@ -5,7 +5,7 @@ import logging
 
 import pytest
 
-from stlverify.check import run_check
+from stlverify.testing.runner import run_check
 
 from .test_check import _comparable
 from .test_trace import BOX
@@ -22,7 +22,7 @@ def cluster():
 
 
 def test_a_campaign_on_a_two_worker_cluster_finds_the_minimal_case_of_a_local_run(cluster, tmp_path):
-    from stlverify.campaign import DaskCluster
+    from stlverify.testing.campaign import DaskCluster
 
     local_cluster, client = cluster
     box = tmp_path / "box.toml"

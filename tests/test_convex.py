@@ -6,12 +6,12 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from scipy.optimize import minimize
 
-from stlverify import strategies as S
-from stlverify._conic import rho_opt_conic
-from stlverify.convex import rho_opt, superlevel_bounds, superlevel_unbounded
-from stlverify.formula import And, StateSpace
-from stlverify.parser import parse
-from stlverify.semantics import SoftMin
+from stlverify.testing import strategies as S
+from stlverify.control._conic import rho_opt_conic
+from stlverify.control.convex import rho_opt, superlevel_bounds, superlevel_unbounded
+from stlverify.logic.formula import And, StateSpace
+from stlverify.logic.parser import parse
+from stlverify.logic.semantics import SoftMin
 
 SP = StateSpace.from_dims({"p": 2, "a": 1})
 
@@ -125,7 +125,7 @@ def test_a_band_across_two_coordinates_is_unbounded_along_its_edge():
 
 def test_rho_opt_of_the_paper_agrees_with_the_conic_program():
     from stlverify import load_spec
-    from stlverify.assess import control_psi, smooth_equivalent
+    from stlverify.control.assessment import control_psi, smooth_equivalent
 
     spec = load_spec(Path(__file__).resolve().parents[1] / "examples" / "paper_three_robots.toml")
     for phase in spec.task.phases:

@@ -1,5 +1,5 @@
 """What a derandomized test draws depends only on the test, the strategy and the seed
-(conftest.py pins it with :func:`stlverify.strategies.pin_draws`)."""
+(conftest.py pins it with :func:`stlverify.testing.strategies.pin_draws`)."""
 
 import importlib.util
 import sys
@@ -76,7 +76,7 @@ def test_the_check_above_would_see_a_pool_that_reached_the_draws(monkeypatch):
 def test_a_check_pins_the_draws_only_while_it_searches(monkeypatch):
     # stlverify check called from a user's own test session must leave their Hypothesis as
     # it found it: pinned_draws restores whatever pool function was there before
-    from stlverify.strategies import pinned_draws
+    from stlverify.testing.strategies import pinned_draws
 
     pool = providers.Constants(floats={_NEW_FLOAT})
     found = lambda: pool  # noqa: E731
@@ -92,8 +92,8 @@ def test_check_draws_its_plan_with_the_pool_pinned(tmp_path, monkeypatch):
     # control, that the same pool does reach its plan when check's own pin is bypassed
     import contextlib
 
-    import stlverify.strategies
-    from stlverify.check import plan_examples
+    import stlverify.testing.strategies
+    from stlverify.testing.runner import plan_examples
 
     from .specs import box
 
@@ -108,5 +108,5 @@ def test_check_draws_its_plan_with_the_pool_pinned(tmp_path, monkeypatch):
     pinned = plan()
     monkeypatch.setattr(providers, "_get_local_constants", lambda: pool)
     assert plan() == pinned
-    monkeypatch.setattr(stlverify.strategies, "pinned_draws", contextlib.nullcontext)
+    monkeypatch.setattr(stlverify.testing.strategies, "pinned_draws", contextlib.nullcontext)
     assert plan() != pinned

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from stlverify.errors import FunnelError, SpecError
-from stlverify.funnel import Funnel, FunnelChoices, design
+from stlverify.core.errors import FunnelError, SpecError
+from stlverify.control.funnel import Funnel, FunnelChoices, design
 
 
 def test_auto_design_satisfies_every_condition_and_reaches_r_at_t_star():
@@ -86,7 +86,7 @@ def test_a_funnel_above_the_optimum_keeps_its_lower_edge_below_it(rho0):
 
 
 def test_the_auto_side_above_chooses_rho_max_over_the_optimum():
-    import stlverify.funnel as funnel
+    import stlverify.control.funnel as funnel
 
     d = design("F", 0, 50, start=0, rho0=2.0, rho_opt=2.0, choices=FunnelChoices(side="above"), where="f")
     assert d.funnel.rho_max == pytest.approx(2.0 * (1 + funnel.ABOVE_FRACTION))
@@ -97,7 +97,7 @@ def test_the_auto_side_above_chooses_rho_max_over_the_optimum():
 
 
 def test_the_spec_key_rho_max_side_reaches_each_phase():
-    from stlverify.spec import loads_spec
+    from stlverify.control.spec import loads_spec
 
     base = ('[[system.plant]]\nmodel = "single_integrator"\ncomponents = {{ x = 2 }}\n[task]\nformula = "F[0,5] (norm(x - [0, 0]) < 1) & '
             'G[6,9] (norm(x - [3, 0]) < 1)"\n[controller]\ndelta_u = 1.0\n{extra}[initial]\nx = [2.0, 2.0]\n')

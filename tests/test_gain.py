@@ -9,11 +9,11 @@ from hypothesis import given, settings, strategies as st
 from scipy.integrate import solve_ivp
 
 from stlverify import Interval, LinearDrift, Omnidirectional, SingleIntegrator, SoftMin, Stack, StateSpace, parse
-from stlverify.certify import enclose_law
-from stlverify.control import PhaseLaw
-from stlverify.errors import PlantError, SpecError
-from stlverify.funnel import Funnel
-from stlverify.gain import balanced_gain, gain_matrix
+from stlverify.certificate.threshold import enclose_law
+from stlverify.control.law import PhaseLaw
+from stlverify.core.errors import PlantError, SpecError
+from stlverify.control.funnel import Funnel
+from stlverify.control.gain import balanced_gain, gain_matrix
 
 FLOW_PLANTS = [
     SingleIntegrator(2),
@@ -159,7 +159,7 @@ def test_enclosures_with_a_full_gain_matrix_contain_the_jacobian(engine):
 
 
 def test_the_kernel_declines_a_gain_that_couples_two_agents():
-    from stlverify._kernel import compile_law
+    from stlverify.certificate._kernel import compile_law
 
     sp = StateSpace.from_dims({"p": 1, "q": 1})
     rho = SoftMin(parse("p - 1 >= 0 & q - 1 >= 0", sp), 1.0)
@@ -170,9 +170,10 @@ def test_the_kernel_declines_a_gain_that_couples_two_agents():
 
 
 def test_a_spec_with_a_balanced_gain_designs_k_per_phase():
-    from stlverify import assess, loads_spec
-    from stlverify.control import phase_law
-    from stlverify.gain import Balanced
+    from stlverify import loads_spec
+    from stlverify import assess
+    from stlverify.control.law import phase_law
+    from stlverify.control.gain import Balanced
 
     text = """[[system.plant]]
 model = "omnidirectional"

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from stlverify.intervals import Interval, point_matmul
+from stlverify.core.intervals import Interval, point_matmul
 
 mpmath.mp.prec = 200
 

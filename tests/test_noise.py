@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from stlverify.errors import SpecError
-from stlverify.noise import PiecewiseConstant, Sinusoids, WorstCase, ZeroNoise, noise_from_spec
-from stlverify.spec import NoiseSpec
+from stlverify.core.errors import SpecError
+from stlverify.sim.noise import PiecewiseConstant, Sinusoids, WorstCase, ZeroNoise, noise_from_spec
+from stlverify.control.spec import NoiseSpec
 
 
 @given(st.integers(1, 4), st.floats(0.0, 5.0), st.floats(0.05, 3.0), st.integers(0, 10), st.floats(0, 30))

@@ -3,11 +3,11 @@ import math
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from stlverify.errors import ParseError, StlVerifyError
-from stlverify.formula import StateSpace
-from stlverify.parser import parse
-from stlverify.predicates import Affine, Ball, Band, SquaredBall
-from stlverify.formula import Always, And, Eventually, Not, Or, Until
+from stlverify.core.errors import ParseError, StlVerifyError
+from stlverify.logic.formula import StateSpace
+from stlverify.logic.parser import parse
+from stlverify.logic.predicates import Affine, Ball, Band, SquaredBall
+from stlverify.logic.formula import Always, And, Eventually, Not, Or, Until
 
 from .formula_strategies import SPACE, formulas
 
@@ -130,6 +130,6 @@ def test_numbers_beyond_double_range_are_parse_errors():
     ("F[0,1] x > 0 | G[0,7] x < 3", 7.0), ("x > 0 U[1,2] G[0,3] x > 1", 5.0), ("G[0,2] x > 0 U[0,1] x > 1", 3.0),
 ])
 def test_horizon_is_how_far_the_robustness_looks_ahead(text, h):
-    from stlverify.formula import StateSpace, horizon
+    from stlverify.logic.formula import StateSpace, horizon
 
     assert horizon(parse(text, StateSpace.from_dims({"x": 1}))) == h

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from stlverify.errors import PlantError
-from stlverify.intervals import Interval
-from stlverify.plants import LinearDrift, Omnidirectional, SingleIntegrator, Stack, Unicycle, check_assumption1
+from stlverify.core.errors import PlantError
+from stlverify.core.intervals import Interval
+from stlverify.control.plants import LinearDrift, Omnidirectional, SingleIntegrator, Stack, Unicycle, check_assumption1
 
 PLANTS = [
     SingleIntegrator(2),

@@ -13,7 +13,7 @@ pytest_plugins = ["pytester"]
 CONFTEST = '''
 import dataclasses, os
 import pytest
-import stlverify.rules as sim
+import stlverify.sim.rules as sim
 
 @pytest.fixture(autouse=True)
 def _mutant(monkeypatch):
@@ -27,8 +27,8 @@ def _mutant(monkeypatch):
 
 SUITE = '''
 from hypothesis import given, settings, strategies as st
-from stlverify.pytest_plugin import stored_property
-from stlverify.scenario import Scenario
+from stlverify.testing.pytest_plugin import stored_property
+from stlverify.testing.scenario import Scenario
 
 SPEC = __BOX__
 
@@ -46,8 +46,8 @@ SUITE = SUITE.replace("__BOX__", repr(box(4.0)))  # the inner project has no tes
 
 REPLAY = '''
 import pathlib, pytest
-from stlverify.pytest_plugin import replay
-from stlverify.store import case_files
+from stlverify.testing.pytest_plugin import replay
+from stlverify.testing.store import case_files
 
 FILES = case_files(pathlib.Path(__file__).parent / "store")
 
@@ -86,7 +86,7 @@ def test_two_xdist_workers_storing_the_same_and_other_cases_lose_and_corrupt_not
     import re
 
     pytest.importorskip("xdist")
-    from stlverify.store import read_case
+    from stlverify.testing.store import read_case
 
     pytester.makeconftest(CONFTEST)
     head = "@settings(max_examples=20, derandomize=True, database=None, deadline=None)\n"

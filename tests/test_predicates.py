@@ -1,10 +1,10 @@
 import numpy as np
 from hypothesis import assume, given, settings, strategies as st
 
-from stlverify.formula import StateSpace
-from stlverify.intervals import Interval
-from stlverify.parser import parse
-from stlverify.predicates import Ball, Band, SquaredBall
+from stlverify.logic.formula import StateSpace
+from stlverify.core.intervals import Interval
+from stlverify.logic.parser import parse
+from stlverify.logic.predicates import Ball, Band, SquaredBall
 
 from .formula_strategies import predicates
 
@@ -100,7 +100,7 @@ def test_band_enclosure_is_unbounded_only_where_the_box_meets_the_kink():
 @settings(max_examples=200)
 @given(predicates(), point)
 def test_smooth_equivalent_has_the_same_satisfaction_set(p, x):
-    from stlverify.semantics import SoftMin
+    from stlverify.logic.semantics import SoftMin
 
     eq = p.smooth_equivalent()
     h = float(p.value(x))

@@ -9,18 +9,18 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from stlverify import SingleIntegrator, SoftMin, StateSpace, loads_spec, parse
-from stlverify.certify import CertificationError, RefusalReason
-from stlverify.checks import check_path_certificate
+from stlverify.certificate.threshold import CertificationError, RefusalReason
+from stlverify.certificate.recheck import check_path_certificate
 from stlverify.cli import main
-from stlverify.control import PhaseLaw
-from stlverify.funnel import FunnelChoices, design
-from stlverify.noise import PiecewiseConstant
-from stlverify.pathcert import certify_path, parse_path_certificate, verify_path
-from stlverify.rules import Direct, FirstOrder, Periodic, Refused, Threshold, controller_named
-from stlverify.simulate import HoldEnd, RunStatus, run_phase, simulate
-from stlverify.strategies import law_cases
-from stlverify.trace import summary
-from stlverify.verdicts import judge
+from stlverify.control.law import PhaseLaw
+from stlverify.control.funnel import FunnelChoices, design
+from stlverify.sim.noise import PiecewiseConstant
+from stlverify.certificate.path import certify_path, parse_path_certificate, verify_path
+from stlverify.sim.rules import Direct, FirstOrder, Periodic, Refused, Threshold, controller_named
+from stlverify.sim.loop import HoldEnd, RunStatus, run_phase, simulate
+from stlverify.testing.strategies import law_cases
+from stlverify.sim.traces import summary
+from stlverify.testing.verdicts import judge
 
 from .specs import box
 
@@ -74,7 +74,7 @@ def test_the_first_order_rule_sees_the_sign_of_the_change():
     t = 0.2
     x = run_phase(law, x0, 0.0, t, controller=Direct(), delta_u=0.5).state(t)
     path = certify_path(law, x, t, delta_u=0.5, t_end=3.0)
-    from stlverify.certify import certify
+    from stlverify.certificate.threshold import certify
 
     assert path.expected_end - t > 3.0 * certify(law, x, t, delta_u=0.5).tau
 
@@ -250,7 +250,7 @@ def test_a_threshold_crossing_is_resolved_only_to_a_few_ulp_of_its_coordinate():
     the Zeno check allows it."""
     from types import SimpleNamespace
 
-    from stlverify.rules import STATE_ULPS, _resolution
+    from stlverify.sim.rules import STATE_ULPS, _resolution
 
     cert = SimpleNamespace(delta_x=np.array([3e-7, 1e-3]), speed=np.array([1.3e-3, 4.0]), tau=3e-7 / 1.3e-3,
                            delta_t=1.0)
@@ -274,7 +274,7 @@ def test_a_piece_whose_predicted_motion_overflows_is_refused_with_its_reason():
     """An unstable drift predicted over a long piece overflows a double; the piece is then
     not certifiable (its box is not a box), and the chain shortens instead of enclosing
     infinities (the thorough soundness suite met it: the velocity enclosure recursed)."""
-    from stlverify.pathcert import _piece
+    from stlverify.certificate.path import _piece
 
     law, _ = _plane_law()
     overflowed = lambda ss: np.full((len(ss), 2), np.inf)  # noqa: E731 - the prediction of an unstable drift

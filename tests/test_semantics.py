@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from stlverify.errors import TraceError
-from stlverify.formula import AffineExpr, And, Bounds, StateSpace, Term
-from stlverify.predicates import Affine
-from stlverify.parser import parse
-from stlverify.semantics import Signal, SoftMin, _sliding, _sparse_reduce, _window_reduce, robustness, time_tolerance
+from stlverify.core.errors import TraceError
+from stlverify.logic.formula import AffineExpr, And, Bounds, StateSpace, Term
+from stlverify.logic.predicates import Affine
+from stlverify.logic.parser import parse
+from stlverify.logic.semantics import Signal, SoftMin, _sliding, _sparse_reduce, _window_reduce, robustness, time_tolerance
 
 from .formula_strategies import SPACE, formulas, rtamt_robustness, same_robustness, traces
 
@@ -69,7 +69,7 @@ def test_window_past_the_end_is_cut_and_empty_windows_give_identities():
 @settings(max_examples=200)
 @given(formulas(), traces(min_len=1), st.sampled_from([1.0, 0.1, 0.25]))
 def test_sparse_table_path_agrees_with_sliding_window_path(f, x, dt):
-    import stlverify.semantics as sem
+    import stlverify.logic.semantics as sem
 
     sig = Signal(dt * np.arange(x.shape[0]), x)
     fast = robustness(f, sig)

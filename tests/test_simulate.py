@@ -3,12 +3,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from stlverify import LinearDrift, Omnidirectional, SingleIntegrator, SoftMin, Stack, StateSpace, parse
-from stlverify.control import PhaseLaw
-from stlverify.errors import StlVerifyError
-from stlverify.funnel import Funnel, FunnelChoices, design
-from stlverify.noise import PiecewiseConstant
-from stlverify.rules import Continuous, FixedThreshold, Threshold
-from stlverify.simulate import HoldEnd, run_phase
+from stlverify.control.law import PhaseLaw
+from stlverify.core.errors import StlVerifyError
+from stlverify.control.funnel import Funnel, FunnelChoices, design
+from stlverify.sim.noise import PiecewiseConstant
+from stlverify.sim.rules import Continuous, FixedThreshold, Threshold
+from stlverify.sim.loop import HoldEnd, run_phase
 
 
 def _line(gain=5.0):
@@ -90,10 +90,10 @@ def test_the_continuous_law_in_eps_coordinates_leaves_only_where_a_double_cannot
     precisions agrees, and so does the closed form of its stiff limit), so the run reports
     the exit where |eps| passes the 29.9 that a double resolves, and says so; integrated in
     x, the state's error of ``rtol |x|`` decided where it left."""
-    from stlverify.funnel import EPS_RESOLVABLE
-    from stlverify.rules import Hold
-    from stlverify.simulate import _continuous_segment
-    from stlverify.noise import ZeroNoise
+    from stlverify.control.funnel import EPS_RESOLVABLE
+    from stlverify.sim.rules import Hold
+    from stlverify.sim.loop import _continuous_segment
+    from stlverify.sim.noise import ZeroNoise
 
     law, x0 = _line(gain=0.01)
     f, k = law.funnel, law.scalar_gain
@@ -170,9 +170,10 @@ p = [0.0, 0.0]
 
 @pytest.mark.parametrize("controller", [Continuous(), Threshold(aniso=True)], ids=["continuous", "etc-aniso"])
 def test_hybrid_run_satisfies_a_two_phase_task(controller):
-    from stlverify import assess, loads_spec, robustness
-    from stlverify.semantics import Signal
-    from stlverify.simulate import run_task
+    from stlverify import loads_spec, robustness
+    from stlverify import assess
+    from stlverify.logic.semantics import Signal
+    from stlverify.sim.loop import run_task
 
     a = assess(loads_spec(TWO_PHASES))
     run = run_task(a, controller=controller)
@@ -187,7 +188,7 @@ def test_hybrid_run_satisfies_a_two_phase_task(controller):
 
 
 def test_sampled_rule_triggers_only_on_the_100_hz_grid_and_may_overshoot():
-    from stlverify.rules import Sampled
+    from stlverify.sim.rules import Sampled
 
     law, x0 = _line(gain=5.0)
     run = run_phase(law, x0, 1.0, 1.5, controller=Sampled(period=0.01), delta_u=1.0)
@@ -207,9 +208,9 @@ def test_holding_eps_matches_its_closed_form_and_says_when_a_double_cannot_give_
     """psi = (x - c)^2 < 1 on x' = x + u: grad rho = 2 (c - x), so holding rho at the upper
     edge needs k eps 4 (c - x)^2 >= 2 (c - x) x, i.e. eps >= x / (2 k (c - x)), which grows
     without bound towards the maximiser c where the drift still pushes."""
-    from stlverify.funnel import EPS_RESOLVABLE
-    from stlverify.plants import LinearDrift
-    from stlverify.simulate import demand
+    from stlverify.control.funnel import EPS_RESOLVABLE
+    from stlverify.control.plants import LinearDrift
+    from stlverify.sim.loop import demand
 
     sp = StateSpace.from_dims({"x": 1})
     c, k, w = 0.625, 2.0, 0.1
@@ -301,8 +302,8 @@ def test_an_unknown_flow_is_refused_with_the_choices():
 def test_edge_gap_is_the_larger_of_the_state_s_and_the_hold_point_s_distance_to_the_edge():
     """The same law as above: at x = 76 c / 77 holding the upper edge needs eps = 19 (without
     noise), i.e. the law's hold point is 1 / (1 + e^19) = 5.6e-9 from the edge in xi."""
-    from stlverify.plants import LinearDrift
-    from stlverify.simulate import STIFF_EDGE_GAP, edge_gap
+    from stlverify.control.plants import LinearDrift
+    from stlverify.sim.loop import STIFF_EDGE_GAP, edge_gap
 
     sp = StateSpace.from_dims({"x": 1})
     c, k = 0.625, 2.0
@@ -328,10 +329,10 @@ def test_a_budget_stop_at_a_stiff_edge_fails_zeno_but_is_judged_up_to_the_stop_w
     triggers reach the edge's sliver (t = 0.169), where the budget stops the run."""
     from pathlib import Path
 
-    from stlverify.capture import PARTIAL_CHECKS
-    from stlverify.simulate import STIFF_EDGE_GAP, RunStatus
-    from stlverify.store import read_case
-    from stlverify.verdicts import judge
+    from stlverify.testing.capture import PARTIAL_CHECKS
+    from stlverify.sim.loop import STIFF_EDGE_GAP, RunStatus
+    from stlverify.testing.store import read_case
+    from stlverify.testing.verdicts import judge
 
     case = read_case(Path(__file__).resolve().parents[1] / "counterexamples" / "certified-etc-linear-always"
                      / "49044147deaf5c9b.json")

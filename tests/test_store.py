@@ -6,9 +6,9 @@ import multiprocessing as mp
 import pytest
 
 from stlverify.cli import main
-from stlverify.pytest_plugin import replay
-from stlverify.scenario import Scenario, ScenarioError
-from stlverify.store import Case, CaseError, case_files, read_case, write_case
+from stlverify.testing.pytest_plugin import replay
+from stlverify.testing.scenario import Scenario, ScenarioError
+from stlverify.testing.store import Case, CaseError, case_files, read_case, write_case
 
 from .specs import box
 
@@ -121,8 +121,8 @@ def test_a_fixed_regression_replays_as_passing(tmp_path, capsys):
 
 
 def test_a_failure_inside_a_flaky_group_is_found_and_marked_flaky():
-    from stlverify.pytest_plugin import PropertyFailure, _failure_in
-    from stlverify.verdicts import Verdict
+    from stlverify.testing.pytest_plugin import PropertyFailure, _failure_in
+    from stlverify.testing.verdicts import Verdict
 
     f = PropertyFailure("p", _case().scenario, Verdict("funnel", False, -1.0, 1, 0.5, "m"))
     assert _failure_in(f) == (f, False)
@@ -137,7 +137,7 @@ def test_files_are_written_with_the_users_umask(tmp_path):
     import os
     import stat
 
-    from stlverify.store import atomic_write
+    from stlverify.testing.store import atomic_write
 
     old = os.umask(0o022)
     try:

@@ -8,10 +8,10 @@ import pytest
 
 from stlverify import loads_spec
 from stlverify.cli import main
-from stlverify.rules import Continuous, FirstOrder, FixedThreshold, Sampled, Threshold
-from stlverify.simulate import simulate
-from stlverify.trace import summary
-from stlverify.verdicts import judge
+from stlverify.sim.rules import Continuous, FirstOrder, FixedThreshold, Sampled, Threshold
+from stlverify.sim.loop import simulate
+from stlverify.sim.traces import summary
+from stlverify.testing.verdicts import judge
 
 from .specs import box, paper
 
@@ -154,7 +154,7 @@ def test_a_noise_knot_within_rounding_of_a_phase_end_is_not_a_span_of_its_own(co
     """A knot one ulp before the horizon made a span of length 1e-15; LSODA rejects it
     ("illegal input"), and the failure's empty dense output then crashed the trace (found
     by a two-phase random scenario whose last noise knot fell at 7.999999999999999)."""
-    from stlverify.scenario import Scenario
+    from stlverify.testing.scenario import Scenario
 
     text = BOX.replace("x = [0.0, 0.0]", "x = [0.0, 0.0]\n\n[noise]\nkind = \"piecewise_constant\"\nbound = 0.1\n")
     knots = (3.0, float(np.nextafter(8.0, 0.0)))  # the phase ends at t* = 8
@@ -170,9 +170,9 @@ def test_a_failed_solve_that_took_no_step_is_sampled_as_missing_not_a_crash():
 
     from scipy.integrate import solve_ivp
 
-    from stlverify.noise import ZeroNoise
-    from stlverify.simulate import _Ode
-    from stlverify.trace import _sample_segment
+    from stlverify.sim.noise import ZeroNoise
+    from stlverify.sim.loop import _Ode
+    from stlverify.sim.traces import _sample_segment
 
     t1 = 8.0
     with pytest.warns(UserWarning, match="lsoda"):
@@ -194,7 +194,7 @@ def test_the_trajectory_figure_shades_the_goal_discs_and_counts_what_it_cannot_d
     import matplotlib.pyplot as plt
 
     from stlverify.plots import _goal_regions
-    from stlverify.spec import load_spec
+    from stlverify.control.spec import load_spec
 
     spec = load_spec(str(Path(__file__).resolve().parents[1] / "examples" / "paper_three_robots.toml"))
     fig, ax = plt.subplots()

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from stlverify.scenario import Scenario
-from stlverify.simulate import RunStatus
-from stlverify.trace import event_slack
-from stlverify.verdicts import deviation, funnel, numerics, zeno
+from stlverify.testing.scenario import Scenario
+from stlverify.sim.loop import RunStatus
+from stlverify.sim.traces import event_slack
+from stlverify.testing.verdicts import deviation, funnel, numerics, zeno
 
 from .test_verdicts import SPEC
 

@@ -5,9 +5,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-import stlverify.rules as sim
-from stlverify.scenario import Scenario
-from stlverify.verdicts import certificate, judge
+import stlverify.sim.rules as sim
+from stlverify.testing.scenario import Scenario
+from stlverify.testing.verdicts import certificate, judge
 
 SPEC = """
 [[system.plant]]

@@ -8,8 +8,8 @@ active as soon as stlverify is installed); ``stlverify inspect FILE`` shows it a
 
 from hypothesis import given, strategies as st
 
-from stlverify.pytest_plugin import stored_property
-from stlverify.scenario import Scenario
+from stlverify.testing.pytest_plugin import stored_property
+from stlverify.testing.scenario import Scenario
 
 # 1. your spec, as TOML text (here: a 2-state linear plant that must enter a box in 6 s)
 SPEC = """

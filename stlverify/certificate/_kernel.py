@@ -1,0 +1,520 @@
+"""A compiled (numba) twin of :func:`stlverify.certificate.threshold.enclose_law`.
+
+The numpy implementation in :mod:`stlverify.certificate.threshold` is the reference: readable, and the
+one every test of the bound was first written against.  This module computes the same
+enclosure with scalar interval arithmetic in one compiled function, because the numpy
+version spends its time in about 150 calls on tiny arrays per bound.  Rounding: every
+operation is widened outward with ``nextafter`` (one ulp for ``+ - * / sqrt``,
+``TRANSCENDENTAL_ULPS`` ulps for ``exp log sin cos``), sums are accumulated one rounded
+addition at a time, so no a-posteriori error term is needed.
+
+Supported: the four predicate kinds, and plants made of single integrators, linear plants
+(constant ``g``) and omnidirectional robots, alone or stacked.  :func:`compile_law` returns
+``None`` for anything else and the caller falls back to numpy.
+
+``faults`` is a bit mask used only by the mutation tests to plant the same faults as in the
+numpy seams (1: drop the time column, 2: drop the dg/dx term, 4: drop the covariance term
+of the Hessian, 8: eps in place of eps').
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from ..control.law import PhaseLaw
+from ..core.intervals import TRANSCENDENTAL_ULPS, Interval, point_matmul
+from ..control.plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack
+from ..logic.predicates import Affine, Ball, Band, SquaredBall
+
+__all__ = ["CompiledLaw", "compile_law", "enclose", "ensure_compiled"]
+
+_K = float(TRANSCENDENTAL_ULPS)
+_EPS = float(np.finfo(float).eps)
+_INF = math.inf
+
+
+@njit(cache=True, inline="always")
+def _dn(x: float) -> float:
+    return np.nextafter(x, -_INF)
+
+
+@njit(cache=True, inline="always")
+def _up(x: float) -> float:
+    return np.nextafter(x, _INF)
+
+
+@njit(cache=True)
+def _mul(alo: float, ahi: float, blo: float, bhi: float) -> tuple[float, float]:
+    p1, p2, p3, p4 = alo * blo, alo * bhi, ahi * blo, ahi * bhi
+    if p1 != p1:
+        p1 = 0.0
+    if p2 != p2:
+        p2 = 0.0
+    if p3 != p3:
+        p3 = 0.0
+    if p4 != p4:
+        p4 = 0.0
+    return _dn(min(min(p1, p2), min(p3, p4))), _up(max(max(p1, p2), max(p3, p4)))
+
+
+@njit(cache=True)
+def _pmul(a: float, blo: float, bhi: float) -> tuple[float, float]:
+    """Point times interval."""
+    if a >= 0.0:
+        lo, hi = a * blo, a * bhi
+    else:
+        lo, hi = a * bhi, a * blo
+    if lo != lo:
+        lo = 0.0
+    if hi != hi:
+        hi = 0.0
+    return _dn(lo), _up(hi)
+
+
+@njit(cache=True)
+def _sqr(alo: float, ahi: float) -> tuple[float, float]:
+    a, b = alo * alo, ahi * ahi
+    if alo <= 0.0 <= ahi:
+        return 0.0, _up(max(a, b))
+    return max(_dn(min(a, b)), 0.0), _up(max(a, b))
+
+
+@njit(cache=True)
+def _recip(alo: float, ahi: float) -> tuple[float, float]:
+    if alo <= 0.0 <= ahi:
+        return -_INF, _INF
+    return _dn(1.0 / ahi), _up(1.0 / alo)
+
+
+@njit(cache=True)
+def _exp(alo: float, ahi: float) -> tuple[float, float]:
+    lo, hi = math.exp(alo), math.exp(ahi)
+    lo = max(_dn(lo - _K * _EPS * lo), 0.0)
+    hi = _up(hi + _K * _EPS * hi)
+    return lo, hi
+
+
+@njit(cache=True)
+def _log_pt(x: float, down: bool) -> float:
+    if x <= 0.0:
+        return -_INF
+    v = math.log(x)
+    m = _K * _EPS * abs(v) + 1e-300
+    return _dn(v - m) if down else _up(v + m)
+
+
+@njit(cache=True)
+def _trig(lo: float, hi: float, peak: float) -> tuple[float, float]:
+    """cos (peak 0) or sin (peak pi/2) over [lo, hi], as intervals._periodic."""
+    two_pi = 2.0 * math.pi
+    pad = 4.0 * _EPS * max(abs(lo), abs(hi)) + 1e-300
+    plo, phi = lo - pad, hi + pad
+    if phi - plo >= two_pi:
+        return -1.0, 1.0
+    if peak == 0.0:
+        a, b = math.cos(lo), math.cos(hi)
+    else:
+        a, b = math.sin(lo), math.sin(hi)
+    vlo, vhi = min(a, b), max(a, b)
+    vlo = max(_dn(vlo - _K * _EPS * max(abs(vlo), 1e-300) - 1e-300), -1.0)
+    vhi = min(_up(vhi + _K * _EPS * max(abs(vhi), 1e-300) + 1e-300), 1.0)
+    k_max = math.ceil((plo - peak) / two_pi)
+    if peak + k_max * two_pi <= phi:
+        vhi = 1.0
+    k_min = math.ceil((plo - peak - math.pi) / two_pi)
+    if peak + math.pi + k_min * two_pi <= phi:
+        vlo = -1.0
+    return vlo, vhi
+
+
+@njit(cache=True)
+def _softmin_bound(h: np.ndarray, eta: float, upper: bool) -> float:
+    m = h.min()
+    slo, shi = 0.0, 0.0
+    for v in h:
+        dlo, dhi = _pmul(-eta, _dn(v - m), _up(v - m))
+        elo, ehi = _exp(dlo, dhi)
+        slo, shi = _dn(slo + elo), _up(shi + ehi)
+    llo, lhi = _log_pt(slo, True), _log_pt(shi, False)
+    ilo, ihi = _recip(eta, eta)
+    qlo, qhi = _mul(llo, lhi, ilo, ihi)
+    return _up(m - qlo) if upper else _dn(m - qhi)
+
+
+@njit(cache=True)
+def _kernel(blo, bhi, t_lo, t_hi, kinds, dims, mats, shifts, params, eta,
+            rho_max, gamma0, gamma_inf, decay, start,
+            bkind, boff, uoff, bn, bm, bmat_lo, bmat_hi, m_total, faults):
+    n = blo.size
+    nl = kinds.size
+    h_lo = np.empty(nl)
+    h_hi = np.empty(nl)
+    g_lo = np.zeros((nl, n))
+    g_hi = np.zeros((nl, n))
+    H_lo = np.zeros((nl, n, n))
+    H_hi = np.zeros((nl, n, n))
+    ylo = np.empty(mats.shape[1])
+    yhi = np.empty(mats.shape[1])
+    dylo = np.empty(mats.shape[1])
+    dyhi = np.empty(mats.shape[1])
+    d2lo = np.zeros((mats.shape[1], mats.shape[1]))
+    d2hi = np.zeros((mats.shape[1], mats.shape[1]))
+    for k in range(nl):
+        d = dims[k]
+        for r in range(d):
+            lo, hi = shifts[k, r], shifts[k, r]
+            for j in range(n):
+                a = mats[k, r, j]
+                if a != 0.0:
+                    plo, phi = _pmul(a, blo[j], bhi[j])
+                    lo, hi = _dn(lo + plo), _up(hi + phi)
+            ylo[r], yhi[r] = lo, hi
+        for r in range(d):
+            for s in range(d):
+                d2lo[r, s] = 0.0
+                d2hi[r, s] = 0.0
+        kind = kinds[k]
+        if kind == 0:  # affine
+            h_lo[k], h_hi[k] = ylo[0], yhi[0]
+            dylo[0], dyhi[0] = 1.0, 1.0
+        elif kind == 2:  # squared ball
+            slo, shi = 0.0, 0.0
+            for r in range(d):
+                qlo, qhi = _sqr(ylo[r], yhi[r])
+                slo, shi = _dn(slo + qlo), _up(shi + qhi)
+                dylo[r], dyhi[r] = _pmul(-2.0, ylo[r], yhi[r])
+                d2lo[r, r], d2hi[r, r] = -2.0, -2.0
+            h_lo[k], h_hi[k] = _dn(params[k] - shi), _up(params[k] - slo)
+        elif kind == 3:  # band
+            slo, shi = ylo[0], yhi[0]
+            if slo <= 0.0 <= shi:
+                alo, ahi = 0.0, max(-slo, shi)
+                dylo[0], dyhi[0] = -1.0, 1.0
+                d2lo[0, 0], d2hi[0, 0] = -_INF, _INF
+            else:
+                alo, ahi = min(abs(slo), abs(shi)), max(abs(slo), abs(shi))
+                sgn = -1.0 if shi < 0.0 else 1.0
+                dylo[0], dyhi[0] = -sgn, -sgn
+            h_lo[k], h_hi[k] = _dn(params[k] - ahi), _up(params[k] - alo)
+        else:  # ball
+            slo, shi = 0.0, 0.0
+            for r in range(d):
+                qlo, qhi = _sqr(ylo[r], yhi[r])
+                slo, shi = _dn(slo + qlo), _up(shi + qhi)
+            nlo = max(_dn(math.sqrt(max(slo, 0.0))), 0.0)
+            nhi = _up(math.sqrt(max(shi, 0.0)))
+            h_lo[k], h_hi[k] = _dn(params[k] - nhi), _up(params[k] - nlo)
+            rlo, rhi = _recip(nlo, nhi)
+            for r in range(d):
+                ulo, uhi = _mul(ylo[r], yhi[r], rlo, rhi)
+                ulo, uhi = max(ulo, -1.0), min(uhi, 1.0)
+                dylo[r], dyhi[r] = -uhi, -ulo
+            for r in range(d):
+                for s in range(d):
+                    ulo_r, uhi_r = -dyhi[r], -dylo[r]
+                    if r == s:
+                        plo, phi = _sqr(ulo_r, uhi_r)
+                        plo, phi = _dn(1.0 - phi), _up(1.0 - plo)
+                    else:
+                        ulo_s, uhi_s = -dyhi[s], -dylo[s]
+                        plo, phi = _mul(ulo_r, uhi_r, ulo_s, uhi_s)
+                        plo, phi = -phi, -plo
+                    qlo, qhi = _mul(plo, phi, rlo, rhi)
+                    d2lo[r, s], d2hi[r, s] = -qhi, -qlo
+        # chain rule: grad = M^T dy, hess = M^T D M
+        for j in range(n):
+            lo, hi = 0.0, 0.0
+            for r in range(d):
+                a = mats[k, r, j]
+                if a != 0.0:
+                    plo, phi = _pmul(a, dylo[r], dyhi[r])
+                    lo, hi = _dn(lo + plo), _up(hi + phi)
+            g_lo[k, j], g_hi[k, j] = lo, hi
+        if kind != 0:
+            for i in range(n):
+                for j in range(n):
+                    lo, hi = 0.0, 0.0
+                    for r in range(d):
+                        a = mats[k, r, i]
+                        if a == 0.0:
+                            continue
+                        for s in range(d):
+                            b = mats[k, s, j]
+                            if b == 0.0:
+                                continue
+                            ab = a * b  # rounded: enclose it by one ulp either way
+                            plo, phi = _mul(_dn(ab), _up(ab), d2lo[r, s], d2hi[r, s])
+                            lo, hi = _dn(lo + plo), _up(hi + phi)
+                    H_lo[k, i, j], H_hi[k, i, j] = lo, hi
+    # rho range by soft-min monotonicity
+    rho_lo = _softmin_bound(h_lo, eta, False)
+    rho_hi = _softmin_bound(h_hi, eta, True)
+    # weights, grad rho, hess rho
+    w_lo = np.empty(nl)
+    w_hi = np.empty(nl)
+    if nl == 1:
+        w_lo[0], w_hi[0] = 1.0, 1.0
+    else:
+        for i in range(nl):
+            slo, shi = 0.0, 0.0
+            for j in range(nl):
+                if i == j:
+                    elo, ehi = 1.0, 1.0
+                else:
+                    dlo, dhi = _dn(h_lo[j] - h_hi[i]), _up(h_hi[j] - h_lo[i])
+                    elo, ehi = _pmul(-eta, dlo, dhi)
+                    elo, ehi = _exp(elo, ehi)
+                slo, shi = _dn(slo + elo), _up(shi + ehi)
+            lo, hi = _recip(slo, shi)
+            w_lo[i], w_hi[i] = max(lo, 0.0), min(hi, 1.0)
+    gr_lo = np.zeros(n)
+    gr_hi = np.zeros(n)
+    hs_lo = np.zeros((n, n))
+    hs_hi = np.zeros((n, n))
+    for i in range(nl):
+        for j in range(n):
+            plo, phi = _mul(w_lo[i], w_hi[i], g_lo[i, j], g_hi[i, j])
+            gr_lo[j], gr_hi[j] = _dn(gr_lo[j] + plo), _up(gr_hi[j] + phi)
+            if kinds[i] == 0:
+                continue  # affine leaves have no curvature
+            for q in range(n):
+                if H_lo[i, j, q] == 0.0 and H_hi[i, j, q] == 0.0:
+                    continue
+                plo, phi = _mul(w_lo[i], w_hi[i], H_lo[i, j, q], H_hi[i, j, q])
+                hs_lo[j, q], hs_hi[j, q] = _dn(hs_lo[j, q] + plo), _up(hs_hi[j, q] + phi)
+    if nl > 1 and not (faults & 4):
+        for i in range(nl):
+            for jj in range(i + 1, nl):
+                wlo, whi = _mul(w_lo[i], w_hi[i], w_lo[jj], w_hi[jj])
+                wlo, whi = _pmul(eta, wlo, whi)
+                for a in range(n):
+                    if g_lo[i, a] == 0.0 and g_hi[i, a] == 0.0 and g_lo[jj, a] == 0.0 and g_hi[jj, a] == 0.0:
+                        continue  # (g_i - g_j)_a = 0 exactly: the whole row a vanishes
+                    dalo, dahi = _dn(g_lo[i, a] - g_hi[jj, a]), _up(g_hi[i, a] - g_lo[jj, a])
+                    for b in range(n):
+                        if g_lo[i, b] == 0.0 and g_hi[i, b] == 0.0 and g_lo[jj, b] == 0.0 and g_hi[jj, b] == 0.0:
+                            continue
+                        dblo, dbhi = _dn(g_lo[i, b] - g_hi[jj, b]), _up(g_hi[i, b] - g_lo[jj, b])
+                        if a == b:
+                            plo, phi = _sqr(dalo, dahi)
+                        else:
+                            plo, phi = _mul(dalo, dahi, dblo, dbhi)
+                        plo, phi = _mul(wlo, whi, plo, phi)
+                        hs_lo[a, b], hs_hi[a, b] = _dn(hs_lo[a, b] - phi), _up(hs_hi[a, b] - plo)
+    for a in range(n):
+        for b in range(n):
+            if not (math.isfinite(hs_lo[a, b]) and math.isfinite(hs_hi[a, b])):
+                return 3, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(12), \
+                    np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1, 1)), np.zeros((1, 1, 1))
+    # scalar factors (as certify._scalar_factors)
+    sp_lo, sp_hi = _dn(gamma0 - gamma_inf), _up(gamma0 - gamma_inf)
+    tau0, tau1 = t_lo - start, t_hi - start
+    e0lo, e0hi = _pmul(-decay, tau0, tau0)
+    e0lo, e0hi = _exp(e0lo, e0hi)
+    ex0lo, ex0hi = _mul(sp_lo, sp_hi, e0lo, e0hi)
+    e1lo, e1hi = _pmul(-decay, tau1, tau1)
+    e1lo, e1hi = _exp(e1lo, e1hi)
+    ex1lo, ex1hi = _mul(sp_lo, sp_hi, e1lo, e1hi)
+    g0lo, g0hi = _dn(ex0lo + gamma_inf), _up(ex0hi + gamma_inf)
+    g1lo, g1hi = _dn(ex1lo + gamma_inf), _up(ex1hi + gamma_inf)
+    gmlo, gmhi = min(g0lo, g1lo), max(g0hi, g1hi)
+    scal = np.zeros(12)
+    if not gmlo > 0.0:
+        return 4, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, np.zeros((1, 1)), np.zeros((1, 1)), scal, \
+            np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1, 1)), np.zeros((1, 1, 1))
+    elo_, ehi_ = _dn(rho_lo - rho_max), _up(rho_hi - rho_max)
+    if not ehi_ < 0.0:
+        return 1, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, np.zeros((1, 1)), np.zeros((1, 1)), scal, \
+            np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1, 1)), np.zeros((1, 1, 1))
+    rglo, rghi = _recip(gmlo, gmhi)
+    xlo, xhi = _mul(elo_, ehi_, rglo, rghi)
+    if not xlo > -1.0:
+        scal[0] = xlo
+        return 2, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, np.zeros((1, 1)), np.zeros((1, 1)), scal, \
+            np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1, 1)), np.zeros((1, 1, 1))
+    oplo, ophi = _dn(xlo + 1.0), _up(xhi + 1.0)
+    eps_lo = _dn(_log_pt(oplo, True) - _log_pt(-xlo, False))
+    eps_hi = _up(_log_pt(ophi, False) - _log_pt(-xhi, True))
+    qalo, qahi = _mul(_dn(xlo + 1.0), _up(xlo + 1.0), -xlo, -xlo)
+    qblo, qbhi = _mul(_dn(xhi + 1.0), _up(xhi + 1.0), -xhi, -xhi)
+    q_lo = min(qalo, qblo)
+    q_hi = 0.25 if xlo <= -0.5 <= xhi else max(qahi, qbhi)
+    de_lo, de_hi = _recip(q_lo, q_hi)
+    in_lo, in_hi = _recip(oplo, ophi)
+    d0lo, d0hi = _pmul(-decay, ex0lo, ex0hi)
+    r0lo, r0hi = _recip(g0lo, g0hi)
+    d0lo, d0hi = _mul(d0lo, d0hi, r0lo, r0hi)
+    d1lo, d1hi = _pmul(-decay, ex1lo, ex1hi)
+    r1lo, r1hi = _recip(g1lo, g1hi)
+    d1lo, d1hi = _mul(d1lo, d1hi, r1lo, r1hi)
+    dl_lo, dl_hi = min(d0lo, d1lo), max(d0hi, d1hi)
+    scal[0], scal[1], scal[2], scal[3], scal[4], scal[5] = xlo, xhi, gmlo, gmhi, eps_lo, eps_hi
+    scal[6], scal[7], scal[8], scal[9], scal[10], scal[11] = de_lo, de_hi, in_lo, in_hi, dl_lo, dl_hi
+    # plant g and dg/dx
+    m = m_total
+    G_lo = np.zeros((n, m))
+    G_hi = np.zeros((n, m))
+    D_lo = np.zeros((n, m, n))
+    D_hi = np.zeros((n, m, n))
+    for bi in range(bkind.size):
+        o, u, nb, mb = boff[bi], uoff[bi], bn[bi], bm[bi]
+        if bkind[bi] == 0:
+            for r in range(nb):
+                for c in range(mb):
+                    G_lo[o + r, u + c] = bmat_lo[bi, r, c]
+                    G_hi[o + r, u + c] = bmat_hi[bi, r, c]
+        else:  # omnidirectional: Rot(th) base K, th = x[o + 2]
+            clo, chi = _trig(blo[o + 2], bhi[o + 2], 0.0)
+            slo, shi = _trig(blo[o + 2], bhi[o + 2], 0.5 * math.pi)
+            for c in range(3):
+                b0l, b1l, b2l = bmat_lo[bi, 0, c], bmat_lo[bi, 1, c], bmat_lo[bi, 2, c]
+                b0h, b1h, b2h = bmat_hi[bi, 0, c], bmat_hi[bi, 1, c], bmat_hi[bi, 2, c]
+                # row 0: c b0 - s b1 ; row 1: s b0 + c b1 ; row 2: b2
+                p1lo, p1hi = _mul(b0l, b0h, clo, chi)
+                p2lo, p2hi = _mul(-b1h, -b1l, slo, shi)
+                G_lo[o, u + c], G_hi[o, u + c] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
+                p1lo, p1hi = _mul(b0l, b0h, slo, shi)
+                p2lo, p2hi = _mul(b1l, b1h, clo, chi)
+                G_lo[o + 1, u + c], G_hi[o + 1, u + c] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
+                G_lo[o + 2, u + c], G_hi[o + 2, u + c] = b2l, b2h
+                # d/dth: row 0: -s b0 - c b1 ; row 1: c b0 - s b1
+                p1lo, p1hi = _mul(-b0h, -b0l, slo, shi)
+                p2lo, p2hi = _mul(-b1h, -b1l, clo, chi)
+                D_lo[o, u + c, o + 2], D_hi[o, u + c, o + 2] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
+                p1lo, p1hi = _mul(b0l, b0h, clo, chi)
+                p2lo, p2hi = _mul(-b1h, -b1l, slo, shi)
+                D_lo[o + 1, u + c, o + 2], D_hi[o + 1, u + c, o + 2] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
+    # J
+    J_lo = np.zeros((m, n + 1))
+    J_hi = np.zeros((m, n + 1))
+    xg_lo, xg_hi = (eps_lo, eps_hi) if (faults & 8) else (de_lo, de_hi)
+    a_lo, a_hi = _mul(xg_lo, xg_hi, rglo, rghi)  # eps'(xi) / gamma
+    for kk in range(m):
+        vlo, vhi = 0.0, 0.0
+        for i in range(n):
+            plo, phi = _mul(G_lo[i, kk], G_hi[i, kk], gr_lo[i], gr_hi[i])
+            vlo, vhi = _dn(vlo + plo), _up(vhi + phi)
+        for j in range(n):
+            tlo, thi = 0.0, 0.0  # (g^T H + C)_kj
+            for i in range(n):
+                if G_lo[i, kk] != 0.0 or G_hi[i, kk] != 0.0:
+                    plo, phi = _mul(G_lo[i, kk], G_hi[i, kk], hs_lo[i, j], hs_hi[i, j])
+                    tlo, thi = _dn(tlo + plo), _up(thi + phi)
+                if not (faults & 2) and (D_lo[i, kk, j] != 0.0 or D_hi[i, kk, j] != 0.0):
+                    plo, phi = _mul(D_lo[i, kk, j], D_hi[i, kk, j], gr_lo[i], gr_hi[i])
+                    tlo, thi = _dn(tlo + plo), _up(thi + phi)
+            p1lo, p1hi = _mul(vlo, vhi, gr_lo[j], gr_hi[j])
+            p1lo, p1hi = _mul(a_lo, a_hi, p1lo, p1hi)
+            p2lo, p2hi = _mul(eps_lo, eps_hi, tlo, thi)
+            slo, shi = _dn(p1lo + p2lo), _up(p1hi + p2hi)
+            J_lo[kk, j], J_hi[kk, j] = -shi, -slo
+        if not (faults & 1):
+            plo, phi = _mul(dl_lo, dl_hi, vlo, vhi)
+            plo, phi = _mul(plo, phi, in_lo, in_hi)
+            J_lo[kk, n], J_hi[kk, n] = -phi, -plo
+    return 0, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, J_lo, J_hi, scal, G_lo, G_hi, D_lo, D_hi
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class CompiledLaw:
+    """A :class:`PhaseLaw` flattened into the arrays the kernel reads."""
+
+    kinds: np.ndarray
+    dims: np.ndarray
+    mats: np.ndarray
+    shifts: np.ndarray
+    params: np.ndarray
+    bkind: np.ndarray
+    boff: np.ndarray
+    uoff: np.ndarray
+    bn: np.ndarray
+    bm: np.ndarray
+    bmat_lo: np.ndarray  # each block's constant factor (B, or the robot's base) times its block of K,
+    bmat_hi: np.ndarray  # enclosed: the law's input map is g K
+    m: int
+
+
+_KIND = {Affine: 0, Ball: 1, SquaredBall: 2, Band: 3}
+
+
+def _blocks(plant: Plant) -> list[tuple[int, int, int, int, int, np.ndarray]] | None:
+    agents = plant.agents if isinstance(plant, Stack) else (plant,)
+    out = []
+    o = u = 0
+    for a in agents:
+        if isinstance(a, SingleIntegrator):
+            out.append((0, o, u, a.n, a.m, np.eye(a.n)))
+        elif isinstance(a, LinearDrift):
+            out.append((0, o, u, a.n, a.m, a.B))
+        elif isinstance(a, Omnidirectional):
+            out.append((1, o, u, 3, 3, a.base))
+        else:
+            return None
+        o, u = o + a.n, u + a.m
+    return out
+
+
+def compile_law(law: PhaseLaw) -> CompiledLaw | None:
+    """The kernel's arrays for ``law``, or ``None`` if it has a plant the kernel lacks or a
+    gain that couples the inputs of different agents."""
+    blocks = _blocks(law.plant)
+    if blocks is None or any(type(p) not in _KIND for p in law.rho.leaves):
+        return None
+    kmat = law.gain
+    inside = np.zeros(kmat.shape, dtype=bool)
+    for b in blocks:
+        inside[b[2]:b[2] + b[4], b[2]:b[2] + b[4]] = True
+    if np.any(kmat[~inside] != 0.0):
+        return None
+    leaves = law.rho.leaves
+    n = leaves[0].expr.n
+    dmax = max(p.expr.dim for p in leaves)
+    mats = np.zeros((len(leaves), dmax, n))
+    shifts = np.zeros((len(leaves), dmax))
+    params = np.zeros(len(leaves))
+    for k, p in enumerate(leaves):
+        mats[k, : p.expr.dim] = p.expr.matrix
+        shifts[k, : p.expr.dim] = p.expr.shift
+        params[k] = getattr(p, "radius", getattr(p, "radius_sq", 0.0))
+    bsize = max(max(b[3], b[4]) for b in blocks)
+    bmat_lo, bmat_hi = np.zeros((len(blocks), bsize, bsize)), np.zeros((len(blocks), bsize, bsize))
+    for i, b in enumerate(blocks):
+        kb = kmat[b[2]:b[2] + b[4], b[2]:b[2] + b[4]]
+        prod = point_matmul(kb.T, Interval.point(b[5].T))  # (base K)^T = K^T base^T, outward rounded
+        bmat_lo[i, : b[5].shape[0], : b[5].shape[1]] = prod.lo.T
+        bmat_hi[i, : b[5].shape[0], : b[5].shape[1]] = prod.hi.T
+    return CompiledLaw(np.array([_KIND[type(p)] for p in leaves], dtype=np.int64),
+                       np.array([p.expr.dim for p in leaves], dtype=np.int64), mats, shifts, params,
+                       np.array([b[0] for b in blocks], dtype=np.int64), np.array([b[1] for b in blocks], dtype=np.int64),
+                       np.array([b[2] for b in blocks], dtype=np.int64), np.array([b[3] for b in blocks], dtype=np.int64),
+                       np.array([b[4] for b in blocks], dtype=np.int64), bmat_lo, bmat_hi, law.plant.m)
+
+
+def enclose(law: PhaseLaw, c: CompiledLaw, lo: np.ndarray, hi: np.ndarray, t_lo: float, t_hi: float,
+            faults: int = 0) -> tuple[Any, ...]:
+    f = law.funnel
+    return _kernel(np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float), float(t_lo),
+                   float(t_hi), c.kinds, c.dims, c.mats, c.shifts, c.params, float(law.rho.eta), f.rho_max,
+                   f.gamma0, f.gamma_inf, f.decay, float(law.start), c.bkind, c.boff, c.uoff,
+                   c.bn, c.bm, c.bmat_lo, c.bmat_hi, c.m, faults)
+
+
+_READY = False
+
+
+def ensure_compiled() -> None:
+    """Compile (or load from numba's cache) the kernel once per process, outside any timing."""
+    global _READY
+    if _READY:
+        return
+    one = np.ones(1)
+    _kernel(np.zeros(1), one, 0.0, 0.0, np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64), np.ones((1, 1, 1)),
+            np.zeros((1, 1)), np.zeros(1), 1.0, 1.0, 2.0, 1.0, 0.0, 0.0, np.zeros(1, dtype=np.int64),
+            np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64),
+            np.ones(1, dtype=np.int64), np.ones((1, 1, 1)), np.ones((1, 1, 1)), 1, 0)
+    _READY = True

@@ -1,0 +1,683 @@
+"""Certificates of the first-order rule: a bound on ``|u - u_hat|`` that sees the sign of the change.
+
+The paper's rule bounds ``|u_k(z) - u_hat_k|`` by ``L ||z - z_i||``.  Along the closed loop
+the funnel's time term and the motion largely cancel, which no norm bound can see.  By the
+mean value theorem on a convex box ``B`` in ``z = (x, t)`` that contains an anchor ``a``,
+``u(z) - u(a) = M (z - a)`` with every entry of ``M`` inside the interval enclosure of the
+Jacobian over ``B``, so for any matrix ``J``::
+
+    |u_k(z) - u_hat_k| <= |d_k + (J (z - a))_k| + sum_j W_kj |z_j - a_j|,
+    d = u(a) - u_hat,   W_kj >= sup_B |J_kj(zeta) - J_kj|.
+
+With ``J`` the Jacobian at ``a`` the first term carries the sign: motion that keeps ``u``
+constant (the loop tracking its funnel) costs nothing in it, and ``W`` is the second-order
+remainder.  One piece anchored at ``z_i`` (``d = 0``) is the candidate of the issue
+"Event-triggering that pays"; :func:`certify_path` chains pieces along the motion predicted
+under the held input, each with its own anchor, box and ``W``, because the remainder over
+one box that covers a long hold is what limits it (measured: README, "The first-order
+rule").  The prediction only shapes the boxes: the rule is checked on the measured state,
+so a state that leaves its piece's box triggers, and nothing depends on the prediction
+being right.
+
+A :class:`PathCertificate` answers the three questions the closed loop asks of a hold:
+:meth:`~PathCertificate.bound` (the claim the trace checks), :meth:`~PathCertificate.safe`
+(can the rule fire within ``h`` from a measured ``(t, x)``, for any motion within the
+certified speed bound: the certified event location, the sound periodic check and the Zeno
+bound all use it) and :meth:`~PathCertificate.margin`.  :func:`verify_path` rechecks a
+stored one from the spec alone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import hashlib
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .threshold import CERT_SCHEMA, CertificationError, LawEnclosure, RefusalReason, Verdict, enclose_law, velocity_bound
+from .threshold import _num as _number
+from ..control.law import OutsideFunnelError, PhaseLaw
+from ..core.intervals import Interval
+
+__all__ = ["Piece", "PathCertificate", "certify_path", "verify_path", "parse_path_certificate", "RULE",
+           "BOUND_MARGIN", "REMAINDER_SHARE"]
+
+Array = NDArray[np.float64]
+
+#: the ``rule`` field of the certificate's JSON
+RULE = "first-order"
+#: the rule fires at ``bound >= (1 - BOUND_MARGIN) delta_u``: room for the rounding of the
+#: bound's own evaluation (a few ulp of its terms, far below this)
+BOUND_MARGIN = 1e-12
+#: a piece is cut short until its remainder ``W |z - a|`` along the predicted motion is at
+#: most this share of ``delta_u`` (the rest is left to the first-order term)
+REMAINDER_SHARE = 0.25
+#: relative padding of a piece's box around the predicted motion on it
+BOX_PAD = 0.05
+#: no piece's box may reach within this of a funnel edge in xi (|eps| <= 20.7 there).  The
+#: paper's Theorem 2 keeps a held input within delta_u of the law inside the funnel because
+#: eps grows without bound at the edges; in a double it stops near 29.9
+#: (:data:`~stlverify.control.funnel.EPS_RESOLVABLE`), and next to a maximiser, where grad rho is
+#: small, the law's whole input there can stay within delta_u of the held one, so nothing
+#: would make the rule fire before xi saturates (found by the etc-path suite:
+#: counterexamples/certified-etc-path).  With the guard the hold ends first, and the update
+#: there carries an eps of 20 that pushes the state back.
+XI_GUARD = 1e-9
+#: how often a piece may be shortened before the search gives up: next to a funnel edge the
+#: first piece must be shorter than the time the state takes to cross its distance to the
+#: edge, which can be 1e-10 of a typical piece
+MAX_SHORTENINGS = 60
+#: the matrix ``J`` of each piece: the Jacobian at the anchor (``"anchor"``), or the midpoint
+#: of its enclosure over the box (``"box"``), which makes ``W`` the enclosure's half-width
+JACOBIAN = "anchor"
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Piece:
+    """One piece ``[s0, s1)`` (absolute times) of a first-order certificate.
+
+    ``anchor`` (n + 1,) is ``a = (x, t)``; ``d_lo, d_hi`` (m,) enclose ``u(a) - u_hat``;
+    ``jac`` (m, n + 1) is ``J``; ``rem`` (m, n + 1) is ``W``; ``lo, hi`` (n + 1,) are the box
+    in ``z``, whose time range is ``[s0, s1]``; ``vel_lo, vel_hi`` (n,) enclose ``x'`` over it.
+    """
+
+    s0: float
+    s1: float
+    anchor: Array
+    d_lo: Array
+    d_hi: Array
+    jac: Array
+    rem: Array
+    lo: Array
+    hi: Array
+    vel_lo: Array  # an enclosure (n,) of x' over the box, noise included
+    vel_hi: Array
+
+    def bound(self, ts: Array, xs: Array) -> Array:
+        """``|d + J (z - a)|_k + (W |z - a|)_k`` (N, m) at ``z = (xs, ts)``."""
+        dz = np.column_stack([xs - self.anchor[:-1], ts - self.anchor[-1]])
+        lin = dz @ self.jac.T
+        return np.maximum(np.abs(self.d_lo + lin), np.abs(self.d_hi + lin)) + np.abs(dz) @ self.rem.T
+
+    def reach_bound(self, ts: Array, xs: Array, reach: Array) -> Array:
+        """The largest :meth:`bound` (N, m) over the boxes ``z +- reach`` (N, n + 1): the
+        first term moves by at most ``|J| reach``, the remainder by ``W reach``."""
+        return self.bound(ts, xs) + reach @ (np.abs(self.jac) + self.rem).T
+
+    def to_json(self) -> dict[str, Any]:
+        return {"t": [self.s0, self.s1], "anchor": self.anchor.tolist(),
+                "d": {"lo": self.d_lo.tolist(), "hi": self.d_hi.tolist()},
+                "jacobian": self.jac.tolist(), "remainder": self.rem.tolist(),
+                "box": {"lo": self.lo.tolist(), "hi": self.hi.tolist()},
+                "velocity": {"lo": self.vel_lo.tolist(), "hi": self.vel_hi.tolist()}}
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PathCertificate:
+    """A first-order certificate at ``z_i = (x, t)``: pieces covering ``[t, horizon]``.
+
+    While the measured state at time ``s`` lies in the box of the piece that holds ``s``,
+    ``|u_k(x(s), s) - u_hat_k| <= bound_k``; the rule fires when the bound reaches
+    ``delta_u`` or the state leaves the box, and the hold ends at ``horizon`` at the latest.
+    ``tau`` is the certified Zeno bound: no trigger comes sooner.
+    """
+
+    spec_sha256: str
+    phase: int
+    x: Array
+    t: float
+    u_hat: Array
+    delta_u: float
+    noise_bound: float
+    pieces: tuple[Piece, ...]
+    tau: float
+    funnel: dict[str, float]
+    design_state: Array
+    gain: Array
+    seconds: float
+    method: str
+    #: where the rule is predicted to fire on the motion predicted without noise (a hint for
+    #: locating it; not part of the claim, so not written to the certificate's file)
+    expected_end: float = math.nan
+    _stack: dict[str, Array] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        ps = self.pieces
+        names = {"s0": "s0", "s1": "s1", "a": "anchor", "dlo": "d_lo", "dhi": "d_hi", "j": "jac", "w": "rem",
+                 "lo": "lo", "hi": "hi", "vlo": "vel_lo", "vhi": "vel_hi"}
+        object.__setattr__(self, "_stack", {k: np.array([getattr(p, v) for p in ps]) for k, v in names.items()})
+
+    @property
+    def horizon(self) -> float:
+        return self.pieces[-1].s1
+
+    @property
+    def speed(self) -> Array:
+        """``|x_j'|`` bound (n,) over all the boxes."""
+        return np.maximum(np.abs(self._stack["vlo"]), np.abs(self._stack["vhi"])).max(axis=0)
+
+    @property
+    def threshold(self) -> float:
+        return self.delta_u * (1.0 - BOUND_MARGIN)
+
+    def _piece_of(self, ts: Array) -> Array:
+        return np.clip(np.searchsorted(self._stack["s0"], ts, side="right") - 1, 0, len(self.pieces) - 1)
+
+    def _terms(self, k: Array, lo: Array, hi: Array) -> Array:
+        """The largest bound (N, m) of piece ``k[q]`` over ``z - a`` in ``[lo_q, hi_q]``:
+        ``d + J (z - a)`` in midpoint-radius form keeps the sign of ``J dz``."""
+        st = self._stack
+        mid, rad = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        jac = st["j"][k]
+        centre = np.einsum("qkj,qj->qk", jac, mid) + 0.5 * (st["dlo"][k] + st["dhi"][k])
+        radius = np.einsum("qkj,qj->qk", np.abs(jac), rad) + 0.5 * (st["dhi"][k] - st["dlo"][k])
+        far = np.maximum(np.abs(lo), np.abs(hi))
+        return np.abs(centre) + radius + np.einsum("qkj,qj->qk", st["w"][k], far)
+
+    def _at(self, ts: Array, xs: Array) -> tuple[Array, Array, Array]:
+        k = self._piece_of(ts)
+        dz = np.column_stack([xs, ts]) - self._stack["a"][k]
+        return k, dz, self._terms(k, dz, dz)
+
+    def bound(self, ts: ArrayLike, xs: ArrayLike) -> Array:
+        """The claim at each ``(t, x)`` (N, m): NaN where ``x`` is outside the box of the
+        piece that holds ``t``, or ``t`` outside ``[t_i, horizon]``."""
+        ts, xs = np.asarray(ts, dtype=float), np.atleast_2d(np.asarray(xs, dtype=float))
+        k, _, out = self._at(ts, xs)
+        st = self._stack
+        inside = _inside(xs, st["lo"][k, :-1], st["hi"][k, :-1]) & (ts >= st["s0"][k]) & (ts <= st["s1"][k])
+        out[~inside] = np.nan
+        return out
+
+    def margin(self, ts: ArrayLike, xs: ArrayLike) -> Array:
+        """Positive while the rule holds at ``(t, x)`` (N,): ``delta_u`` minus the bound, or
+        the distance to the box's faces, whichever is smaller."""
+        ts, xs = np.asarray(ts, dtype=float), np.atleast_2d(np.asarray(xs, dtype=float))
+        k, _, terms = self._at(ts, xs)
+        st = self._stack
+        face = np.minimum(xs - st["lo"][k, :-1], st["hi"][k, :-1] - xs).min(axis=1)
+        return np.minimum(self.threshold - terms.max(axis=1), face)
+
+    def safe(self, ts: ArrayLike, xs: ArrayLike, h: ArrayLike) -> Array:
+        """Whether, from each measured ``(t, x)``, the rule cannot fire within ``h`` (N,).
+
+        For every piece ``k`` that ``[t, t + h]`` meets, during its part ``[t + e_a, t + e_b]``
+        the state has moved by ``e V`` with ``e`` in ``[e_a, e_b]`` and ``V`` the hull of the
+        velocity enclosures of the pieces it has passed through (valid while it stays in their
+        boxes, which is what is checked); that reach box must lie in piece ``k``'s box, and
+        the bound over it (the first-order term with its sign, by midpoint and radius) must
+        stay below ``delta_u``.  Beyond ``horizon`` nothing is safe."""
+        ts, xs = np.asarray(ts, dtype=float), np.atleast_2d(np.asarray(xs, dtype=float))
+        n_q = ts.size
+        hs = np.broadcast_to(np.asarray(h, dtype=float), ts.shape)
+        ok = ts + hs <= self.horizon
+        k0, k1 = self._piece_of(ts), self._piece_of(np.minimum(ts + hs, self.horizon))
+        width = int((k1 - k0).max()) + 1 if n_q else 1
+        ks = np.minimum(k0[:, None] + np.arange(width)[None, :], k1[:, None])  # (N, C), the last piece repeated
+        st = self._stack
+        vlo = np.minimum.accumulate(st["vlo"][ks], axis=1)  # the hull of the velocities passed through
+        vhi = np.maximum.accumulate(st["vhi"][ks], axis=1)
+        ea = np.maximum(st["s0"][ks] - ts[:, None], 0.0)
+        eb = np.maximum(np.minimum(st["s1"][ks], (ts + hs)[:, None]) - ts[:, None], ea)
+        rlo = np.minimum(ea[..., None] * vlo, eb[..., None] * vlo)
+        rhi = np.maximum(ea[..., None] * vhi, eb[..., None] * vhi)
+        base = xs[:, None, :]
+        inside = np.all((base + rlo >= st["lo"][ks][..., :-1]) & (base + rhi <= st["hi"][ks][..., :-1]), axis=2)
+        dx = base - st["a"][ks][..., :-1]
+        dt = ts[:, None] - st["a"][ks][..., -1]
+        lo = np.concatenate([dx + rlo, (dt + ea)[..., None]], axis=2).reshape(-1, xs.shape[1] + 1)
+        hi = np.concatenate([dx + rhi, (dt + eb)[..., None]], axis=2).reshape(-1, xs.shape[1] + 1)
+        low = (self._terms(ks.ravel(), lo, hi).max(axis=1) <= self.threshold).reshape(ks.shape)
+        return ok & np.all(inside & low, axis=1)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "schema": CERT_SCHEMA, "kind": "stlverify-certificate", "rule": RULE, "method": self.method,
+            "spec_sha256": self.spec_sha256, "phase": self.phase,
+            "z": {"x": self.x.tolist(), "t": self.t}, "u_hat": self.u_hat.tolist(),
+            "delta_u": self.delta_u, "noise_bound": self.noise_bound, "horizon": self.horizon, "tau": self.tau,
+            "funnel": self.funnel, "design_state": self.design_state.tolist(), "gain": self.gain.tolist(),
+            "seconds": self.seconds, "pieces": [p.to_json() for p in self.pieces],
+        }
+
+    def dumps(self) -> str:
+        return json.dumps(self.to_json(), indent=1)
+
+    def digest(self) -> str:
+        return hashlib.sha256(self.dumps().encode()).hexdigest()
+
+
+def _inside(xs: Array, lo: Array, hi: Array) -> Array:
+    return np.all((xs >= lo) & (xs <= hi), axis=1)
+
+
+# -- the steps of a piece -------------------------------------------------------------------------
+def _remainder(enc: LawEnclosure, jac: Array) -> Array:
+    """``W_kj >= sup_B |J_kj(zeta) - J_kj|`` from the enclosure ``[J_lo, J_hi]`` over the box
+    (each difference is one rounded subtraction, so one ulp up bounds it)."""
+    up = np.nextafter(enc.jacobian.hi - jac, np.inf)
+    down = np.nextafter(jac - enc.jacobian.lo, np.inf)
+    return np.maximum(up, down)
+
+
+def _at_anchor(law: PhaseLaw, anchor: Array, u_hat: Array) -> tuple[Array, Array, Array] | str:
+    """The Jacobian at ``a`` (the midpoint of its enclosure on the point box, exact to
+    rounding) and an enclosure ``[d_lo, d_hi]`` of ``u(a) - u_hat`` with
+    ``u = -eps (g K)^T grad rho``, from one enclosure on the point box."""
+    enc = enclose_law(law, Interval(anchor[:-1], anchor[:-1]), float(anchor[-1]), float(anchor[-1]))
+    if isinstance(enc, str):
+        return enc
+    d_lo, d_hi = _u_minus(enc, u_hat)
+    return enc.jacobian.mid, d_lo, d_hi
+
+
+def _u_minus(enc: LawEnclosure, u_hat: Array) -> tuple[Array, Array]:
+    """``u - u_hat`` enclosed from ``eps``, ``g K`` and ``grad rho`` in midpoint-radius form,
+    with a rounding term well above the few ulps each product and sum can lose (Rump's
+    bound ``gamma_(n+3) |terms|``, doubled), so it is sound without interval objects."""
+    g, grad, eps = enc.g, enc.grad_rho, enc.eps
+    gm, gr = 0.5 * (g.lo + g.hi), 0.5 * (g.hi - g.lo)
+    vm_terms = gm * (0.5 * (grad.lo + grad.hi))[:, None]
+    vr = gr.T @ np.maximum(np.abs(grad.lo), np.abs(grad.hi)) + np.abs(gm).T @ (0.5 * (grad.hi - grad.lo))
+    vm = vm_terms.sum(axis=0)
+    em, er = 0.5 * (float(eps.lo) + float(eps.hi)), 0.5 * (float(eps.hi) - float(eps.lo))
+    centre = -em * vm - u_hat
+    size = abs(em) * (np.abs(vm_terms).sum(axis=0) + vr) + er * (np.abs(vm) + vr) + np.abs(u_hat)
+    radius = abs(em) * vr + er * (np.abs(vm) + vr) + 2.0 * (g.shape[0] + 3) * float(np.finfo(float).eps) * size
+    radius = np.nextafter(radius + 1e-300, np.inf)
+    return np.nextafter(centre - radius, -np.inf), np.nextafter(centre + radius, np.inf)
+
+
+def _predictor(law: PhaseLaw, x: Array, u_hat: Array) -> Callable[[Array], Array]:
+    """The motion under the held input without noise, ``s -> x(s)`` (N, n): the plant's
+    closed form, else a numerical solution.  It only shapes the boxes."""
+    flow = law.plant.held(x, u_hat, np.zeros(x.size))
+    if flow is not None:
+        return lambda s: flow(np.asarray(s, dtype=float))
+    from scipy.integrate import solve_ivp
+
+    cache: dict[str, Any] = {}
+
+    def at(s: Array) -> Array:
+        end = float(np.max(s))
+        if "sol" not in cache or cache["end"] < end:
+            sol = solve_ivp(lambda _t, y: law.plant.f(y) + law.plant.g(y) @ u_hat, (0.0, max(2 * end, 1e-9)), x,
+                            rtol=1e-8, atol=1e-10, dense_output=True)
+            cache["sol"], cache["end"] = sol.sol, max(2 * end, 1e-9)
+        return np.asarray(cache["sol"](s), dtype=float).T.reshape(len(s), -1)
+
+    return at
+
+
+#: samples of the predicted motion per piece, for its box and its predicted bound
+_SAMPLES = 17
+
+
+def _piece(law: PhaseLaw, predict: Callable[[Array], Array], t: float, s: float, e: float, u_hat: Array,
+           pad_abs: Array, noise_bound: float,
+           at: tuple[Array, Array, Array] | None = None) -> tuple[Piece, Array, Array] | str:
+    """The piece on ``[t + s, t + e]`` anchored at the predicted state at ``t + s``, with the
+    predicted motion on it ``(ts, xs)``; or why its box cannot be certified.  ``at``: the
+    anchor's terms (:func:`_at_anchor`) when already computed for this anchor."""
+    ss = np.linspace(s, e, _SAMPLES)
+    xs = predict(ss)
+    ts = t + ss
+    anchor = np.append(xs[0], ts[0])
+    if not np.all(np.isfinite(xs)):  # an unstable drift over a long piece
+        return f"the predicted motion overflows a double on [{ts[0]:.6g}, {ts[-1]:.6g}]"
+    lo, hi = xs.min(axis=0), xs.max(axis=0)
+    pad = BOX_PAD * (hi - lo) + pad_abs
+    lo, hi = lo - pad, hi + pad
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):  # finite states, a padded box past the range
+        return f"the box around the predicted motion overflows a double on [{ts[0]:.6g}, {ts[-1]:.6g}]"
+    enc = enclose_law(law, Interval(lo, hi), float(ts[0]), float(ts[-1]))
+    if isinstance(enc, str):
+        return enc
+    if not (float(enc.xi.lo) >= -1.0 + XI_GUARD and float(enc.xi.hi) <= -XI_GUARD):
+        return (f"xi may come within {XI_GUARD:g} of a funnel edge on the box (xi in [{float(enc.xi.lo):.6g}, "
+                f"{float(enc.xi.hi):.6g}])")
+    got = at if at is not None else _at_anchor(law, anchor, u_hat)
+    if isinstance(got, str):
+        return got
+    jac, d_lo, d_hi = got
+    if JACOBIAN == "box":
+        jac = enc.jacobian.mid
+    vel = velocity_bound(law, Interval(lo, hi), u_hat, noise_bound)
+    piece = Piece(float(ts[0]), float(ts[-1]), anchor, d_lo, d_hi, jac, _remainder(enc, jac),
+                  np.append(lo, ts[0]), np.append(hi, ts[-1]), vel.lo, vel.hi)
+    return piece, ts, xs
+
+
+def certify_path(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, t_end: float, noise_bound: float = 0.0,
+                 max_pieces: int = 64, scale_hint: float | None = None, spec_sha256: str = "", phase: int = 1,
+                 design_state: ArrayLike | None = None) -> PathCertificate:
+    """A first-order certificate at ``(x, t)`` for a hold that may last until ``t_end``.
+
+    Parameters
+    ----------
+    law : PhaseLaw
+    x : array_like, shape (n,)
+    t : float
+        Absolute time of the update.
+    delta_u : float
+        The bound ``||u - u_hat||_inf <= delta_u`` to certify.
+    t_end : float
+        The phase's end: no piece reaches past it.
+    noise_bound : float
+        ``W``: the boxes are padded by ``W s`` for the noise's drift off the prediction, and
+        the speed bound includes it.
+    max_pieces : int
+        1 is the single box anchored at ``z_i`` (its length chosen to make the predicted hold
+        longest); more chain pieces along the predicted motion while the predicted bound
+        stays below ``delta_u``.
+    scale_hint : float, optional
+        A typical piece length (the previous certificate's), where the search starts.
+
+    Raises
+    ------
+    CertificationError
+        Outside the funnel, or where no piece around ``z_i`` can be certified.
+    """
+    started = time.perf_counter()
+    xa = np.asarray(x, dtype=float)
+    try:
+        u_hat = law.u(xa, t)
+    except OutsideFunnelError as e:
+        raise CertificationError(f"cannot certify at t = {t:g}: {e}", RefusalReason.OUTSIDE_FUNNEL) from None
+    at0 = _at_anchor(law, np.append(xa, t), u_hat)
+    if isinstance(at0, str) or not (np.all(np.isfinite(at0[0])) and np.all(np.isfinite(u_hat))):
+        raise CertificationError(f"the law or its Jacobian is not finite at t = {t:g} (eps saturated or a kink)",
+                                 RefusalReason.NOT_FINITE)
+    j0 = at0[0]
+    predict = _predictor(law, xa, u_hat)
+    room = t_end - t
+    if not room > 0:
+        raise CertificationError(f"no time is left in the phase at t = {t:g}", RefusalReason.NO_BOX)
+    # a first guess of a piece's length: the time the first-order term alone takes to use the
+    # whole budget at the current rate of change of u
+    speed0 = np.abs(law.plant.f(xa) + law.plant.g(xa) @ u_hat) + noise_bound
+    rate = float(np.abs(j0[:, :-1] @ speed0 + j0[:, -1]).max())
+    guess = min(room, delta_u / rate if rate > 0 else room)
+    length = min(room, scale_hint) if scale_hint is not None and scale_hint > 0 else 0.5 * guess
+
+    def pad_for(e: float) -> Array:
+        # the noise moves the state off the prediction by up to W e; a floor of a few ulp
+        # keeps a still component's box from being empty (no more: next to a funnel edge a
+        # box wider than the state's distance to it cannot be certified)
+        return noise_bound * e + 16.0 * np.spacing(1.0 + np.abs(xa))
+
+    if max_pieces == 1:
+        pieces = _single_piece(law, predict, t, u_hat, delta_u, room, length, pad_for, noise_bound, at0)
+    else:
+        pieces = _chain(law, predict, t, u_hat, delta_u, room, length, pad_for, max_pieces, noise_bound)
+    if isinstance(pieces, str):
+        raise CertificationError(f"no box around the state at t = {t:g} can be certified: {pieces}",
+                                 RefusalReason.NO_BOX)
+    pieces, expected_end = pieces
+    cert = PathCertificate(spec_sha256, phase, xa.copy(), float(t), u_hat, float(delta_u), float(noise_bound),
+                           tuple(pieces), 0.0, _funnel(law),
+                           np.asarray(design_state if design_state is not None else xa, dtype=float), law.gain.copy(),
+                           0.0, f"first-order-{'single' if max_pieces == 1 else 'path'}", expected_end)
+    tau = _zeno_bound(cert)
+    if not tau > 0:
+        raise CertificationError(f"the first-order certificate at t = {t:g} has no positive Zeno bound (the state "
+                                 "sits on its box's face)", RefusalReason.NO_BOX)
+    object.__setattr__(cert, "tau", tau)
+    object.__setattr__(cert, "seconds", time.perf_counter() - started)
+    return cert
+
+
+def _predicted_hold(piece: Piece, ts: Array, xs: Array, threshold: float) -> float | None:
+    """The first predicted time on the piece where the bound reaches the threshold, or None."""
+    over = np.flatnonzero(piece.bound(ts, xs).max(axis=1) >= threshold)
+    return None if over.size == 0 else float(ts[max(over[0] - 1, 0)])
+
+
+def _chain(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_hat: Array, delta_u: float, room: float,
+           length: float, pad_for: Callable[[float], Array], max_pieces: int,
+           noise_bound: float) -> tuple[list[Piece], float] | str:
+    threshold = delta_u * (1.0 - BOUND_MARGIN)
+    pieces: list[Piece] = []
+    s = 0.0
+    reason = ""
+    expected = [math.nan]
+    while len(pieces) < max_pieces and s < room:
+        got: tuple[Piece, Array, Array] | str = "not tried"
+        for _ in range(MAX_SHORTENINGS):  # shorten the piece until it is certified and its remainder fits
+            e = min(s + length, room)
+            got = _piece(law, predict, t, s, e, u_hat, pad_for(e), noise_bound)
+            if isinstance(got, str):
+                reason = got
+            else:
+                piece, ts, xs = got
+                rem = float((np.abs(np.column_stack([xs - piece.anchor[:-1], ts - piece.anchor[-1]])) @ piece.rem.T).max())
+                if rem <= REMAINDER_SHARE * delta_u:
+                    break
+                reason = f"the remainder {rem:.3g} exceeds {REMAINDER_SHARE:g} delta_u"
+                got = reason
+                # the remainder grows about as the square of the length
+                length *= min(0.5, max(0.1, 0.9 * math.sqrt(REMAINDER_SHARE * delta_u / rem)))
+                continue
+            length *= 0.5
+        if isinstance(got, str):
+            break
+        piece, ts, xs = got
+        pieces.append(piece)
+        fires = _predicted_hold(piece, ts, xs, threshold)
+        if fires is not None:
+            expected[0] = fires
+            break  # the rule is predicted to fire on this piece
+        s = e
+        length *= min(2.0, max(1.0, 0.9 * math.sqrt(REMAINDER_SHARE * delta_u / max(rem, 1e-300))))
+    return (pieces, expected[0]) if pieces else reason
+
+
+def _single_piece(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_hat: Array, delta_u: float,
+                  room: float, length: float, pad_for: Callable[[float], Array], noise_bound: float,
+                  at: tuple[Array, Array, Array]) -> tuple[list[Piece], float] | str:
+    """One box anchored at ``z_i`` (its terms ``at``), its length chosen among ``length 2^k``
+    to make the predicted hold (the time its bound stays below ``delta_u`` along the
+    prediction) longest: ``length`` is the previous update's, where the best rarely moves, so
+    the search climbs from it, doubling while the hold grows, else halving while it grows; if
+    ``length`` cannot be certified (next to a funnel edge), it halves until one can."""
+    threshold = delta_u * (1.0 - BOUND_MARGIN)
+    reason = ""
+
+    def held(factor: float) -> tuple[float, Piece] | None:
+        nonlocal reason
+        e = min(length * factor, room)
+        got = _piece(law, predict, t, 0.0, e, u_hat, pad_for(e), noise_bound, at)
+        if isinstance(got, str):
+            reason = got
+            return None
+        piece, ts, xs = got
+        end = _predicted_hold(piece, ts, xs, threshold)
+        return (end if end is not None else piece.s1) - t, piece
+
+    factor, best = 1.0, held(1.0)
+    steps: tuple[float, ...] = (2.0, 0.5)
+    if best is None:
+        steps = (0.5,)  # longer boxes fail too
+        for k in range(1, MAX_SHORTENINGS):
+            factor = 2.0 ** -k
+            if (best := held(factor)) is not None:
+                break
+        else:
+            return reason
+    for step in steps:
+        f, climbed = factor, False
+        for _ in range(MAX_SHORTENINGS):
+            if step > 1.0 and length * f >= room:
+                break  # the box already reaches the phase's end
+            f *= step
+            got = held(f)
+            if got is None or got[0] <= best[0]:
+                break  # the predicted hold peaked (or the longer box cannot be certified)
+            best, factor, climbed = got, f, True
+        if climbed:
+            break
+    return [best[1]], t + best[0]
+
+
+def _zeno_bound(cert: PathCertificate) -> float:
+    """The largest ``h`` (to within 2 %, rounded down) with ``cert.safe(t_i, x_i, h)``: no
+    motion within the velocity enclosures makes the rule fire sooner, so no trigger comes
+    before ``t_i + h``.  ``safe`` is monotone in ``h``, so a log-spaced grid brackets it and
+    a second grid inside the bracket narrows it."""
+    span = cert.horizon - cert.t
+    lo, hi = 1e-12 * span, span
+    for _ in range(2):
+        hs = np.geomspace(lo, hi, 33)
+        ok = cert.safe(np.full(hs.size, cert.t), np.repeat(cert.x[None, :], hs.size, axis=0), hs)
+        if not ok[0]:
+            return 0.0
+        k = int(np.flatnonzero(ok)[-1])
+        if k == hs.size - 1:
+            return math.nextafter(float(hs[-1]), 0.0)
+        lo, hi = float(hs[k]), float(hs[k + 1])
+    return math.nextafter(lo, 0.0)
+
+
+def _funnel(law: PhaseLaw) -> dict[str, float]:
+    f = law.funnel
+    return {"rho_max": f.rho_max, "r": f.r, "gamma0": f.gamma0, "gamma_inf": f.gamma_inf, "decay": f.decay,
+            "t_star": f.t_star, "start": law.start}
+
+
+# -- reading and rechecking --------------------------------------------------------------------------
+def _vec(data: dict[str, Any], key: str, size: int, where: str) -> Array:
+    try:
+        a = np.asarray(data.get(key), dtype=float)
+    except (TypeError, ValueError):
+        raise CertificationError(f"certificate field {where}{key!r} is not a list of numbers") from None
+    if a.shape != (size,) or not np.all(np.isfinite(a)):
+        raise CertificationError(f"certificate field {where}{key!r} must hold {size} finite numbers")
+    return a
+
+
+def _mat(data: Any, shape: tuple[int, int], where: str) -> Array:
+    try:
+        a = np.asarray(data, dtype=float)
+    except (TypeError, ValueError):
+        raise CertificationError(f"certificate field {where} is not a matrix of numbers") from None
+    if a.shape != shape or not np.all(np.isfinite(a)):
+        raise CertificationError(f"certificate field {where} must be a {shape[0]} x {shape[1]} matrix of finite numbers")
+    return a
+
+
+def _velocity(data: dict[str, Any], n: int, where: str) -> tuple[Array, Array]:
+    v = data.get("velocity")
+    if not isinstance(v, dict):
+        raise CertificationError(f"certificate field {where}velocity is missing or not an object with 'lo' and 'hi'")
+    return _vec(v, "lo", n, where + "velocity."), _vec(v, "hi", n, where + "velocity.")
+
+
+def parse_path_certificate(data: dict[str, Any], n: int, m: int) -> PathCertificate:
+    """The :class:`PathCertificate` a JSON object stands for; raises
+    :class:`~stlverify.certificate.threshold.CertificationError` naming the first malformed field."""
+    if data.get("schema") != CERT_SCHEMA:
+        raise CertificationError(f"certificate schema {data.get('schema')!r} is not the supported {CERT_SCHEMA}")
+    for key in ("z", "funnel"):
+        if not isinstance(data.get(key), dict):
+            raise CertificationError(f"certificate field {key!r} is missing or not an object")
+    raw = data.get("pieces")
+    if not isinstance(raw, list) or not raw:
+        raise CertificationError("certificate field 'pieces' must be a non-empty list")
+    pieces = []
+    for i, p in enumerate(raw):
+        w = f"pieces[{i}]."
+        if not isinstance(p, dict) or not isinstance(p.get("d"), dict) or not isinstance(p.get("box"), dict):
+            raise CertificationError(f"certificate field pieces[{i}] must be an object with 'd' and 'box'")
+        span = _vec(p, "t", 2, w)
+        pieces.append(Piece(float(span[0]), float(span[1]), _vec(p, "anchor", n + 1, w), _vec(p["d"], "lo", m, w + "d."),
+                            _vec(p["d"], "hi", m, w + "d."), _mat(p.get("jacobian"), (m, n + 1), w + "jacobian"),
+                            _mat(p.get("remainder"), (m, n + 1), w + "remainder"), _vec(p["box"], "lo", n + 1, w + "box."),
+                            _vec(p["box"], "hi", n + 1, w + "box."), *_velocity(p, n, w)))
+    phase = data.get("phase")
+    if not isinstance(phase, int) or isinstance(phase, bool):
+        raise CertificationError("certificate field 'phase' must be an integer")
+    return PathCertificate(str(data.get("spec_sha256", "")), phase, _vec(data["z"], "x", n, "z."),
+                           _number(data["z"], "t"), _vec(data, "u_hat", m, ""), _number(data, "delta_u"),
+                           _number(data, "noise_bound"), tuple(pieces), _number(data, "tau"),
+                           dict(data["funnel"]), _vec(data, "design_state", n, ""),
+                           _mat(data.get("gain"), (m, m), "gain"), float(data.get("seconds", 0.0) or 0.0),
+                           str(data.get("method", RULE)))
+
+
+def verify_path(cert: PathCertificate, law: PhaseLaw, *, delta_u: float, spec_sha256: str,
+                noise_bound: float | None = None) -> Verdict:
+    """Recheck a first-order certificate from the spec's law and its stored boxes alone.
+
+    Nothing stored is trusted: every remainder must be at least the one recomputed from the
+    enclosure over its box, every ``d`` must contain the recomputed enclosure of
+    ``u(a) - u_hat``, the anchors must lie in their boxes and the pieces must cover
+    ``[t_i, horizon]`` without gaps, and the speed bound and ``tau`` must follow from the
+    recomputed values.  Each failure is a reason naming the field.  ``noise_bound``: the
+    spec's, which the certificate's must cover.
+    """
+    reasons: list[str] = []
+    if cert.spec_sha256 != spec_sha256:
+        reasons.append("the certificate was made for another spec (sha256 differs)")
+    if noise_bound is not None and cert.noise_bound < noise_bound:
+        reasons.append(f"the certificate assumes noise up to {cert.noise_bound:g}, less than the spec's {noise_bound:g}")
+    mine = _funnel(law)
+    if any(not isinstance(cert.funnel.get(k), (int, float)) or float(cert.funnel[k]) != v for k, v in mine.items()):
+        reasons.append("the funnel in the certificate is not the one the spec designs from its design_state")
+    if cert.gain.shape != law.gain.shape or not np.array_equal(cert.gain, law.gain):
+        reasons.append("the gain K in the certificate is not the one the spec gives at its design_state")
+    if cert.delta_u != delta_u:
+        reasons.append(f"delta_u = {cert.delta_u:g} in the certificate, but the spec has {delta_u:g}")
+    try:
+        u_hat = law.u(cert.x, cert.t)
+    except OutsideFunnelError as e:
+        return Verdict(False, tuple(reasons + [str(e)]))
+    if not np.allclose(u_hat, cert.u_hat, rtol=1e-9, atol=1e-12):
+        reasons.append("u_hat is not u(x_i, t_i)")
+    prev = cert.t
+    recomputed: list[Piece] = []  # each piece with its recomputed d, remainder and velocity
+    for i, p in enumerate(cert.pieces):
+        where = f"pieces[{i}]"
+        if p.s0 != prev or not p.s1 > p.s0:
+            reasons.append(f"{where}.t: the pieces must cover [t_i, horizon] in order without gaps")
+        prev = p.s1
+        if not (p.lo[-1] <= p.s0 and p.hi[-1] >= p.s1 and np.all(p.lo <= p.anchor) and np.all(p.anchor <= p.hi)):
+            reasons.append(f"{where}: the anchor or the piece's time span is not inside its box")
+            continue
+        enc = enclose_law(law, Interval(p.lo[:-1], p.hi[:-1]), float(p.lo[-1]), float(p.hi[-1]))
+        if isinstance(enc, str):
+            reasons.append(f"{where}.box cannot be certified: {enc}")
+            continue
+        need = _remainder(enc, p.jac)
+        if np.any(p.rem < need):
+            k, j = np.unravel_index(int(np.argmax(need - p.rem)), need.shape)
+            reasons.append(f"{where}.remainder[{k}][{j}] = {p.rem[k, j]:.6g} is below the recomputed bound "
+                           f"{need[k, j]:.6g} of |J - J_anchor| over the box")
+        vel = velocity_bound(law, Interval(p.lo[:-1], p.hi[:-1]), cert.u_hat, cert.noise_bound)
+        if np.any(p.vel_lo > vel.lo) or np.any(p.vel_hi < vel.hi):
+            j = int(np.argmax(np.maximum(p.vel_lo - vel.lo, vel.hi - p.vel_hi)))
+            reasons.append(f"{where}.velocity[{j}] = [{p.vel_lo[j]:.6g}, {p.vel_hi[j]:.6g}] does not contain the "
+                           f"recomputed enclosure [{float(vel.lo[j]):.6g}, {float(vel.hi[j]):.6g}] of x_j' over the box")
+        dev = _at_anchor(law, p.anchor, cert.u_hat)
+        if isinstance(dev, str):
+            reasons.append(f"{where}.anchor: {dev}")
+        else:
+            if np.any(dev[1] < p.d_lo) or np.any(dev[2] > p.d_hi):
+                reasons.append(f"{where}.d does not contain the recomputed enclosure of u(anchor) - u_hat")
+            recomputed.append(dataclasses.replace(p, d_lo=np.asarray(dev[1], dtype=float),
+                                                  d_hi=np.asarray(dev[2], dtype=float), rem=need,
+                                                  vel_lo=np.asarray(vel.lo, dtype=float),
+                                                  vel_hi=np.asarray(vel.hi, dtype=float)))
+    if abs(cert.pieces[0].s0 - cert.t) != 0.0:
+        reasons.append("pieces[0].t must start at the certificate's time t_i")
+    if not reasons:  # tau follows from the recomputed pieces, not the stored ones, once all are sound
+        tau = _zeno_bound(dataclasses.replace(cert, pieces=tuple(recomputed)))
+        if cert.tau > tau:
+            reasons.append(f"claimed tau = {cert.tau:.6g} exceeds the recomputed Zeno bound {tau:.6g}")
+    return Verdict(not reasons, tuple(reasons))

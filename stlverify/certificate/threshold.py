@@ -1,0 +1,784 @@
+"""Certified Lipschitz bounds of the control law, the triggering threshold and Zeno bounds.
+
+Over the trigger box ``Z = {x : |x_j - x_ij| <= d_j} x [t_i, t_i + d_t]`` the Jacobian of
+``u(x, t) = -k eps(xi) g(x)^T grad rho(x)`` in ``z = (x, t)`` is (DESIGN.md section 3)::
+
+    J_x = -k [ eps'(xi)/gamma * v grad_rho^T + eps * (g^T hess_rho + C) ],  v = g^T grad rho,
+    J_t = -k * (gamma'/gamma) * v / (1 + xi),              C[:, j] = (dg/dx_j)^T grad rho.
+
+Every factor is enclosed soundly in floating point (:mod:`stlverify.core.intervals`):
+
+1. each predicate's value, gradient and Hessian by its own enclosure; ``rho`` by the
+   monotonicity of the soft-min in each ``h_i`` (``rho`` in ``[softmin(h_lo), softmin(h_hi)]``);
+   this proves ``-1 < xi < 0`` on all of ``Z`` or the box is refused;
+2. the scalar factors in closed form from the ``xi`` range (``eps`` increasing, ``eps'`` convex
+   with minimum 4 at -1/2, ``1/(1+xi)`` decreasing, ``gamma'/gamma`` monotone in t);
+3. soft-max weights from the differences ``h_j - h_i``; ``grad rho`` and ``hess rho`` (pairwise
+   form) in interval arithmetic; ``g`` and ``dg/dx`` from the plant's enclosures;
+4. ``J`` in interval arithmetic, and ``L_z`` its exact interval inf-norm (max row sum of
+   magnitudes), so ``||u(z) - u(z')||_inf <= L_z ||z - z'||_inf`` on the convex box.
+
+:func:`certify` then searches the box size for the largest certified
+``delta_i = min(delta_u / L_z, d_x, d_t)`` (``L_z`` is non-decreasing in the box), or, with
+``aniso=True``, per-component thresholds ``delta_ij`` proportional to each component's speed
+bound with ``sum_j mag(J_kj) delta_ij + mag(J_kt) delta_it <= delta_u`` for every row ``k``.
+It never returns an uncertified number: where no box can be certified it raises
+:class:`CertificationError` saying why.
+"""
+
+from __future__ import annotations
+
+import enum
+import functools
+import hashlib
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..control.law import OutsideFunnelError, PhaseLaw
+from ..core.errors import StlVerifyError
+from ..core.intervals import (TRANSCENDENTAL_ULPS, Interval, point_matmul, scalar_add, scalar_div, scalar_down,
+                        scalar_exp, scalar_log, scalar_mul, scalar_up, sum_up)
+from ..logic.predicates import Affine
+from ..logic.semantics import SoftMin
+
+__all__ = ["CertificationError", "RefusalReason", "LawEnclosure", "Certificate", "Verdict", "enclose_law", "certify", "verify",
+           "parse_certificate", "speed_bound", "velocity_bound", "zeno_bound", "CERT_SCHEMA", "enclose_refined"]
+
+Array = NDArray[np.float64]
+CERT_SCHEMA = 1
+
+
+class RefusalReason(enum.Enum):
+    """Why a certificate was refused (or a stored one could not be read)."""
+
+    OUTSIDE_FUNNEL = "the state is outside the funnel"
+    NOT_FINITE = "the law or its Jacobian is not finite"
+    NO_BOX = "no box around the state can be certified"
+    PERIOD_TOO_LONG = "the certified hold is shorter than the check period"
+    MALFORMED = "the certificate file is malformed"
+
+
+class CertificationError(StlVerifyError, ValueError):
+    """No certificate at this state and time (or a malformed stored one); ``reason`` says
+    which kind of refusal, the message says why in words."""
+
+    def __init__(self, message: str, reason: RefusalReason = RefusalReason.MALFORMED) -> None:
+        super().__init__(message)
+        self.reason = reason
+
+
+# -- enclosures ------------------------------------------------------------------------------
+def _softmin_enclosure(h: Array, eta: float) -> Interval:
+    """Sound enclosure of ``-(1/eta) ln sum exp(-eta h_i)`` at the point ``h``."""
+    m = float(np.min(h))
+    s = ((Interval.point(h) - m) * (-eta)).exp().sum()
+    return Interval.point(m) - s.log() / Interval.point(eta)
+
+
+@functools.lru_cache(maxsize=64)
+def _leaf_plan(rho: SoftMin) -> tuple[Array, Array, Array, tuple[int, ...]]:
+    """Affine leaves stacked once (their enclosure is one matrix product); the rest by index."""
+    aff = [i for i, p in enumerate(rho.leaves) if isinstance(p, Affine)]
+    others = tuple(i for i in range(len(rho.leaves)) if i not in aff)
+    n = rho.leaves[0].expr.n
+    mat = np.array([rho.leaves[i].expr.matrix[0] for i in aff]).reshape(len(aff), n)
+    shift = np.array([rho.leaves[i].expr.shift[0] for i in aff])
+    return np.array(aff, dtype=np.intp), mat, shift, others
+
+
+def _leaf_enclosures(rho: SoftMin, box: Interval) -> tuple[Interval, Interval, Interval]:
+    """Values (N,), gradients (N, n) and Hessians (N, n, n) of every leaf over ``box``."""
+    aff, mat, shift, others = _leaf_plan(rho)
+    n_leaves, n = len(rho.leaves), box.shape[0]
+    h_lo, h_hi = np.empty(n_leaves), np.empty(n_leaves)
+    g_lo, g_hi = np.empty((n_leaves, n)), np.empty((n_leaves, n))
+    hs_lo, hs_hi = np.zeros((n_leaves, n, n)), np.zeros((n_leaves, n, n))
+    if aff.size:
+        y = point_matmul(mat, box) + shift
+        h_lo[aff], h_hi[aff] = y.lo, y.hi
+        g_lo[aff], g_hi[aff] = mat, mat
+    for i in others:
+        e = rho.leaves[i].enclose(box)
+        h_lo[i], h_hi[i] = e.value.lo, e.value.hi
+        g_lo[i], g_hi[i] = e.gradient.lo, e.gradient.hi
+        hs_lo[i], hs_hi[i] = e.hessian.lo, e.hessian.hi
+    return Interval._new(h_lo, h_hi), Interval._new(g_lo, g_hi), Interval._new(hs_lo, hs_hi)
+
+
+def _rho_enclosures(law: PhaseLaw, box: Interval) -> tuple[Interval, Interval, Interval]:
+    """``rho``, ``grad rho`` and ``hess rho`` over ``box``."""
+    eta = law.rho.eta
+    h, grads, hess = _leaf_enclosures(law.rho, box)
+    rho = Interval(_softmin_enclosure(h.lo, eta).lo, _softmin_enclosure(h.hi, eta).hi)
+    n_leaves = h.shape[0]
+    if n_leaves == 1:
+        return rho, grads[0], hess[0]
+    w = _weights(h, eta)
+    grad = (w[:, None] * grads).sum(axis=0)
+    out = (w[:, None, None] * hess).sum(axis=0)
+    return rho, grad, out - _hessian_covariance(w, grads) * eta
+
+
+def _weights(h: Interval, eta: float) -> Interval:
+    """Soft-max weights ``w_i = 1 / sum_j exp(-eta (h_j - h_i))``, increasing in each difference."""
+    n_leaves = h.shape[0]
+    eye = np.eye(n_leaves, dtype=bool)
+    diff = Interval(h.lo[None, :] - h.hi[:, None], h.hi[None, :] - h.lo[:, None]) + 0.0  # rounds outward
+    diff = Interval(np.where(eye, 0.0, diff.lo), np.where(eye, 0.0, diff.hi))
+    return (diff * (-eta)).exp().sum(axis=1).reciprocal().intersect(Interval(0.0, 1.0))
+
+
+def _rho_range(law: PhaseLaw, box: Interval, rho: Interval, grad: Interval) -> Interval:
+    """Tighten the monotone soft-min range of rho with two first-order bounds at the centre.
+
+    Concavity: ``rho(x) <= rho(c) + grad rho(c) . (x - c)``, so the upper bound is
+    ``rho(c) + |grad rho(c)| . r``; the mean-value form gives the lower bound
+    ``rho(c) - sup |grad rho| . r``.  ``rho(c)`` and ``grad rho(c)`` are enclosed on the point
+    box ``c``.  The monotone bound uses every leaf's extreme at once, which is loose when
+    leaves move against each other (the two halves of a split band); these are not.
+    """
+    c = Interval.point(box.mid)
+    r = Interval.point(box.rad)
+    hc, gc_leaves, _ = _leaf_enclosures(law.rho, c)
+    eta = law.rho.eta
+    rc = Interval(_softmin_enclosure(hc.lo, eta).lo, _softmin_enclosure(hc.hi, eta).hi)
+    if hc.shape[0] == 1:
+        gc = gc_leaves[0]
+    else:
+        gc = (_weights(hc, eta)[:, None] * gc_leaves).sum(axis=0)
+    upper = (rc + (Interval.point(gc.mag) * r).sum()).hi
+    lower = (rc - (Interval.point(grad.mag) * r).sum()).lo
+    return Interval(max(float(rho.lo), float(lower)), min(float(rho.hi), float(upper)))
+
+
+# The next four functions are the seams where the mutation tests plant faults; each is one
+# term of J or of hess rho, named after what it is.
+def _hessian_covariance(w: Interval, grads: Interval) -> Interval:
+    """``sum_{i<j} w_i w_j (g_i - g_j)(g_i - g_j)^T``."""
+    iu, ju = np.triu_indices(w.shape[0], k=1)
+    d = grads[iu] - grads[ju]  # (P, n)
+    ww = w[iu] * w[ju]
+    return (ww[:, None, None] * (d[:, :, None] * d[:, None, :])).sum(axis=0)
+
+
+def _dg_term(dg: Interval, grad: Interval) -> Interval:
+    """``C[:, j] = (dg/dx_j)^T grad rho``, shape (m, n)."""
+    return (dg * grad[:, None, None]).sum(axis=0)
+
+
+def _xi_gain(eps: Interval, deps: Interval) -> Interval:
+    """The factor of ``v grad_rho^T / gamma`` in ``J_x``: ``eps'(xi)``."""
+    return deps
+
+
+def _time_column(dlog: Interval, v: Interval, inv: Interval) -> Interval:
+    """``J_t = -(gamma'/gamma) v / (1 + xi)`` with ``v = (g K)^T grad rho``, shape (m,)."""
+    return -(dlog * v * inv)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class LawEnclosure:
+    """Every intermediate bound over one box, and ``L_z``."""
+
+    rho: Interval
+    xi: Interval
+    gamma: Interval
+    eps: Interval
+    deps: Interval
+    inv_1p_xi: Interval
+    dlog_gamma: Interval
+    grad_rho: Interval
+    hess_rho: Interval
+    g: Interval  # the law's input map g K (n, m), which is g itself for the paper's K = I
+    dg: Interval  # its derivative (n, m, n)
+    jacobian: Interval  # (m, n + 1), last column d/dt
+    row_mag: Array  # (m, n + 1): upper bounds of |J_kj| over the box
+
+    @property
+    def lipschitz(self) -> float:
+        """``L_z``: exact interval inf-norm, rounded up."""
+        m = self.row_mag
+        return float(sum_up(m, axis=1).max())
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for name in ("rho", "xi", "gamma", "eps", "deps", "inv_1p_xi", "dlog_gamma", "grad_rho", "hess_rho",
+                     "g", "dg", "jacobian"):
+            iv = getattr(self, name)
+            out[name] = {"lo": iv.lo.tolist(), "hi": iv.hi.tolist()}
+        return out
+
+
+# Scalar interval helpers on (lo, hi) pairs of Python floats (stlverify.core.intervals): the
+# funnel factors are a few scalars, where numpy's per-call overhead would dominate.
+_dn, _upf = scalar_down, scalar_up
+_s_add, _s_mul, _s_div, _s_exp, _s_log = scalar_add, scalar_mul, scalar_div, scalar_exp, scalar_log
+
+
+def _iv(a: tuple[float, float]) -> Interval:
+    return Interval(a[0], a[1])
+
+
+def _scalar_factors(law: PhaseLaw, rho: Interval, tau_lo: float, tau_hi: float) -> tuple[Interval, ...] | str:
+    f = law.funnel
+    span = (f.gamma0, f.gamma0)
+    span = _s_add(span, (-f.gamma_inf, -f.gamma_inf))
+    decay = (-f.decay, -f.decay)
+
+    def gamma_at(tau: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        ex = _s_mul(span, _s_exp(_s_mul(decay, (tau, tau))))
+        return ex, _s_add(ex, (f.gamma_inf, f.gamma_inf))
+
+    (ex0, g0), (ex1, g1) = gamma_at(tau_lo), gamma_at(tau_hi)
+    gamma = (min(g0[0], g1[0]), max(g0[1], g1[1]))  # gamma is non-increasing in t
+    if not gamma[0] > 0:
+        return "gamma is not positive on the box"
+    e = _s_add((float(rho.lo), float(rho.hi)), (-f.rho_max, -f.rho_max))
+    if not e[1] < 0:
+        return f"rho can reach rho_max = {f.rho_max:g} on the box (rho <= {float(rho.hi):.6g}): xi may reach 0"
+    xi = _s_div(e, gamma)
+    if not xi[0] > -1:
+        return f"xi can reach -1 on the box (xi >= {xi[0]:.6g}): the state may touch the funnel's lower edge"
+    one_p = _s_add(xi, (1.0, 1.0))
+    neg = (-xi[1], -xi[0])
+    lp, ln = _s_log(one_p), _s_log(neg)
+    eps = (_dn(lp[0] - ln[1]), _upf(lp[1] - ln[0]))  # eps is increasing: exact range up to rounding
+    qa = _s_mul(_s_add((xi[0], xi[0]), (1.0, 1.0)), (-xi[0], -xi[0]))
+    qb = _s_mul(_s_add((xi[1], xi[1]), (1.0, 1.0)), (-xi[1], -xi[1]))
+    q_lo = min(qa[0], qb[0])  # q = (1 + xi)(-xi) is concave, max 1/4 at -1/2
+    q_hi = 0.25 if xi[0] <= -0.5 <= xi[1] else max(qa[1], qb[1])
+    deps = _s_div((1.0, 1.0), (q_lo, q_hi))
+    inv = _s_div((1.0, 1.0), one_p)
+    # gamma'/gamma = -l phi(t), phi = a e^{-lt} / (a e^{-lt} + b) non-increasing in t
+    d0 = _s_div(_s_mul(ex0, decay), g0)
+    d1 = _s_div(_s_mul(ex1, decay), g1)
+    dlog = (min(d0[0], d1[0]), max(d0[1], d1[1]))
+    return _iv(xi), _iv(gamma), _iv(eps), _iv(deps), _iv(inv), _iv(dlog)
+
+
+#: Bit mask of faults planted in the compiled kernel; only the mutation tests set it.
+_KERNEL_FAULTS = 0
+
+
+@functools.lru_cache(maxsize=64)
+def _compiled(law: PhaseLaw) -> Any:
+    from ._kernel import compile_law
+
+    return compile_law(law)
+
+
+def _kernel_enclosure(law: PhaseLaw, compiled: Any, box: Interval, t_lo: float, t_hi: float) -> LawEnclosure | str:
+    from ._kernel import enclose
+
+    (status, rlo, rhi, glo, ghi, hlo, hhi, jlo, jhi, sc, gl, gh, dl, dh) = enclose(
+        law, compiled, box.lo, box.hi, t_lo, t_hi, _KERNEL_FAULTS)
+    if status == 1:
+        return f"rho can reach rho_max = {law.funnel.rho_max:g} on the box (rho <= {rhi:.6g}): xi may reach 0"
+    if status == 2:
+        return f"xi can reach -1 on the box (xi >= {sc[0]:.6g}): the state may touch the funnel's lower edge"
+    if status == 3:
+        return _KINK
+    if status == 4:
+        return "gamma is not positive on the box"
+    jac = Interval._new(jlo, jhi)
+    mag = jac.mag
+    if not np.all(np.isfinite(mag)):
+        return "the Jacobian enclosure is unbounded on the box"
+    iv = Interval._new
+    return LawEnclosure(iv(rlo, rhi), iv(sc[0], sc[1]), iv(sc[2], sc[3]), iv(sc[4], sc[5]),
+                        iv(sc[6], sc[7]), iv(sc[8], sc[9]), iv(sc[10], sc[11]),
+                        Interval._new(glo, ghi), Interval._new(hlo, hhi), Interval._new(gl, gh),
+                        Interval._new(dl, dh), jac, mag)
+
+
+_KINK = "the box meets a point where a predicate is not twice differentiable (a kink), so hess rho is unbounded"
+
+
+def enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, *,
+                tangent: bool = False, engine: str = "auto") -> LawEnclosure | str:
+    """Enclose every factor of ``J`` over ``box x [t_lo, t_hi]`` (absolute times).
+
+    With ``tangent=True`` the range of rho is also bounded at the box centre by concavity
+    (above) and the mean-value form (below); measured on the paper's phase 1 it narrows the
+    ``L_z`` ratio from 1.32 to 1.30 (median) for 26 % more time, so it is off by default.
+
+    ``engine``: ``"numpy"`` (the reference implementation in this module), ``"kernel"``
+    (the compiled twin in :mod:`stlverify.certificate._kernel`, about 40 times faster; it has no
+    tangent bound), or ``"auto"``: the kernel where it supports the law and no tangent bound
+    is asked for.
+
+    Returns the :class:`LawEnclosure`, or a string saying why the box cannot be certified
+    (``xi`` may leave (-1, 0), or a predicate's kink lies in the box).
+    """
+    if engine not in ("auto", "numpy", "kernel"):
+        raise ValueError(f"engine={engine!r}: expected 'auto', 'numpy' or 'kernel'")
+    if engine != "numpy" and not tangent:
+        compiled = _compiled(law)
+        if compiled is not None:
+            return _kernel_enclosure(law, compiled, box, t_lo, t_hi)
+        if engine == "kernel":
+            raise ValueError("the compiled kernel does not support this law's plant or predicates")
+    with np.errstate(all="ignore"):
+        return _enclose_law(law, box, t_lo, t_hi, tangent)
+
+
+def _enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, tangent: bool) -> LawEnclosure | str:
+    rho, grad, hess = _rho_enclosures(law, box)
+    if tangent:
+        rho = _rho_range(law, box, rho, grad)
+    sc = _scalar_factors(law, rho, t_lo - law.start, t_hi - law.start)
+    if isinstance(sc, str):
+        return sc
+    xi, gamma, eps, deps, inv, dlog = sc
+    if not (np.all(np.isfinite(hess.lo)) and np.all(np.isfinite(hess.hi))):
+        return _KINK
+    g, dg = law.enclose_input_map(box)  # g K and its derivative: K enters only here
+    v = (g * grad[:, None]).sum(axis=0)  # (m,)
+    gth = (g[:, :, None] * hess[:, None, :]).sum(axis=0)  # (m, n)
+    c = _dg_term(dg, grad)
+    jx = -((_xi_gain(eps, deps) / gamma) * (v[:, None] * grad[None, :]) + eps * (gth + c))
+    jt = _time_column(dlog, v, inv)
+    jac = Interval(np.column_stack([jx.lo, jt.lo]), np.column_stack([jx.hi, jt.hi]))
+    mag = jac.mag
+    if not np.all(np.isfinite(mag)):
+        return "the Jacobian enclosure is unbounded on the box"
+    return LawEnclosure(rho, xi, gamma, eps, deps, inv, dlog, grad, hess, g, dg, jac, mag)
+
+
+def enclose_refined(law: PhaseLaw, lo: Array, hi: Array, t_lo: float, t_hi: float, *, splits: int,
+                    weights: Array, tangent: bool = False, engine: str = "auto") -> tuple[LawEnclosure, Array] | str:
+    """Enclose over the box, then bisect ``splits`` times where it pays, for tighter magnitudes.
+
+    The box ``[lo, hi] x [t_lo, t_hi]`` is partitioned greedily: the piece with the largest
+    weighted load ``max_k sum_j M_kj w_j`` is cut in half along the column whose
+    ``width x sum_k M_kj`` is largest.  Every partition gives a sound bound, the elementwise
+    max of the pieces' magnitudes, so refining only tightens it.  Returns the enclosure of
+    the whole box (for the report) and the refined magnitudes ``(m, n + 1)``.
+    """
+    whole = enclose_law(law, Interval(lo, hi), t_lo, t_hi, tangent=tangent, engine=engine)
+    if isinstance(whole, str) or splits <= 0:
+        return whole if isinstance(whole, str) else (whole, whole.row_mag)
+    pieces: list[tuple[float, Array, Array, Array]] = []  # (load, lo, hi, row_mag) with t as last coord
+
+    def load(mag: Array) -> float:
+        return float((mag * weights).sum(axis=1).max())
+
+    zlo, zhi = np.append(lo, t_lo), np.append(hi, t_hi)
+    pieces.append((load(whole.row_mag), zlo, zhi, whole.row_mag))
+    for _ in range(splits):
+        pieces.sort(key=lambda p: p[0])
+        _, plo, phi, pmag = pieces.pop()
+        j = int(np.argmax((phi - plo) * pmag.sum(axis=0)))
+        cut = 0.5 * (plo[j] + phi[j])
+        for a, b in ((plo[j], cut), (cut, phi[j])):
+            qlo, qhi = plo.copy(), phi.copy()
+            qlo[j], qhi[j] = a, b
+            e = enclose_law(law, Interval(qlo[:-1], qhi[:-1]), float(qlo[-1]), float(qhi[-1]), tangent=tangent,
+                            engine=engine)
+            if isinstance(e, str):
+                return e
+            pieces.append((load(e.row_mag), qlo, qhi, e.row_mag))
+    return whole, np.maximum.reduce([p[3] for p in pieces])
+
+
+# -- the certificate -----------------------------------------------------------------------------
+@dataclass(frozen=True, slots=True, eq=False)
+class Certificate:
+    """A certified threshold at ``z_i = (x_i, t_i)`` and everything needed to recheck it."""
+
+    spec_sha256: str
+    phase: int
+    x: Array
+    t: float
+    box_lo: Array  # the certified box in x
+    box_hi: Array
+    t_hi: float  # the certified box in t is [t, t_hi]
+    u_hat: Array
+    lipschitz: float
+    delta: float  # isotropic threshold (the min over components for aniso)
+    delta_x: Array  # per-component thresholds (all equal to delta if isotropic)
+    delta_t: float
+    speed: Array  # v_ij: bounds of |x_j'| over the trigger region
+    tau: float
+    noise_bound: float
+    method: str
+    seconds: float
+    funnel: dict[str, float]
+    design_state: Array
+    enclosure: LawEnclosure = field(repr=False)
+    row_mag: Array = field(repr=False, default_factory=lambda: np.zeros((0, 0)))  # refined |J| bounds
+    splits: int = 0
+    tangent: bool = False
+
+    @property
+    def aniso(self) -> bool:
+        return self.method.startswith("aniso")
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "schema": CERT_SCHEMA,
+            "kind": "stlverify-certificate",
+            "spec_sha256": self.spec_sha256,
+            "phase": self.phase,
+            "z": {"x": self.x.tolist(), "t": self.t},
+            "box": {"x_lo": self.box_lo.tolist(), "x_hi": self.box_hi.tolist(), "t_lo": self.t, "t_hi": self.t_hi},
+            "u_hat": self.u_hat.tolist(),
+            "lipschitz": self.lipschitz,
+            "delta": self.delta,
+            "delta_x": self.delta_x.tolist(),
+            "delta_t": self.delta_t,
+            "speed": self.speed.tolist(),
+            "tau": self.tau,
+            "noise_bound": self.noise_bound,
+            "method": self.method,
+            "seconds": self.seconds,
+            "funnel": self.funnel,
+            "design_state": self.design_state.tolist(),
+            "bounds": self.enclosure.to_json(),
+            "row_mag": self.row_mag.tolist(),
+            "splits": self.splits,
+            "tangent": self.tangent,
+        }
+
+    def dumps(self) -> str:
+        return json.dumps(self.to_json(), indent=1)
+
+    def digest(self) -> str:
+        return hashlib.sha256(self.dumps().encode()).hexdigest()
+
+
+def _funnel_json(law: PhaseLaw) -> dict[str, float]:
+    f = law.funnel
+    return {"rho_max": f.rho_max, "r": f.r, "gamma0": f.gamma0, "gamma_inf": f.gamma_inf, "decay": f.decay,
+            "t_star": f.t_star, "start": law.start}
+
+
+def velocity_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float) -> Interval:
+    """An enclosure (n,) of ``x' = f(x) + g(x) u_hat + w`` over ``box`` and ``||w||_inf <= W``."""
+    return law.plant.enclose_velocity(box, u_hat) + Interval(-noise_bound, noise_bound)
+
+
+def speed_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float) -> Array:
+    """``v_j >= sup |f_j(x) + (g(x) u_hat)_j| + W`` over ``box`` (the trigger region)."""
+    plant = law.plant
+    xdot = plant.enclose_f(box) + (plant.enclose_g(box) * Interval.point(u_hat)[None, :]).sum(axis=1)
+    return np.nextafter(xdot.mag + noise_bound, np.inf)  # rounded up
+
+
+def _point_magnitudes(law: PhaseLaw, x: Array, t: float, engine: str) -> Array:
+    """``|J(z_i)|`` (m, n + 1), or an enclosure of it on the point box from the kernel.
+
+    Either gives the search an upper end ``delta_u / L(z_i)`` of its bracket: enclosures are
+    inclusion-isotone, so every box's ``L`` is at least the point box's.
+    """
+    if engine != "numpy":
+        compiled = _compiled(law)
+        if compiled is not None:
+            enc = _kernel_enclosure(law, compiled, Interval(x, x), t, t)
+            if not isinstance(enc, str):
+                return enc.row_mag
+    return np.abs(law.jacobian(x, t))
+
+
+def zeno_bound(delta_x: Array, delta_t: float, speed: Array) -> float:
+    """``tau_i = min(delta_t, min_j delta_j / v_j)``, rounded down: no trigger comes sooner.
+
+    With one threshold ``delta`` for all components this is the paper's Lemma 2 bound
+    ``delta min(1, 1 / v)`` with ``v = max_j v_j``.
+    """
+    with np.errstate(divide="ignore", over="ignore"):
+        per_comp = np.where(speed > 0, delta_x / np.maximum(speed, 1e-300), np.inf)
+    return math.nextafter(float(min(delta_t, float(per_comp.min()))), 0.0)
+
+
+def _box(x: Array, d: Array) -> Interval:
+    return Interval.around(x, d)
+
+
+DEFAULT_SPLITS = 0
+_THRESHOLD_MARGIN = 64 * np.finfo(float).eps
+
+
+def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: bool = False,
+            noise_bound: float = 0.0, spec_sha256: str = "", phase: int = 1,
+            design_state: ArrayLike | None = None, splits: int = DEFAULT_SPLITS, max_evals: int = 24,
+            rel_tol: float = 0.05, scale_hint: float | None = None, tangent: bool = False,
+            engine: str = "auto") -> Certificate:
+    """The largest certified threshold at ``(x, t)`` that the box search finds.
+
+    Parameters
+    ----------
+    law : PhaseLaw
+    x : array_like, shape (n,)
+    t : float
+        Absolute time.
+    delta_u : float
+        The bound ``||u - u_hat||_inf <= delta_u`` to certify.
+    aniso : bool
+        Per-component thresholds (beyond the paper) instead of the paper's single one.
+    noise_bound : float
+        ``W`` with ``||w||_inf <= W``, for the Zeno bound.
+    splits : int
+        Bisections of the box per evaluation (the tighter, slower tier; 0 by default, see
+        the README for the measured trade-off).
+    scale_hint : float, optional
+        Where to start the box search, e.g. the previous trigger's scale in a closed loop.
+
+    Raises
+    ------
+    CertificationError
+        Outside the funnel, or where no positive box can be certified.
+    """
+    if engine != "numpy" and not tangent and _compiled(law) is not None:
+        from ._kernel import ensure_compiled
+
+        ensure_compiled()  # JIT compilation is start-up, not certification time
+    started = time.perf_counter()
+    xa = np.asarray(x, dtype=float)
+    try:
+        u_hat = law.u(xa, t)
+    except OutsideFunnelError as e:
+        raise CertificationError(f"cannot certify at t = {t:g}: {e}", RefusalReason.OUTSIDE_FUNNEL) from None
+    j0 = _point_magnitudes(law, xa, float(t), "numpy" if tangent else engine)
+    if not (np.all(np.isfinite(j0)) and np.all(np.isfinite(u_hat))):
+        raise CertificationError(f"the law or its Jacobian is not finite at t = {t:g} (eps saturated or a kink)",
+                                 RefusalReason.NOT_FINITE)
+    l0 = float(np.abs(j0).sum(axis=1).max())
+    n = xa.size
+    s0 = delta_u / l0 if l0 > 0 else 1.0
+    if aniso:
+        # weights: how fast each component moves, over a box of the isotropic scale
+        wbox = _box(xa, np.full(n, s0))
+        w = speed_bound(law, wbox, u_hat, noise_bound)
+        # d_j = c v_j and d_t = c make every component reach its threshold at the same time c
+        # (time moves at speed 1); the floor keeps a still component's threshold positive
+        w = np.append(np.maximum(w, 1e-6 * max(float(w.max()), 1.0)), 1.0)
+        weights = w / w.max()
+        # with d_j = c w_j, row k needs c * sum_j M_kj w_j <= delta_u; start at the point value
+        c0 = delta_u / max(float((np.abs(j0) * weights).sum(axis=1).max()), 1e-300)
+    else:
+        weights = np.ones(n + 1)
+        c0 = s0
+
+    # Each evaluation at scale c brackets the optimum s* (where s = delta_u / L(s)): with
+    # cap = delta_u / L(c), s* lies between c and cap, because L is non-decreasing in the box.
+    # The certified value there is min(c, cap); stop once it is within rel_tol of the bracket.
+    best: tuple[float, float, LawEnclosure, Array] | None = None  # (certified, evaluated scale, enclosure, |J|)
+    reason = ""
+    lo_b, hi_b = 0.0, c0
+    c = 0.7 * c0  # L(s) > L0 for every box, so s* < c0
+    if scale_hint is not None and 0 < scale_hint < c0:
+        c = scale_hint
+    prev: tuple[float, float] | None = None  # (log c, g) of the last evaluation, g = log c - log cap
+    for _ in range(max_evals):
+        d = c * weights
+        box_c = _box(xa, d[:n])
+        got = enclose_refined(law, box_c.lo, box_c.hi, t, t + d[n], splits=splits, weights=weights, tangent=tangent,
+                              engine=engine)
+        if isinstance(got, str):
+            reason = got
+            hi_b = min(hi_b, c)
+            c = math.sqrt(lo_b * c) if lo_b > 0 else 0.25 * c
+            prev = None
+            continue
+        enc, mag = got
+        load = float(sum_up(mag * weights, axis=1).max())
+        # rounded down, with room for the rounding of the thresholds cap * w_j and of the
+        # products M_kj * delta_j when the bound is rechecked
+        cap = math.nextafter(delta_u / load * (1.0 - _THRESHOLD_MARGIN), 0.0)
+        lo_b, hi_b = max(lo_b, min(c, cap)), min(hi_b, max(c, cap))
+        if best is None or min(c, cap) > best[0]:
+            best = (min(c, cap), c, enc, mag)
+        if best[0] >= (1.0 - rel_tol) * hi_b:
+            break
+        # secant on g(log s) = log s - log cap(s), kept inside the bracket
+        here = (math.log(c), math.log(c) - math.log(cap))
+        nxt = math.log(cap)  # the fixed-point step, used until there are two points
+        if prev is not None and here[1] != prev[1]:
+            nxt = here[0] - here[1] * (here[0] - prev[0]) / (here[1] - prev[1])
+        prev = here
+        lo_l, hi_l = math.log(max(lo_b, 1e-300)), math.log(hi_b)
+        if not (lo_l < nxt < hi_l) or lo_b == 0.0:
+            nxt = 0.5 * (lo_l + hi_l) if lo_b > 0 else min(nxt, hi_l)
+        c = math.exp(nxt)
+    if best is None:
+        raise CertificationError(f"no box around the state at t = {t:g} can be certified: {reason}",
+                                 RefusalReason.NO_BOX)
+    scale, box_scale, enc, mag = best
+    d_box = box_scale * weights
+    thresholds = scale * weights
+    box = _box(xa, d_box[:n])
+    region = _box(xa, thresholds[:n])
+    speed = speed_bound(law, region, u_hat, noise_bound)
+    tau = zeno_bound(thresholds[:n], float(thresholds[n]), speed)
+    lz = float(sum_up(mag, axis=1).max())
+    method = ("aniso" if aniso else "iso") + "-interval" + (f"-split{splits}" if splits else "") \
+        + ("-tangent" if tangent else "")
+    return Certificate(spec_sha256, phase, xa.copy(), float(t), box.lo, box.hi, float(t + d_box[n]), u_hat,
+                       lz, float(thresholds.min()) if aniso else float(scale), thresholds[:n].copy(),
+                       float(thresholds[n]), speed, tau, float(noise_bound), method,
+                       time.perf_counter() - started, _funnel_json(law),
+                       np.asarray(design_state if design_state is not None else xa, dtype=float), enc, mag, splits,
+                       tangent)
+
+
+# -- rechecking a certificate ---------------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class Verdict:
+    holds: bool
+    reasons: tuple[str, ...]
+
+
+def _arr(data: dict[str, Any], key: str, n: int | None = None) -> Array:
+    v = data.get(key)
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise CertificationError(f"certificate field {key!r} is not a list of numbers") from None
+    if a.ndim != 1 or (n is not None and a.size != n) or not np.all(np.isfinite(a)):
+        raise CertificationError(f"certificate field {key!r} must hold {n if n is not None else 'some'} finite numbers")
+    return a
+
+
+def _matrix(data: dict[str, Any], key: str, where: str = "", *, finite: bool = True) -> Array:
+    """An array of numbers of any shape (an enclosure's bound may be infinite, never NaN)."""
+    try:
+        a = np.asarray(data.get(key), dtype=float)
+    except (TypeError, ValueError):
+        raise CertificationError(f"certificate field {where + key!r} is not an array of numbers") from None
+    if a.dtype != np.float64 or np.any(np.isnan(a)) or (finite and not np.all(np.isfinite(a))):
+        raise CertificationError(f"certificate field {where + key!r} must hold {'finite ' if finite else ''}numbers")
+    return a
+
+
+def _num(data: dict[str, Any], key: str) -> float:
+    v = data.get(key)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise CertificationError(f"certificate field {key!r} must be a finite number, got {v!r}")
+    return float(v)
+
+
+def parse_certificate(data: object, n: int) -> dict[str, Any]:
+    """Validate the JSON form of a certificate; raise :class:`CertificationError` if malformed."""
+    if not isinstance(data, dict) or data.get("kind") != "stlverify-certificate":
+        raise CertificationError("not an stlverify certificate (no \"kind\": \"stlverify-certificate\")")
+    if data.get("schema") != CERT_SCHEMA:
+        raise CertificationError(f"certificate schema {data.get('schema')!r} is not the supported {CERT_SCHEMA}")
+    for key in ("z", "box", "funnel"):
+        if not isinstance(data.get(key), dict):
+            raise CertificationError(f"certificate field {key!r} is missing or not an object")
+    out = {
+        "x": _arr(data["z"], "x", n), "t": _num(data["z"], "t"),
+        "box_lo": _arr(data["box"], "x_lo", n), "box_hi": _arr(data["box"], "x_hi", n),
+        "t_hi": _num(data["box"], "t_hi"), "u_hat": _arr(data, "u_hat"),
+        "lipschitz": _num(data, "lipschitz"), "delta": _num(data, "delta"),
+        "delta_x": _arr(data, "delta_x", n), "delta_t": _num(data, "delta_t"), "tau": _num(data, "tau"),
+        "noise_bound": _num(data, "noise_bound"), "design_state": _arr(data, "design_state", n),
+        "funnel": data["funnel"], "phase": data.get("phase"), "spec_sha256": data.get("spec_sha256"),
+        "splits": data.get("splits", 0), "tangent": data.get("tangent", False),
+    }
+    out["row_mag"] = _matrix(data, "row_mag")
+    out["speed"] = _arr(data, "speed", n)
+    bounds = data.get("bounds")
+    if not isinstance(bounds, dict):
+        raise CertificationError("certificate field 'bounds' is missing or not an object")
+    out["bounds"] = {}
+    for name, iv in bounds.items():
+        if not isinstance(iv, dict):
+            raise CertificationError(f"certificate field 'bounds.{name}' must be an object with 'lo' and 'hi'")
+        out["bounds"][name] = (_matrix(iv, "lo", f"bounds.{name}.", finite=False),
+                               _matrix(iv, "hi", f"bounds.{name}.", finite=False))
+    if not isinstance(out["tangent"], bool):
+        raise CertificationError("certificate field 'tangent' must be true or false")
+    if not isinstance(out["splits"], int) or isinstance(out["splits"], bool) or not 0 <= out["splits"] <= 64:
+        raise CertificationError("certificate field 'splits' must be an integer from 0 to 64")
+    if not isinstance(out["phase"], int) or isinstance(out["phase"], bool):
+        raise CertificationError("certificate field 'phase' must be an integer")
+    return out
+
+
+def _weaker(name: str, stored: Array, recomputed: Array, side: str) -> list[str]:
+    """Where ``stored`` claims more than ``recomputed`` supports: a lower end above the
+    recomputed one (``side="lo"``) or an upper bound below it (``"hi"``); one reason naming
+    the first such entry and how many there are."""
+    if stored.shape != recomputed.shape:
+        return [f"{name} has shape {stored.shape}, the recomputed bound {recomputed.shape}"]
+    with np.errstate(invalid="ignore"):
+        bad = stored > recomputed if side == "lo" else stored < recomputed
+    if not np.any(bad):
+        return []
+    k = tuple(int(i) for i in np.argwhere(bad)[0])
+    index = "".join(f"[{i}]" for i in k)
+    word = "above the recomputed lower end" if side == "lo" else "below the recomputed bound"
+    more = f" ({int(bad.sum())} entries)" if bad.sum() > 1 else ""
+    return [f"{name}{index} = {float(stored[k]):.17g} is {word} {float(recomputed[k]):.17g}{more}"]
+
+
+def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: str,
+           noise_bound: float | None = None) -> Verdict:
+    """Recheck a parsed certificate from the spec's law and the stored box alone.
+
+    The stored bounds are not trusted: the enclosure is recomputed on the stored box, and
+    every claim must follow from the recomputed one: each stored enclosure (``bounds``)
+    must contain the recomputed one, each stored magnitude (``row_mag``, ``speed``,
+    ``lipschitz``) be at least the recomputed one, and ``delta``, the thresholds and
+    ``tau`` follow from them.  ``noise_bound``: the spec's, which the certificate's must
+    cover.
+    """
+    reasons: list[str] = []
+    if cert["spec_sha256"] != spec_sha256:
+        reasons.append("the certificate was made for another spec (sha256 differs)")
+    if noise_bound is not None and cert["noise_bound"] < noise_bound:
+        reasons.append(f"the certificate assumes noise up to {cert['noise_bound']:g}, less than the spec's "
+                       f"{noise_bound:g}")
+    fun = law.funnel
+    mine = {"rho_max": fun.rho_max, "r": fun.r, "gamma0": fun.gamma0, "gamma_inf": fun.gamma_inf,
+            "decay": fun.decay, "t_star": fun.t_star, "start": law.start}
+    if any(not isinstance(cert["funnel"].get(k), (int, float)) or float(cert["funnel"][k]) != v for k, v in mine.items()):
+        reasons.append("the funnel in the certificate is not the one the spec designs from its design_state")
+    x, t = cert["x"], cert["t"]
+    lo, hi = cert["box_lo"], cert["box_hi"]
+    dx, dt = cert["delta_x"], cert["delta_t"]
+    if not (np.all(lo <= x - dx) and np.all(x + dx <= hi) and t + dt <= cert["t_hi"] and np.all(dx > 0) and dt > 0):
+        reasons.append("the trigger region is not inside the certified box (or a threshold is not positive)")
+    steps = np.append(dx, dt)
+    got = enclose_refined(law, lo, hi, t, cert["t_hi"], splits=cert["splits"], weights=steps / steps.max(),
+                          tangent=cert["tangent"])
+    if isinstance(got, str):
+        return Verdict(False, tuple(reasons + [f"the box cannot be certified: {got}"]))
+    whole, mag = got
+    reasons += _weaker("row_mag", cert["row_mag"], mag, "hi")
+    for name, iv in whole.to_json().items():
+        if name not in cert["bounds"]:
+            reasons.append(f"bounds.{name} is missing")
+            continue
+        lo_s, hi_s = cert["bounds"][name]
+        reasons += _weaker(f"bounds.{name}.lo", lo_s, np.asarray(iv["lo"], dtype=float), "lo")
+        reasons += _weaker(f"bounds.{name}.hi", hi_s, np.asarray(iv["hi"], dtype=float), "hi")
+    lz = float(sum_up(mag, axis=1).max())
+    if cert["lipschitz"] < lz:
+        reasons.append(f"claimed L_z = {cert['lipschitz']:.6g} is below the recomputed bound {lz:.6g}")
+    load = sum_up(mag * steps, axis=1).max()
+    if not load <= delta_u:
+        reasons.append(f"the thresholds allow ||u - u_hat||_inf up to {float(load):.6g} > delta_u = {delta_u:g}")
+    if cert["delta"] > float(min(dx.min(), dt)):
+        reasons.append("claimed delta exceeds the per-component thresholds")
+    try:
+        u_hat = law.u(x, t)
+    except OutsideFunnelError as e:
+        return Verdict(False, tuple(reasons + [str(e)]))
+    if u_hat.shape != cert["u_hat"].shape or not np.allclose(u_hat, cert["u_hat"], rtol=1e-9, atol=1e-12):
+        reasons.append("u_hat is not u(x_i, t_i)")
+    region = Interval.around(x, dx)
+    speed = speed_bound(law, region, u_hat, cert["noise_bound"])
+    reasons += _weaker("speed", cert["speed"], speed, "hi")
+    tau = zeno_bound(dx, dt, speed)
+    if cert["tau"] > tau:
+        reasons.append(f"claimed tau = {cert['tau']:.6g} exceeds the recomputed Zeno bound {tau:.6g}")
+    return Verdict(not reasons, tuple(reasons))

@@ -1,0 +1,189 @@
+"""What ``stlverify spec`` reports: the task, Assumptions 1 to 4, rho_opt and the funnels.
+
+:func:`assess` runs the paper's checks on a validated :class:`~stlverify.control.spec.Spec` and
+returns an :class:`Assessment`; a failed assumption or funnel condition raises the
+matching error (:class:`~stlverify.core.errors.PlantError` for Assumption 1,
+:class:`~stlverify.core.errors.AssumptionError` for 3 and 4, :class:`~stlverify.core.errors.FunnelError`
+for conditions (6) to (11)).  Non-C^1 predicates are not an error: they are flagged, and
+the rho_opt of their smooth equivalent is reported beside the one as written.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .convex import rho_opt, superlevel_bounds, superlevel_unbounded
+from ..core.errors import AssumptionError
+from ..logic.formula import And, Formula, Not, Or, Temporal, Until
+from .funnel import Design, design
+from .gain import gain_json
+from .plants import check_assumption1
+from ..logic.predicates import Band, Predicate
+from ..logic.semantics import SoftMin, leaves
+from .spec import Spec
+from ..logic.task import Phase
+
+__all__ = ["Assessment", "PhaseReport", "assess", "control_psi", "control_formula", "smooth_equivalent"]
+
+
+def smooth_equivalent(psi: Formula, *, bands_only: bool = False) -> Formula:
+    """psi with every non-C^1 predicate replaced by its smooth equivalent.
+
+    ``bands_only``: replace only the bands, by their two half-planes.  That keeps the exact
+    robustness (``r - |a| = min(r - a, r + a)``) and moves only the smooth one; balls keep
+    their norm (their one kink is at the centre).
+    """
+    parts: list[Formula] = []
+    for p in leaves(psi):
+        q = p.smooth_equivalent() if (not bands_only or isinstance(p, Band)) else p
+        parts.extend(q.args if isinstance(q, And) else (q,))
+    return parts[0] if len(parts) == 1 else And(tuple(parts))
+
+
+def control_formula(formula: Formula, mode: str) -> Formula:
+    """The task formula with every predicate replaced as :func:`control_psi` replaces it, so
+    its smooth robustness is the one the funnels bound (conjunctions stay flat, because the
+    soft-min of a nested conjunction differs from the flat one)."""
+    if mode == "as_written":
+        return formula
+
+    def walk(f: Formula) -> Formula:
+        if isinstance(f, Predicate):
+            return f.smooth_equivalent() if (mode == "smooth_equivalent" or isinstance(f, Band)) else f
+        if isinstance(f, (And, Or)):
+            parts: list[Formula] = []
+            for a in f.args:
+                b = walk(a)
+                parts.extend(b.args if isinstance(b, type(f)) else (b,))
+            return type(f)(tuple(parts))
+        if isinstance(f, (Not, Temporal)):
+            return dataclasses.replace(f, child=walk(f.child))
+        if isinstance(f, Until):
+            return dataclasses.replace(f, left=walk(f.left), right=walk(f.right))
+        return f
+
+    return walk(formula)
+
+
+def control_psi(phase: Phase, mode: str) -> Formula:
+    """The psi the controller uses: as written, bands split, or its smooth equivalent."""
+    if mode == "as_written":
+        return phase.psi
+    return smooth_equivalent(phase.psi, bands_only=(mode == "split_bands"))
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PhaseReport:
+    index: int
+    phase: Phase
+    psi: Formula  # as the controller uses it
+    window: tuple[float, float]
+    start: float
+    end: float
+    rho_opt: float
+    argmax: np.ndarray
+    nonsmooth: tuple[str, ...]
+    rho_opt_smooth: float | None  # rho_opt of the smooth equivalent, if psi is not C^1
+    rho0: float | None
+    design: Design
+    rho_opt_written: float = math.nan  # rho_opt of psi as written (equal to rho_opt unless replaced)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Assessment:
+    spec: Spec
+    lambda_min: float
+    phases: tuple[PhaseReport, ...]
+
+    def to_json(self) -> dict[str, Any]:
+        s = self.spec
+        return {
+            "spec": s.source,
+            "sha256": s.digest,
+            "state": {c.name: c.dim for c in s.space.components},
+            "plant": s.plant.describe(),
+            "task": {"formula": str(s.formula), "class": s.task.kind, "eta": s.eta,
+                     "predicates": s.controller.predicates},
+            "assumptions": {
+                "1": {"holds": True, "lambda_min_ggT": self.lambda_min},
+                "2": {"holds": True, "eta": s.eta},
+                "3": {"holds": True, "rho_opt": [p.rho_opt for p in self.phases]},
+                "4.1": {"holds": True},
+                "4.2": {"holds": True},
+                "predicates_C1": {"holds": not any(p.nonsmooth for p in self.phases),
+                                  "not_C1": [w for p in self.phases for w in p.nonsmooth]},
+            },
+            "controller": {"gain": gain_json(s.controller.gain), "delta_u": s.controller.delta_u},
+            "phases": [_phase_json(p, s.eta) for p in self.phases],
+        }
+
+
+def _phase_json(p: PhaseReport, eta: float) -> dict[str, Any]:
+    f = p.design.funnel
+    # the box is reported, not needed (Assumption 4.2 is decided by the recession cone), and
+    # costs 2n conic programs, so only the JSON report computes it
+    box = superlevel_bounds(SoftMin(p.psi, eta))
+    return {
+        "index": p.index,
+        "operator": str(p.phase),
+        "psi": str(p.psi),
+        "window": list(p.window),
+        "start": p.start,
+        "end": p.end,
+        "rho_opt": p.rho_opt,
+        "argmax": p.argmax.tolist(),
+        "not_C1": list(p.nonsmooth),
+        "rho_opt_smooth_equivalent": p.rho_opt_smooth,
+        "rho_opt_as_written": p.rho_opt_written,
+        "superlevel_box": None if box is None else {"lower": box[0].tolist(), "upper": box[1].tolist()},
+        "rho_x0": p.rho0,
+        "funnel": None if f is None else {
+            "rho_max": f.rho_max, "r": f.r, "gamma0": f.gamma0, "gamma_inf": f.gamma_inf,
+            "decay": f.decay, "t_star": p.design.t_star, "t_star_phase": f.t_star, "chi": p.design.chi},
+        "notes": list(p.design.notes),
+    }
+
+
+def assess(spec: Spec) -> Assessment:
+    """Check Assumptions 1 to 4 and design the funnels of ``spec``.
+
+    The first phase is designed from the spec's initial state; later phases start from a
+    state known only at their switching time, so only the conditions that do not depend
+    on it are checked here.
+    """
+    lam = check_assumption1(spec.plant)
+    reports: list[PhaseReport] = []
+    previous_t_star = 0.0
+    start = 0.0
+    for k, (phase, choices) in enumerate(zip(spec.task.phases, spec.controller.phases), start=1):
+        where = f"{spec.source}: phase {k} ({phase})"
+        psi = control_psi(phase, spec.controller.predicates)
+        rho = SoftMin(psi, spec.eta)
+        opt = rho_opt(rho)
+        if not math.isfinite(opt.value):
+            raise AssumptionError(f"{where}: rho^psi is unbounded above, so its superlevel sets are unbounded "
+                                  "(Assumption 4.2): add predicates that confine every state component")
+        if not opt.value > 0:
+            raise AssumptionError(f"{where}: rho_opt = {opt.value:.6g} <= 0 (Assumption 3): psi cannot be satisfied "
+                                  f"robustly with eta = {spec.eta:g}; relax the predicates or raise eta")
+        unbounded = [lab for lab, below, above in zip(spec.space.labels(), *superlevel_unbounded(rho)) if below or above]
+        if unbounded:
+            raise AssumptionError(f"{where}: the set rho^psi(x) >= 0 is unbounded in {', '.join(unbounded)} "
+                                  "(Assumption 4.2): add predicates that confine these components")
+        nonsmooth = tuple(f"{p}: not C^1 {p.nonsmooth}" for p in leaves(psi) if p.nonsmooth)
+        rho_s = rho_opt(SoftMin(smooth_equivalent(psi), spec.eta)).value if nonsmooth else None
+        rho_w = opt.value if psi is phase.psi else rho_opt(SoftMin(phase.psi, spec.eta)).value
+        a, b = phase.window(previous_t_star)
+        rho0 = float(rho.value(spec.x0)) if k == 1 else None
+        d = design(phase.op, a, b, start=start, rho0=rho0, rho_opt=opt.value, choices=choices, where=where)
+        t_star_abs = d.t_star
+        end = t_star_abs if phase.op == "F" else b
+        reports.append(PhaseReport(k, phase, psi, (a, b), start, end, opt.value, opt.argmax, nonsmooth, rho_s,
+                                   rho0, d, rho_w))
+        previous_t_star, start = t_star_abs, end
+    return Assessment(spec, lam, tuple(reports))

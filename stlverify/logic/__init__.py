@@ -1,0 +1,23 @@
+"""The specification language: formulas, predicates, the parser, exact and smooth robust semantics,
+tasks and their phases, and monitored trace files.
+"""
+
+from __future__ import annotations
+
+from .formula import (AffineExpr, Always, And, Bounds, Component, Eventually, Formula, Not, Or, StateSpace, Temporal,
+    Term, TrueFormula, Until, format_number, horizon)
+from .parser import parse
+from .predicates import Affine, Ball, Band, Enclosure, Predicate, SquaredBall
+from .semantics import Signal, SoftMin, leaves, robustness, time_tolerance
+from .task import Phase, Task, classify
+from .trace_io import read_csv_trace
+from ..core.surface import check_exports
+
+__all__ = [
+    "Affine", "AffineExpr", "Always", "And", "Ball", "Band", "Bounds", "Component", "Enclosure", "Eventually",
+    "Formula", "Not", "Or", "Phase", "Predicate", "Signal", "SoftMin", "SquaredBall", "StateSpace", "Task",
+    "Temporal", "Term", "TrueFormula", "Until", "classify", "format_number", "horizon", "leaves", "parse",
+    "read_csv_trace", "robustness", "time_tolerance",
+]
+
+check_exports(__name__, __all__, ('formula', 'parser', 'predicates', 'semantics', 'task', 'trace_io'))

@@ -1,0 +1,24 @@
+"""The closed loop: trigger rules, noise, runs of a phase and of a task with every trigger located
+in time, and the sampled trace of a run.
+"""
+
+from __future__ import annotations
+
+from .loop import (CONTROLLERS, FLOWS, HoldEnd, PhaseRun, RunStatus, Segment, TaskRun, controller_named, demand,
+    edge_gap, exit_diagnosis, run_phase, run_task, simulate)
+from .noise import Noise, PiecewiseConstant, Sinusoids, WorstCase, ZeroNoise, noise_from_spec
+from .rules import (BoxClaim, CONTROLLERS, Claim, Condition, Continuous, Direct, FirstOrder, FixedThreshold, Hold,
+    PERIOD, Periodic, Refused, Sampled, Threshold, TriggerRule, controller_named)
+from .traces import EPS_SATURATION, EVENT_TIME_RTOL, PhaseTrace, Trace, event_slack, summary, trace
+from ..core.surface import check_exports
+
+__all__ = [
+    "BoxClaim", "CONTROLLERS", "Claim", "Condition", "Continuous", "Direct", "EPS_SATURATION",
+    "EVENT_TIME_RTOL", "FLOWS", "FirstOrder", "FixedThreshold", "Hold", "HoldEnd", "Noise", "PERIOD",
+    "Periodic", "PhaseRun", "PhaseTrace", "PiecewiseConstant", "Refused", "RunStatus", "Sampled", "Segment",
+    "Sinusoids", "TaskRun", "Threshold", "Trace", "TriggerRule", "WorstCase", "ZeroNoise", "controller_named",
+    "demand", "edge_gap", "event_slack", "exit_diagnosis", "noise_from_spec", "run_phase", "run_task",
+    "simulate", "summary", "trace",
+]
+
+check_exports(__name__, __all__, ('loop', 'noise', 'rules', 'traces'))

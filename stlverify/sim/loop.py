@@ -1,0 +1,856 @@
+"""The closed loop: runs of one phase and of a whole task, with every trigger located in time.
+
+:func:`run_phase` asks the controller's :class:`~stlverify.sim.rules.TriggerRule` for a
+:class:`~stlverify.sim.rules.Hold` at each update and integrates it until its condition fires,
+its horizon is reached, the phase ends or the state leaves the funnel; it never branches on
+which rule it runs.  A run ends with a typed :class:`RunStatus` next to its message, as
+``solve_ivp`` has ``status`` and ``message``.
+
+Under a held input the plant ``x' = f(x) + g(x) u_hat + w`` is integrated in closed form
+where the plant has one (:meth:`~stlverify.control.plants.Plant.held_flow`) and the noise is
+constant between its jumps, and otherwise by ``solve_ivp`` (RK45, dense output); the
+continuous law is integrated by LSODA in the coordinates ``(x, eps)``, so that the distance
+to the nearer funnel edge is resolved relative to itself (:func:`_continuous_segment`).  ``flow="ode"`` sends every hold through
+``solve_ivp`` (the reference the closed forms are measured against).  Noise jumps cut the hold into spans, so no step
+straddles one.  The hold's end is located on the trajectory by one scan: a condition with a
+certified look-ahead (``safe``) is marched with steps it proves safe and refined to
+``1e-10`` of the hold, so no crossing between samples can be missed; an uncertified one
+(``direct``, ``fixed``) and the funnel's edges are sampled and the sign change refined by
+``brentq``.  A periodic hold is looked at only at its samples.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..certificate.threshold import RefusalReason
+from ..control.law import PhaseLaw
+from ..core.errors import StlVerifyError
+from ..control.funnel import EPS_RESOLVABLE, Funnel
+from .noise import Noise, ZeroNoise
+from .rules import CONTROLLERS, Hold, Refused, TriggerRule, controller_named
+
+__all__ = ["HoldEnd", "RunStatus", "Segment", "PhaseRun", "TaskRun", "run_phase", "run_task", "CONTROLLERS",
+           "controller_named", "simulate", "exit_diagnosis", "demand", "FLOWS", "edge_gap"]
+
+Array = NDArray[np.float64]
+
+
+class HoldEnd(enum.Enum):
+    """Why a hold (a segment of a run) ended."""
+
+    STATE = "state"  # the rule's condition fired (a threshold, the first-order bound, a box face, the deviation)
+    TIME = "time"  # the rule's certified time horizon ran out
+    END = "end"  # the phase ended
+    FUNNEL = "funnel"  # the state reached a funnel edge
+    FAILURE = "failure"  # the integration failed
+
+
+class RunStatus(enum.Enum):
+    """How a run ended; the message says the rest in words."""
+
+    COMPLETED = "completed"
+    LEFT_FUNNEL = "left the funnel"
+    TRIGGER_BUDGET = "trigger budget exhausted"
+    DESIGN_FAILED = "a phase's funnel could not be designed"
+    REFUSED = "the rule refused to certify a hold"
+    NUMERICAL_FAILURE = "numerical failure"
+
+
+class _Trajectory:
+    """The state along one hold, ``traj(ts) -> (N, n)`` for times in ``[t0, t_max]``."""
+
+    t0: float
+    t_max: float
+    failed: str | None = None
+
+    def __call__(self, ts: Array) -> Array:
+        raise NotImplementedError  # pragma: no cover - abstract
+
+    def extend(self, t: float) -> None:
+        """Make the trajectory reach ``t`` if it can (``t_max`` says how far it got)."""
+
+    def aux(self, ts: Array) -> Array:
+        """Integrated columns beyond the plant's state at each time (N, k): the continuous
+        law's eps (k = 1); none (k = 0) for a hold."""
+        return np.zeros((np.asarray(ts).size, 0))
+
+
+@dataclass(eq=False)
+class _Held(_Trajectory):
+    """The closed-form flow of a held input, span by span between the noise's jumps
+    (:meth:`~stlverify.control.plants.Plant.held`, each span's flow built once)."""
+
+    flows: list[Callable[[Array], Array]]
+    cuts: Array  # the spans' start times
+    t0: float
+    x0: Array
+    t_max: float
+    failed: str | None = None
+
+    @classmethod
+    def build(cls, plant: Any, u_hat: Array, noise: Noise, t0: float, x0: Array, t_max: float) -> "_Held | None":
+        """The hold's flow, or ``None`` if the plant has no closed form."""
+        spans = _spans(noise, t0, t_max) or [(t0, t0)]
+        flows, x = [], x0
+        for k, (a, b) in enumerate(spans):
+            flow = plant.held(x, u_hat, noise(0.5 * (a + b), x))
+            if flow is None:
+                return None
+            flows.append(flow)
+            if k + 1 < len(spans):
+                x = flow(np.array([b - a]))[0]
+        return cls(flows, np.array([a for a, _ in spans]), t0, x0, t_max)
+
+    def __call__(self, ts: Array) -> Array:
+        ts = np.asarray(ts, dtype=float)
+        if len(self.flows) == 1:
+            return self.flows[0](ts - self.cuts[0])
+        k = np.clip(np.searchsorted(self.cuts, ts, side="right") - 1, 0, len(self.cuts) - 1)
+        out = np.empty((ts.size, self.x0.size))
+        for j in np.unique(k).tolist():
+            sel = k == j
+            out[sel] = self.flows[j](ts[sel] - self.cuts[j])
+        return out
+
+
+@dataclass(eq=False)
+class _Ode(_Trajectory):
+    """A numerical trajectory (dense outputs of ``solve_ivp``), extended on demand."""
+
+    rhs: Callable[[float, Array], Array]
+    noise: Noise
+    t0: float
+    x0: Array
+    stop: float
+    method: str
+    rtol: float
+    atol: float
+    events: list[Any] = field(default_factory=list)
+    failed: str | None = None
+    sols: list[Any] = field(default_factory=list)
+    #: how many leading columns are the plant's state (the rest auxiliary, as the continuous
+    #: law's eps); None: all of them
+    n_state: int | None = None
+    t_max: float = field(init=False)
+    hit: bool = field(init=False, default=False)  # a terminal event stopped it
+    x_end: Array = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.t_max, self.x_end = self.t0, self.x0
+        self._spans = _spans(self.noise, self.t0, self.stop)
+
+    def extend(self, t: float) -> None:
+        while self.t_max < min(t, self.stop) and self._spans and not (self.failed or self.hit):
+            a, b = self._spans.pop(0)
+            try:
+                sol = _ivp(self.rhs, (a, b), self.x_end, method=self.method, rtol=self.rtol, atol=self.atol,
+                           events=self.events or None)
+            except ValueError as e:
+                self.failed = f"numerical failure at t = {a:.6g}: {e}"
+                return
+            if sol.status < 0 or not np.all(np.isfinite(sol.y)):
+                if sol.sol is not None:
+                    self.sols.append(sol.sol)
+                self.t_max = float(sol.t[-1])
+                self.failed = f"the integrator failed at t = {sol.t[-1]:.6g}: {sol.message}"
+                return
+            self.sols.append(sol.sol)
+            self.t_max, self.x_end = float(sol.t[-1]), sol.y[:, -1].copy()
+            if sol.status == 1:
+                self.hit = True
+
+    def __call__(self, ts: Array) -> Array:
+        out = self.full(ts)
+        return out if self.n_state is None else out[:, :self.n_state]
+
+    def aux(self, ts: Array) -> Array:
+        """The integrated columns after the plant's state (N, k); (N, 0) if there are none."""
+        out = self.full(ts)
+        return out[:, self.n_state:] if self.n_state is not None else out[:, :0]
+
+    def full(self, ts: Array) -> Array:
+        """Every integrated column at each time of ``ts``: shape (N, len(x0))."""
+        ts = np.asarray(ts, dtype=float)
+        if ts.size and float(ts.max()) > self.t_max:
+            self.extend(float(ts.max()))
+        out = np.full((ts.size, self.x0.size), np.nan)
+        out[ts == self.t0] = self.x0
+        for s in self.sols:  # in time order; a later one owns a shared end point
+            if not s.interpolants:
+                continue
+            m = (ts >= s.t_min - 1e-12) & (ts <= s.t_max + 1e-12)
+            if np.any(m):
+                out[m] = np.asarray(s(ts[m]), dtype=float).T.reshape(int(m.sum()), -1)
+        return out
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Segment:
+    """One hold ``[t0, t1]`` (or the whole phase for the continuous law) and why it ended."""
+
+    t0: float
+    t1: float
+    x0: Array
+    u_hat: Array | None  # None for the continuous law
+    delta_x: Array | None
+    delta_t: float | None
+    tau: float | None
+    cause: HoldEnd
+    trajectory: _Trajectory = field(repr=False)
+    #: the certificate's claim on ``|u_k - u_hat_k|``, for the trace's ``certificate`` check
+    claim: Any = field(repr=False, default=None)
+    certificate: Any = field(repr=False, default=None)
+    resolution: float = 0.0  # how much earlier than tau rounding alone can end the hold
+
+    def states(self, ts: ArrayLike) -> Array:
+        """The state at each time of ``ts`` (N,) in the segment, shape (N, n); NaN where
+        a failed integration left it unknown."""
+        return self.trajectory(np.asarray(ts, dtype=float))
+
+    def state(self, t: float) -> Array:
+        if not self.t0 - 1e-12 <= t <= self.t1 + 1e-12:
+            raise ValueError(f"t = {t} is outside the segment [{self.t0}, {self.t1}]")
+        return self.states(np.array([min(max(t, self.t0), self.t1)]))[0]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PhaseRun:
+    """A run of one phase: its segments and how it ended."""
+
+    law: PhaseLaw
+    controller: str
+    segments: tuple[Segment, ...]
+    status: RunStatus
+    message: str
+    refusal: RefusalReason | None = None  # why, when the rule refused to certify a hold
+    edge_gap: float | None = None  # at the trigger budget: :func:`edge_gap` where it ran out
+
+    @property
+    def ok(self) -> bool:
+        return self.status is RunStatus.COMPLETED
+
+    @property
+    def triggers(self) -> Array:
+        """Trigger times ``t_i`` (the first is the phase start)."""
+        return np.array([s.t0 for s in self.segments if s.u_hat is not None])
+
+    def state(self, t: float) -> Array:
+        for s in self.segments:
+            if s.t0 - 1e-12 <= t <= s.t1 + 1e-12:
+                return s.state(t)
+        raise ValueError(f"t = {t} is outside the run")
+
+
+def _ivp(rhs: Any, span: tuple[float, float], y0: Array, *, method: str, rtol: float, atol: float,
+         events: list[Any] | None = None) -> Any:
+    """``solve_ivp`` with dense output; a step landing within rounding of an event's root
+    makes scipy's event bracketing fail (``brentq``: "f(a) and f(b) must have different
+    signs", scipy issues 15262 and 17066), so such a span is retried with smaller steps,
+    which moves the step ends off the root.  Raises ValueError if every retry fails."""
+    from scipy.integrate import solve_ivp  # scipy.integrate takes 0.4 s to import: only runs pay it
+
+    width = span[1] - span[0]
+    err: ValueError | None = None
+    for max_step in (math.inf, width / 7.0, width / 61.0):
+        try:
+            return solve_ivp(rhs, span, y0, method=method, rtol=rtol, atol=atol, dense_output=True,
+                             events=events, max_step=max_step)
+        except ValueError as e:  # only event bracketing and OdeSolution construction raise here
+            err = e
+    raise ValueError(f"event location failed on [{span[0]:.17g}, {span[1]:.17g}] after 3 step choices: {err}")
+
+
+def exit_diagnosis(law: PhaseLaw, x: Array, t: float, xdot: Array, noise_bound: float = 0.0,
+                   rtol: float = 1e-9, atol: float = 1e-12, held: float = 0.0, resolved: bool = False) -> str:
+    """Where and why the state left the funnel: which edge, the rates that met there, and
+    the ``eps`` the law would have needed to hold the state (:func:`demand`; ``held``: the
+    input was held within this of the law's; ``resolved``: the run integrated eps itself,
+    so its resolution of xi is not x's)."""
+    f = law.funnel
+    tau = t - law.start
+    rho = float(law.rho.value(x))
+    gamma = float(f.gamma(tau))
+    drho = float(law.rho.gradient(x) @ xdot)
+    xi = (rho - f.rho_max) / gamma
+    if xi <= -0.5:
+        edge_rate = -float(f.dgamma(tau))
+        return (f"left the funnel through its lower edge at t = {t:.6g}: rho = {rho:.6g}, edge rho_max - gamma = "
+                f"{f.rho_max - gamma:.6g}; rho rose at {drho:.4g}/s while the edge rose at {edge_rate:.4g}/s "
+                f"(the input could not keep rho ahead of the shrinking funnel; "
+                f"{demand(law, x, t, noise_bound, xi, rtol, atol, held, resolved)})")
+    return (f"left the funnel through its upper edge at t = {t:.6g}: rho = {rho:.6g} reached rho_max = {f.rho_max:g} "
+            f"(rising at {drho:.4g}/s; {demand(law, x, t, noise_bound, xi, rtol, atol, held, resolved)})")
+
+
+#: The integrator's resolution of xi in :func:`demand` is a first-order estimate from one
+#: step's local error; errors accumulate over steps, so a demand within this factor of it is
+#: reported as possibly the integration's (an omnidirectional random scenario left the funnel
+#: with the demand at 1.8 times the estimate, where the exact law cannot leave it).
+INTEGRATION_MARGIN = 10.0
+
+
+def demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float, rtol: float = 1e-9,
+           atol: float = 1e-12, held: float = 0.0, resolved: bool = False) -> str:
+    """What holding the state at the nearer funnel edge asks of ``eps``, against what the run
+    can resolve (:meth:`PhaseLaw.holding_eps`).
+
+    ``eps = e`` puts ``xi`` within ``1 / (1 + exp|e|)`` of the edge.  A double resolves xi to
+    :data:`~stlverify.control.funnel.XI_RESOLUTION` (``|eps| <= 29.9``); the integrator, whose state
+    carries an error of about ``rtol |x| + atol``, resolves it only to
+    ``(rtol |x|_inf + atol) ||grad rho||_1 / gamma``, which is usually coarser.  A demand
+    finer than that makes an exit the integration's as much as the law's.  ``resolved``: the
+    run integrated eps itself (the continuous law), which resolves xi to its own relative
+    error wherever ``|eps| <= 29.9``, so no such doubt arises.
+
+    ``held > 0`` (a sample-and-hold rule, whose input is within ``held = delta_u`` of the
+    law's): the text adds what holding the edge needs when the held input's error pushes
+    too, and says so when no double gives that."""
+    up, low = law.holding_eps(x, t, noise_bound)
+    lower = xi <= -0.5
+    need, edge = (low, "lower") if lower else (up, "upper")
+    return (_law_demand(law, x, t, need, edge, rtol, atol, resolved)
+            + _held_demand(law, x, t, noise_bound, need, lower, held))
+
+
+def _held_demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, need: float, lower: bool,
+                 held: float) -> str:
+    """:func:`demand`'s addition for a held input: the ``eps`` holding the edge needs when
+    the held input's error pushes too, and the largest ``delta_u`` a double can cover."""
+    if not held > 0:
+        return ""
+    side = -1.0 if lower else 1.0  # lower edge: eps must stay below low; upper: above up
+    need_h = law.holding_eps(x, t, noise_bound, held)[1 if lower else 0]
+    if not (abs(need) <= EPS_RESOLVABLE and math.isfinite(need_h)):
+        return ""
+    text = f"; with the input held up to delta_u = {held:g} from the law's, eps = {need_h:.4g}"
+    if abs(need_h) <= EPS_RESOLVABLE:
+        return text
+    most = (EPS_RESOLVABLE - side * need) * held / (side * (need_h - need))
+    return (text + f", beyond the |eps| <= {EPS_RESOLVABLE:.3g} that double precision resolves: no rule that holds the "
+            f"input within {held:g} of the law's is sure to keep this edge, one within {most:.3g} is")
+
+
+def _law_demand(law: PhaseLaw, x: Array, t: float, need: float, edge: str, rtol: float, atol: float,
+                resolved: bool = False) -> str:
+    text = f"holding rho at the {edge} edge here needs eps = {need:.4g}"
+    if abs(need) > EPS_RESOLVABLE:
+        return (text + f", beyond the |eps| <= {EPS_RESOLVABLE:.3g} that double precision resolves: the funnel is not "
+                f"realisable at gain {law.gain_text()} (the drift, noise or funnel speed outweighs v^T K v = "
+                f"{_authority(law, x):.3g}, v = g^T grad rho)")
+    gap = 1.0 / (1.0 + math.exp(abs(need)))
+    if resolved:
+        return text + f", i.e. xi within {gap:.2g} of the edge, which this run resolves (it integrates eps itself)"
+    grad1 = float(np.sum(np.abs(law.rho.gradient(x))))
+    step = (rtol * float(np.max(np.abs(x))) + atol) * grad1 / float(law.funnel.gamma(t - law.start))
+    if gap < INTEGRATION_MARGIN * step:
+        return (text + f", i.e. xi within {gap:.2g} of the edge, less than {INTEGRATION_MARGIN:g} times the {step:.2g} "
+                f"to which the integrator (rtol {rtol:g}) resolves xi here: the exit may be the integration's rather "
+                f"than the law's (a double would resolve it; a smaller rtol would tell)")
+    return text + f", i.e. xi within {gap:.2g} of the edge, which this run resolves (to {max(step, 1e-13):.2g})"
+
+
+def _authority(law: PhaseLaw, x: Array) -> float:
+    """``v^T K v`` with ``v = g(x)^T grad rho(x)``: how fast the law moves rho per unit eps."""
+    v = law.plant.g(x).T @ law.rho.gradient(x)
+    return float(v @ law.gain @ v)
+
+
+#: A run that meets its trigger budget while the law holds the state within this distance
+#: (in xi, the funnel's normalised width) of a funnel edge has met the method's own limit
+#: there (:func:`edge_gap`), not a defect of its rule.
+STIFF_EDGE_GAP = 1e-6
+
+
+def edge_gap(law: PhaseLaw, x: Array, t: float, noise_bound: float) -> float:
+    """How close to the nearer funnel edge the law keeps the state at ``(x, t)``: the larger
+    of the state's own distance to that edge and the distance at which ``eps`` reaches what
+    holding the edge needs (:meth:`PhaseLaw.holding_eps`), both in ``xi``.
+
+    A small gap is a stiff edge: the drift and the noise push towards the edge with a force
+    that only an ``eps`` near its pole at the edge outweighs, so the law holds the state in
+    a sliver of width ``gap``.  There ``eps' ~ 1/gap``, and every certified threshold,
+    which shrinks with ``1/eps'`` (its box must also fit in the sliver), is ``gap``
+    times its size mid-funnel: holds become ``gap`` times shorter whichever certified rule
+    runs.  That is the paper's law and funnel at work (its Zeno bound ``tau_i > 0`` still
+    holds, observed or not), so a property may accept a budget stop at a gap below
+    :data:`STIFF_EDGE_GAP` as the end of the run (:func:`stlverify.testing.capture.check_scenario`).
+    """
+    xi = law.xi(x, t)
+    if not -1.0 < xi < 0.0:
+        return math.inf
+    up, low = law.holding_eps(x, t, noise_bound)
+    with np.errstate(over="ignore"):
+        if xi > -0.5:  # the upper edge xi = 0, where eps -> +inf: eps = up at -xi = 1 / (1 + e^up)
+            hold = 1.0 / (1.0 + math.exp(min(up, 700.0)))
+            return max(-xi, hold)
+        hold = 1.0 / (1.0 + math.exp(min(-low, 700.0)))  # the lower edge xi = -1, eps -> -inf
+        return max(1.0 + xi, hold)
+
+
+def _cap_diagnosis(law: PhaseLaw, x: Array, t: float, noise_bound: float, rtol: float, atol: float) -> str:
+    """Why the thresholds got so small: where ``xi`` stood when the trigger budget ran out."""
+    xi = law.xi(x, t)
+    if not -1.0 < xi < 0.0:
+        return f"there xi = {xi:.6g}, outside the funnel"
+    return (f"there xi = {xi:.6g} (eps = {float(Funnel.eps(xi)):.4g}, eps' = {float(Funnel.deps(xi)):.3g}; the "
+            f"certified thresholds shrink with 1/eps'); {demand(law, x, t, noise_bound, xi, rtol, atol)}")
+
+
+#: Noise knots closer than this many ulp to a span's end are merged into the neighbouring
+#: span.  A span of one ulp is not a step any integrator can take (LSODA rejects it as
+#: "illegal input"; found by a random scenario with a knot at 7.999999999999999 and the
+#: phase ending at 8); holding the neighbour's noise value on it instead moves the state by
+#: at most ``bound * SLIVER_ULPS * ulp(t)``, far below the integration tolerance.
+SLIVER_ULPS = 8
+
+
+def _spans(noise: Noise, t0: float, t1: float) -> list[tuple[float, float]]:
+    """Integration spans of ``[t0, t1]`` cut at the noise's jumps, without slivers."""
+    tol = SLIVER_ULPS * np.spacing(max(abs(t0), abs(t1), 1.0))
+    cuts = [t0]
+    for c in noise.breakpoints(t0, t1).tolist():
+        if c - cuts[-1] > tol and t1 - c > tol:
+            cuts.append(c)
+    if t1 > t0:
+        cuts.append(t1)
+    return list(zip(cuts[:-1], cuts[1:]))
+
+
+
+# -- locating a hold's end ----------------------------------------------------------------------
+#: steps per scan chunk, and the factor a step shrinks by where the look-ahead fails (the
+#: failure is often the look-ahead's conservatism over a long step, not the condition)
+_CHUNK = 64
+_SHRINK = 8
+#: a certified end is refined until its bracket is this fraction of the hold (or a few ulp)
+_REFINE_REL = 1e-10
+
+
+def _tolerance(t: float, t0: float) -> float:
+    return max(8.0 * float(np.spacing(abs(t) + 1.0)), _REFINE_REL * (t - t0))
+
+
+def _funnel_margin(law: PhaseLaw, ts: Array, xs: Array) -> Array:
+    """``min(1 + xi, -xi)``: positive inside the funnel."""
+    with np.errstate(invalid="ignore"):
+        xi = law.xi_many(xs, ts)
+        m = np.minimum(1.0 + xi, -xi)
+    return np.where(np.isfinite(m), m, -np.inf)
+
+
+def _first_root(fun: Callable[[Array, Array], Array], traj: _Trajectory, ts: Array, xs: Array) -> float | None:
+    """The first sign change of ``fun`` on the grid, refined by ``brentq``; ``None`` if the
+    margin stays positive at every grid point."""
+    m = fun(ts, xs)
+    bad = np.flatnonzero(m <= 0)
+    if bad.size == 0:
+        return None
+    k = int(bad[0])
+    if k == 0:
+        return float(ts[0])
+    a, b = float(ts[k - 1]), float(ts[k])
+    g = lambda s: float(fun(np.array([s]), traj(np.array([s])))[0])  # noqa: E731
+    if not math.isfinite(g(b)):
+        b = _last_finite(g, a, b)
+        if g(b) > 0:
+            return b
+    from scipy.optimize import brentq
+
+    tol = 4.0 * float(np.spacing(abs(b) + 1.0))  # brentq converges superlinearly: locate to rounding
+    r = float(brentq(g, a, b, xtol=tol, rtol=4 * np.finfo(float).eps))
+    # the end is where the margin is still >= 0: a threshold is never passed, only met
+    for _ in range(60):
+        if r <= a or g(r) >= 0:
+            return max(r, a)
+        r -= tol
+        tol *= 2.0
+    return a
+
+
+def _last_finite(g: Callable[[float], float], a: float, b: float) -> float:
+    for _ in range(60):
+        mid = 0.5 * (a + b)
+        if math.isfinite(g(mid)):
+            a = mid
+        else:
+            b = mid
+    return a
+
+
+_STEPS = np.arange(_CHUNK + 1, dtype=float)
+
+
+def _grid(t: float, h: float, stop: float) -> Array:
+    """``t + h k`` for ``k = 0 .. _CHUNK``, cut at ``stop``, without repeated points (the
+    grid is non-decreasing, so a repeat is the same as its predecessor)."""
+    ts = np.minimum(t + h * _STEPS, stop)
+    keep = ts[1:] > ts[:-1]
+    return ts if keep.all() else ts[np.concatenate(([True], keep))]
+
+
+def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float) -> tuple[float, HoldEnd]:
+    """Scan the hold from ``t0`` to ``stop`` for the first funnel exit or firing of its
+    condition (continuously watched).
+
+    A condition with a certified look-ahead is marched: each step ``[t_j, t_j + h]`` is
+    taken only if ``safe`` proves the condition cannot fire in it; at the first step that
+    cannot be proven, the march restarts there with steps ``h / _SHRINK``, until a step within
+    tolerance cannot be proven: the hold ends there, and every time before it was proven
+    safe.  An uncertified condition and the funnel are sampled on the same grid."""
+    cond = hold.condition
+    safe = getattr(cond, "safe", None) if cond is not None else None
+    t = hold.t0
+    h = max(h0, _tolerance(t, t))
+    watched = t  # the funnel has been watched up to here (a refinement re-scans no new time)
+    while t < stop:
+        ts = _grid(t, h, stop)
+        xs = traj(ts)
+        if traj.failed is not None and traj.t_max < ts[-1]:
+            ok = ts <= traj.t_max
+            ts, xs = ts[ok], xs[ok]
+            if ts.size < 2:
+                return traj.t_max, HoldEnd.FAILURE
+        ends: list[tuple[float, HoldEnd]] = []
+        if ts[-1] > watched:
+            new = ts >= watched
+            k = max(int(np.argmax(new)) - 1, 0)
+            te = _first_root(lambda s, y: _funnel_margin(law, s, y), traj, ts[k:], xs[k:])
+            watched = float(ts[-1])
+            if te is not None:
+                ends.append((te, HoldEnd.FUNNEL))
+        if cond is not None and safe is None:
+            tc = _first_root(cond.margin, traj, ts, xs)
+            if tc is not None:
+                ends.append((tc, HoldEnd.STATE))
+        if safe is not None:
+            steps = np.diff(ts)
+            bad = np.flatnonzero(~safe(ts[:-1], xs[:-1], steps))
+            if bad.size:
+                j = int(bad[0])
+                if ends and min(ends, key=lambda e: e[0])[0] <= ts[j]:
+                    return min(ends, key=lambda e: e[0])
+                if steps[j] <= _tolerance(float(ts[j + 1]), hold.t0):
+                    return float(ts[j]), HoldEnd.STATE
+                # a failure at the first step is the condition close by: refine it at once;
+                # a later one may be the look-ahead's conservatism over a long step
+                t, h = float(ts[j]), float(steps[j]) / (_CHUNK if j == 0 else _SHRINK)
+                continue
+        if ends:
+            return min(ends, key=lambda e: e[0])
+        if traj.failed is not None and traj.t_max <= ts[-1]:
+            return traj.t_max, HoldEnd.FAILURE
+        t = float(ts[-1])
+        h *= 2.0
+    return stop, HoldEnd.TIME
+
+
+def _locate_at_samples(law: PhaseLaw, hold: Hold, traj: _Trajectory, t_end: float) -> tuple[float, HoldEnd]:
+    """A periodic hold: the funnel is watched continuously, the condition only at the
+    samples ``t0 + k period``."""
+    period = float(hold.period)  # type: ignore[arg-type]
+    cond = hold.condition
+    stop = min(hold.horizon, t_end) if hold.look_ahead else t_end
+    k = 0
+    while True:
+        ks = k + np.arange(1, _CHUNK + 1)
+        samples = hold.t0 + ks * period
+        last = bool(samples[-1] >= stop)
+        samples = np.append(samples[samples < stop], stop) if last else samples
+        starts = np.append(hold.t0 + k * period, samples[:-1])
+        fine = np.unique((starts[:, None] + (samples - starts)[:, None] * np.linspace(0.0, 1.0, 5)[None, :]).ravel())
+        xf = traj(fine)
+        te = _first_root(lambda s, y: _funnel_margin(law, s, y), traj, fine, xf)
+        if traj.failed is not None and traj.t_max < fine[-1]:
+            return traj.t_max, HoldEnd.FAILURE
+        xs = traj(samples)
+        inner = samples < t_end
+        if hold.look_ahead:
+            nxt = np.minimum(samples + period, t_end)
+            fire = inner & ((nxt > hold.horizon) | ~cond.safe(samples, xs, nxt - samples))
+            cause = np.full(samples.size, HoldEnd.STATE)
+        else:
+            late = (samples - hold.t0 > hold.delta_t) if hold.delta_t is not None else np.zeros(samples.size, bool)
+            crossed = cond.margin(samples, xs) < 0
+            fire = inner & (crossed | late)
+            cause = np.where(crossed, HoldEnd.STATE, HoldEnd.TIME)
+        ends = [(float(t_end), HoldEnd.END)] if not np.all(inner) else []
+        if np.any(fire):
+            k_fire = int(np.argmax(fire))
+            ends.append((float(samples[k_fire]), cause[k_fire]))
+        if te is not None:
+            ends.append((te, HoldEnd.FUNNEL))
+        if ends:
+            return min(ends, key=lambda e: e[0])
+        k += _CHUNK
+
+
+def _hold_trajectory(law: PhaseLaw, hold: Hold, noise: Noise, stop: float, rtol: float, atol: float,
+                     flow: str) -> _Trajectory:
+    plant, u_hat = law.plant, hold.u_hat
+    if flow == "closed" and noise.constant_between_jumps:
+        held = _Held.build(plant, u_hat, noise, hold.t0, hold.x0, stop)
+        if held is not None:
+            return held
+
+    def rhs(t: float, x: Array) -> Array:
+        return plant.f(x) + plant.g(x) @ u_hat + noise(t, x)
+
+    return _Ode(rhs, noise, hold.t0, hold.x0, stop, "RK45", rtol, atol)
+
+
+def _continuous_segment(law: PhaseLaw, hold: Hold, noise: Noise, t_end: float, rtol: float, atol: float,
+                        eps_stop: float = EPS_RESOLVABLE) -> tuple[Segment, Callable[[float, Array], Array]]:
+    """The continuous law integrated in the coordinates ``(x, eps)``, ``eps = ln((1 + xi) / -xi)``.
+
+    ``eps`` is the log of the ratio of the state's distances to the two funnel edges, so the
+    integrator controls its error relative to the nearer distance: at eps = -19 the state
+    is 5e-9 gamma above the lower edge, which an error of ``rtol |x|`` in x cannot resolve
+    (the omnidirectional exit of the README) but an error of ``rtol |eps|`` in eps does, to
+    eight digits.  The law is fed the integrated eps (the exact law's, not one recomputed
+    from the integrated x), ``d eps/dt = eps'(xi) (d rho/dt - xi gamma') / gamma`` with
+    ``eps'(xi) = 2 + 2 cosh(eps)`` and ``-xi = 1 / (1 + e^eps)``.
+
+    The exact law never leaves (Theorem 1: eps grows without bound); the run ends as a
+    funnel exit when ``|eps|`` reaches :data:`~stlverify.control.funnel.EPS_RESOLVABLE` (29.9, xi
+    within 1e-13 of an edge), the most a law that computes xi from rho in double precision
+    can give: past it such a law's eps stops growing and its state leaves.  So a reported
+    exit is the law's at double precision, never the integrator's.  (Integrated further, as a
+    test does, a gain too weak for the funnel holds it at eps = -45; the paper's robots with
+    gain 1 need eps beyond -34, where LSODA itself stops converging.)  Returns the segment and
+    the x-only right-hand side (for the exit's diagnosis)."""
+    from scipy.special import expit
+
+    n = hold.x0.size
+    f = law.funnel
+
+    def rhs_eps(t: float, y: Array) -> Array:
+        # eps is clipped a little past the terminal event's |eps|: a trial stage of the stiff
+        # solver may try a wild value (1e143 was seen), and the event sees accepted steps only
+        x, eps = y[:n], min(max(float(y[n]), -eps_stop - 10.0), eps_stop + 10.0)
+        tau = t - law.start
+        rho_grad = law.rho.gradient(x)
+        xdot = law.plant.f(x) + law.plant.g(x) @ law.u_at_eps(x, eps, rho_grad) + noise(t, x)
+        minus_xi = float(expit(-eps))
+        rho_dot = float(rho_grad @ xdot)
+        deps = (2.0 + 2.0 * math.cosh(eps)) * (rho_dot + minus_xi * float(f.dgamma(tau))) / float(f.gamma(tau))
+        return np.append(xdot, deps)
+
+    def unresolvable(t: float, y: Array) -> float:
+        return eps_stop - abs(float(y[n]))
+    unresolvable.terminal = True  # type: ignore[attr-defined]
+    unresolvable.direction = -1  # type: ignore[attr-defined]
+
+    def rhs(t: float, z: Array) -> Array:  # x alone, eps from x: for the diagnosis at an exit
+        xi = min(max(law.xi(z, t), -1.0 + 1e-15), -1e-15)
+        return law.plant.f(z) + law.plant.g(z) @ law._u(z, xi) + noise(t, z)
+
+    y0 = np.append(hold.x0, float(Funnel.eps(law.xi(hold.x0, hold.t0))))
+    traj = _Ode(rhs_eps, noise, hold.t0, y0, t_end, "LSODA", rtol, atol, [unresolvable], n_state=n)
+    traj.extend(t_end)
+    if traj.failed is not None:
+        cause = HoldEnd.FAILURE
+    elif traj.hit:
+        cause = HoldEnd.FUNNEL
+    else:
+        cause = HoldEnd.END
+    return Segment(hold.t0, traj.t_max, hold.x0, None, None, None, None, cause, traj), rhs
+
+
+def _held_segment(law: PhaseLaw, hold: Hold, noise: Noise, t_end: float, rtol: float, atol: float,
+                  h0: float, flow: str) -> Segment:
+    stop = min(hold.horizon, t_end)
+    span = t_end if hold.period is not None and not hold.look_ahead else stop
+    traj = _hold_trajectory(law, hold, noise, span, rtol, atol, flow)
+    if hold.period is not None:
+        t1, cause = _locate_at_samples(law, hold, traj, t_end)
+    else:
+        t1, cause = _locate(law, hold, traj, stop, h0)
+    if cause is HoldEnd.TIME and t1 >= t_end:
+        cause = HoldEnd.END
+    return Segment(hold.t0, float(t1), hold.x0, hold.u_hat, hold.delta_x, hold.delta_t, hold.tau, cause, traj,
+                   hold.claim, hold.certificate, hold.resolution)
+
+
+#: how a hold is integrated: in closed form where the plant has one, or always by ``solve_ivp``
+FLOWS = ("closed", "ode")
+
+
+def _check_flow(flow: str) -> None:
+    if flow not in FLOWS:
+        raise StlVerifyError(f"flow={flow!r}: expected one of {', '.join(repr(f) for f in FLOWS)} (\"closed\" "
+                             "integrates a held input in closed form where the plant has one, \"ode\" always by "
+                             "solve_ivp)")
+
+
+def _first_step(hold: Hold, t_end: float, previous_length: float | None) -> float:
+    """The scan's first grid step: small against the previous hold (or the phase, for the
+    first), and never below the certified Zeno bound, before which nothing can fire."""
+    span = min(hold.horizon, t_end) - hold.t0
+    h = span * 2.0 ** -12 if previous_length is None else previous_length / (2 * _CHUNK)
+    if math.isfinite(hold.expected) and hold.expected > hold.t0:
+        h = (hold.expected - hold.t0) / _CHUNK  # the first chunk ends at the expected firing
+    if hold.tau is not None and math.isfinite(hold.tau):
+        h = max(h, hold.tau / _CHUNK)
+    return max(min(h, span / _CHUNK), _tolerance(hold.t0, hold.t0))
+
+
+def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller: TriggerRule, delta_u: float,
+              noise: Noise | None = None, rtol: float = 1e-9, atol: float = 1e-12, max_triggers: int = 1_000_000,
+              progress: Callable[[float, int], None] | None = None, flow: str = "closed") -> PhaseRun:
+    """Run ``law`` from ``(x0, t0)`` to ``t1`` under the rule ``controller``.
+
+    A state that leaves the funnel, a refusal, the trigger budget or a numerical failure
+    ends the run with that :class:`RunStatus` and a message saying where and why; it never
+    raises.  ``progress(t, triggers)``, if given, is called at every trigger.  ``flow``:
+    ``"closed"`` integrates a hold in closed form where the plant has one
+    (:meth:`~stlverify.control.plants.Plant.held_flow`), ``"ode"`` always by ``solve_ivp`` at
+    ``rtol``/``atol``.
+    """
+    _check_flow(flow)
+    x = np.asarray(x0, dtype=float).copy()
+    w = noise if noise is not None else ZeroNoise(x.size)
+    segments: list[Segment] = []
+    t = float(t0)
+    previous: Hold | None = None
+    previous_length: float | None = None
+
+    def end(status: RunStatus, message: str, refusal: RefusalReason | None = None,
+            gap: float | None = None) -> PhaseRun:
+        return PhaseRun(law, controller.name, tuple(segments), status, message, refusal, gap)
+
+    while t < t1:
+        if progress is not None:
+            progress(t, len(segments))
+        if len(segments) >= max_triggers:
+            return end(RunStatus.TRIGGER_BUDGET, f"more than {max_triggers} triggers before t = {t:.6g}: "
+                       f"{_cap_diagnosis(law, x, t, w.bound, rtol, atol)}", gap=edge_gap(law, x, t, w.bound))
+        hold = controller.hold(law, x, t, t1, delta_u=delta_u, noise_bound=w.bound, previous=previous)
+        if isinstance(hold, Refused):
+            if hold.reason is RefusalReason.OUTSIDE_FUNNEL:
+                return end(RunStatus.LEFT_FUNNEL, hold.message)
+            return end(RunStatus.REFUSED, hold.message, hold.reason)
+        if hold.u_hat is None:
+            seg, rhs = _continuous_segment(law, hold, w, t1, rtol, atol)
+        else:
+            seg = _held_segment(law, hold, w, t1, rtol, atol, _first_step(hold, t1, previous_length), flow)
+            u_hat = hold.u_hat
+
+            def rhs(s: float, z: Array, u_hat: Array = u_hat) -> Array:
+                return law.plant.f(z) + law.plant.g(z) @ u_hat + w(s, z)
+        segments.append(seg)
+        if seg.cause is HoldEnd.FAILURE:
+            return end(RunStatus.NUMERICAL_FAILURE, seg.trajectory.failed or f"the integration failed at t = {seg.t1:.6g}")
+        if seg.cause is HoldEnd.FUNNEL:
+            xe = seg.state(seg.t1)
+            xdot = rhs(seg.t1, xe) if np.isfinite(law.xi(xe, seg.t1)) else xe * 0
+            held = delta_u if hold.u_hat is not None else 0.0
+            return end(RunStatus.LEFT_FUNNEL, exit_diagnosis(law, xe, seg.t1, xdot, w.bound, rtol, atol, held,
+                                                             resolved=hold.u_hat is None))
+        if seg.cause is HoldEnd.END:
+            break
+        previous_length = seg.t1 - seg.t0
+        x, t = seg.state(seg.t1).copy(), seg.t1
+        previous = hold
+    return end(RunStatus.COMPLETED, "reached the end of the phase")
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class TaskRun:
+    """The hybrid strategy over all phases of a task (paper section IV)."""
+
+    phases: tuple[PhaseRun, ...]
+    status: RunStatus
+    message: str
+
+    @property
+    def ok(self) -> bool:
+        return self.status is RunStatus.COMPLETED
+
+    @property
+    def refusal(self) -> RefusalReason | None:
+        return self.phases[-1].refusal if self.phases else None
+
+    @property
+    def edge_gap(self) -> float | None:
+        return self.phases[-1].edge_gap if self.phases else None
+
+    @property
+    def triggers(self) -> Array:
+        return np.concatenate([p.triggers for p in self.phases]) if self.phases else np.zeros(0)
+
+    def state(self, t: float) -> Array:
+        for p in reversed(self.phases):
+            if p.segments and p.segments[0].t0 - 1e-12 <= t:
+                return p.state(t)
+        raise ValueError(f"t = {t} is before the run")
+
+
+def run_task(assessment: Any, *, controller: TriggerRule,
+             noise: Noise | Callable[[PhaseLaw], Noise] | None = None, rtol: float = 1e-9, atol: float = 1e-12,
+             progress: Callable[[int, float, int], None] | None = None,
+             max_triggers: int = 1_000_000, flow: str = "closed") -> TaskRun:
+    """Run every phase of the assessed spec in turn; each funnel is designed at its switch.
+
+    Phase k runs from its start to its end (``t_star`` for F, ``b`` for G, as
+    :func:`stlverify.control.assessment.assess` reports), its funnel designed from the state reached at
+    the switch (time origin shifted to the switch).  ``noise`` is one noise for the whole
+    run or a function of the phase's law (worst-case noise pushes against that phase's
+    ``grad rho``).  ``progress(phase, t, triggers)`` is called at every trigger; ``flow`` is
+    :func:`run_phase`'s.
+    """
+    _check_flow(flow)
+    from ..control.law import phase_law
+
+    spec = assessment.spec
+    x = spec.x0.copy()
+    runs: list[PhaseRun] = []
+    for rep in assessment.phases:
+        try:
+            law = phase_law(assessment, rep.index, x)
+        except StlVerifyError as e:
+            return TaskRun(tuple(runs), RunStatus.DESIGN_FAILED,
+                           f"phase {rep.index} cannot be designed at t = {rep.start:g}: {e}")
+        w = noise(law) if callable(noise) and not isinstance(noise, Noise) else noise
+        tick = None if progress is None else (lambda t, k, i=rep.index: progress(i, t, k))
+        run = run_phase(law, x, rep.start, rep.end, controller=controller, delta_u=spec.controller.delta_u,
+                        noise=w, rtol=rtol, atol=atol, progress=tick, max_triggers=max_triggers, flow=flow)
+        runs.append(run)
+        if not run.ok:
+            return TaskRun(tuple(runs), run.status, f"phase {rep.index}: {run.message}")
+        x = run.state(rep.end)
+    return TaskRun(tuple(runs), RunStatus.COMPLETED, "every phase reached its end")
+
+
+def simulate(spec: Any, controller: TriggerRule, *, dt: float = 0.005, rtol: float = 1e-9, atol: float = 1e-12,
+             noise: Noise | None = None, progress: Callable[[int, float, int], None] | None = None,
+             max_triggers: int = 1_000_000, flow: str = "closed") -> Any:
+    """Assess ``spec``, run its task under ``controller`` with the spec's noise (or ``noise``)
+    and return the :class:`~stlverify.sim.traces.Trace` on a grid of step at most ``dt``;
+    ``flow`` is :func:`run_phase`'s."""
+    _check_flow(flow)
+    import time
+
+    from ..control.assessment import assess
+    from .noise import noise_from_spec
+    from .traces import trace
+
+    a = assess(spec)
+    horizon = a.phases[-1].end
+
+    def noise_for(law: PhaseLaw) -> Noise:
+        if noise is not None:
+            return noise
+        return noise_from_spec(spec.noise, spec.space.dim, horizon=horizon, gradient=law.rho.gradient)
+
+    started = time.perf_counter()
+    run = run_task(a, controller=controller, noise=noise_for, rtol=rtol, atol=atol, progress=progress,
+                   max_triggers=max_triggers, flow=flow)
+    seconds = time.perf_counter() - started
+    return trace(run, a, dt=dt, seconds=seconds)

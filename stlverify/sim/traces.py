@@ -1,0 +1,361 @@
+"""What a closed-loop run leaves behind: a :class:`Trace` on a dense grid, and its summary.
+
+A :class:`~stlverify.sim.loop.TaskRun` holds the integrator's dense outputs; :func:`trace`
+samples them on a grid of step at most ``dt`` that also contains both ends of every hold
+interval, and records there everything the paper's guarantees are stated in: ``rho``,
+``gamma``, ``xi``, the funnel margin, ``u(x, t)``, the held ``u_hat`` and
+``||u - u_hat||_inf``.  A trigger instant appears twice, once as the end of the old hold
+(its left limit, where the deviation is largest) and once as the start of the new one.
+
+:func:`summary` judges a trace: exact and smooth ``rho^theta(x, 0)`` of the task formula on
+the sampled trajectory, satisfaction, the funnel margin per phase, the largest deviation
+against ``delta_u``, trigger counts against 100 Hz sampling, and any numerical failure.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..control.assessment import control_formula
+from ..certificate.threshold import RefusalReason
+from ..control.funnel import XI_RESOLUTION, Funnel
+from ..logic.semantics import Signal, robustness
+from .loop import HoldEnd, RunStatus
+
+__all__ = ["PhaseTrace", "Trace", "trace", "summary", "EPS_SATURATION", "EVENT_TIME_RTOL", "event_slack"]
+
+Array = NDArray[np.float64]
+
+#: ``xi`` closer than this to an edge is reported as eps saturation (funnel.XI_RESOLUTION)
+EPS_SATURATION = XI_RESOLUTION
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class PhaseTrace:
+    """One phase on the dense grid (times absolute; the funnel's clock starts at ``start``)."""
+
+    index: int
+    start: float
+    end: float
+    funnel: Funnel
+    t: Array
+    x: Array
+    rho: Array
+    gamma: Array
+    xi: Array
+    margin: Array
+    u: Array
+    u_hat: Array
+    deviation: Array  # ||u - u_hat||_inf at each grid point
+    triggers: Array  # t_i
+    delta: Array  # min_j delta_ij per trigger (NaN where uncertified)
+    delta_t: Array
+    tau: Array  # certified Zeno bound per trigger (NaN where none)
+    causes: tuple[HoldEnd, ...]  # why each hold ended
+    status: RunStatus
+    message: str
+    #: per grid point, ``max_k (|u_k - u_hat_k| - claim_k - slack_k)`` where the certificate
+    #: of the hold claims ``|u_k(z) - u_k(z_i)| <= sum_j M_kj |z_j - z_ij|`` (mean value
+    #: theorem on its box); NaN where no certificate speaks (uncertified, outside its box)
+    claim_excess: Array = field(default_factory=lambda: np.zeros(0))
+    resolution: Array = field(default_factory=lambda: np.zeros(0))  # per trigger: Segment.resolution
+
+    @property
+    def ok(self) -> bool:
+        return self.status is RunStatus.COMPLETED
+
+    @property
+    def min_margin(self) -> tuple[float, float]:
+        """``(margin, time)`` of the smallest funnel margin on the grid."""
+        if self.t.size == 0:
+            return math.nan, math.nan
+        k = int(np.nanargmin(self.margin)) if np.any(np.isfinite(self.margin)) else 0
+        return float(self.margin[k]), float(self.t[k])
+
+    @property
+    def max_deviation(self) -> tuple[float, float]:
+        """``(||u - u_hat||_inf, time)`` of the largest deviation on the grid."""
+        if self.t.size == 0 or not np.any(np.isfinite(self.deviation)):
+            return math.nan, math.nan
+        k = int(np.nanargmax(self.deviation))
+        return float(self.deviation[k]), float(self.t[k])
+
+    def zeno_excess(self) -> Array:
+        """Per observed inter-event time, how far it exceeds its certified ``tau_i`` (minus
+        what numerics alone can take off it, :func:`event_slack`); for an uncertified hold
+        (no ``tau_i``) the time itself, so only progress is asked.  The Zeno-freedom claim
+        holds where every entry is positive."""
+        if self.triggers.size < 2:
+            return np.zeros(0)
+        gaps = np.diff(self.triggers)
+        tau = self.tau[:-1]
+        certified = np.isfinite(tau)
+        slack = event_slack(self.triggers, np.nan_to_num(self.tau), self.resolution)
+        return np.where(certified, gaps - np.nan_to_num(tau) + slack, gaps)
+
+    @property
+    def inter_event(self) -> Array:
+        """Observed times between consecutive triggers (the last hold ends at the phase end)."""
+        return np.diff(self.triggers)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Trace:
+    controller: str
+    phases: tuple[PhaseTrace, ...]
+    status: RunStatus
+    message: str
+    seconds: float  # wall time of the run (integration and certification)
+    refusal: RefusalReason | None = None  # why, when the rule refused to certify a hold
+    #: at the trigger budget: how close to a funnel edge the law held the state there
+    #: (:func:`stlverify.sim.loop.edge_gap`)
+    edge_gap: float | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.status is RunStatus.COMPLETED
+
+    @property
+    def triggers(self) -> Array:
+        return np.concatenate([p.triggers for p in self.phases]) if self.phases else np.zeros(0)
+
+    @property
+    def horizon(self) -> tuple[float, float]:
+        if not self.phases:
+            return 0.0, 0.0
+        last = self.phases[-1]
+        return self.phases[0].start, float(last.t[-1]) if last.t.size else last.start
+
+    def signal(self) -> Signal | None:
+        """The sampled trajectory over all phases, strictly increasing in time; ``None`` when
+        the run stopped before its first sample (a rule refused the first update)."""
+        t = np.concatenate([p.t for p in self.phases]) if self.phases else np.zeros(0)
+        x = np.concatenate([p.x for p in self.phases]) if self.phases else np.zeros((0, 0))
+        fin = np.all(np.isfinite(x), axis=1)  # a failed integration leaves unsampled rows
+        t, x = t[fin], x[fin]
+        if t.size == 0:
+            return None
+        keep = np.append(True, np.diff(t) > 0)  # a trigger's second sample repeats its time
+        return Signal(t[keep], x[keep])
+
+
+#: relative tolerance on an observed inter-event time: trigger instants are the integrator's
+#: crossings, whose state carries an error of about rtol |x| + atol (rtol = 1e-9), so the
+#: located time can fall short of the exact one by that error over the speed; 1e-8 of tau
+#: bounds it with a factor of ten.  (Found by the aniso suite: a gap 4e-15 s below a
+#: certified tau of 1e-3 s, on a single integrator, counterexamples/certified-etc-aniso.)
+EVENT_TIME_RTOL = 1e-8
+
+
+def event_slack(triggers: Array, tau: Array, resolution: Array | None = None) -> Array:
+    """How far an observed ``t_(i+1) - t_i`` may fall below ``tau_i`` from numerics alone:
+    the rounding of the two times, the event location's relative error, and the hold's own
+    resolution (``Segment.resolution``: a threshold on a coordinate is seen to a few of its
+    ulp, which over the speed can be more than ``EVENT_TIME_RTOL`` of tau)."""
+    res = np.zeros(triggers.size - 1) if resolution is None else np.nan_to_num(resolution[:-1])
+    return 4.0 * np.spacing(np.abs(triggers[1:]) + 1.0) + np.maximum(EVENT_TIME_RTOL * np.abs(tau[:-1]), res)
+
+
+def _sample_segment(seg: Any, dt: float) -> tuple[Array, Array]:
+    k = max(8, int(math.ceil((seg.t1 - seg.t0) / dt)) + 1)
+    ts = np.linspace(seg.t0, seg.t1, k)
+    return ts, seg.states(ts)
+
+
+def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> PhaseTrace:
+    law = run.law
+    n, m = law.plant.n, law.plant.m
+    ts_l, xs_l, uh_l, cl_l, eps_l = [], [], [], [], []
+    trig, delta, delta_t, tau, causes, res = [], [], [], [], [], []
+    for seg in run.segments:
+        if seg.t1 <= seg.t0 and seg.cause is not HoldEnd.FAILURE:
+            continue
+        ts, xs = _sample_segment(seg, dt) if seg.t1 > seg.t0 else (np.array([seg.t0]), seg.x0[None, :].copy())
+        ts_l.append(ts)
+        xs_l.append(xs)
+        aux = seg.trajectory.aux(ts) if seg.t1 > seg.t0 else np.zeros((ts.size, 0))
+        eps_l.append(aux[:, 0] if aux.shape[1] == 1 else np.full(ts.size, np.nan))
+        uh_l.append(np.full((ts.size, m), np.nan) if seg.u_hat is None else np.broadcast_to(seg.u_hat, (ts.size, m)))
+        cl_l.append(_claim_bound(seg, ts, xs, m))
+        causes.append(seg.cause)
+        if seg.u_hat is not None:
+            trig.append(seg.t0)
+            delta.append(float(np.min(seg.delta_x)) if seg.delta_x is not None else math.nan)
+            delta_t.append(seg.delta_t if seg.delta_t is not None else math.nan)
+            tau.append(seg.tau if seg.tau is not None else math.nan)
+            res.append(seg.resolution)
+    if ts_l:
+        t, x, u_hat = np.concatenate(ts_l), np.concatenate(xs_l), np.concatenate(uh_l)
+    else:
+        t, x, u_hat = np.zeros(0), np.zeros((0, n)), np.zeros((0, m))
+    f = law.funnel
+    rho = law.rho.value(x) if t.size else np.zeros(0)
+    tau_f = t - law.start
+    gamma = f.gamma(tau_f)
+    xi = f.xi(rho, tau_f)
+    margin = f.margin(rho, tau_f)
+    u = law.u_many(x, t) if t.size else np.zeros((0, m))
+    near = np.minimum(1.0 + xi, -xi)  # the normalised distance to the nearer edge
+    eps = np.concatenate(eps_l) if eps_l else np.zeros(0)
+    known = np.isfinite(eps)
+    if np.any(known):
+        # the continuous law, integrated in eps coordinates (simulate._continuous_segment):
+        # where the funnel is is eps's to say, which resolves the distance to the nearer edge
+        # where xi recomputed from x would carry the integrator's error in x
+        from scipy.special import expit
+
+        e = eps[known]
+        xi[known] = -expit(-e)
+        near[known] = np.minimum(expit(e), expit(-e))
+        margin[known] = gamma[known] * near[known]
+        u[known] = law.u_many_at_eps(x[known], e)
+    if np.all(np.isnan(u_hat)):  # the continuous law: u_hat is u itself
+        u_hat = u.copy()
+    with np.errstate(invalid="ignore"):
+        deviation = np.max(np.abs(u - u_hat), axis=1) if t.size else np.zeros(0)
+    bound = np.concatenate(cl_l) if cl_l else np.zeros((0, m))
+    if np.any(np.isfinite(bound)):  # some hold was certified: judge its claim
+        kv = np.einsum("kim,ki->km", law.abs_input_map_many(x), np.abs(law.rho.gradient(x)))
+        claim_excess = _claim_excess(u, u_hat, bound, kv, xi, rho, f.rho_max, gamma)
+    else:
+        claim_excess = np.full(t.size, np.nan)
+    status, message = run.status, run.message
+    if run.ok and t.size:
+        if not np.all(np.isfinite(x)):
+            k = int(np.argmin(np.all(np.isfinite(x), axis=1)))
+            status, message = RunStatus.NUMERICAL_FAILURE, f"numerical failure: the state is not finite at t = {t[k]:.6g}"
+        elif np.any(margin <= 0):
+            k = int(np.argmin(margin))
+            status, message = RunStatus.LEFT_FUNNEL, (f"left the funnel between samples at t = {t[k]:.6g} "
+                                                      f"(margin {margin[k]:.3g}, rho {rho[k]:.6g}, xi {xi[k]:.6g})")
+        elif np.any(near < EPS_SATURATION):
+            k = int(np.argmin(near))
+            at = (f"eps = {eps[k]:.4g}, xi within {near[k]:.3g}" if known[k] else f"xi = {xi[k]!r}, within {near[k]:.3g}")
+            status, message = RunStatus.NUMERICAL_FAILURE, (
+                f"numerical failure: eps saturated in floating point at t = {t[k]:.6g} "
+                f"({at} of the funnel's edge, below the {EPS_SATURATION:g} a double resolves when xi is "
+                "computed from rho)")
+    return PhaseTrace(index, start, end, f, t, x, rho, gamma, xi, margin, u, u_hat, deviation,
+                      np.array(trig), np.array(delta), np.array(delta_t), np.array(tau), tuple(causes), status,
+                      message, claim_excess, np.array(res))
+
+
+def _claim_bound(seg: Any, ts: Array, xs: Array, m: int) -> Array:
+    """The hold's certified bound on ``|u_k - u_hat_k|`` (N, m) at the samples where its
+    claim speaks (NaN elsewhere, and everywhere for an uncertified hold)."""
+    if seg.claim is None or seg.u_hat is None:
+        return np.full((ts.size, m), np.nan)
+    fin = np.isfinite(xs).all(axis=1)
+    if fin.all():
+        return seg.claim.bound(ts, xs)
+    out = np.full((ts.size, m), np.nan)
+    if fin.any():
+        out[fin] = seg.claim.bound(ts[fin], xs[fin])
+    return out
+
+
+#: Rounding room of the certificate check, in ulp: ``u`` at a grid point and ``u_hat`` come
+#: from two evaluations of the law (vectorised and scalar), so at ``z = z_i`` they may differ
+#: by rounding while the claim's right side is exactly 0.  Two sources, to first order, for
+#: each evaluation, both scaled by ``(|K| |g|^T |grad rho|)_k``, the size of the terms whose
+#: sum is ``u_k / eps`` (a component that cancels to nearly 0 keeps their rounding; found by
+#: the aniso suite: 1.4e-18 over a bound of 0 on a linear plant's near-zero input):
+#: the products and sums (16 ulp of ``|eps|`` times that size), and the rounding of
+#: ``xi = (rho - rho_max) / gamma`` (8 ulp of max(|rho|, |rho_max|, 1) over gamma), which
+#: ``eps`` amplifies by ``eps'(xi)``.
+CLAIM_ULPS_U, CLAIM_ULPS_RHO = 16.0, 8.0
+
+
+def _claim_excess(u: Array, u_hat: Array, bound: Array, kv: Array, xi: Array, rho: Array, rho_max: float,
+                  gamma: Array) -> Array:
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d_xi = CLAIM_ULPS_RHO * np.spacing(np.maximum(np.maximum(np.abs(rho), abs(rho_max)), 1.0)) / gamma
+        via_xi = kv * (Funnel.deps(np.clip(xi, -1.0, 0.0)) * d_xi)[:, None]
+        size = np.maximum(np.maximum(np.abs(u), np.abs(u_hat)), np.abs(Funnel.eps(np.clip(xi, -1.0, 0.0)))[:, None] * kv)
+        slack = 2.0 * (CLAIM_ULPS_U * np.spacing(size) + via_xi)
+        ex = np.abs(u - u_hat) - bound - slack
+        judged = ~np.isnan(bound)
+        return np.where(np.any(judged, axis=1), np.max(np.where(judged, ex, -np.inf), axis=1), np.nan)
+
+
+def trace(task_run: Any, assessment: Any, *, dt: float = 0.005, seconds: float = math.nan) -> Trace:
+    """Sample a :class:`~stlverify.sim.loop.TaskRun` on a dense grid (step at most ``dt``)."""
+    phases = []
+    for rep, run in zip(assessment.phases, task_run.phases):
+        phases.append(_phase_trace(rep.index, run, rep.start, rep.end, dt))
+    status, message = task_run.status, task_run.message
+    if task_run.ok and not all(p.ok for p in phases):
+        bad = next(p for p in phases if not p.ok)
+        status, message = bad.status, f"phase {bad.index}: {bad.message}"
+    controller = task_run.phases[0].controller if task_run.phases else "?"
+    refusal = task_run.refusal if status is RunStatus.REFUSED else None
+    gap = task_run.edge_gap if status is RunStatus.TRIGGER_BUDGET else None
+    return Trace(controller, tuple(phases), status, message, seconds, refusal, gap)
+
+
+def summary(tr: Trace, spec: Any, *, sample_rate: float = 100.0) -> dict[str, Any]:
+    """The verdict on a trace as plain data (the ``simulate --json`` document)."""
+    sig = tr.signal()
+    if sig is None:  # nothing was run: nothing is satisfied
+        exact = smooth = -math.inf
+    else:
+        exact = float(robustness(spec.formula, sig)[0])
+        # the smooth robustness of the formula the controller climbs (bands split if so
+        # configured): it is what the funnels bound by r_k and rho_max,k
+        smooth = float(robustness(control_formula(spec.formula, spec.controller.predicates), sig, eta=spec.eta)[0])
+    t0, t1 = tr.horizon
+    samples = int(round((t1 - t0) * sample_rate))
+    triggers = int(tr.triggers.size)
+    event_triggered = tr.controller != "continuous"
+    phases = []
+    for p in tr.phases:
+        mm, mt = p.min_margin
+        md, mdt = p.max_deviation
+        gaps = p.inter_event  # observed inter-event times (the last hold ends at the phase end)
+        taus = p.tau[np.isfinite(p.tau)]
+        certified = np.isfinite(p.tau[:-1]) if p.tau.size > 1 else np.zeros(0, dtype=bool)
+        zeno_ok = bool(np.all(p.zeno_excess()[certified] > 0)) if np.any(certified) else None
+        phases.append({
+            "index": p.index, "start": p.start, "end": p.end, "ok": p.ok, "status": p.status.value,
+            "message": p.message,
+            "funnel": {"rho_max": p.funnel.rho_max, "r": p.funnel.r, "gamma0": p.funnel.gamma0,
+                       "gamma_inf": p.funnel.gamma_inf, "decay": p.funnel.decay},
+            "funnel_margin": mm, "funnel_margin_time": mt,
+            "max_deviation": md, "max_deviation_time": mdt,
+            "triggers": int(p.triggers.size),
+            "min_inter_event": float(gaps.min()) if gaps.size else None,
+            "min_tau": float(taus.min()) if taus.size else None,
+            "inter_event_at_least_tau": zeno_ok,
+            "rho_end": float(p.rho[-1]) if p.rho.size else None,
+        })
+    margins = [ph["funnel_margin"] for ph in phases]
+    devs = [ph["max_deviation"] for ph in phases if ph["max_deviation"] == ph["max_deviation"]]
+    delta_u = spec.controller.delta_u
+    r_min = min(p.funnel.r for p in tr.phases) if tr.phases else math.nan
+    rho_max_min = min(p.funnel.rho_max for p in tr.phases) if tr.phases else math.nan
+    return {
+        "controller": tr.controller,
+        "ok": tr.ok,
+        "status": tr.status.value,
+        "message": tr.message,
+        # a run that did not reach its horizon is not judged satisfied on the part it has
+        "satisfied": bool(exact > 0 and tr.ok),
+        "robustness": {"exact": exact, "smooth": smooth},
+        "robustness_within_funnel_bounds": bool(r_min <= smooth <= rho_max_min) if tr.phases else False,
+        "r_min": r_min, "rho_max_min": rho_max_min,
+        "horizon": [t0, t1],
+        "triggers": triggers if event_triggered else 0,
+        "samples_100hz": samples,
+        "reduction_percent": (100.0 * (1.0 - triggers / samples) if samples and event_triggered else None),
+        "funnel_margin": min(margins) if margins else math.nan,
+        "max_deviation": max(devs) if devs else math.nan,
+        "delta_u": delta_u,
+        "deviation_within_delta_u": bool(max(devs) <= delta_u) if devs else False,
+        "seconds": tr.seconds,
+        "phases": phases,
+    }

@@ -1,0 +1,60 @@
+"""The stlverify pytest plugin (entry point ``pytest11``): stores the shrunk failure of a
+property as ``counterexamples/<property>/<hash>.json``.  The API a suite uses
+(:func:`check_scenario`, :func:`stored_property`, :func:`replay`) lives in
+:mod:`stlverify.testing.capture` and is re-exported here.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from .capture import REPLAY_TOLERANCE, PropertyFailure, Replay, check_scenario, replay, stored_property
+from .store import DEFAULT_ROOT, Case, write_case
+
+__all__ = ["PropertyFailure", "check_scenario", "stored_property", "replay", "Replay", "REPLAY_TOLERANCE", "pytest_addoption", "pytest_runtest_makereport"]
+
+
+def _failure_in(exc: BaseException | None) -> tuple[PropertyFailure | None, bool]:
+    """Our failure inside ``exc`` (possibly inside Hypothesis's flaky-failure group)."""
+    if exc is None:
+        return None, False
+    if isinstance(exc, PropertyFailure):
+        return exc, False
+    inner = getattr(exc, "exceptions", None)
+    if inner:
+        for e in inner:
+            f, _ = _failure_in(e)
+            if f is not None:
+                return f, True  # only a group (Hypothesis's Flaky) wraps ours
+    cause = exc.__cause__ or exc.__context__
+    if cause is not None and cause is not exc:
+        f, fl = _failure_in(cause)
+        if f is not None:
+            return f, fl or "flaky" in type(exc).__name__.lower()
+    return None, False
+
+
+def pytest_addoption(parser: Any) -> None:
+    group = parser.getgroup("stlverify")
+    group.addoption("--stlverify-store", default=None, help="where shrunk counterexamples are written "
+                    "(default: counterexamples/ under the rootdir)")
+    group.addoption("--stlverify-no-store", action="store_true", help="do not write counterexamples")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: Any, call: Any) -> Any:
+    outcome = yield
+    report = outcome.get_result()
+    if call.when != "call" or call.excinfo is None or item.config.getoption("--stlverify-no-store"):
+        return
+    failure, flaky = _failure_in(call.excinfo.value)
+    if failure is None or getattr(item, "_stlverify_replay", False):
+        return
+    root = item.config.getoption("--stlverify-store") or (Path(item.config.rootpath) / DEFAULT_ROOT)
+    case = Case(failure.prop, failure.scenario, failure.verdict.to_json(), flaky=flaky,
+                note=f"found by {item.nodeid}")
+    path, new = write_case(case, root)
+    report.sections.append(("stlverify", f"counterexample {'written' if new else 'already stored'}: {path}"))

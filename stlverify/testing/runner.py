@@ -1,0 +1,328 @@
+"""``stlverify check SPEC``: the property suite of one spec file.
+
+Hypothesis draws initial states around the spec's (each coordinate moved by up to
+``X0_SPREAD`` of its magnitude, at least ``X0_SPREAD`` absolute) and, if the spec's
+``[noise]`` has a bound ``W > 0``, piecewise-constant noise with that bound (knots shrink
+toward none and values toward zero; noise above ``W`` would void the certified ``tau_i``,
+so it is not drawn).  Each example is one closed-loop run of the whole task, judged by
+every selected check of :mod:`stlverify.testing.verdicts`; the first failed check is the one
+Hypothesis shrinks, and the minimal case is written to ``counterexamples/check-<check>/``.
+
+One run serves every property, because a run of a real spec costs seconds to a minute;
+for the same reason the example budgets per profile are smaller than the unit tests'
+(:data:`CHECK_EXAMPLES`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+from hypothesis import HealthCheck, Phase, given, seed as hypothesis_seed, settings, strategies as st
+from hypothesis.errors import Flaky, FlakyFailure
+
+from .campaign import Engine, InProcess, LocalPool, Outcome, Tick, evaluate
+from ..core.errors import StlVerifyError
+from .scenario import Scenario
+from ..control.spec import load_spec
+from .store import Case, write_case
+from .verdicts import CHECKS, Verdict, judge
+
+__all__ = ["CHECK_EXAMPLES", "X0_SPREAD", "CheckProgress", "CheckReport", "PropertyTally", "plan_examples", "run_check", "spec_scenarios", "load_spec_text"]
+
+#: examples per profile: each is a full closed-loop run of the spec
+CHECK_EXAMPLES = {"ci": 10, "dev": 25, "thorough": 500}
+X0_SPREAD = 0.02
+
+
+@dataclass
+class PropertyTally:
+    examples: int = 0
+    failures: int = 0
+    files: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+    worst: Verdict | None = None
+
+    def add(self, v: Verdict, seconds: float) -> None:
+        self.examples += 1
+        self.seconds += seconds
+        if not v.holds:
+            self.failures += 1
+        if self.worst is None or _worse(v, self.worst):
+            self.worst = v
+
+    def to_json(self) -> dict[str, Any]:
+        return {"examples": self.examples, "failures": self.failures, "files": list(self.files),
+                "seconds": self.seconds, "worst": None if self.worst is None else self.worst.to_json()}
+
+
+def _worse(v: Verdict, w: Verdict) -> bool:
+    return math.isfinite(v.margin) and v.margin < (w.margin if math.isfinite(w.margin) else math.inf)
+
+
+@dataclass
+class CheckReport:
+    spec: str
+    controller: str
+    profile: str
+    examples: int
+    tallies: dict[str, PropertyTally]
+    seconds: float
+    budget: int = 0
+    workers: int = 1
+    seed: int | None = None  # None: derandomized (the ci profile)
+    interrupted: bool = False
+    #: examples run outside the plan: the shrink's (and any the plan did not foresee)
+    shrink_runs: int = 0
+
+    @property
+    def holds(self) -> bool:
+        return not self.interrupted and all(t.failures == 0 for t in self.tallies.values())
+
+    def to_json(self) -> dict[str, Any]:
+        return {"spec": self.spec, "controller": self.controller, "profile": self.profile, "seed": self.seed,
+                "examples": self.examples, "budget": self.budget, "workers": self.workers,
+                "seconds": self.seconds, "interrupted": self.interrupted, "holds": self.holds,
+                "shrink_runs": self.shrink_runs,
+                "properties": {name: t.to_json() for name, t in self.tallies.items()}}
+
+
+class CheckProgress:
+    """What :func:`run_check` tells as it goes (every method a no-op here; the CLI draws them)."""
+
+    def planned(self, budget: int, workers: int, horizon: float) -> None:
+        """The examples are drawn and about to run on ``workers``; each simulates ``horizon`` s."""
+
+    def tick(self, tick: Tick) -> None:
+        """A running example reached a new update."""
+
+    def example(self, outcome: Outcome, done: int, budget: int) -> None:
+        """An example finished (``done`` of ``budget``, in the order they finish)."""
+
+    def shrinking(self) -> None:
+        """A failure was found; Hypothesis shrinks it (in this process)."""
+
+    def close(self) -> None:
+        """The run is over (or interrupted)."""
+
+
+def spec_scenarios(text: str, source: str, controller: str, threshold: float | None,
+                   period: float = 0.01) -> st.SearchStrategy[Scenario]:
+    spec = load_spec_text(text, source)
+    n = spec.space.dim
+    x0 = spec.x0
+    horizon = max(p.end for p in _phases(spec))
+    w = float(spec.noise.bound)
+    spread = X0_SPREAD * np.maximum(np.abs(x0), 1.0)
+
+    @st.composite
+    def draw_one(draw: st.DrawFn) -> Scenario:
+        offs = np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=n, max_size=n)))
+        times: tuple[float, ...] = ()
+        values: tuple[tuple[float, ...], ...] = ()
+        if w > 0:
+            k = draw(st.integers(0, 6))
+            cuts = sorted(set(draw(st.lists(st.floats(0.0, 1.0), min_size=k, max_size=k))))
+            times = tuple(float(c * horizon) for c in cuts)
+            values = tuple(tuple(float(v) for v in np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=n, max_size=n))) * w)
+                           for _ in times)
+        return Scenario(text, controller, threshold, w, times, values, source=source,
+                        x0=tuple(float(v) for v in x0 + offs * spread), period=period)
+
+    return draw_one()
+
+
+def load_spec_text(text: str, source: str) -> Any:
+    from ..control.spec import loads_spec
+
+    return loads_spec(text, source=source)
+
+
+def _phases(spec: Any) -> Any:
+    from ..control.assessment import assess
+
+    return assess(spec).phases
+
+
+def _search(strategy: st.SearchStrategy[Scenario], budget: int, derandomize: bool, seed: int | None,
+            body: Callable[[Scenario], None]) -> Callable[[], None]:
+    """The check's Hypothesis search over ``strategy``, calling ``body`` on each example.
+
+    One definition for every use, so that the examples drawn depend only on the strategy,
+    the budget and the seed: a derandomized search seeds itself from its test function's
+    source, which is this ``suite`` whatever ``body`` is.  The search stops generating at
+    its first failure (``report_multiple_bugs=False``; otherwise Hypothesis goes on
+    generating for 10 s of wall time after it, so what it found would depend on the
+    machine's speed).  Hypothesis also ends a shrink after 300 s of wall time; a shrink that
+    long stops at a point that depends on the machine.  The draws do not depend on which
+    modules are loaded or on the package's literals (:func:`~stlverify.testing.strategies.pinned_draws`,
+    which leaves the caller's own Hypothesis tests as it found them),
+    so the search draws the plan's examples although the run step imports the rules."""
+    from .strategies import pinned_draws
+
+    @settings(max_examples=budget, derandomize=derandomize, deadline=None, database=None,
+              suppress_health_check=[HealthCheck.too_slow], print_blob=False, report_multiple_bugs=False,
+              phases=[Phase.explicit, Phase.reuse, Phase.generate, Phase.shrink])
+    @given(strategy)
+    def suite(sc: Scenario) -> None:
+        body(sc)
+
+    search = suite if seed is None else hypothesis_seed(seed)(suite)
+
+    def run() -> None:
+        with pinned_draws():
+            search()
+
+    return run
+
+
+def plan_examples(path: str, *, controller: str = "etc", threshold: float | None = None, period: float = 0.01,
+                  profile: str = "ci", max_examples: int | None = None, seed: int | None = None) -> list[Scenario]:
+    """The examples ``run_check`` with the same arguments runs before any shrink (its step 1),
+    for studies over the same initial states (``benchmarks/paper_table.py --over-check``)."""
+    spec = load_spec(path)
+    budget = CHECK_EXAMPLES[profile] if max_examples is None else int(max_examples)
+    plan: list[Scenario] = []
+    _search(spec_scenarios(spec.text, str(path), controller, threshold, period), budget, profile == "ci", seed,
+            plan.append)()
+    return plan
+
+
+def run_check(path: str, *, controller: str | None = None, threshold: float | None = None, period: float = 0.01,
+              profile: str = "ci", max_examples: int | None = None, properties: tuple[str, ...] | None = None,
+              store: str | Path = "counterexamples", workers: int = 1, engine: Engine | None = None,
+              seed: int | None = None, progress: CheckProgress | None = None) -> CheckReport:
+    """Run the spec's suite; see the module docstring.
+
+    The run has three steps, so that where the examples run does not change what is found:
+
+    1. *plan*: Hypothesis draws the ``budget`` examples of its generation phase with a test
+       that only records them (which examples a passing search draws does not depend on
+       what the test does with them);
+    2. *run*: the planned examples run on ``engine`` (default: ``workers`` local processes;
+       one runs them here); once one fails, the later ones that have not started are
+       skipped, as a sequential search would stop there;
+    3. *search*: the same Hypothesis search runs again, here, with every planned example's
+       outcome looked up instead of rerun; it reaches the first failure, if any, and shrinks
+       it (shrink steps run here, one after another).
+
+    The report, the stored case and the shrunk minimum are therefore the same for every
+    number of workers and every engine.  Ctrl-C (``KeyboardInterrupt``) returns the report of
+    the examples finished so far, ``interrupted``, and stores the failure found so far (the
+    shrink's smallest, or the unshrunk example if the shrink had not started).
+    """
+    from ..sim.loop import CONTROLLERS, controller_named
+
+    spec = load_spec(path)  # bad input stops here with the loader's message
+    text = spec.text
+    ctl = controller or "etc"
+    if ctl not in CONTROLLERS:
+        raise StlVerifyError(f"--controller {ctl}: expected one of {', '.join(CONTROLLERS)}")
+    controller_named(ctl, threshold=threshold, period=period)  # a missing --threshold is bad input, before any run
+    if profile not in CHECK_EXAMPLES:
+        raise StlVerifyError(f"--profile {profile}: expected one of {', '.join(CHECK_EXAMPLES)}")
+    budget = CHECK_EXAMPLES[profile] if max_examples is None else int(max_examples)
+    if budget < 1:
+        raise StlVerifyError(f"--max-examples {max_examples}: expected at least 1")
+    if engine is None and not (isinstance(workers, int) and workers >= 1):
+        raise StlVerifyError(f"--workers {workers}: expected at least 1")
+    names = tuple(properties) if properties else tuple(CHECKS)
+    unknown = [p for p in names if p not in CHECKS]
+    if unknown:
+        raise StlVerifyError(f"--property {', '.join(unknown)}: expected one of {', '.join(CHECKS)}")
+    horizon = _phases(spec)[-1].end  # assumptions and funnel design checked once, with their own messages
+    derandomize = profile == "ci"
+    if derandomize and seed is not None:
+        raise StlVerifyError(f"--seed {seed}: the ci profile is derandomized (its examples are fixed); a seed applies "
+                             "to the dev and thorough profiles")
+    if not derandomize and seed is None:
+        seed = int(np.random.SeedSequence().entropy % 2**32)  # printed, so the run can be repeated
+    progress = progress or CheckProgress()
+    started = time.perf_counter()
+    strategy = spec_scenarios(text, str(path), ctl, threshold, period)
+
+    plan: list[Scenario] = []
+    outcomes: dict[str, Outcome] = {}
+    seen: list[tuple[Scenario, Outcome]] = []  # the search's examples before its first failure
+    state: dict[str, Any] = {"planning": True, "failure": None, "shrink_runs": 0}
+
+    class _Failed(AssertionError):
+        pass
+
+    # one exception type per check: Hypothesis tells failures apart by their type and place,
+    # so the shrink keeps to the check that failed first instead of sliding to another one
+    failed_as = {c: type(f"Failed_{c}", (_Failed,), {}) for c in names}
+
+    def body(sc: Scenario) -> None:
+        if state["planning"]:
+            plan.append(sc)
+            return
+        out = outcomes.get(sc.dumps())
+        if out is None:
+            state["shrink_runs"] += 1
+            out = evaluate(-1, sc, names)
+        if state["failure"] is None and len(seen) < budget:
+            seen.append((sc, out))
+        bad = next((v for v in out.verdicts if not v.holds), None)
+        if bad is not None:
+            state["failure"] = (sc, bad)
+            raise failed_as[bad.check](bad.message)
+
+    suite = _search(strategy, budget, derandomize, seed, body)
+    run_engine = engine or (InProcess() if workers == 1 else LocalPool(workers))
+    interrupted, flaky = False, False
+    try:
+        suite()  # 1. plan
+        state["planning"] = False
+        progress.planned(len(plan), run_engine.workers, horizon)
+        first_bad = [math.inf]
+        done = 0
+        for out in run_engine.run(list(enumerate(plan)), names, on_tick=progress.tick,
+                                  stop=lambda i: i > first_bad[0]):  # 2. run
+            outcomes[plan[out.index].dumps()] = out
+            done += 1
+            progress.example(out, done, len(plan))
+            if not all(v.holds for v in out.verdicts):
+                first_bad[0] = min(first_bad[0], out.index)
+        if math.isfinite(first_bad[0]):
+            progress.shrinking()
+        try:
+            suite()  # 3. search (and shrink)
+        except _Failed:
+            pass
+        except (Flaky, FlakyFailure):  # the failure did not reproduce on its final replay
+            if state["failure"] is None:
+                raise
+            flaky = True
+    except KeyboardInterrupt:
+        interrupted = True
+        if not seen:  # stopped before the search: the finished examples, in plan order, to the first failure
+            for sc in plan:
+                out = outcomes.get(sc.dumps())
+                if out is None:
+                    continue
+                seen.append((sc, out))
+                bad = next((v for v in out.verdicts if not v.holds), None)
+                if bad is not None:
+                    state["failure"] = (sc, bad)
+                    break
+    finally:
+        if engine is None:
+            run_engine.close()
+    tallies = {p: PropertyTally() for p in names}
+    for _, out in seen:
+        for v in out.verdicts:
+            tallies[v.check].add(v, out.seconds)
+    if state["failure"] is not None:
+        sc, bad = state["failure"]
+        how = "; interrupted before the shrink ended" if interrupted else ""
+        path_w, _ = write_case(Case(f"check-{bad.check}", sc, bad.to_json(), flaky=flaky,
+                                    note=f"found by stlverify check {path} --controller {ctl}{how}"), store)
+        tallies[bad.check].files.append(str(path_w))
+    return CheckReport(str(path), ctl, profile, len(seen), tallies, time.perf_counter() - started, budget=budget,
+                       workers=run_engine.workers, seed=seed, interrupted=interrupted,
+                       shrink_runs=state["shrink_runs"])

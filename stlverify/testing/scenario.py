@@ -1,0 +1,218 @@
+"""A closed-loop scenario as plain data: what a property suite draws and a counterexample stores.
+
+A :class:`Scenario` holds a complete spec as TOML text (plant, formula, gain, ``delta_u``,
+funnels, initial state), the controller configuration, and the noise as explicit knots, so
+that it can be written to JSON, read back, re-validated and rerun bit for bit.  Reading a
+scenario goes through the same spec loader as ``stlverify simulate``: a stored case that no
+longer parses or no longer satisfies the assumptions is reported as such, never run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from ..core.errors import StlVerifyError
+from ..sim.noise import Noise, PiecewiseConstant, ZeroNoise
+from ..control.spec import Spec, loads_spec
+
+__all__ = ["Scenario", "ScenarioError", "plant_toml", "spec_text", "gain_toml"]
+
+
+#: triggers per phase after which a scenario's run is ended and judged not Zeno-free
+MAX_TRIGGERS = 20_000
+
+
+class ScenarioError(StlVerifyError):
+    """A scenario (e.g. a stored counterexample) is malformed."""
+
+
+def _num(v: float) -> str:
+    if not math.isfinite(v):
+        raise ScenarioError(f"non-finite number {v!r} in a scenario")
+    return repr(float(v))
+
+
+def _vec(v: Any) -> str:
+    return "[" + ", ".join(_num(x) for x in np.asarray(v, dtype=float).ravel()) + "]"
+
+
+def _mat(m: Any) -> str:
+    return "[" + ", ".join(_vec(r) for r in np.atleast_2d(np.asarray(m, dtype=float))) + "]"
+
+
+def plant_toml(plant: Any, component: str = "x") -> str:
+    """The ``[[system.plant]]`` table of a plant over one component of its dimension."""
+    name = plant.name
+    head = f'[[system.plant]]\nmodel = "{"linear" if name == "linear" else name}"\ncomponents = {{ {component} = {plant.n} }}\n'
+    if name == "linear":
+        return head + f"A = {_mat(plant.A)}\nB = {_mat(plant.B)}\n"
+    if name == "omnidirectional":
+        return head + f"L = {_num(plant.L)}\nR = {_num(plant.R)}\n"
+    if name in ("single_integrator", "unicycle"):
+        return head
+    raise ScenarioError(f"plant {name!r} cannot be written as a spec table")
+
+
+def gain_toml(gain: Any) -> str:
+    """A gain as the TOML value of ``controller.gain``: a number, a list (one per input), a
+    matrix, or ``{ balanced = c }``."""
+    from ..control.gain import Balanced
+
+    if isinstance(gain, Balanced):
+        return f"{{ balanced = {_num(gain.scale)} }}"
+    a = np.asarray(gain, dtype=float)
+    if a.ndim == 0:
+        return repr(float(a))
+    return _vec(a) if a.ndim == 1 else _mat(a)
+
+
+def spec_text(plant: Any, formula: str, *, eta: float, gain: Any, delta_u: float, x0: Any,
+              noise_bound: float = 0.0, rho_max_side: str = "below") -> str:
+    """A spec as TOML text for a plant over one component ``x`` and a task formula.
+
+    The controller climbs the C^1 equivalents of the predicates (the paper's Assumption 1
+    asks for C^1 predicates): a ball's centre or a band's kink can be the maximiser the law
+    drives to, where no Lipschitz bound exists and the certified thresholds collapse to
+    rounding (found by the random suite: delta_t = 1e-16 at a band's kink).  ``rho_max_side``
+    is written only when it is not the default "below", so the text of a case stored
+    before the key existed is the text it is replayed from."""
+    text = (plant_toml(plant)
+            + f'\n[task]\nformula = "{formula}"\neta = {float(eta)!r}\n'
+            + f'\n[controller]\ngain = {gain_toml(gain)}\ndelta_u = {float(delta_u)!r}\npredicates = "smooth_equivalent"\n'
+            + (f'rho_max_side = "{rho_max_side}"\n' if rho_max_side != "below" else "")
+            + "\n[initial]\nx = " + _vec(x0) + "\n")
+    if noise_bound > 0:
+        text += f'\n[noise]\nkind = "piecewise_constant"\nbound = {float(noise_bound)!r}\n'
+    return text
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    """A spec (TOML text), a controller configuration and explicit piecewise-constant noise.
+
+    ``noise_times`` (K,) and ``noise_values`` (K, n) with ``||values||_inf <= noise_bound``;
+    ``controller`` is a name of :data:`stlverify.sim.loop.CONTROLLERS`, ``threshold`` is for
+    ``fixed``.
+    """
+
+    spec_text: str
+    controller: str = "etc"
+    threshold: float | None = None
+    noise_bound: float = 0.0
+    noise_times: tuple[float, ...] = ()
+    noise_values: tuple[tuple[float, ...], ...] = ()
+    source: str = "scenario"
+    x0: tuple[float, ...] | None = None  # replaces the spec's initial state if given
+    meta: dict[str, Any] = field(default_factory=dict, compare=False)
+    period: float = 0.01  # check period of the periodic rules and of sampled
+
+    # -- building -----------------------------------------------------------------------
+    def spec(self) -> Spec:
+        spec = loads_spec(self.spec_text, source=self.source)
+        if self.x0 is None:
+            return spec
+        x0 = np.asarray(self.x0, dtype=float)
+        if x0.shape != spec.x0.shape or not np.all(np.isfinite(x0)):
+            raise ScenarioError(f"{self.source}: x0 must be {spec.x0.size} finite numbers, got {list(self.x0)}")
+        return dataclasses.replace(spec, x0=x0)
+
+    def noise(self, n: int) -> Noise:
+        if not self.noise_times:
+            return ZeroNoise(n)
+        vals = np.asarray(self.noise_values, dtype=float)
+        if vals.shape != (len(self.noise_times), n):
+            raise ScenarioError(f"{self.source}: noise_values must have shape ({len(self.noise_times)}, {n}), "
+                                f"got {vals.shape}")
+        if not (math.isfinite(self.noise_bound) and self.noise_bound >= 0):
+            raise ScenarioError(f"{self.source}: noise_bound must be a finite number >= 0, got {self.noise_bound!r}")
+        if np.any(np.abs(vals) > self.noise_bound):
+            raise ScenarioError(f"{self.source}: a noise value exceeds noise_bound = {self.noise_bound:g}")
+        times = np.asarray(self.noise_times, dtype=float)
+        if not (np.all(np.isfinite(times)) and np.all(np.diff(times) > 0)):
+            raise ScenarioError(f"{self.source}: noise_times must be finite and strictly increasing")
+        return PiecewiseConstant(times, vals, float(self.noise_bound))
+
+    def run(self, *, dt: float = 0.005, max_triggers: int = MAX_TRIGGERS,
+            progress: Callable[[int, float, int], None] | None = None) -> tuple[Spec, Any]:
+        """Load, validate and simulate; returns the spec and the :class:`~stlverify.sim.traces.Trace`.
+
+        More than ``max_triggers`` in one phase ends the run as a failure (the ``zeno`` check
+        reports it): a suite must not hang on a controller that triggers without end.
+        ``progress(phase, t, updates)`` is called at every update."""
+        from ..sim.loop import controller_named, simulate
+
+        spec = self.spec()
+        controller = controller_named(self.controller, threshold=self.threshold, period=self.period)
+        return spec, simulate(spec, controller, dt=dt, noise=self.noise(spec.space.dim), max_triggers=max_triggers,
+                              progress=progress)
+
+    # -- size, for reports on shrinking --------------------------------------------------
+    def size(self) -> dict[str, int]:
+        from ..logic.semantics import leaves
+
+        spec = self.spec()
+        preds = sum(len(leaves(p.psi)) for p in spec.task.phases)
+        return {"predicates": preds, "dimension": spec.space.dim, "phases": len(spec.task.phases),
+                "noise_knots": len(self.noise_times)}
+
+    # -- JSON ----------------------------------------------------------------------------
+    def to_json(self) -> dict[str, Any]:
+        out = {"spec_text": self.spec_text, "controller": self.controller, "threshold": self.threshold,
+               "noise_bound": self.noise_bound, "noise_times": list(self.noise_times),
+               "noise_values": [list(v) for v in self.noise_values], "source": self.source}
+        if self.x0 is not None:  # absent otherwise, so the content hashes of older cases stay
+            out["x0"] = list(self.x0)
+        if self.period != 0.01:  # likewise
+            out["period"] = self.period
+        return out
+
+    @classmethod
+    def from_json(cls, data: Any, *, where: str = "scenario") -> "Scenario":
+        from ..sim.loop import CONTROLLERS
+
+        if not isinstance(data, dict):
+            raise ScenarioError(f"{where}: expected an object, got {type(data).__name__}")
+        known = {"spec_text", "controller", "threshold", "noise_bound", "noise_times", "noise_values", "source", "x0",
+                 "period"}
+        extra = sorted(set(data) - known)
+        if extra:
+            raise ScenarioError(f"{where}: unknown key(s) {', '.join(extra)}")
+        text = data.get("spec_text")
+        if not isinstance(text, str) or not text.strip():
+            raise ScenarioError(f"{where}.spec_text: expected the spec as TOML text")
+        ctl = data.get("controller", "etc")
+        if ctl not in CONTROLLERS:
+            raise ScenarioError(f"{where}.controller: expected one of {', '.join(CONTROLLERS)}, got {ctl!r}")
+        thr = data.get("threshold")
+        if thr is not None and (isinstance(thr, bool) or not isinstance(thr, (int, float))):
+            raise ScenarioError(f"{where}.threshold: expected a number or null, got {thr!r}")
+        bound = data.get("noise_bound", 0.0)
+        if isinstance(bound, bool) or not isinstance(bound, (int, float)):
+            raise ScenarioError(f"{where}.noise_bound: expected a number, got {bound!r}")
+        times, values = data.get("noise_times", []), data.get("noise_values", [])
+        if not (isinstance(times, list) and all(isinstance(t, (int, float)) and not isinstance(t, bool) for t in times)):
+            raise ScenarioError(f"{where}.noise_times: expected a list of numbers")
+        if not (isinstance(values, list) and len(values) == len(times)
+                and all(isinstance(v, list) and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)
+                        for v in values)):
+            raise ScenarioError(f"{where}.noise_values: expected one list of numbers per noise time")
+        src = data.get("source", where)
+        x0 = data.get("x0")
+        if x0 is not None and not (isinstance(x0, list) and all(isinstance(c, (int, float)) and not isinstance(c, bool)
+                                                                 for c in x0)):
+            raise ScenarioError(f"{where}.x0: expected a list of numbers or null")
+        period = data.get("period", 0.01)
+        if isinstance(period, bool) or not isinstance(period, (int, float)) or not (math.isfinite(period) and period > 0):
+            raise ScenarioError(f"{where}.period: expected a check period > 0 in seconds, got {period!r}")
+        return cls(text, ctl, None if thr is None else float(thr), float(bound), tuple(float(t) for t in times),
+                   tuple(tuple(float(c) for c in v) for v in values), str(src),
+                   None if x0 is None else tuple(float(c) for c in x0), period=float(period))
+
+    def dumps(self) -> str:
+        return json.dumps(self.to_json(), indent=2, sort_keys=True)

@@ -1,0 +1,104 @@
+"""The package's layers: each subpackage imports only from the layers before it.
+
+The folder list reads as the pipeline (DESIGN's levels): ``core`` (errors, intervals) ->
+``logic`` (formulas, semantics) -> ``control`` (plants, funnels, the law) ->
+``certificate`` (certified bounds) -> ``sim`` (rules, the closed loop, traces) ->
+``testing`` (verdicts, scenarios, the store), with the command line at the top.  Every
+``import`` counts, at module level or inside a function: a lazy import that runs upward is
+still a dependency that runs upward.
+"""
+
+import ast
+import shutil
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "stlverify"
+
+#: the layers, lowest first; a module may import from its own layer and the ones before it
+LAYERS = ("core", "logic", "control", "certificate", "sim", "testing")
+#: the top: the command line and what only it uses, free to import any layer
+TOP = ("__init__", "__main__", "cli", "live", "plots")
+
+
+def _imported(path: Path, package_root: Path) -> list[tuple[int, str]]:
+    """``(line, absolute module)`` of every stlverify module that ``path`` imports."""
+    parts = list(path.relative_to(package_root.parent).with_suffix("").parts)
+    here = parts[:-1]  # the package the module is in (a package's __init__ is in itself)
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.ImportFrom):
+            base = here[: len(here) - (node.level - 1)] if node.level else []
+            module = ".".join(base + (node.module.split(".") if node.module else []))
+            if node.module is None:  # from . import x: x is a module of the package (or a name in it)
+                out += [(node.lineno, f"{module}.{a.name}") for a in node.names]
+            else:
+                out.append((node.lineno, module))
+        elif isinstance(node, ast.Import):
+            out += [(node.lineno, a.name) for a in node.names]
+    return [(line, t) for line, t in out if t == "stlverify" or t.startswith("stlverify.")]
+
+
+def _layer(module: str) -> int | None:
+    """The layer index of ``stlverify.<layer>...``; ``None`` for the top and the package."""
+    parts = module.split(".")
+    if len(parts) > 1 and parts[1] in LAYERS:
+        return LAYERS.index(parts[1])
+    return None
+
+
+def violations(package_root: Path) -> list[str]:
+    """Every import in ``package_root`` that runs upward or out of the layering, as
+    ``file:line: module imports target``."""
+    bad = []
+    for path in sorted(package_root.rglob("*.py")):
+        rel = path.relative_to(package_root)
+        if len(rel.parts) == 1:
+            if rel.stem not in TOP:
+                bad.append(f"{rel}: a module at the top that is neither the command line nor the package; "
+                           f"move it into one of {', '.join(LAYERS)}")
+            continue
+        if rel.parts[0] not in LAYERS:
+            bad.append(f"{rel}: {rel.parts[0]} is not a layer ({', '.join(LAYERS)})")
+            continue
+        mine = LAYERS.index(rel.parts[0])
+        for line, target in _imported(path, package_root):
+            theirs = _layer(target)
+            if theirs is None:
+                what = "the top" if target != "stlverify" else "the package's root"
+                bad.append(f"{rel}:{line}: imports {target}, {what}, from layer {LAYERS[mine]}")
+            elif theirs > mine:
+                bad.append(f"{rel}:{line}: imports {target} (layer {LAYERS[theirs]}) from the lower layer "
+                           f"{LAYERS[mine]}")
+    return bad
+
+
+def test_each_layer_imports_only_from_the_layers_before_it():
+    assert violations(PACKAGE) == []
+
+
+def test_every_layer_exists_and_every_module_is_in_one():
+    assert sorted(p.name for p in PACKAGE.iterdir() if p.is_dir() and (p / "__init__.py").exists()) \
+        == sorted(LAYERS)
+    assert {p.stem for p in PACKAGE.glob("*.py")} == set(TOP)
+
+
+@pytest.mark.parametrize("plant, expected", [
+    # the law's module reaching up into the closed loop
+    (("control/law.py", "from ..sim.loop import run_phase\n"), "control/law.py:"),
+    # a lazy import inside a function counts as much as one at the top
+    (("logic/formula.py", "def _late():\n    from stlverify.testing import store\n"), "logic/formula.py:"),
+    # a layer may not lean on the command line either
+    (("core/errors.py", "import stlverify.cli\n"), "core/errors.py:"),
+    # nor may a stray module sit at the top
+    (("helpers.py", "X = 1\n"), "helpers.py:"),
+])
+def test_the_layer_check_catches_a_planted_violation(tmp_path, plant, expected):
+    copy = tmp_path / "stlverify"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    name, code = plant
+    target = copy / name
+    target.write_text((target.read_text() if target.exists() else "") + "\n" + code)
+    found = violations(copy)
+    assert len(found) == 1 and found[0].startswith(expected), found
