@@ -16,8 +16,7 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from stlverify import loads_spec
-from stlverify import assess
+from stlverify import loads_spec, assess
 from stlverify.control.law import phase_law
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -20,8 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from stlverify import load_spec, loads_spec
-from stlverify import assess
+from stlverify import load_spec, loads_spec, assess
 from stlverify.sim.noise import noise_from_spec
 from stlverify.sim.rules import controller_named
 from stlverify.sim.loop import run_task, simulate

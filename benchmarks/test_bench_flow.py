@@ -19,8 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stlverify import load_spec
-from stlverify import assess
+from stlverify import load_spec, assess
 from stlverify.sim.noise import noise_from_spec
 from stlverify.sim.rules import controller_named
 from stlverify.sim.loop import run_task

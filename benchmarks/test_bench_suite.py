@@ -26,7 +26,8 @@ from properties.mutants import MUTANTS, first_counterexample
 from stlverify.logic.formula import AffineExpr, And, StateSpace, Term
 from stlverify.control.plants import LinearDrift, SingleIntegrator
 from stlverify.logic.predicates import Affine, Ball, Band, SquaredBall
-from stlverify.testing.pytest_plugin import PropertyFailure, check_scenario
+from stlverify.testing.pytest_plugin import check_scenario
+from stlverify.core.errors import PropertyFailure
 from stlverify.testing.scenario import Scenario, spec_text
 
 

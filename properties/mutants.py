@@ -135,7 +135,8 @@ def first_counterexample(mutant: str, *, max_examples: int = 60, controller: str
     controller = controller or rule
     from hypothesis import HealthCheck, Phase, given, settings
 
-    from stlverify.testing.pytest_plugin import PropertyFailure, check_scenario
+    from stlverify.testing.pytest_plugin import check_scenario
+    from stlverify.core.errors import PropertyFailure
     from stlverify.testing.strategies import scenarios
 
     count = [0]

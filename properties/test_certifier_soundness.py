@@ -12,7 +12,8 @@ of u on the certified box never exceed L_z (and never exceed the row-wise bounds
 import pytest
 from hypothesis import HealthCheck, event, given, settings
 
-from stlverify.certificate.threshold import CertificationError, certify
+from stlverify.certificate.threshold import certify
+from stlverify.core.errors import CertificationError
 from stlverify.certificate.recheck import check_certificate, check_path_certificate
 from stlverify.certificate.path import certify_path
 from stlverify.testing.strategies import law_cases

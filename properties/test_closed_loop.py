@@ -16,8 +16,8 @@ from __future__ import annotations
 import pytest
 from hypothesis import given, settings
 
-from stlverify.certificate.threshold import RefusalReason
-from stlverify.testing.pytest_plugin import PropertyFailure, check_scenario
+from stlverify.core.errors import RefusalReason, PropertyFailure
+from stlverify.testing.pytest_plugin import check_scenario
 from stlverify.testing.store import Case, write_case
 from stlverify.testing.strategies import scenarios
 

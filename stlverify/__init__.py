@@ -16,7 +16,7 @@ The pipeline's entry points are here too: ``assess(spec)`` -> ``phase_law`` ->
 """
 
 from .certificate.path import certify_path
-from .certificate.threshold import CertificationError, certify
+from .certificate.threshold import certify
 from .control.assessment import Assessment, assess
 from .control.convex import rho_opt, superlevel_bounds
 from .control.funnel import Funnel, FunnelChoices, design
@@ -24,7 +24,8 @@ from .control.law import PhaseLaw, phase_law
 from .control.plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle, check_assumption1
 from .control.spec import Spec, load_spec, loads_spec
 from .core.errors import (
-    AssumptionError, FragmentError, FunnelError, ParseError, PlantError, SpecError, StlVerifyError, TraceError,
+    AssumptionError, CaseError, CertificationError, FragmentError, FunnelError, OutsideFunnelError, ParameterError,
+    ParseError, PlantError, PropertyFailure, RefusalReason, ScenarioError, SpecError, StlVerifyError, TraceError,
 )
 from .core.intervals import Interval
 from .core.version import __version__
@@ -42,11 +43,12 @@ from .testing.verdicts import judge
 
 __all__ = [
     "Affine", "AffineExpr", "Always", "And", "Assessment", "AssumptionError", "Ball", "Band", "Bounds",
-    "CertificationError", "Component", "Eventually", "Formula", "FragmentError", "Funnel", "FunnelChoices",
-    "FunnelError", "Interval", "LinearDrift", "Not", "Omnidirectional", "Or", "ParseError", "Phase", "PhaseLaw",
-    "Plant", "PlantError", "Predicate", "Signal", "SingleIntegrator", "SoftMin", "Spec", "SpecError",
-    "SquaredBall", "Stack", "StateSpace", "StlVerifyError", "Task", "Term", "Trace", "TraceError",
-    "TrueFormula", "Unicycle", "Until", "assess", "certify", "certify_path", "check_assumption1", "classify",
-    "controller_named", "design", "judge", "load_spec", "loads_spec", "parse", "phase_law", "read_csv_trace",
-    "rho_opt", "robustness", "simulate", "superlevel_bounds",
+    "CaseError", "CertificationError", "Component", "Eventually", "Formula", "FragmentError", "Funnel",
+    "FunnelChoices", "FunnelError", "Interval", "LinearDrift", "Not", "Omnidirectional", "Or",
+    "OutsideFunnelError", "ParameterError", "ParseError", "Phase", "PhaseLaw", "Plant", "PlantError",
+    "Predicate", "PropertyFailure", "RefusalReason", "ScenarioError", "Signal", "SingleIntegrator", "SoftMin",
+    "Spec", "SpecError", "SquaredBall", "Stack", "StateSpace", "StlVerifyError", "Task", "Term", "Trace",
+    "TraceError", "TrueFormula", "Unicycle", "Until", "assess", "certify", "certify_path", "check_assumption1",
+    "classify", "controller_named", "design", "judge", "load_spec", "loads_spec", "parse", "phase_law",
+    "read_csv_trace", "rho_opt", "robustness", "simulate", "superlevel_bounds",
 ]

@@ -17,7 +17,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .control.assessment import Assessment, assess
-from .core.errors import StlVerifyError
+from .core.errors import CertificationError, ParameterError, StlVerifyError
 from .logic.formula import format_number, horizon
 from .control.gain import gain_text
 from .logic.parser import parse
@@ -278,7 +278,8 @@ def _certify_first_order(args: argparse.Namespace, spec: Any, a: Assessment, rul
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from .certificate.threshold import CertificationError, parse_certificate, verify
+    from .certificate.threshold import parse_certificate, verify
+    from .core.errors import CertificationError
     from .control.law import phase_law
 
     spec = load_spec(args.spec)
@@ -639,13 +640,17 @@ def build_parser() -> argparse.ArgumentParser:
 EXIT_NOT_CERTIFIED = 4
 
 
-def _refused(e: StlVerifyError) -> bool:
-    """Whether ``e`` is a certifier's refusal (not a malformed certificate file).  Only a
-    command that certified something can raise one, and it has imported the certifier, so
-    the check imports nothing (an error's exit stays as fast as the command's start)."""
-    certify = sys.modules.get(f"{__package__}.certificate.threshold")
-    return (certify is not None and isinstance(e, certify.CertificationError)
-            and e.reason is not certify.RefusalReason.MALFORMED)
+#: the command line's flag for each library parameter a command passes on as it was given
+FLAGS = {"controller": "--controller", "profile": "--profile", "max_examples": "--max-examples",
+         "workers": "--workers", "properties": "--property", "seed": "--seed", "scheduler": "--scheduler",
+         "directory": "--plot"}
+
+
+def _message(e: StlVerifyError) -> str:
+    """The error as the command line says it: a library parameter named by its flag."""
+    if isinstance(e, ParameterError) and e.parameter in FLAGS:
+        return e.as_flag(FLAGS[e.parameter])
+    return str(e)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -653,10 +658,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.run(args))
     except StlVerifyError as e:
-        if _refused(e):
+        if isinstance(e, CertificationError) and e.refused:
             print(f"not certified: {e}", file=sys.stderr)
             return EXIT_NOT_CERTIFIED
-        print(f"error: {e}", file=sys.stderr)
+        print(f"error: {_message(e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # pragma: no cover
         print("interrupted", file=sys.stderr)

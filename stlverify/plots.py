@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .core.errors import StlVerifyError
+from .core.errors import ParameterError, StlVerifyError
 from .sim.traces import Trace
 
 __all__ = ["plot_trace", "plot_case"]
@@ -213,7 +213,7 @@ def plot_trace(tr: Trace, spec: Any, directory: str | os.PathLike[str]) -> list[
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        raise StlVerifyError(f"--plot {directory}: cannot create the directory ({e})") from None
+        raise ParameterError("directory", str(directory), f"cannot create the directory ({e})") from None
     paths = [out / "trajectories.png", out / "funnels.png", out / "inputs.png", out / "inter_event.png"]
     _trajectories(plt, tr, spec, paths[0])
     _funnels(plt, tr, paths[1])

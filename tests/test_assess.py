@@ -1,7 +1,6 @@
 import pytest
 
-from stlverify import loads_spec
-from stlverify import assess
+from stlverify import loads_spec, assess
 from stlverify.core.errors import FunnelError
 from stlverify.logic.predicates import SquaredBall
 

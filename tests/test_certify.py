@@ -8,7 +8,8 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from stlverify import Interval, SingleIntegrator, SoftMin, StateSpace, parse
 from stlverify.certificate._mpeval import rho_exact, u_exact_mp, xi_exact
-from stlverify.certificate.threshold import CertificationError, certify, enclose_law
+from stlverify.certificate.threshold import certify, enclose_law
+from stlverify.core.errors import CertificationError
 from stlverify.cli import main
 from stlverify.control.law import PhaseLaw
 from stlverify.control.funnel import Funnel

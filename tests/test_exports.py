@@ -93,9 +93,52 @@ def test_the_surface_checks_catch_a_planted_omission(tmp_path):
 
 
 def test_every_error_derives_from_the_root_and_a_builtin():
-    for name in ["SpecError", "ParseError", "FragmentError", "AssumptionError", "FunnelError", "PlantError", "TraceError"]:
-        cls = getattr(stlverify, name)
-        assert issubclass(cls, stlverify.StlVerifyError) and issubclass(cls, ValueError)
+    import stlverify.core.errors as errors
+
+    classes = [getattr(errors, n) for n in errors.__all__ if isinstance(getattr(errors, n), type)
+               and issubclass(getattr(errors, n), BaseException)]
+    assert len(classes) >= 14
+    for cls in classes:
+        builtin = [b for b in cls.__mro__ if b.__module__ == "builtins" and b not in (Exception, BaseException, object)]
+        assert issubclass(cls, stlverify.StlVerifyError) and (cls is stlverify.StlVerifyError or builtin), cls
+        assert getattr(stlverify, cls.__name__) is cls  # every error is at the top as well
+
+
+def exceptions_outside_errors(package: Path) -> list[str]:
+    """Exception classes defined anywhere but ``core/errors.py``: a class whose base is a
+    builtin exception or a name ending in Error, Exception or Failure."""
+    import builtins
+
+    found = []
+    for path in sorted(package.rglob("*.py")):
+        if path.relative_to(package).as_posix() == "core/errors.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ClassDef):
+                names = [b.id if isinstance(b, ast.Name) else getattr(b, "attr", "") for b in node.bases]
+                if any(n.endswith(("Error", "Exception", "Failure")) or isinstance(getattr(builtins, n, None), type)
+                       and issubclass(getattr(builtins, n), BaseException) for n in names):
+                    found.append(f"{path.relative_to(package)}:{node.lineno} {node.name}")
+    return found
+
+
+def test_every_exception_is_defined_in_the_error_tree(tmp_path):
+    assert exceptions_outside_errors(PACKAGE) == []
+    planted = tmp_path / "stlverify" / "sim"
+    planted.mkdir(parents=True)
+    (planted / "loop.py").write_text("class HoldError(ValueError):\n    pass\n\nclass Fine:\n    pass\n")
+    assert exceptions_outside_errors(tmp_path / "stlverify") == ["sim/loop.py:1 HoldError"]
+
+
+def test_a_parameter_error_names_the_parameter_and_the_cli_its_flag(capsys):
+    from stlverify.cli import main
+    from stlverify.core.validation import check_count
+
+    with pytest.raises(stlverify.ParameterError, match=r"^workers=0: expected at least 1$") as e:
+        check_count("workers", 0)
+    assert (e.value.parameter, e.value.value) == ("workers", 0) and isinstance(e.value, ValueError)
+    assert main(["check", str(PACKAGE.parent / "examples" / "paper_three_robots.toml"), "--workers", "0"]) == 2
+    assert capsys.readouterr().err.strip() == "error: --workers 0: expected at least 1"
 
 
 def test_core_modules_do_not_import_test_or_plot_libraries():

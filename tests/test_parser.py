@@ -4,10 +4,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from stlverify.core.errors import ParseError, StlVerifyError
-from stlverify.logic.formula import StateSpace
+from stlverify.logic.formula import StateSpace, Always, And, Eventually, Not, Or, Until
 from stlverify.logic.parser import parse
 from stlverify.logic.predicates import Affine, Ball, Band, SquaredBall
-from stlverify.logic.formula import Always, And, Eventually, Not, Or, Until
 
 from .formula_strategies import SPACE, formulas
 

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from stlverify import SingleIntegrator, SoftMin, StateSpace, loads_spec, parse
-from stlverify.certificate.threshold import CertificationError, RefusalReason
+from stlverify.core.errors import CertificationError, RefusalReason
 from stlverify.certificate.recheck import check_path_certificate
 from stlverify.cli import main
 from stlverify.control.law import PhaseLaw

@@ -295,7 +295,7 @@ def test_closed_form_holds_match_solve_ivp_at_tight_tolerances(plant):
 
 def test_an_unknown_flow_is_refused_with_the_choices():
     law, x0 = _line()
-    with pytest.raises(StlVerifyError, match="flow='exact': expected one of 'closed', 'ode'"):
+    with pytest.raises(StlVerifyError, match="flow='exact': expected one of closed, ode"):
         run_phase(law, x0, 0.0, 1.0, controller=Threshold(), delta_u=1.0, flow="exact")
 
 

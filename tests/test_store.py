@@ -7,8 +7,9 @@ import pytest
 
 from stlverify.cli import main
 from stlverify.testing.pytest_plugin import replay
-from stlverify.testing.scenario import Scenario, ScenarioError
-from stlverify.testing.store import Case, CaseError, case_files, read_case, write_case
+from stlverify.testing.scenario import Scenario
+from stlverify.core.errors import ScenarioError, CaseError
+from stlverify.testing.store import Case, case_files, read_case, write_case
 
 from .specs import box
 
@@ -121,7 +122,8 @@ def test_a_fixed_regression_replays_as_passing(tmp_path, capsys):
 
 
 def test_a_failure_inside_a_flaky_group_is_found_and_marked_flaky():
-    from stlverify.testing.pytest_plugin import PropertyFailure, _failure_in
+    from stlverify.testing.pytest_plugin import _failure_in
+    from stlverify.core.errors import PropertyFailure
     from stlverify.testing.verdicts import Verdict
 
     f = PropertyFailure("p", _case().scenario, Verdict("funnel", False, -1.0, 1, 0.5, "m"))

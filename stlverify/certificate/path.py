@@ -41,9 +41,9 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .threshold import CERT_SCHEMA, CertificationError, LawEnclosure, RefusalReason, Verdict, enclose_law, velocity_bound
-from .threshold import _num as _number
-from ..control.law import OutsideFunnelError, PhaseLaw
+from .threshold import CERT_SCHEMA, LawEnclosure, Verdict, enclose_law, velocity_bound, _num as _number
+from ..core.errors import CertificationError, RefusalReason, OutsideFunnelError
+from ..control.law import PhaseLaw
 from ..core.intervals import Interval
 
 __all__ = ["Piece", "PathCertificate", "certify_path", "verify_path", "parse_path_certificate", "RULE",

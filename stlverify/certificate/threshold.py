@@ -40,37 +40,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..control.law import OutsideFunnelError, PhaseLaw
-from ..core.errors import StlVerifyError
+from ..control.law import PhaseLaw
+from ..core.errors import CertificationError, OutsideFunnelError, RefusalReason, StlVerifyError
 from ..core.intervals import (TRANSCENDENTAL_ULPS, Interval, point_matmul, scalar_add, scalar_div, scalar_down,
                         scalar_exp, scalar_log, scalar_mul, scalar_up, sum_up)
 from ..logic.predicates import Affine
 from ..logic.semantics import SoftMin
 
-__all__ = ["CertificationError", "RefusalReason", "LawEnclosure", "Certificate", "Verdict", "enclose_law", "certify", "verify",
+__all__ = ["LawEnclosure", "Certificate", "Verdict", "enclose_law", "certify", "verify",
            "parse_certificate", "speed_bound", "velocity_bound", "zeno_bound", "CERT_SCHEMA", "enclose_refined"]
 
 Array = NDArray[np.float64]
 CERT_SCHEMA = 1
-
-
-class RefusalReason(enum.Enum):
-    """Why a certificate was refused (or a stored one could not be read)."""
-
-    OUTSIDE_FUNNEL = "the state is outside the funnel"
-    NOT_FINITE = "the law or its Jacobian is not finite"
-    NO_BOX = "no box around the state can be certified"
-    PERIOD_TOO_LONG = "the certified hold is shorter than the check period"
-    MALFORMED = "the certificate file is malformed"
-
-
-class CertificationError(StlVerifyError, ValueError):
-    """No certificate at this state and time (or a malformed stored one); ``reason`` says
-    which kind of refusal, the message says why in words."""
-
-    def __init__(self, message: str, reason: RefusalReason = RefusalReason.MALFORMED) -> None:
-        super().__init__(message)
-        self.reason = reason
 
 
 # -- enclosures ------------------------------------------------------------------------------

@@ -8,17 +8,17 @@ from .assessment import Assessment, PhaseReport, assess, control_formula, contro
 from .convex import MUS, Optimum, rho_opt, superlevel_bounds, superlevel_unbounded
 from .funnel import AUTO, Design, Funnel, FunnelChoices, design
 from .gain import Balanced, balanced_gain, gain_json, gain_matrix, gain_text
-from .law import OutsideFunnelError, PhaseLaw, phase_law
+from .law import PhaseLaw, phase_law
 from .plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle, check_assumption1
 from .spec import ControllerSpec, NoiseSpec, Spec, load_spec, loads_spec
 from ..core.surface import check_exports
 
 __all__ = [
     "AUTO", "Assessment", "Balanced", "ControllerSpec", "Design", "Funnel", "FunnelChoices", "LinearDrift",
-    "MUS", "NoiseSpec", "Omnidirectional", "Optimum", "OutsideFunnelError", "PhaseLaw", "PhaseReport", "Plant",
-    "SingleIntegrator", "Spec", "Stack", "Unicycle", "assess", "balanced_gain", "check_assumption1",
-    "control_formula", "control_psi", "design", "gain_json", "gain_matrix", "gain_text", "load_spec",
-    "loads_spec", "phase_law", "rho_opt", "smooth_equivalent", "superlevel_bounds", "superlevel_unbounded",
+    "MUS", "NoiseSpec", "Omnidirectional", "Optimum", "PhaseLaw", "PhaseReport", "Plant", "SingleIntegrator",
+    "Spec", "Stack", "Unicycle", "assess", "balanced_gain", "check_assumption1", "control_formula",
+    "control_psi", "design", "gain_json", "gain_matrix", "gain_text", "load_spec", "loads_spec", "phase_law",
+    "rho_opt", "smooth_equivalent", "superlevel_bounds", "superlevel_unbounded",
 ]
 
 check_exports(__name__, __all__, ('assessment', 'convex', 'funnel', 'gain', 'law', 'plants', 'spec'))

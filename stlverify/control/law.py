@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..core.errors import StlVerifyError
+from ..core.errors import OutsideFunnelError, StlVerifyError
 from .funnel import Funnel
 from .gain import Balanced, balanced_gain, gain_matrix
 from ..core.intervals import Interval, point_matmul
@@ -31,13 +31,13 @@ from ..logic.semantics import SoftMin
 if TYPE_CHECKING:  # pragma: no cover
     from .assessment import Assessment
 
-__all__ = ["PhaseLaw", "OutsideFunnelError", "phase_law"]
+__all__ = ["PhaseLaw", "phase_law"]
 
 Array = NDArray[np.float64]
 
 
-class OutsideFunnelError(StlVerifyError, ValueError):
-    """The law is evaluated where ``xi`` is not in (-1, 0): eps is undefined there."""
+def _outside(xi: float, t: float) -> OutsideFunnelError:
+    return OutsideFunnelError(f"xi = {xi:.6g} at t = {t:g}: the state is outside the funnel (-1 < xi < 0)", xi=xi, t=t)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -113,7 +113,7 @@ class PhaseLaw:
         rho, grad = self.rho.value_and_gradient(xa)
         xi = float(self.funnel.xi(rho, t - self.start))
         if not -1.0 < xi < 0.0:
-            raise OutsideFunnelError(f"xi = {xi:.6g} at t = {t:g}: the state is outside the funnel (-1 < xi < 0)")
+            raise _outside(xi, t)
         return -float(Funnel.eps(xi)) * (self.input_map(xa).T @ grad)
 
     def u_many(self, xs: ArrayLike, ts: ArrayLike) -> Array:
@@ -178,7 +178,7 @@ class PhaseLaw:
         f = self.funnel
         xi = self.xi(xa, t)
         if not -1.0 < xi < 0.0:
-            raise OutsideFunnelError(f"xi = {xi:.6g} at t = {t:g}: the state is outside the funnel (-1 < xi < 0)")
+            raise _outside(xi, t)
         grad = self.rho.gradient(xa)
         hess = self.rho.hessian(xa)
         g = self.input_map(xa)

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.errors import FragmentError, PlantError, SpecError
+from ..core.validation import number_problem
 from ..logic.formula import Formula, StateSpace
 from .funnel import AUTO, SIDES, FunnelChoices
 from .gain import Balanced, gain_matrix
@@ -120,13 +121,12 @@ class _Section:
         v = self.raw(key, required=default is None and not auto, default=AUTO if (auto and default is None) else default)
         if auto and v == AUTO:
             return AUTO
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-            expect = "a number" + (' or "auto"' if auto else "")
-            raise SpecError(f"{self.where(key)}: expected {expect}, got {v!r} ({_kind(v)})")
-        if positive and not v > 0:
-            raise SpecError(f"{self.where(key)}: expected a positive number, got {v!r}")
-        if nonneg and v < 0:
-            raise SpecError(f"{self.where(key)}: expected a number >= 0, got {v!r}")
+        problem = number_problem(v, positive=positive, nonnegative=nonneg)
+        if problem is not None:
+            if number_problem(v) is not None:  # not a finite number at all: say what it is
+                alt = ' or "auto"' if auto else ""
+                raise SpecError(f"{self.where(key)}: {problem}{alt}, got {v!r} ({_kind(v)})")
+            raise SpecError(f"{self.where(key)}: {problem}, got {v!r}")
         return float(v)
 
     def text(self, key: str, *, default: str | None = None, choices: tuple[str, ...] | None = None) -> str:
@@ -263,7 +263,7 @@ def _gain(sec: _Section, m: int) -> float | NDArray[np.float64] | Balanced:
             raise SpecError(f"{where}: a gain table must be {{ balanced = c }} with the rate c > 0, got keys "
                             f"{', '.join(sorted(v)) or 'none'}")
         c = v["balanced"]
-        if isinstance(c, bool) or not isinstance(c, (int, float)) or not (math.isfinite(c) and c > 0):
+        if number_problem(c, positive=True) is not None:
             raise SpecError(f"{where}.balanced: expected a number > 0 (the rate of each state component in rho), "
                             f"got {c!r}")
         return Balanced(float(c))

@@ -4,18 +4,22 @@ the check that keeps each package's ``__all__`` in step with its modules.
 
 from __future__ import annotations
 
-from .errors import (AssumptionError, FragmentError, FunnelError, ParseError, PlantError, SpecError, StlVerifyError,
+from .errors import (AssumptionError, CaseError, CertificationError, FragmentError, FunnelError, OutsideFunnelError,
+    ParameterError, ParseError, PlantError, PropertyFailure, RefusalReason, ScenarioError, SpecError, StlVerifyError,
     TraceError)
 from .intervals import (Interval, TRANSCENDENTAL_ULPS, point_matmul, scalar_add, scalar_div, scalar_down, scalar_exp,
     scalar_log, scalar_mul, scalar_trig, scalar_up, sum_up)
 from .surface import check_exports
+from .validation import check_choice, check_count, check_number, number_problem
 from .version import __version__
 
 __all__ = [
-    "AssumptionError", "FragmentError", "FunnelError", "Interval", "ParseError", "PlantError", "SpecError",
-    "StlVerifyError", "TRANSCENDENTAL_ULPS", "TraceError", "__version__", "check_exports", "point_matmul",
+    "AssumptionError", "CaseError", "CertificationError", "FragmentError", "FunnelError", "Interval",
+    "OutsideFunnelError", "ParameterError", "ParseError", "PlantError", "PropertyFailure", "RefusalReason",
+    "ScenarioError", "SpecError", "StlVerifyError", "TRANSCENDENTAL_ULPS", "TraceError", "__version__",
+    "check_choice", "check_count", "check_exports", "check_number", "number_problem", "point_matmul",
     "scalar_add", "scalar_div", "scalar_down", "scalar_exp", "scalar_log", "scalar_mul", "scalar_trig",
     "scalar_up", "sum_up",
 ]
 
-check_exports(__name__, __all__, ('errors', 'intervals', 'surface', 'version'))
+check_exports(__name__, __all__, ('errors', 'intervals', 'surface', 'validation', 'version'))

@@ -29,9 +29,9 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..certificate.threshold import RefusalReason
+from ..core.errors import RefusalReason, StlVerifyError
+from ..core.validation import check_choice
 from ..control.law import PhaseLaw
-from ..core.errors import StlVerifyError
 from ..control.funnel import EPS_RESOLVABLE, Funnel
 from .noise import Noise, ZeroNoise
 from .rules import CONTROLLERS, Hold, Refused, TriggerRule, controller_named
@@ -683,10 +683,8 @@ FLOWS = ("closed", "ode")
 
 
 def _check_flow(flow: str) -> None:
-    if flow not in FLOWS:
-        raise StlVerifyError(f"flow={flow!r}: expected one of {', '.join(repr(f) for f in FLOWS)} (\"closed\" "
-                             "integrates a held input in closed form where the plant has one, \"ode\" always by "
-                             "solve_ivp)")
+    check_choice("flow", flow, FLOWS, why="closed integrates a held input in closed form where the plant has one, "
+                 "ode always by solve_ivp")
 
 
 def _first_step(hold: Hold, t_end: float, previous_length: float | None) -> float:

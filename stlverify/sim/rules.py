@@ -38,9 +38,9 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from ..certificate.threshold import CertificationError, Certificate, RefusalReason, certify
-from ..control.law import OutsideFunnelError, PhaseLaw
-from ..core.errors import StlVerifyError
+from ..certificate.threshold import Certificate, certify
+from ..core.errors import CertificationError, RefusalReason, OutsideFunnelError, StlVerifyError
+from ..control.law import PhaseLaw
 from ..certificate.path import BOUND_MARGIN, PathCertificate, certify_path
 
 __all__ = ["TriggerRule", "Hold", "Refused", "Condition", "Claim", "BoxClaim", "Continuous", "Direct", "Threshold",

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control.assessment import control_formula
-from ..certificate.threshold import RefusalReason
+from ..core.errors import RefusalReason
 from ..control.funnel import XI_RESOLUTION, Funnel
 from ..logic.semantics import Signal, robustness
 from .loop import HoldEnd, RunStatus

@@ -32,7 +32,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, Callable, Iterator, Sequence
 
-from ..core.errors import StlVerifyError
+from ..core.errors import ParameterError, StlVerifyError
 from .scenario import Scenario
 
 __all__ = ["Outcome", "Tick", "Engine", "InProcess", "LocalPool", "DaskCluster", "evaluate", "default_workers",
@@ -215,7 +215,7 @@ class DaskCluster(Engine):
         try:
             self.client = Client(address, timeout=CONNECT_SECONDS) if self._own else address
         except (OSError, ValueError, TimeoutError) as e:
-            raise StlVerifyError(f"--scheduler {address}: cannot reach a Dask scheduler there ({e}); start one with "
+            raise ParameterError("scheduler", address, f"cannot reach a Dask scheduler there ({e}); start one with "
                                  "`dask scheduler` and give its tcp://HOST:PORT") from None
         self.workers = max(sum(w.get("nthreads", 1) for w in self.client.scheduler_info()["workers"].values()), 1)
 

@@ -21,24 +21,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from ..certificate.threshold import RefusalReason
+from ..core.errors import PropertyFailure, RefusalReason
 from .scenario import Scenario
 from .store import Case, read_case
 from .verdicts import Verdict, judge
 
-__all__ = ["PropertyFailure", "check_scenario", "judge_scenario", "stored_property", "replay", "Replay", "REPLAY_TOLERANCE"]
+__all__ = ["check_scenario", "judge_scenario", "stored_property", "replay", "Replay", "REPLAY_TOLERANCE"]
 
 #: A shrunk case sits at its failure threshold: a replay whose check holds by no more than
 #: this fraction of the stored violation still counts as reproducing it.
 REPLAY_TOLERANCE = 1e-9
-
-
-class PropertyFailure(AssertionError):
-    """A check failed on a scenario; carries what the store needs."""
-
-    def __init__(self, prop: str, scenario: Scenario, verdict: Verdict) -> None:
-        super().__init__(f"{prop}: {verdict.check} fails: {verdict.message}")
-        self.prop, self.scenario, self.verdict = prop, scenario, verdict
 
 
 #: the checks that judge a run which stopped before its end: what happened up to the stop

@@ -11,10 +11,11 @@ from typing import Any
 
 import pytest
 
-from .capture import REPLAY_TOLERANCE, PropertyFailure, Replay, check_scenario, replay, stored_property
+from .capture import REPLAY_TOLERANCE, Replay, check_scenario, replay, stored_property
+from ..core.errors import PropertyFailure
 from .store import DEFAULT_ROOT, Case, write_case
 
-__all__ = ["PropertyFailure", "check_scenario", "stored_property", "replay", "Replay", "REPLAY_TOLERANCE", "pytest_addoption", "pytest_runtest_makereport"]
+__all__ = ["check_scenario", "stored_property", "replay", "Replay", "REPLAY_TOLERANCE", "pytest_addoption", "pytest_runtest_makereport"]
 
 
 def _failure_in(exc: BaseException | None) -> tuple[PropertyFailure | None, bool]:

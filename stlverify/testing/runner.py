@@ -26,7 +26,8 @@ from hypothesis import HealthCheck, Phase, given, seed as hypothesis_seed, setti
 from hypothesis.errors import Flaky, FlakyFailure
 
 from .campaign import Engine, InProcess, LocalPool, Outcome, Tick, evaluate
-from ..core.errors import StlVerifyError
+from ..core.errors import ParameterError, PropertyFailure, StlVerifyError
+from ..core.validation import check_choice, check_count
 from .scenario import Scenario
 from ..control.spec import load_spec
 from .store import Case, write_case
@@ -219,25 +220,20 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
 
     spec = load_spec(path)  # bad input stops here with the loader's message
     text = spec.text
-    ctl = controller or "etc"
-    if ctl not in CONTROLLERS:
-        raise StlVerifyError(f"--controller {ctl}: expected one of {', '.join(CONTROLLERS)}")
+    ctl = check_choice("controller", controller or "etc", CONTROLLERS)
     controller_named(ctl, threshold=threshold, period=period)  # a missing --threshold is bad input, before any run
-    if profile not in CHECK_EXAMPLES:
-        raise StlVerifyError(f"--profile {profile}: expected one of {', '.join(CHECK_EXAMPLES)}")
-    budget = CHECK_EXAMPLES[profile] if max_examples is None else int(max_examples)
-    if budget < 1:
-        raise StlVerifyError(f"--max-examples {max_examples}: expected at least 1")
-    if engine is None and not (isinstance(workers, int) and workers >= 1):
-        raise StlVerifyError(f"--workers {workers}: expected at least 1")
+    check_choice("profile", profile, CHECK_EXAMPLES)
+    budget = CHECK_EXAMPLES[profile] if max_examples is None else check_count("max_examples", max_examples)
+    if engine is None:
+        check_count("workers", workers)
     names = tuple(properties) if properties else tuple(CHECKS)
     unknown = [p for p in names if p not in CHECKS]
     if unknown:
-        raise StlVerifyError(f"--property {', '.join(unknown)}: expected one of {', '.join(CHECKS)}")
+        raise ParameterError("properties", unknown, f"expected one of {', '.join(CHECKS)}")
     horizon = _phases(spec)[-1].end  # assumptions and funnel design checked once, with their own messages
     derandomize = profile == "ci"
     if derandomize and seed is not None:
-        raise StlVerifyError(f"--seed {seed}: the ci profile is derandomized (its examples are fixed); a seed applies "
+        raise ParameterError("seed", seed, "the ci profile is derandomized (its examples are fixed); a seed applies "
                              "to the dev and thorough profiles")
     if not derandomize and seed is None:
         seed = int(np.random.SeedSequence().entropy % 2**32)  # printed, so the run can be repeated
@@ -250,12 +246,9 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
     seen: list[tuple[Scenario, Outcome]] = []  # the search's examples before its first failure
     state: dict[str, Any] = {"planning": True, "failure": None, "shrink_runs": 0}
 
-    class _Failed(AssertionError):
-        pass
-
     # one exception type per check: Hypothesis tells failures apart by their type and place,
     # so the shrink keeps to the check that failed first instead of sliding to another one
-    failed_as = {c: type(f"Failed_{c}", (_Failed,), {}) for c in names}
+    failed_as = {c: type(f"Failed_{c}", (PropertyFailure,), {}) for c in names}
 
     def body(sc: Scenario) -> None:
         if state["planning"]:
@@ -270,7 +263,7 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
         bad = next((v for v in out.verdicts if not v.holds), None)
         if bad is not None:
             state["failure"] = (sc, bad)
-            raise failed_as[bad.check](bad.message)
+            raise failed_as[bad.check](bad.check, sc, bad)
 
     suite = _search(strategy, budget, derandomize, seed, body)
     run_engine = engine or (InProcess() if workers == 1 else LocalPool(workers))
@@ -292,7 +285,7 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
             progress.shrinking()
         try:
             suite()  # 3. search (and shrink)
-        except _Failed:
+        except PropertyFailure:
             pass
         except (Flaky, FlakyFailure):  # the failure did not reproduce on its final replay
             if state["failure"] is None:

@@ -17,19 +17,15 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..core.errors import StlVerifyError
+from ..core.errors import ScenarioError, StlVerifyError
 from ..sim.noise import Noise, PiecewiseConstant, ZeroNoise
 from ..control.spec import Spec, loads_spec
 
-__all__ = ["Scenario", "ScenarioError", "plant_toml", "spec_text", "gain_toml"]
+__all__ = ["Scenario", "plant_toml", "spec_text", "gain_toml"]
 
 
 #: triggers per phase after which a scenario's run is ended and judged not Zeno-free
 MAX_TRIGGERS = 20_000
-
-
-class ScenarioError(StlVerifyError):
-    """A scenario (e.g. a stored counterexample) is malformed."""
 
 
 def _num(v: float) -> str:

@@ -23,20 +23,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..core.errors import StlVerifyError
-from .scenario import Scenario, ScenarioError
+from ..core.errors import CaseError, StlVerifyError, ScenarioError
+from .scenario import Scenario
 from .verdicts import CHECKS
 
-__all__ = ["SCHEMA", "Case", "CaseError", "atomic_write", "write_case", "read_case", "case_files", "DEFAULT_ROOT"]
+__all__ = ["SCHEMA", "Case", "atomic_write", "write_case", "read_case", "case_files", "DEFAULT_ROOT"]
 
 SCHEMA = 1
 KIND = "stlverify-counterexample"
 DEFAULT_ROOT = Path("counterexamples")
 _NAME = re.compile(r"^[a-z][a-z0-9_-]{0,63}$")
-
-
-class CaseError(StlVerifyError):
-    """A stored counterexample cannot be read (corrupt, wrong schema, invalid scenario)."""
 
 
 @dataclass(frozen=True, slots=True)
