@@ -422,7 +422,7 @@ def certify_path(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, t_end
                                  RefusalReason.NO_BOX)
     pieces, expected_end = pieces
     cert = PathCertificate(spec_sha256, phase, xa.copy(), float(t), u_hat, float(delta_u), float(noise_bound),
-                           tuple(pieces), 0.0, _funnel(law),
+                           tuple(pieces), 0.0, law.funnel_json(),
                            np.asarray(design_state if design_state is not None else xa, dtype=float), law.gain.copy(),
                            0.0, f"first-order-{'single' if max_pieces == 1 else 'path'}", expected_end)
     tau = _zeno_bound(cert)
@@ -545,12 +545,6 @@ def _zeno_bound(cert: PathCertificate) -> float:
     return math.nextafter(lo, 0.0)
 
 
-def _funnel(law: PhaseLaw) -> dict[str, float]:
-    f = law.funnel
-    return {"rho_max": f.rho_max, "r": f.r, "gamma0": f.gamma0, "gamma_inf": f.gamma_inf, "decay": f.decay,
-            "t_star": f.t_star, "start": law.start}
-
-
 # -- reading and rechecking --------------------------------------------------------------------------
 def _vec(data: dict[str, Any], key: str, size: int, where: str) -> Array:
     try:
@@ -627,7 +621,7 @@ def verify_path(cert: PathCertificate, law: PhaseLaw, *, delta_u: float, spec_sh
         reasons.append("the certificate was made for another spec (sha256 differs)")
     if noise_bound is not None and cert.noise_bound < noise_bound:
         reasons.append(f"the certificate assumes noise up to {cert.noise_bound:g}, less than the spec's {noise_bound:g}")
-    mine = _funnel(law)
+    mine = law.funnel_json()
     if any(not isinstance(cert.funnel.get(k), (int, float)) or float(cert.funnel[k]) != v for k, v in mine.items()):
         reasons.append("the funnel in the certificate is not the one the spec designs from its design_state")
     if cert.gain.shape != law.gain.shape or not np.array_equal(cert.gain, law.gain):

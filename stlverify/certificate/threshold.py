@@ -42,8 +42,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..control.law import PhaseLaw
 from ..core.errors import CertificationError, OutsideFunnelError, RefusalReason, StlVerifyError
-from ..core.intervals import (TRANSCENDENTAL_ULPS, Interval, point_matmul, scalar_add, scalar_div, scalar_down,
-                        scalar_exp, scalar_log, scalar_mul, scalar_up, sum_up)
+from ..core.intervals import (Interval, point_matmul, row_sum_max_up, scalar_add, scalar_div, scalar_down, scalar_exp,
+                             scalar_log, scalar_mul, scalar_up)
 from ..logic.predicates import Affine
 from ..logic.semantics import SoftMin
 
@@ -184,8 +184,7 @@ class LawEnclosure:
     @property
     def lipschitz(self) -> float:
         """``L_z``: exact interval inf-norm, rounded up."""
-        m = self.row_mag
-        return float(sum_up(m, axis=1).max())
+        return row_sum_max_up(self.row_mag)
 
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {}
@@ -388,7 +387,6 @@ class Certificate:
     speed: Array  # v_ij: bounds of |x_j'| over the trigger region
     tau: float
     noise_bound: float
-    method: str
     seconds: float
     funnel: dict[str, float]
     design_state: Array
@@ -396,10 +394,13 @@ class Certificate:
     row_mag: Array = field(repr=False, default_factory=lambda: np.zeros((0, 0)))  # refined |J| bounds
     splits: int = 0
     tangent: bool = False
+    aniso: bool = False  # one threshold per component (beyond the paper), else the paper's one
 
     @property
-    def aniso(self) -> bool:
-        return self.method.startswith("aniso")
+    def method(self) -> str:
+        """How it was certified, for people and the file: ``iso-interval``, ``aniso-interval-split2``..."""
+        return (("aniso" if self.aniso else "iso") + "-interval" + (f"-split{self.splits}" if self.splits else "")
+                + ("-tangent" if self.tangent else ""))
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -432,12 +433,6 @@ class Certificate:
 
     def digest(self) -> str:
         return hashlib.sha256(self.dumps().encode()).hexdigest()
-
-
-def _funnel_json(law: PhaseLaw) -> dict[str, float]:
-    f = law.funnel
-    return {"rho_max": f.rho_max, "r": f.r, "gamma0": f.gamma0, "gamma_inf": f.gamma_inf, "decay": f.decay,
-            "t_star": f.t_star, "start": law.start}
 
 
 def velocity_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float) -> Interval:
@@ -569,7 +564,7 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
             prev = None
             continue
         enc, mag = got
-        load = float(sum_up(mag * weights, axis=1).max())
+        load = row_sum_max_up(mag * weights)
         # rounded down, with room for the rounding of the thresholds cap * w_j and of the
         # products M_kj * delta_j when the bound is rechecked
         cap = math.nextafter(delta_u / load * (1.0 - _THRESHOLD_MARGIN), 0.0)
@@ -598,15 +593,13 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     region = _box(xa, thresholds[:n])
     speed = speed_bound(law, region, u_hat, noise_bound)
     tau = zeno_bound(thresholds[:n], float(thresholds[n]), speed)
-    lz = float(sum_up(mag, axis=1).max())
-    method = ("aniso" if aniso else "iso") + "-interval" + (f"-split{splits}" if splits else "") \
-        + ("-tangent" if tangent else "")
-    return Certificate(spec_sha256, phase, xa.copy(), float(t), box.lo, box.hi, float(t + d_box[n]), u_hat,
-                       lz, float(thresholds.min()) if aniso else float(scale), thresholds[:n].copy(),
-                       float(thresholds[n]), speed, tau, float(noise_bound), method,
-                       time.perf_counter() - started, _funnel_json(law),
-                       np.asarray(design_state if design_state is not None else xa, dtype=float), enc, mag, splits,
-                       tangent)
+    return Certificate(spec_sha256=spec_sha256, phase=phase, x=xa.copy(), t=float(t), box_lo=box.lo, box_hi=box.hi,
+                       t_hi=float(t + d_box[n]), u_hat=u_hat, lipschitz=row_sum_max_up(mag),
+                       delta=float(thresholds.min()) if aniso else float(scale), delta_x=thresholds[:n].copy(),
+                       delta_t=float(thresholds[n]), speed=speed, tau=tau, noise_bound=float(noise_bound),
+                       seconds=time.perf_counter() - started, funnel=law.funnel_json(),
+                       design_state=np.asarray(design_state if design_state is not None else xa, dtype=float),
+                       enclosure=enc, row_mag=mag, splits=splits, tangent=tangent, aniso=aniso)
 
 
 # -- rechecking a certificate ---------------------------------------------------------------------
@@ -718,9 +711,7 @@ def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: 
     if noise_bound is not None and cert["noise_bound"] < noise_bound:
         reasons.append(f"the certificate assumes noise up to {cert['noise_bound']:g}, less than the spec's "
                        f"{noise_bound:g}")
-    fun = law.funnel
-    mine = {"rho_max": fun.rho_max, "r": fun.r, "gamma0": fun.gamma0, "gamma_inf": fun.gamma_inf,
-            "decay": fun.decay, "t_star": fun.t_star, "start": law.start}
+    mine = law.funnel_json()
     if any(not isinstance(cert["funnel"].get(k), (int, float)) or float(cert["funnel"][k]) != v for k, v in mine.items()):
         reasons.append("the funnel in the certificate is not the one the spec designs from its design_state")
     x, t = cert["x"], cert["t"]
@@ -742,12 +733,12 @@ def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: 
         lo_s, hi_s = cert["bounds"][name]
         reasons += _weaker(f"bounds.{name}.lo", lo_s, np.asarray(iv["lo"], dtype=float), "lo")
         reasons += _weaker(f"bounds.{name}.hi", hi_s, np.asarray(iv["hi"], dtype=float), "hi")
-    lz = float(sum_up(mag, axis=1).max())
+    lz = row_sum_max_up(mag)
     if cert["lipschitz"] < lz:
         reasons.append(f"claimed L_z = {cert['lipschitz']:.6g} is below the recomputed bound {lz:.6g}")
-    load = sum_up(mag * steps, axis=1).max()
+    load = row_sum_max_up(mag * steps)
     if not load <= delta_u:
-        reasons.append(f"the thresholds allow ||u - u_hat||_inf up to {float(load):.6g} > delta_u = {delta_u:g}")
+        reasons.append(f"the thresholds allow ||u - u_hat||_inf up to {load:.6g} > delta_u = {delta_u:g}")
     if cert["delta"] > float(min(dx.min(), dt)):
         reasons.append("claimed delta exceeds the per-component thresholds")
     try:

@@ -143,8 +143,7 @@ def _phase_json(p: PhaseReport, eta: float) -> dict[str, Any]:
         "superlevel_box": None if box is None else {"lower": box[0].tolist(), "upper": box[1].tolist()},
         "rho_x0": p.rho0,
         "funnel": None if f is None else {
-            "rho_max": f.rho_max, "r": f.r, "gamma0": f.gamma0, "gamma_inf": f.gamma_inf,
-            "decay": f.decay, "t_star": p.design.t_star, "t_star_phase": f.t_star, "chi": p.design.chi},
+            **f.to_json(), "t_star": p.design.t_star, "t_star_phase": f.t_star, "chi": p.design.chi},
         "notes": list(p.design.notes),
     }
 

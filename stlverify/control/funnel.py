@@ -39,6 +39,11 @@ class Funnel:
     decay: float  # the paper's l
     t_star: float
 
+    def to_json(self) -> dict[str, float]:
+        """The parameters by name, in the order certificates and reports write them."""
+        return {"rho_max": self.rho_max, "r": self.r, "gamma0": self.gamma0, "gamma_inf": self.gamma_inf,
+                "decay": self.decay, "t_star": self.t_star}
+
     def gamma(self, t: ArrayLike) -> NDArray[np.float64]:
         return (self.gamma0 - self.gamma_inf) * np.exp(-self.decay * np.asarray(t, dtype=float)) + self.gamma_inf
 

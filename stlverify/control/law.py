@@ -104,6 +104,10 @@ class PhaseLaw:
         return (Interval(gk.lo.T, gk.hi.T),
                 Interval(np.moveaxis(dk.lo.reshape(m, n, n), 0, 1), np.moveaxis(dk.hi.reshape(m, n, n), 0, 1)))
 
+    def funnel_json(self) -> dict[str, float]:
+        """The funnel's parameters and the phase's start, as a certificate records them."""
+        return {**self.funnel.to_json(), "start": self.start}
+
     def xi(self, x: ArrayLike, t: float) -> float:
         return float(self.funnel.xi(self.rho.value(np.asarray(x, dtype=float)), t - self.start))
 

@@ -7,8 +7,8 @@ from __future__ import annotations
 from .errors import (AssumptionError, CaseError, CertificationError, FragmentError, FunnelError, OutsideFunnelError,
     ParameterError, ParseError, PlantError, PropertyFailure, RefusalReason, ScenarioError, SpecError, StlVerifyError,
     TraceError)
-from .intervals import (Interval, TRANSCENDENTAL_ULPS, point_matmul, scalar_add, scalar_div, scalar_down, scalar_exp,
-    scalar_log, scalar_mul, scalar_trig, scalar_up, sum_up)
+from .intervals import (Interval, TRANSCENDENTAL_ULPS, point_matmul, row_sum_max_up, scalar_add, scalar_div,
+    scalar_down, scalar_exp, scalar_log, scalar_mul, scalar_trig, scalar_up, sum_up)
 from .surface import check_exports
 from .validation import check_choice, check_count, check_number, number_problem
 from .version import __version__
@@ -18,8 +18,8 @@ __all__ = [
     "OutsideFunnelError", "ParameterError", "ParseError", "PlantError", "PropertyFailure", "RefusalReason",
     "ScenarioError", "SpecError", "StlVerifyError", "TRANSCENDENTAL_ULPS", "TraceError", "__version__",
     "check_choice", "check_count", "check_exports", "check_number", "number_problem", "point_matmul",
-    "scalar_add", "scalar_div", "scalar_down", "scalar_exp", "scalar_log", "scalar_mul", "scalar_trig",
-    "scalar_up", "sum_up",
+    "row_sum_max_up", "scalar_add", "scalar_div", "scalar_down", "scalar_exp", "scalar_log", "scalar_mul",
+    "scalar_trig", "scalar_up", "sum_up",
 ]
 
 check_exports(__name__, __all__, ('errors', 'intervals', 'surface', 'validation', 'version'))

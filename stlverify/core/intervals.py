@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["Interval", "TRANSCENDENTAL_ULPS", "point_matmul", "scalar_add", "scalar_mul", "scalar_div", "scalar_exp",
-           "scalar_log", "scalar_trig", "scalar_down", "scalar_up", "sum_up"]
+           "scalar_log", "scalar_trig", "scalar_down", "scalar_up", "sum_up", "row_sum_max_up"]
 
 TRANSCENDENTAL_ULPS = 8
 _U = np.finfo(float).eps / 2.0  # unit round-off
@@ -254,6 +254,18 @@ def sum_up(x: NDArray[np.float64], axis: int | None = None) -> NDArray[np.float6
     k = x.size if axis is None else x.shape[axis]
     e = _gamma(max(k - 1, 0)) * np.abs(x).sum(axis=axis) + k * _TINY
     return _up(x.sum(axis=axis) + _up(e))
+
+
+def row_sum_max_up(m: NDArray[np.float64]) -> float:
+    """``max_k sum_j m_kj``, rounded up: for the magnitudes ``|J|`` of an interval matrix
+    (m, n), an upper bound of its induced infinity norm.
+
+    Parameters
+    ----------
+    m : ndarray, shape (m, n)
+        Non-negative floats (upper bounds of ``|J_kj|``).
+    """
+    return float(sum_up(np.asarray(m, dtype=float), axis=1).max())
 
 
 def _as_interval(x: "Interval | ArrayLike") -> Interval:

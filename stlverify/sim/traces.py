@@ -323,8 +323,7 @@ def summary(tr: Trace, spec: Any, *, sample_rate: float = 100.0) -> dict[str, An
         phases.append({
             "index": p.index, "start": p.start, "end": p.end, "ok": p.ok, "status": p.status.value,
             "message": p.message,
-            "funnel": {"rho_max": p.funnel.rho_max, "r": p.funnel.r, "gamma0": p.funnel.gamma0,
-                       "gamma_inf": p.funnel.gamma_inf, "decay": p.funnel.decay},
+            "funnel": p.funnel.to_json(),
             "funnel_margin": mm, "funnel_margin_time": mt,
             "max_deviation": md, "max_deviation_time": mdt,
             "triggers": int(p.triggers.size),
