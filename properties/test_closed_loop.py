@@ -117,7 +117,7 @@ def _found_unsafe(prop, strategy, note, *, shrink=True):
     with pytest.raises(PropertyFailure) as info:
         search()
     f = info.value
-    path, _ = write_case(Case(prop, f.scenario, f.verdict.to_json(), expected=True, note=note), STORE)
+    path, _ = write_case(Case(prop, f.scenario, f.verdict, expected=True, note=note), STORE)
     return f, path
 
 

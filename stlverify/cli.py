@@ -424,15 +424,15 @@ def _render_case(case: Any) -> list[str]:
     noise = "none" if not sc.noise_times else (
         f"piecewise constant, bound {sc.noise_bound:g}, knots at t = {', '.join(f'{t:.4g}' for t in sc.noise_times)}")
     v = case.verdict
-    where = "" if v.get("time") is None else f" at t = {v['time']:.6g}"
-    where += "" if v.get("phase") is None else f" (phase {v['phase']})"
-    margin = "n/a" if v.get("margin") is None else f"{v['margin']:.6g}"
+    where = "" if v.time is None else f" at t = {v.time:.6g}"
+    where += "" if v.phase is None else f" (phase {v.phase})"
+    margin = f"{v.margin:.6g}" if math.isfinite(v.margin) else "n/a"
     return [f"case       {case.path}  property {case.prop}"
             + ("  [expected failure: a documented known-unsafe configuration]" if case.expected else "")
             + ("  [flaky]" if case.flaky else ""),
             *body,
             f"  noise      {noise}",
-            f"  failed     {v['check']}{where}, margin {margin}: {v.get('message', '')}",
+            f"  failed     {v.check}{where}, margin {margin}: {v.message}",
             *( [f"  note       {case.note}"] if case.note else [])]
 
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from .core.errors import ParameterError, StlVerifyError
 from .sim.traces import Trace
+from .testing.verdicts import Verdict
 
 __all__ = ["plot_trace", "plot_case"]
 
@@ -225,7 +226,7 @@ def plot_trace(tr: Trace, spec: Any, directory: str | os.PathLike[str]) -> list[
     return paths
 
 
-def plot_case(tr: Trace, spec: Any, verdict: dict[str, Any], path: str | os.PathLike[str]) -> Path:
+def plot_case(tr: Trace, spec: Any, verdict: Verdict, path: str | os.PathLike[str]) -> Path:
     """One figure of a counterexample: rho in its funnel per phase, the trajectory of the
     first two state coordinates, the triggers, and the failing check marked."""
     plt = _pyplot()
@@ -238,15 +239,15 @@ def plot_case(tr: Trace, spec: Any, verdict: dict[str, Any], path: str | os.Path
         if p.triggers.size:  # a rug along the bottom, off the curve
             ax.plot(p.triggers, np.zeros(p.triggers.size), "|", color="k", ms=8, alpha=0.5,
                     transform=ax.get_xaxis_transform(), label="triggers" if p is tr.phases[0] else None)
-    t_bad = verdict.get("time")
+    t_bad = verdict.time
     if t_bad is not None:
-        ax.axvline(t_bad, color="tab:red", lw=1.0, label=f"{verdict['check']} fails")
+        ax.axvline(t_bad, color="tab:red", lw=1.0, label=f"{verdict.check} fails")
         ax.legend(loc="lower right", fontsize=8)
     ax.set_xlabel("t (s)")
     ax.set_ylabel("rho")
-    margin = verdict.get("margin")
-    ax.set_title(f"rho in its funnel; {verdict['check']} fails"
-                 + (f", margin {margin:.3g}" if isinstance(margin, (int, float)) else ""), fontsize=9)
+    margin = verdict.margin
+    ax.set_title(f"rho in its funnel; {verdict.check} fails" + (f", margin {margin:.3g}" if np.isfinite(margin) else ""),
+                 fontsize=9)
     ax.grid(alpha=0.3)
     ax = axes[1]
     sig = tr.signal()

@@ -202,7 +202,7 @@ def test_an_example_that_raises_is_a_stored_failure_not_the_end_of_the_campaign(
     r = run_check(str(box), max_examples=6, workers=1, store=tmp_path / "cx")
     assert not r.holds and r.tallies["numerics"].failures == 1
     (f,) = (tmp_path / "cx").glob("check-numerics/*.json")
-    assert "the run raised MemoryError: planted" in read_case(f).verdict["message"]
+    assert "the run raised MemoryError: planted" in read_case(f).verdict.message
 
 
 def test_a_shrink_stays_on_the_check_that_failed_first(box, tmp_path):

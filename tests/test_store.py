@@ -1,5 +1,6 @@
 """The counterexample store, scenarios as data, and the replay and inspect commands."""
 
+import dataclasses
 import json
 import multiprocessing as mp
 
@@ -10,12 +11,13 @@ from stlverify.testing.pytest_plugin import replay
 from stlverify.testing.scenario import Scenario
 from stlverify.core.errors import ScenarioError, CaseError
 from stlverify.testing.store import Case, case_files, read_case, write_case
+from stlverify.testing.verdicts import Verdict
 
 from .specs import box
 
 SPEC = box(4.0)
 
-VERDICT = {"check": "deviation", "holds": False, "margin": -0.5, "phase": 1, "time": 0.7, "message": "test"}
+VERDICT = Verdict("deviation", False, -0.5, 1, 0.7, "test")
 
 
 def _case(controller="fixed", threshold=3.0, expected=True):
@@ -83,7 +85,13 @@ def test_concurrent_writers_leave_one_whole_file(tmp_path):
     ("[]", "not a stlverify counterexample"),
     (json.dumps({"kind": "stlverify-counterexample", "schema": 99}), "schema 99, but this stlverify reads schema 1"),
     (json.dumps({"kind": "stlverify-counterexample", "schema": 1, "property": "x", "verdict": {"check": "nope"}}),
-     "'verdict' must be an object whose 'check' is one of"),
+     "verdict: expected an object whose 'check' is one of"),
+    (json.dumps({"kind": "stlverify-counterexample", "schema": 1, "property": "x",
+                 "verdict": {"check": "zeno", "holds": False, "margin": "big", "phase": 1, "time": 0.5, "message": ""}}),
+     "verdict.margin: expected a number or null, got 'big'"),
+    (json.dumps({"kind": "stlverify-counterexample", "schema": 1, "property": "x",
+                 "verdict": {"check": "zeno", "holds": "no", "margin": 0.0, "phase": 1, "time": 0.5, "message": ""}}),
+     "verdict.holds: expected true or false, got 'no'"),
 ])
 def test_corrupt_files_give_clear_errors_and_cli_exit_2(tmp_path, capsys, content, needle):
     bad = tmp_path / "p" / "bad.json"
@@ -194,7 +202,7 @@ def test_what_a_case_says_about_its_run_is_not_its_identity(tmp_path):
     import dataclasses
 
     first, _ = write_case(_case(), tmp_path)
-    again = dataclasses.replace(_case(expected=False), verdict=dict(VERDICT, margin=-0.25), note="other", flaky=True)
+    again = dataclasses.replace(_case(expected=False), verdict=dataclasses.replace(VERDICT, margin=-0.25), note="other", flaky=True)
     p, new = write_case(again, tmp_path)
     assert p == first and not new
     kept = read_case(p)

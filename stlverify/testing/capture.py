@@ -17,6 +17,7 @@ minimal example; the plugin's ``pytest_runtest_makereport`` hook writes that one
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -116,7 +117,7 @@ class Replay:
 
     @property
     def verdict(self) -> Verdict:
-        return next(v for v in self.verdicts if v.check == self.case.verdict["check"])
+        return next(v for v in self.verdicts if v.check == self.case.verdict.check)
 
 
 def replay(path: str | Path) -> Replay:
@@ -124,9 +125,9 @@ def replay(path: str | Path) -> Replay:
     case = read_case(path)
     spec, tr = case.scenario.run()
     verdicts = tuple(judge(tr, spec))
-    v = next(x for x in verdicts if x.check == case.verdict["check"])
+    v = next(x for x in verdicts if x.check == case.verdict.check)
     # a shrunk case sits at its threshold: a replay that holds by no more than 1e-9 of the
     # stored violation still reproduces it (the check's own units: seconds, input, rho)
-    scale = abs(float(case.verdict.get("margin") or 0.0))
+    scale = abs(case.verdict.margin) if math.isfinite(case.verdict.margin) else 0.0
     reproduced = (not v.holds) or (v.margin <= REPLAY_TOLERANCE * scale)
     return Replay(case, verdicts, reproduced)

@@ -55,7 +55,7 @@ def pytest_runtest_makereport(item: Any, call: Any) -> Any:
     if failure is None or getattr(item, "_stlverify_replay", False):
         return
     root = item.config.getoption("--stlverify-store") or (Path(item.config.rootpath) / DEFAULT_ROOT)
-    case = Case(failure.prop, failure.scenario, failure.verdict.to_json(), flaky=flaky,
+    case = Case(failure.prop, failure.scenario, failure.verdict, flaky=flaky,
                 note=f"found by {item.nodeid}")
     path, new = write_case(case, root)
     report.sections.append(("stlverify", f"counterexample {'written' if new else 'already stored'}: {path}"))

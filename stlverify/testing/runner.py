@@ -313,7 +313,7 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
     if state["failure"] is not None:
         sc, bad = state["failure"]
         how = "; interrupted before the shrink ended" if interrupted else ""
-        path_w, _ = write_case(Case(f"check-{bad.check}", sc, bad.to_json(), flaky=flaky,
+        path_w, _ = write_case(Case(f"check-{bad.check}", sc, bad, flaky=flaky,
                                     note=f"found by stlverify check {path} --controller {ctl}{how}"), store)
         tallies[bad.check].files.append(str(path_w))
     return CheckReport(str(path), ctl, profile, len(seen), tallies, time.perf_counter() - started, budget=budget,

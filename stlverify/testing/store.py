@@ -25,7 +25,7 @@ from typing import Any
 
 from ..core.errors import CaseError, StlVerifyError, ScenarioError
 from .scenario import Scenario
-from .verdicts import CHECKS
+from .verdicts import Verdict
 
 __all__ = ["SCHEMA", "Case", "atomic_write", "write_case", "read_case", "case_files", "DEFAULT_ROOT"]
 
@@ -39,7 +39,7 @@ _NAME = re.compile(r"^[a-z][a-z0-9_-]{0,63}$")
 class Case:
     prop: str  # the property (suite test) that failed
     scenario: Scenario
-    verdict: dict[str, Any]  # the failing Verdict as JSON
+    verdict: Verdict  # the failing check's verdict
     expected: bool = False  # a documented known-unsafe configuration
     flaky: bool = False
     note: str = ""
@@ -54,7 +54,7 @@ class Case:
 
     def to_json(self) -> dict[str, Any]:
         return {"schema": SCHEMA, "kind": KIND, "property": self.prop, "expected_failure": self.expected,
-                "flaky": self.flaky, "note": self.note, "verdict": self.verdict,
+                "flaky": self.flaky, "note": self.note, "verdict": self.verdict.to_json(),
                 "scenario": self.scenario.to_json(), "versions": self.versions or _versions()}
 
 
@@ -151,9 +151,7 @@ def read_case(path: str | os.PathLike[str]) -> Case:
     prop = data.get("property")
     if not isinstance(prop, str) or not _NAME.match(prop):
         raise CaseError(f"{p}: 'property' must be a property name, got {prop!r}")
-    verdict = data.get("verdict")
-    if not isinstance(verdict, dict) or verdict.get("check") not in CHECKS:
-        raise CaseError(f"{p}: 'verdict' must be an object whose 'check' is one of {', '.join(CHECKS)}")
+    verdict = Verdict.from_json(data.get("verdict"), where=f"{p}: verdict")
     for key in ("expected_failure", "flaky"):
         if not isinstance(data.get(key, False), bool):
             raise CaseError(f"{p}: '{key}' must be true or false")

@@ -22,6 +22,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ..core.errors import CaseError
 from ..sim.loop import RunStatus
 from ..sim.traces import Trace, summary
 
@@ -40,6 +41,36 @@ class Verdict:
     def to_json(self) -> dict[str, Any]:
         return {"check": self.check, "holds": self.holds, "margin": self.margin if math.isfinite(self.margin) else None,
                 "phase": self.phase, "time": self.time, "message": self.message}
+
+    @classmethod
+    def from_json(cls, data: Any, *, where: str = "verdict") -> "Verdict":
+        """The verdict :meth:`to_json` wrote (a margin written as null, not finite, reads as
+        NaN); :class:`~stlverify.core.errors.CaseError` naming the field if it is malformed.
+
+        Parameters
+        ----------
+        data : object
+            The parsed JSON.
+        where : str
+            Where it was read, for the message (``"counterexamples/x/y.json: verdict"``).
+        """
+        if not isinstance(data, dict) or data.get("check") not in CHECKS:
+            raise CaseError(f"{where}: expected an object whose 'check' is one of {', '.join(CHECKS)}")
+        real = (int, float)
+
+        def field(key: str, ok: Callable[[Any], bool], expected: str) -> Any:
+            value = data.get(key)
+            if not ok(value):
+                raise CaseError(f"{where}.{key}: expected {expected}, got {value!r}")
+            return value
+
+        holds = field("holds", lambda v: isinstance(v, bool), "true or false")
+        margin = field("margin", lambda v: v is None or isinstance(v, real) and not isinstance(v, bool), "a number or null")
+        phase = field("phase", lambda v: v is None or isinstance(v, int) and not isinstance(v, bool), "an integer or null")
+        time = field("time", lambda v: v is None or isinstance(v, real) and not isinstance(v, bool), "a number or null")
+        message = field("message", lambda v: isinstance(v, str), "text")
+        return cls(data["check"], holds, math.nan if margin is None else float(margin), phase,
+                   None if time is None else float(time), message)
 
 
 #: the run statuses the ``numerics`` check fails on: the run could not be carried out to a
