@@ -8,7 +8,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from stlverify import Interval, SingleIntegrator, SoftMin, StateSpace, parse
 from stlverify.certificate._mpeval import rho_exact, u_exact_mp, xi_exact
-from stlverify.certificate.threshold import certify, enclose_law
+from stlverify.certificate.threshold import NoBox, certify, enclose_law
 from stlverify.core.errors import CertificationError
 from stlverify.cli import main
 from stlverify.control.law import PhaseLaw
@@ -33,7 +33,7 @@ def test_enclosures_contain_the_mpmath_values(case, width, tier, data):
     n = case.x.size
     box = Interval.around(case.x, np.full(n, width))
     enc = enclose_law(law, box, case.t, case.t + width, **tier)
-    if isinstance(enc, str):
+    if isinstance(enc, NoBox):
         return
     with mpmath.workdps(40):
         for _ in range(3):
@@ -66,9 +66,9 @@ def test_compiled_kernel_agrees_with_the_numpy_reference(case, width):
     box = Interval.around(case.x, np.full(case.x.size, width))
     ref = enclose_law(law, box, case.t, case.t + width, engine="numpy")
     fast = enclose_law(law, box, case.t, case.t + width, engine="kernel")
-    assert isinstance(ref, str) == isinstance(fast, str)
-    if isinstance(ref, str):
-        assert ref.split(" (")[0] == fast.split(" (")[0]
+    assert isinstance(ref, NoBox) == isinstance(fast, NoBox)
+    if isinstance(ref, NoBox):
+        assert ref.failure is fast.failure
         return
     # The kernel is never looser than the reference (it rounds each operation at its end
     # points, where numpy's matrix products use a midpoint-radius form); its soundness is

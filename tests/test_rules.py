@@ -275,8 +275,9 @@ def test_a_piece_whose_predicted_motion_overflows_is_refused_with_its_reason():
     not certifiable (its box is not a box), and the chain shortens instead of enclosing
     infinities (the thorough soundness suite met it: the velocity enclosure recursed)."""
     from stlverify.certificate.path import _piece
+    from stlverify.certificate.threshold import BoxFailure, NoBox
 
     law, _ = _plane_law()
     overflowed = lambda ss: np.full((len(ss), 2), np.inf)  # noqa: E731 - the prediction of an unstable drift
     got = _piece(law, overflowed, 0.0, 0.0, 1.0, np.zeros(2), np.zeros(2), 0.0)
-    assert isinstance(got, str) and "overflows a double" in got
+    assert isinstance(got, NoBox) and got.failure is BoxFailure.OVERFLOW and "overflows a double" in str(got)

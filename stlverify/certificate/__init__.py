@@ -8,15 +8,15 @@ from __future__ import annotations
 from .path import (BOUND_MARGIN, PathCertificate, Piece, REMAINDER_SHARE, RULE, certify_path, parse_path_certificate,
     verify_path)
 from .recheck import CertificateCheck, PathCheck, check_certificate, check_path_certificate
-from .threshold import (CERT_SCHEMA, Certificate, LawEnclosure, Verdict, certify, enclose_law, enclose_refined,
-    parse_certificate, speed_bound, velocity_bound, verify, zeno_bound)
+from .threshold import (BoxFailure, CERT_SCHEMA, Certificate, LawEnclosure, NoBox, Verdict, certify, enclose_law,
+    enclose_refined, parse_certificate, speed_bound, velocity_bound, verify, zeno_bound)
 from ..core.surface import check_exports
 
 __all__ = [
-    "BOUND_MARGIN", "CERT_SCHEMA", "Certificate", "CertificateCheck", "LawEnclosure", "PathCertificate",
-    "PathCheck", "Piece", "REMAINDER_SHARE", "RULE", "Verdict", "certify", "certify_path", "check_certificate",
-    "check_path_certificate", "enclose_law", "enclose_refined", "parse_certificate", "parse_path_certificate",
-    "speed_bound", "velocity_bound", "verify", "verify_path", "zeno_bound",
+    "BOUND_MARGIN", "BoxFailure", "CERT_SCHEMA", "Certificate", "CertificateCheck", "LawEnclosure", "NoBox",
+    "PathCertificate", "PathCheck", "Piece", "REMAINDER_SHARE", "RULE", "Verdict", "certify", "certify_path",
+    "check_certificate", "check_path_certificate", "enclose_law", "enclose_refined", "parse_certificate",
+    "parse_path_certificate", "speed_bound", "velocity_bound", "verify", "verify_path", "zeno_bound",
 ]
 
 check_exports(__name__, __all__, ('path', 'recheck', 'threshold'))

@@ -19,9 +19,10 @@ of the Hessian, 8: eps in place of eps').
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -31,7 +32,36 @@ from ..core.intervals import TRANSCENDENTAL_ULPS, Interval, point_matmul
 from ..control.plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack
 from ..logic.predicates import Affine, Ball, Band, SquaredBall
 
-__all__ = ["CompiledLaw", "compile_law", "enclose", "ensure_compiled"]
+__all__ = ["CompiledLaw", "compile_law", "enclose", "ensure_compiled", "KernelStatus", "KernelResult"]
+
+
+class KernelStatus(enum.IntEnum):
+    """How the compiled kernel ended (it returns the integer; :func:`enclose` this enum)."""
+
+    OK = 0
+    XI_MAY_REACH_ZERO = 1  # rho can reach rho_max on the box
+    XI_MAY_REACH_MINUS_ONE = 2  # xi can reach -1 on the box
+    KINK = 3  # a predicate's kink lies in the box: hess rho unbounded
+    GAMMA_NOT_POSITIVE = 4
+
+
+class KernelResult(NamedTuple):
+    """The kernel's enclosure of the law's factors over a box, by name (lo/hi pairs)."""
+
+    status: KernelStatus
+    rho_lo: float
+    rho_hi: float
+    grad_lo: np.ndarray  # (n,)
+    grad_hi: np.ndarray
+    hess_lo: np.ndarray  # (n, n)
+    hess_hi: np.ndarray
+    jac_lo: np.ndarray  # (m, n + 1)
+    jac_hi: np.ndarray
+    scalars: np.ndarray  # (12,): lo, hi of xi, gamma, eps, eps', 1 / (1 + xi), gamma' / gamma
+    g_lo: np.ndarray  # (n, m): g K
+    g_hi: np.ndarray
+    dg_lo: np.ndarray  # (n, m, n)
+    dg_hi: np.ndarray
 
 _K = float(TRANSCENDENTAL_ULPS)
 _EPS = float(np.finfo(float).eps)
@@ -496,12 +526,27 @@ def compile_law(law: PhaseLaw) -> CompiledLaw | None:
 
 
 def enclose(law: PhaseLaw, c: CompiledLaw, lo: np.ndarray, hi: np.ndarray, t_lo: float, t_hi: float,
-            faults: int = 0) -> tuple[Any, ...]:
+            faults: int = 0) -> KernelResult:
+    """The compiled enclosure of ``law`` over ``[lo, hi] x [t_lo, t_hi]`` (absolute times).
+
+    Parameters
+    ----------
+    law : PhaseLaw
+    c : CompiledLaw
+        ``compile_law(law)``.
+    lo, hi : ndarray, shape (n,)
+        The box in x.
+    t_lo, t_hi : float
+        The box in t.
+    faults : int
+        The mutation tests' bit mask (see the module docstring); 0 otherwise.
+    """
     f = law.funnel
-    return _kernel(np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float), float(t_lo),
+    status, *rest = _kernel(np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float), float(t_lo),
                    float(t_hi), c.kinds, c.dims, c.mats, c.shifts, c.params, float(law.rho.eta), f.rho_max,
                    f.gamma0, f.gamma_inf, f.decay, float(law.start), c.bkind, c.boff, c.uoff,
                    c.bn, c.bm, c.bmat_lo, c.bmat_hi, c.m, faults)
+    return KernelResult(KernelStatus(status), *rest)
 
 
 _READY = False

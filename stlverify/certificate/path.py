@@ -41,7 +41,8 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .threshold import CERT_SCHEMA, LawEnclosure, Verdict, enclose_law, velocity_bound, _num as _number
+from .threshold import (CERT_SCHEMA, BoxFailure, LawEnclosure, NoBox, Verdict, _num as _number, enclose_law,
+                        velocity_bound)
 from ..core.errors import CertificationError, RefusalReason, OutsideFunnelError
 from ..control.law import PhaseLaw
 from ..core.intervals import Interval
@@ -267,12 +268,12 @@ def _remainder(enc: LawEnclosure, jac: Array) -> Array:
     return np.maximum(up, down)
 
 
-def _at_anchor(law: PhaseLaw, anchor: Array, u_hat: Array) -> tuple[Array, Array, Array] | str:
+def _at_anchor(law: PhaseLaw, anchor: Array, u_hat: Array) -> tuple[Array, Array, Array] | NoBox:
     """The Jacobian at ``a`` (the midpoint of its enclosure on the point box, exact to
     rounding) and an enclosure ``[d_lo, d_hi]`` of ``u(a) - u_hat`` with
     ``u = -eps (g K)^T grad rho``, from one enclosure on the point box."""
     enc = enclose_law(law, Interval(anchor[:-1], anchor[:-1]), float(anchor[-1]), float(anchor[-1]))
-    if isinstance(enc, str):
+    if isinstance(enc, NoBox):
         return enc
     d_lo, d_hi = _u_minus(enc, u_hat)
     return enc.jacobian.mid, d_lo, d_hi
@@ -322,7 +323,7 @@ _SAMPLES = 17
 
 def _piece(law: PhaseLaw, predict: Callable[[Array], Array], t: float, s: float, e: float, u_hat: Array,
            pad_abs: Array, noise_bound: float,
-           at: tuple[Array, Array, Array] | None = None) -> tuple[Piece, Array, Array] | str:
+           at: tuple[Array, Array, Array] | None = None) -> tuple[Piece, Array, Array] | NoBox:
     """The piece on ``[t + s, t + e]`` anchored at the predicted state at ``t + s``, with the
     predicted motion on it ``(ts, xs)``; or why its box cannot be certified.  ``at``: the
     anchor's terms (:func:`_at_anchor`) when already computed for this anchor."""
@@ -331,20 +332,21 @@ def _piece(law: PhaseLaw, predict: Callable[[Array], Array], t: float, s: float,
     ts = t + ss
     anchor = np.append(xs[0], ts[0])
     if not np.all(np.isfinite(xs)):  # an unstable drift over a long piece
-        return f"the predicted motion overflows a double on [{ts[0]:.6g}, {ts[-1]:.6g}]"
+        return NoBox(BoxFailure.OVERFLOW, f"the predicted motion overflows a double on [{ts[0]:.6g}, {ts[-1]:.6g}]")
     lo, hi = xs.min(axis=0), xs.max(axis=0)
     pad = BOX_PAD * (hi - lo) + pad_abs
     lo, hi = lo - pad, hi + pad
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):  # finite states, a padded box past the range
-        return f"the box around the predicted motion overflows a double on [{ts[0]:.6g}, {ts[-1]:.6g}]"
+        return NoBox(BoxFailure.OVERFLOW,
+                     f"the box around the predicted motion overflows a double on [{ts[0]:.6g}, {ts[-1]:.6g}]")
     enc = enclose_law(law, Interval(lo, hi), float(ts[0]), float(ts[-1]))
-    if isinstance(enc, str):
+    if isinstance(enc, NoBox):
         return enc
     if not (float(enc.xi.lo) >= -1.0 + XI_GUARD and float(enc.xi.hi) <= -XI_GUARD):
-        return (f"xi may come within {XI_GUARD:g} of a funnel edge on the box (xi in [{float(enc.xi.lo):.6g}, "
-                f"{float(enc.xi.hi):.6g}])")
+        return NoBox(BoxFailure.NEAR_AN_EDGE, f"xi may come within {XI_GUARD:g} of a funnel edge on the box (xi in "
+                     f"[{float(enc.xi.lo):.6g}, {float(enc.xi.hi):.6g}])")
     got = at if at is not None else _at_anchor(law, anchor, u_hat)
-    if isinstance(got, str):
+    if isinstance(got, NoBox):
         return got
     jac, d_lo, d_hi = got
     if JACOBIAN == "box":
@@ -392,7 +394,7 @@ def certify_path(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, t_end
     except OutsideFunnelError as e:
         raise CertificationError(f"cannot certify at t = {t:g}: {e}", RefusalReason.OUTSIDE_FUNNEL) from None
     at0 = _at_anchor(law, np.append(xa, t), u_hat)
-    if isinstance(at0, str) or not (np.all(np.isfinite(at0[0])) and np.all(np.isfinite(u_hat))):
+    if isinstance(at0, NoBox) or not (np.all(np.isfinite(at0[0])) and np.all(np.isfinite(u_hat))):
         raise CertificationError(f"the law or its Jacobian is not finite at t = {t:g} (eps saturated or a kink)",
                                  RefusalReason.NOT_FINITE)
     j0 = at0[0]
@@ -417,7 +419,7 @@ def certify_path(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, t_end
         pieces = _single_piece(law, predict, t, u_hat, delta_u, room, length, pad_for, noise_bound, at0)
     else:
         pieces = _chain(law, predict, t, u_hat, delta_u, room, length, pad_for, max_pieces, noise_bound)
-    if isinstance(pieces, str):
+    if isinstance(pieces, NoBox):
         raise CertificationError(f"no box around the state at t = {t:g} can be certified: {pieces}",
                                  RefusalReason.NO_BOX)
     pieces, expected_end = pieces
@@ -442,31 +444,31 @@ def _predicted_hold(piece: Piece, ts: Array, xs: Array, threshold: float) -> flo
 
 def _chain(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_hat: Array, delta_u: float, room: float,
            length: float, pad_for: Callable[[float], Array], max_pieces: int,
-           noise_bound: float) -> tuple[list[Piece], float] | str:
+           noise_bound: float) -> tuple[list[Piece], float] | NoBox:
     threshold = delta_u * (1.0 - BOUND_MARGIN)
     pieces: list[Piece] = []
     s = 0.0
-    reason = ""
+    reason: NoBox | None = None
     expected = [math.nan]
     while len(pieces) < max_pieces and s < room:
-        got: tuple[Piece, Array, Array] | str = "not tried"
+        got: tuple[Piece, Array, Array] | NoBox | None = None
         for _ in range(MAX_SHORTENINGS):  # shorten the piece until it is certified and its remainder fits
             e = min(s + length, room)
             got = _piece(law, predict, t, s, e, u_hat, pad_for(e), noise_bound)
-            if isinstance(got, str):
+            if isinstance(got, NoBox):
                 reason = got
             else:
                 piece, ts, xs = got
                 rem = float((np.abs(np.column_stack([xs - piece.anchor[:-1], ts - piece.anchor[-1]])) @ piece.rem.T).max())
                 if rem <= REMAINDER_SHARE * delta_u:
                     break
-                reason = f"the remainder {rem:.3g} exceeds {REMAINDER_SHARE:g} delta_u"
+                reason = NoBox(BoxFailure.REMAINDER, f"the remainder {rem:.3g} exceeds {REMAINDER_SHARE:g} delta_u")
                 got = reason
                 # the remainder grows about as the square of the length
                 length *= min(0.5, max(0.1, 0.9 * math.sqrt(REMAINDER_SHARE * delta_u / rem)))
                 continue
             length *= 0.5
-        if isinstance(got, str):
+        if got is None or isinstance(got, NoBox):
             break
         piece, ts, xs = got
         pieces.append(piece)
@@ -476,25 +478,25 @@ def _chain(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_hat: Ar
             break  # the rule is predicted to fire on this piece
         s = e
         length *= min(2.0, max(1.0, 0.9 * math.sqrt(REMAINDER_SHARE * delta_u / max(rem, 1e-300))))
-    return (pieces, expected[0]) if pieces else reason
+    return (pieces, expected[0]) if pieces else reason  # no piece: reason holds the last failure
 
 
 def _single_piece(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_hat: Array, delta_u: float,
                   room: float, length: float, pad_for: Callable[[float], Array], noise_bound: float,
-                  at: tuple[Array, Array, Array]) -> tuple[list[Piece], float] | str:
+                  at: tuple[Array, Array, Array]) -> tuple[list[Piece], float] | NoBox:
     """One box anchored at ``z_i`` (its terms ``at``), its length chosen among ``length 2^k``
     to make the predicted hold (the time its bound stays below ``delta_u`` along the
     prediction) longest: ``length`` is the previous update's, where the best rarely moves, so
     the search climbs from it, doubling while the hold grows, else halving while it grows; if
     ``length`` cannot be certified (next to a funnel edge), it halves until one can."""
     threshold = delta_u * (1.0 - BOUND_MARGIN)
-    reason = ""
+    reason: NoBox | None = None
 
     def held(factor: float) -> tuple[float, Piece] | None:
         nonlocal reason
         e = min(length * factor, room)
         got = _piece(law, predict, t, 0.0, e, u_hat, pad_for(e), noise_bound, at)
-        if isinstance(got, str):
+        if isinstance(got, NoBox):
             reason = got
             return None
         piece, ts, xs = got
@@ -645,7 +647,7 @@ def verify_path(cert: PathCertificate, law: PhaseLaw, *, delta_u: float, spec_sh
             reasons.append(f"{where}: the anchor or the piece's time span is not inside its box")
             continue
         enc = enclose_law(law, Interval(p.lo[:-1], p.hi[:-1]), float(p.lo[-1]), float(p.hi[-1]))
-        if isinstance(enc, str):
+        if isinstance(enc, NoBox):
             reasons.append(f"{where}.box cannot be certified: {enc}")
             continue
         need = _remainder(enc, p.jac)
@@ -659,7 +661,7 @@ def verify_path(cert: PathCertificate, law: PhaseLaw, *, delta_u: float, spec_sh
             reasons.append(f"{where}.velocity[{j}] = [{p.vel_lo[j]:.6g}, {p.vel_hi[j]:.6g}] does not contain the "
                            f"recomputed enclosure [{float(vel.lo[j]):.6g}, {float(vel.hi[j]):.6g}] of x_j' over the box")
         dev = _at_anchor(law, p.anchor, cert.u_hat)
-        if isinstance(dev, str):
+        if isinstance(dev, NoBox):
             reasons.append(f"{where}.anchor: {dev}")
         else:
             if np.any(dev[1] < p.d_lo) or np.any(dev[2] > p.d_hi):

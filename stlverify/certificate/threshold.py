@@ -48,10 +48,57 @@ from ..logic.predicates import Affine
 from ..logic.semantics import SoftMin
 
 __all__ = ["LawEnclosure", "Certificate", "Verdict", "enclose_law", "certify", "verify",
-           "parse_certificate", "speed_bound", "velocity_bound", "zeno_bound", "CERT_SCHEMA", "enclose_refined"]
+           "parse_certificate", "speed_bound", "velocity_bound", "zeno_bound", "CERT_SCHEMA", "enclose_refined", "BoxFailure", "NoBox"]
 
 Array = NDArray[np.float64]
 CERT_SCHEMA = 1
+
+
+class BoxFailure(enum.Enum):
+    """Why a box around the state has no certificate (the :class:`NoBox`'s message gives the
+    numbers)."""
+
+    GAMMA_NOT_POSITIVE = "gamma is not positive on the box"
+    XI_MAY_REACH_ZERO = "xi may reach 0 on the box"
+    XI_MAY_REACH_MINUS_ONE = "xi may reach -1 on the box"
+    NEAR_AN_EDGE = "xi may come within the guard of a funnel edge on the box"
+    KINK = "a predicate's kink lies in the box"
+    UNBOUNDED = "an enclosure is unbounded on the box"
+    OVERFLOW = "the predicted motion overflows a double"
+    REMAINDER = "the first-order remainder exceeds its share of delta_u"
+
+
+@dataclass(frozen=True, slots=True)
+class NoBox:
+    """A box that cannot be certified: the value an enclosure or a piece returns instead.
+
+    Parameters
+    ----------
+    failure : BoxFailure
+        Which kind, for callers to decide on.
+    message : str
+        Why, with the numbers, for people.
+    """
+
+    failure: BoxFailure
+    message: str
+
+    def __str__(self) -> str:
+        return self.message
+
+
+def _xi_reaches_zero(rho_max: float, rho_hi: float) -> NoBox:
+    return NoBox(BoxFailure.XI_MAY_REACH_ZERO,
+                 f"rho can reach rho_max = {rho_max:g} on the box (rho <= {rho_hi:.6g}): xi may reach 0")
+
+
+def _xi_reaches_minus_one(xi_lo: float) -> NoBox:
+    return NoBox(BoxFailure.XI_MAY_REACH_MINUS_ONE,
+                 f"xi can reach -1 on the box (xi >= {xi_lo:.6g}): the state may touch the funnel's lower edge")
+
+
+_GAMMA = NoBox(BoxFailure.GAMMA_NOT_POSITIVE, "gamma is not positive on the box")
+_UNBOUNDED = NoBox(BoxFailure.UNBOUNDED, "the Jacobian enclosure is unbounded on the box")
 
 
 # -- enclosures ------------------------------------------------------------------------------
@@ -205,7 +252,7 @@ def _iv(a: tuple[float, float]) -> Interval:
     return Interval(a[0], a[1])
 
 
-def _scalar_factors(law: PhaseLaw, rho: Interval, tau_lo: float, tau_hi: float) -> tuple[Interval, ...] | str:
+def _scalar_factors(law: PhaseLaw, rho: Interval, tau_lo: float, tau_hi: float) -> tuple[Interval, ...] | NoBox:
     f = law.funnel
     span = (f.gamma0, f.gamma0)
     span = _s_add(span, (-f.gamma_inf, -f.gamma_inf))
@@ -218,13 +265,13 @@ def _scalar_factors(law: PhaseLaw, rho: Interval, tau_lo: float, tau_hi: float) 
     (ex0, g0), (ex1, g1) = gamma_at(tau_lo), gamma_at(tau_hi)
     gamma = (min(g0[0], g1[0]), max(g0[1], g1[1]))  # gamma is non-increasing in t
     if not gamma[0] > 0:
-        return "gamma is not positive on the box"
+        return _GAMMA
     e = _s_add((float(rho.lo), float(rho.hi)), (-f.rho_max, -f.rho_max))
     if not e[1] < 0:
-        return f"rho can reach rho_max = {f.rho_max:g} on the box (rho <= {float(rho.hi):.6g}): xi may reach 0"
+        return _xi_reaches_zero(f.rho_max, float(rho.hi))
     xi = _s_div(e, gamma)
     if not xi[0] > -1:
-        return f"xi can reach -1 on the box (xi >= {xi[0]:.6g}): the state may touch the funnel's lower edge"
+        return _xi_reaches_minus_one(xi[0])
     one_p = _s_add(xi, (1.0, 1.0))
     neg = (-xi[1], -xi[0])
     lp, ln = _s_log(one_p), _s_log(neg)
@@ -253,35 +300,34 @@ def _compiled(law: PhaseLaw) -> Any:
     return compile_law(law)
 
 
-def _kernel_enclosure(law: PhaseLaw, compiled: Any, box: Interval, t_lo: float, t_hi: float) -> LawEnclosure | str:
-    from ._kernel import enclose
+def _kernel_enclosure(law: PhaseLaw, compiled: Any, box: Interval, t_lo: float, t_hi: float) -> LawEnclosure | NoBox:
+    from ._kernel import KernelStatus, enclose
 
-    (status, rlo, rhi, glo, ghi, hlo, hhi, jlo, jhi, sc, gl, gh, dl, dh) = enclose(
-        law, compiled, box.lo, box.hi, t_lo, t_hi, _KERNEL_FAULTS)
-    if status == 1:
-        return f"rho can reach rho_max = {law.funnel.rho_max:g} on the box (rho <= {rhi:.6g}): xi may reach 0"
-    if status == 2:
-        return f"xi can reach -1 on the box (xi >= {sc[0]:.6g}): the state may touch the funnel's lower edge"
-    if status == 3:
+    r = enclose(law, compiled, box.lo, box.hi, t_lo, t_hi, _KERNEL_FAULTS)
+    if r.status is KernelStatus.XI_MAY_REACH_ZERO:
+        return _xi_reaches_zero(law.funnel.rho_max, r.rho_hi)
+    if r.status is KernelStatus.XI_MAY_REACH_MINUS_ONE:
+        return _xi_reaches_minus_one(r.scalars[0])
+    if r.status is KernelStatus.KINK:
         return _KINK
-    if status == 4:
-        return "gamma is not positive on the box"
-    jac = Interval._new(jlo, jhi)
+    if r.status is KernelStatus.GAMMA_NOT_POSITIVE:
+        return _GAMMA
+    jac = Interval._new(r.jac_lo, r.jac_hi)
     mag = jac.mag
     if not np.all(np.isfinite(mag)):
-        return "the Jacobian enclosure is unbounded on the box"
-    iv = Interval._new
-    return LawEnclosure(iv(rlo, rhi), iv(sc[0], sc[1]), iv(sc[2], sc[3]), iv(sc[4], sc[5]),
-                        iv(sc[6], sc[7]), iv(sc[8], sc[9]), iv(sc[10], sc[11]),
-                        Interval._new(glo, ghi), Interval._new(hlo, hhi), Interval._new(gl, gh),
-                        Interval._new(dl, dh), jac, mag)
+        return _UNBOUNDED
+    iv, sc = Interval._new, r.scalars
+    return LawEnclosure(iv(r.rho_lo, r.rho_hi), iv(sc[0], sc[1]), iv(sc[2], sc[3]), iv(sc[4], sc[5]),
+                        iv(sc[6], sc[7]), iv(sc[8], sc[9]), iv(sc[10], sc[11]), iv(r.grad_lo, r.grad_hi),
+                        iv(r.hess_lo, r.hess_hi), iv(r.g_lo, r.g_hi), iv(r.dg_lo, r.dg_hi), jac, mag)
 
 
-_KINK = "the box meets a point where a predicate is not twice differentiable (a kink), so hess rho is unbounded"
+_KINK = NoBox(BoxFailure.KINK,
+              "the box meets a point where a predicate is not twice differentiable (a kink), so hess rho is unbounded")
 
 
 def enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, *,
-                tangent: bool = False, engine: str = "auto") -> LawEnclosure | str:
+                tangent: bool = False, engine: str = "auto") -> LawEnclosure | NoBox:
     """Enclose every factor of ``J`` over ``box x [t_lo, t_hi]`` (absolute times).
 
     With ``tangent=True`` the range of rho is also bounded at the box centre by concavity
@@ -293,8 +339,8 @@ def enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, *,
     tangent bound), or ``"auto"``: the kernel where it supports the law and no tangent bound
     is asked for.
 
-    Returns the :class:`LawEnclosure`, or a string saying why the box cannot be certified
-    (``xi`` may leave (-1, 0), or a predicate's kink lies in the box).
+    Returns the :class:`LawEnclosure`, or a :class:`NoBox` saying why the box cannot be
+    certified (``xi`` may leave (-1, 0), or a predicate's kink lies in the box).
     """
     if engine not in ("auto", "numpy", "kernel"):
         raise ValueError(f"engine={engine!r}: expected 'auto', 'numpy' or 'kernel'")
@@ -308,12 +354,12 @@ def enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, *,
         return _enclose_law(law, box, t_lo, t_hi, tangent)
 
 
-def _enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, tangent: bool) -> LawEnclosure | str:
+def _enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, tangent: bool) -> LawEnclosure | NoBox:
     rho, grad, hess = _rho_enclosures(law, box)
     if tangent:
         rho = _rho_range(law, box, rho, grad)
     sc = _scalar_factors(law, rho, t_lo - law.start, t_hi - law.start)
-    if isinstance(sc, str):
+    if isinstance(sc, NoBox):
         return sc
     xi, gamma, eps, deps, inv, dlog = sc
     if not (np.all(np.isfinite(hess.lo)) and np.all(np.isfinite(hess.hi))):
@@ -327,12 +373,12 @@ def _enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, tangent
     jac = Interval(np.column_stack([jx.lo, jt.lo]), np.column_stack([jx.hi, jt.hi]))
     mag = jac.mag
     if not np.all(np.isfinite(mag)):
-        return "the Jacobian enclosure is unbounded on the box"
+        return _UNBOUNDED
     return LawEnclosure(rho, xi, gamma, eps, deps, inv, dlog, grad, hess, g, dg, jac, mag)
 
 
 def enclose_refined(law: PhaseLaw, lo: Array, hi: Array, t_lo: float, t_hi: float, *, splits: int,
-                    weights: Array, tangent: bool = False, engine: str = "auto") -> tuple[LawEnclosure, Array] | str:
+                    weights: Array, tangent: bool = False, engine: str = "auto") -> tuple[LawEnclosure, Array] | NoBox:
     """Enclose over the box, then bisect ``splits`` times where it pays, for tighter magnitudes.
 
     The box ``[lo, hi] x [t_lo, t_hi]`` is partitioned greedily: the piece with the largest
@@ -342,8 +388,8 @@ def enclose_refined(law: PhaseLaw, lo: Array, hi: Array, t_lo: float, t_hi: floa
     the whole box (for the report) and the refined magnitudes ``(m, n + 1)``.
     """
     whole = enclose_law(law, Interval(lo, hi), t_lo, t_hi, tangent=tangent, engine=engine)
-    if isinstance(whole, str) or splits <= 0:
-        return whole if isinstance(whole, str) else (whole, whole.row_mag)
+    if isinstance(whole, NoBox) or splits <= 0:
+        return whole if isinstance(whole, NoBox) else (whole, whole.row_mag)
     pieces: list[tuple[float, Array, Array, Array]] = []  # (load, lo, hi, row_mag) with t as last coord
 
     def load(mag: Array) -> float:
@@ -361,7 +407,7 @@ def enclose_refined(law: PhaseLaw, lo: Array, hi: Array, t_lo: float, t_hi: floa
             qlo[j], qhi[j] = a, b
             e = enclose_law(law, Interval(qlo[:-1], qhi[:-1]), float(qlo[-1]), float(qhi[-1]), tangent=tangent,
                             engine=engine)
-            if isinstance(e, str):
+            if isinstance(e, NoBox):
                 return e
             pieces.append((load(e.row_mag), qlo, qhi, e.row_mag))
     return whole, np.maximum.reduce([p[3] for p in pieces])
@@ -457,7 +503,7 @@ def _point_magnitudes(law: PhaseLaw, x: Array, t: float, engine: str) -> Array:
         compiled = _compiled(law)
         if compiled is not None:
             enc = _kernel_enclosure(law, compiled, Interval(x, x), t, t)
-            if not isinstance(enc, str):
+            if not isinstance(enc, NoBox):
                 return enc.row_mag
     return np.abs(law.jacobian(x, t))
 
@@ -546,7 +592,7 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     # cap = delta_u / L(c), s* lies between c and cap, because L is non-decreasing in the box.
     # The certified value there is min(c, cap); stop once it is within rel_tol of the bracket.
     best: tuple[float, float, LawEnclosure, Array] | None = None  # (certified, evaluated scale, enclosure, |J|)
-    reason = ""
+    reason: NoBox | None = None
     lo_b, hi_b = 0.0, c0
     c = 0.7 * c0  # L(s) > L0 for every box, so s* < c0
     if scale_hint is not None and 0 < scale_hint < c0:
@@ -557,7 +603,7 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
         box_c = _box(xa, d[:n])
         got = enclose_refined(law, box_c.lo, box_c.hi, t, t + d[n], splits=splits, weights=weights, tangent=tangent,
                               engine=engine)
-        if isinstance(got, str):
+        if isinstance(got, NoBox):
             reason = got
             hi_b = min(hi_b, c)
             c = math.sqrt(lo_b * c) if lo_b > 0 else 0.25 * c
@@ -722,7 +768,7 @@ def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: 
     steps = np.append(dx, dt)
     got = enclose_refined(law, lo, hi, t, cert["t_hi"], splits=cert["splits"], weights=steps / steps.max(),
                           tangent=cert["tangent"])
-    if isinstance(got, str):
+    if isinstance(got, NoBox):
         return Verdict(False, tuple(reasons + [f"the box cannot be certified: {got}"]))
     whole, mag = got
     reasons += _weaker("row_mag", cert["row_mag"], mag, "hi")
