@@ -25,11 +25,11 @@ from stlverify.sim.noise import noise_from_spec
 from stlverify.sim.rules import controller_named
 from stlverify.sim.loop import run_task, simulate
 from stlverify.sim.traces import summary
-from tests.specs import box
+from stlverify.testing.scenario import box_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 
-BOX = box(10.0)
+BOX = box_spec(10.0)
 
 BOX_RULES = ("continuous", "etc", "etc-aniso", "etc-path", "etc-path-periodic")
 PAPER_RULES = ("continuous", "direct", "etc-path", "etc-path-periodic", "etc", "etc-aniso")

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from stlverify import Signal, StateSpace, parse, robustness
-from tests.formula_strategies import rtamt_robustness, same_robustness
+from stlverify.testing.rtamt_bridge import rtamt_robustness, same_robustness
 
 SPACE = StateSpace.from_dims({"a": 1, "b": 1, "p": 2})
 FORMULA = parse("G[0,20](a >= -3 & F[0,10] b >= 0.5) & F[5,50](norm(p - [1, 0]) < 2 & abs(a) < 2)", SPACE)

@@ -6,7 +6,7 @@ must be killed by the unit tests named beside it, which drive the check to its t
 
 A fault is planted in a copy of the package in a temporary folder (the working tree is never
 edited) and the named tests run there in a fresh process; the fault is killed when they fail.
-``tests/test_checker_mutants.py`` checks that every edit still applies to the sources, so the
+``properties/test_checker_mutants.py`` checks that every edit still applies to the sources, so the
 table cannot go stale silently.
 """
 

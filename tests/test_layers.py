@@ -102,3 +102,23 @@ def test_the_layer_check_catches_a_planted_violation(tmp_path, plant, expected):
     target.write_text((target.read_text() if target.exists() else "") + "\n" + code)
     found = violations(copy)
     assert len(found) == 1 and found[0].startswith(expected), found
+
+
+def _imports_of(folder: Path) -> list[tuple[str, str]]:
+    out = []
+    for path in sorted(folder.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                out.append((path.name, node.module.split(".")[0]))
+            elif isinstance(node, ast.Import):
+                out += [(path.name, a.name.split(".")[0]) for a in node.names]
+    return out
+
+
+def test_the_suites_share_helpers_through_the_package_not_through_each_other():
+    # tests/ (fast unit tests) stand alone; properties/ and benchmarks/ may use the property
+    # suites' mutants, but nothing reaches into tests/, and tests/ into neither
+    root = PACKAGE.parent
+    assert [i for i in _imports_of(root / "tests") if i[1] in ("properties", "benchmarks")] == []
+    assert [i for i in _imports_of(root / "benchmarks") if i[1] == "tests"] == []
+    assert [i for i in _imports_of(root / "properties") if i[1] in ("tests", "benchmarks")] == []

@@ -10,14 +10,16 @@ from stlverify.logic.predicates import Affine
 from stlverify.logic.parser import parse
 from stlverify.logic.semantics import Signal, SoftMin, _sliding, _sparse_reduce, _window_reduce, robustness, time_tolerance
 
-from .formula_strategies import SPACE, formulas, rtamt_robustness, same_robustness, traces
+from stlverify.testing.rtamt_bridge import rtamt_robustness, same_robustness
+
+from .formula_strategies import SPACE, formulas, traces
 
 
 @settings(max_examples=150)
 @given(formulas(), traces(min_len=2))  # rtamt 0.4.10 crashes on a one-sample trace (UnboundLocalError)
 def test_exact_robustness_equals_rtamt_offline_monitor(f, x):
     ours = robustness(f, Signal(np.arange(x.shape[0], dtype=float), x))
-    theirs = rtamt_robustness(f, x)
+    theirs = rtamt_robustness(f, x, SPACE)
     assert same_robustness(ours, theirs) <= 1e-9, (str(f), ours, theirs)
 
 

@@ -12,7 +12,8 @@ from __future__ import annotations
 from .campaign import (DaskCluster, Engine, InProcess, LocalPool, Outcome, TICK_SECONDS, Tick, default_workers,
     evaluate)
 from .capture import REPLAY_TOLERANCE, Replay, check_scenario, judge_scenario, replay, stored_property
-from .scenario import Scenario, gain_toml, plant_toml, spec_text
+from .rtamt_bridge import rtamt_robustness, rtamt_vars, same_robustness, to_rtamt
+from .scenario import Scenario, box_spec, gain_toml, plant_toml, spec_text
 from .store import Case, DEFAULT_ROOT, SCHEMA, atomic_write, case_files, read_case, write_case
 from .verdicts import CHECKS, Verdict, certificate, deviation, funnel, judge, numerics, satisfaction, zeno
 from ..core.surface import check_exports
@@ -20,12 +21,13 @@ from ..core.surface import check_exports
 __all__ = [
     "CHECKS", "Case", "DEFAULT_ROOT", "DaskCluster", "Engine", "InProcess", "LocalPool", "Outcome",
     "REPLAY_TOLERANCE", "Replay", "SCHEMA", "Scenario", "TICK_SECONDS", "Tick", "Verdict", "atomic_write",
-    "case_files", "certificate", "check_scenario", "default_workers", "deviation", "evaluate", "funnel",
-    "gain_toml", "judge", "judge_scenario", "numerics", "plant_toml", "read_case", "replay", "satisfaction",
-    "spec_text", "stored_property", "write_case", "zeno",
+    "box_spec", "case_files", "certificate", "check_scenario", "default_workers", "deviation", "evaluate",
+    "funnel", "gain_toml", "judge", "judge_scenario", "numerics", "plant_toml", "read_case", "replay",
+    "rtamt_robustness", "rtamt_vars", "same_robustness", "satisfaction", "spec_text", "stored_property",
+    "to_rtamt", "write_case", "zeno",
 ]
 
 #: modules of this package imported by path, not re-exported (their dependencies are heavy)
 STANDALONE = ('strategies', 'runner', 'pytest_plugin')
 
-check_exports(__name__, __all__, ('campaign', 'capture', 'scenario', 'store', 'verdicts'))
+check_exports(__name__, __all__, ('campaign', 'capture', 'rtamt_bridge', 'scenario', 'store', 'verdicts'))

@@ -21,7 +21,7 @@ from ..core.errors import ScenarioError, StlVerifyError
 from ..sim.noise import Noise, PiecewiseConstant, ZeroNoise
 from ..control.spec import Spec, loads_spec
 
-__all__ = ["Scenario", "plant_toml", "spec_text", "gain_toml"]
+__all__ = ["Scenario", "plant_toml", "spec_text", "gain_toml", "box_spec"]
 
 
 #: triggers per phase after which a scenario's run is ended and judged not Zeno-free
@@ -86,6 +86,33 @@ def spec_text(plant: Any, formula: str, *, eta: float, gain: Any, delta_u: float
     if noise_bound > 0:
         text += f'\n[noise]\nkind = "piecewise_constant"\nbound = {float(noise_bound)!r}\n'
     return text
+
+
+def box_spec(horizon: float) -> str:
+    """The smallest complete spec: a single integrator in the plane, from the origin into
+    the box ``[1, 5]^2`` within ``horizon`` seconds, gain 1, ``delta_u = 1`` (the spec of the
+    store's and the plugin's tests, and of the closed-loop benchmark).
+
+    Parameters
+    ----------
+    horizon : float
+        The deadline of ``F[0, horizon]``, in seconds.
+    """
+    return f"""[[system.plant]]
+model = "single_integrator"
+components = {{ x = 2 }}
+
+[task]
+formula = "F[0,{horizon:g}] (x[0] > 1 & x[1] > 1 & x[0] < 5 & x[1] < 5)"
+eta = 1.0
+
+[controller]
+gain = 1.0
+delta_u = 1.0
+
+[initial]
+x = [0.0, 0.0]
+"""
 
 
 @dataclass(frozen=True, slots=True)

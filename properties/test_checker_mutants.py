@@ -4,7 +4,7 @@ Running the table takes about a minute (python -m properties.checker_mutants).""
 
 import pytest
 
-from properties.checker_mutants import CHECKER_MUTANTS, applies
+from .checker_mutants import CHECKER_MUTANTS, applies
 
 
 @pytest.mark.parametrize("name", list(CHECKER_MUTANTS))

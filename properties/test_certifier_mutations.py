@@ -13,7 +13,7 @@ import stlverify.certificate.threshold as cert_mod
 from stlverify.core.intervals import Interval
 from stlverify.testing.strategies import law_cases
 
-from properties.test_certifier_soundness import certificate_holds
+from .test_certifier_soundness import certificate_holds
 
 
 def _zero_like(x: Interval) -> Interval:
