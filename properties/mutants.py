@@ -24,9 +24,12 @@ import numpy as np
 
 import stlverify.certificate.threshold as cert_mod
 import stlverify.sim.rules as rules_mod
+
 from stlverify.control.law import PhaseLaw
 from stlverify.control.funnel import Funnel
 from stlverify.core.intervals import Interval
+
+from . import kernel_mutants
 
 
 _patch = mock.patch.object  # plants one fault for the length of a with block
@@ -62,7 +65,7 @@ def time_term_dropped() -> Iterator[None]:
     def zero(dlog, v, inv):
         return Interval(np.zeros(v.shape), np.zeros(v.shape))
 
-    with _patch(cert_mod, "_time_column", zero), _patch(cert_mod, "_KERNEL_FAULTS", cert_mod._KERNEL_FAULTS | 1):
+    with _patch(cert_mod, "_time_column", zero), kernel_mutants.planted("drop the time column"):
         yield
 
 

@@ -1,10 +1,15 @@
 """Deliberate faults in the bound must be caught by the soundness property.
 
-Each test plants one fault at a seam of :mod:`stlverify.certificate.threshold` and runs the same
+Each test plants one fault, by monkeypatching one term of the numpy reference in
+:mod:`stlverify.certificate.threshold` or by swapping in a patched copy of the compiled
+kernel (:mod:`properties.kernel_mutants`), and runs the same
 property as ``properties/test_certifier_soundness.py`` under a fixed, derandomized budget;
 the property must fail.  A mutant that survives means the property is too weak to guard
 that term of the bound.
 """
+
+import contextlib
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
@@ -13,6 +18,7 @@ import stlverify.certificate.threshold as cert_mod
 from stlverify.core.intervals import Interval
 from stlverify.testing.strategies import law_cases
 
+from . import kernel_mutants
 from .test_certifier_soundness import certificate_holds
 
 
@@ -22,24 +28,43 @@ def _zero_like(x: Interval) -> Interval:
     return Interval(np.zeros(x.shape), np.zeros(x.shape))
 
 
-# (numpy seam, replacement, bit of the compiled kernel's fault mask)
+def _eps_for_deps(factors):
+    """``_scalar_factors`` with eps handed on where eps' belongs."""
+    def wrong(*args, **kwargs):
+        got = factors(*args, **kwargs)
+        if isinstance(got, cert_mod.NoBox):
+            return got
+        xi, gamma, eps, _deps, inv, dlog = got
+        return xi, gamma, eps, eps, inv, dlog
+    return wrong
+
+
+# name -> (the numpy reference's function, its faulty replacement given the original); the
+# compiled kernel gets the same fault from properties/kernel_mutants.py
 MUTANTS = {
-    "drop the time column": ("_time_column", lambda dlog, v, inv: _zero_like(v), 1),
-    "drop the dg/dx term": ("_dg_term", lambda dg, grad: _zero_like(dg.sum(axis=0)), 2),
-    "drop the covariance term of the Hessian": ("_hessian_covariance",
-                                                lambda w, grads: _zero_like((grads[0][:, None] * grads[0][None, :])), 4),
-    "use eps where eps' belongs": ("_xi_gain", lambda eps, deps: eps, 8),
+    "drop the time column": ("_time_column", lambda f: lambda dlog, v, inv: _zero_like(v)),
+    "drop the dg/dx term": ("_dg_term", lambda f: lambda dg, grad: _zero_like(dg.sum(axis=0))),
+    "drop the covariance term of the Hessian": (
+        "_hessian_covariance", lambda f: lambda w, grads: _zero_like((grads[0][:, None] * grads[0][None, :]))),
+    "use eps where eps' belongs": ("_scalar_factors", _eps_for_deps),
 }
+
+
+def test_every_kernel_mutant_is_one_of_these_and_its_edit_applies():
+    assert set(kernel_mutants.EDITS) == set(MUTANTS)
+    for name in kernel_mutants.EDITS:
+        assert kernel_mutants.patched_source(name) != Path(kernel_mutants.kernel.__file__).read_text()
 
 
 @pytest.mark.parametrize("engine", ["numpy", "kernel"])
 @pytest.mark.parametrize("name", sorted(MUTANTS))
 def test_soundness_property_kills_the_mutant(name, engine, monkeypatch):
-    attr, fault, bit = MUTANTS[name]
+    attr, fault = MUTANTS[name]
     if engine == "numpy":
-        monkeypatch.setattr(cert_mod, attr, fault)
+        monkeypatch.setattr(cert_mod, attr, fault(getattr(cert_mod, attr)))
+        planted = contextlib.nullcontext()
     else:
-        monkeypatch.setattr(cert_mod, "_KERNEL_FAULTS", bit)
+        planted = kernel_mutants.planted(name)
 
     # no shrinking: a failure is all this needs to show
     @settings(max_examples=150, derandomize=True, database=None, deadline=None, phases=[Phase.generate],
@@ -50,5 +75,5 @@ def test_soundness_property_kills_the_mutant(name, engine, monkeypatch):
         if r is not None:
             assert r.holds, r
 
-    with pytest.raises(AssertionError):
+    with planted, pytest.raises(AssertionError):
         prop()

@@ -12,9 +12,8 @@ Supported: the four predicate kinds, and plants made of single integrators, line
 (constant ``g``) and omnidirectional robots, alone or stacked.  :func:`compile_law` returns
 ``None`` for anything else and the caller falls back to numpy.
 
-``faults`` is a bit mask used only by the mutation tests to plant the same faults as in the
-numpy seams (1: drop the time column, 2: drop the dg/dx term, 4: drop the covariance term
-of the Hessian, 8: eps in place of eps').
+The mutation tests plant faults in a patched copy of this file
+(``properties/kernel_mutants.py``), so the kernel carries no switch for them.
 """
 
 from __future__ import annotations
@@ -179,7 +178,7 @@ def _softmin_bound(h: np.ndarray, eta: float, upper: bool) -> float:
 @njit(cache=True)
 def _kernel(blo, bhi, t_lo, t_hi, kinds, dims, mats, shifts, params, eta,
             rho_max, gamma0, gamma_inf, decay, start,
-            bkind, boff, uoff, bn, bm, bmat_lo, bmat_hi, m_total, faults):
+            bkind, boff, uoff, bn, bm, bmat_lo, bmat_hi, m_total):
     n = blo.size
     nl = kinds.size
     h_lo = np.empty(nl)
@@ -317,7 +316,7 @@ def _kernel(blo, bhi, t_lo, t_hi, kinds, dims, mats, shifts, params, eta,
                     continue
                 plo, phi = _mul(w_lo[i], w_hi[i], H_lo[i, j, q], H_hi[i, j, q])
                 hs_lo[j, q], hs_hi[j, q] = _dn(hs_lo[j, q] + plo), _up(hs_hi[j, q] + phi)
-    if nl > 1 and not (faults & 4):
+    if nl > 1:  # the covariance term of the soft-min's Hessian
         for i in range(nl):
             for jj in range(i + 1, nl):
                 wlo, whi = _mul(w_lo[i], w_hi[i], w_lo[jj], w_hi[jj])
@@ -422,8 +421,7 @@ def _kernel(blo, bhi, t_lo, t_hi, kinds, dims, mats, shifts, params, eta,
     # J
     J_lo = np.zeros((m, n + 1))
     J_hi = np.zeros((m, n + 1))
-    xg_lo, xg_hi = (eps_lo, eps_hi) if (faults & 8) else (de_lo, de_hi)
-    a_lo, a_hi = _mul(xg_lo, xg_hi, rglo, rghi)  # eps'(xi) / gamma
+    a_lo, a_hi = _mul(de_lo, de_hi, rglo, rghi)  # eps'(xi) / gamma
     for kk in range(m):
         vlo, vhi = 0.0, 0.0
         for i in range(n):
@@ -435,7 +433,7 @@ def _kernel(blo, bhi, t_lo, t_hi, kinds, dims, mats, shifts, params, eta,
                 if G_lo[i, kk] != 0.0 or G_hi[i, kk] != 0.0:
                     plo, phi = _mul(G_lo[i, kk], G_hi[i, kk], hs_lo[i, j], hs_hi[i, j])
                     tlo, thi = _dn(tlo + plo), _up(thi + phi)
-                if not (faults & 2) and (D_lo[i, kk, j] != 0.0 or D_hi[i, kk, j] != 0.0):
+                if D_lo[i, kk, j] != 0.0 or D_hi[i, kk, j] != 0.0:  # the dg/dx term
                     plo, phi = _mul(D_lo[i, kk, j], D_hi[i, kk, j], gr_lo[i], gr_hi[i])
                     tlo, thi = _dn(tlo + plo), _up(thi + phi)
             p1lo, p1hi = _mul(vlo, vhi, gr_lo[j], gr_hi[j])
@@ -443,10 +441,9 @@ def _kernel(blo, bhi, t_lo, t_hi, kinds, dims, mats, shifts, params, eta,
             p2lo, p2hi = _mul(eps_lo, eps_hi, tlo, thi)
             slo, shi = _dn(p1lo + p2lo), _up(p1hi + p2hi)
             J_lo[kk, j], J_hi[kk, j] = -shi, -slo
-        if not (faults & 1):
-            plo, phi = _mul(dl_lo, dl_hi, vlo, vhi)
-            plo, phi = _mul(plo, phi, in_lo, in_hi)
-            J_lo[kk, n], J_hi[kk, n] = -phi, -plo
+        plo, phi = _mul(dl_lo, dl_hi, vlo, vhi)
+        plo, phi = _mul(plo, phi, in_lo, in_hi)
+        J_lo[kk, n], J_hi[kk, n] = -phi, -plo  # the time column
     return 0, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, J_lo, J_hi, scal, G_lo, G_hi, D_lo, D_hi
 
 
@@ -525,8 +522,8 @@ def compile_law(law: PhaseLaw) -> CompiledLaw | None:
                        np.array([b[4] for b in blocks], dtype=np.int64), bmat_lo, bmat_hi, law.plant.m)
 
 
-def enclose(law: PhaseLaw, c: CompiledLaw, lo: np.ndarray, hi: np.ndarray, t_lo: float, t_hi: float,
-            faults: int = 0) -> KernelResult:
+def enclose(law: PhaseLaw, c: CompiledLaw, lo: np.ndarray, hi: np.ndarray, t_lo: float,
+            t_hi: float) -> KernelResult:
     """The compiled enclosure of ``law`` over ``[lo, hi] x [t_lo, t_hi]`` (absolute times).
 
     Parameters
@@ -538,14 +535,12 @@ def enclose(law: PhaseLaw, c: CompiledLaw, lo: np.ndarray, hi: np.ndarray, t_lo:
         The box in x.
     t_lo, t_hi : float
         The box in t.
-    faults : int
-        The mutation tests' bit mask (see the module docstring); 0 otherwise.
     """
     f = law.funnel
     status, *rest = _kernel(np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float), float(t_lo),
                    float(t_hi), c.kinds, c.dims, c.mats, c.shifts, c.params, float(law.rho.eta), f.rho_max,
                    f.gamma0, f.gamma_inf, f.decay, float(law.start), c.bkind, c.boff, c.uoff,
-                   c.bn, c.bm, c.bmat_lo, c.bmat_hi, c.m, faults)
+                   c.bn, c.bm, c.bmat_lo, c.bmat_hi, c.m)
     return KernelResult(KernelStatus(status), *rest)
 
 
@@ -561,5 +556,5 @@ def ensure_compiled() -> None:
     _kernel(np.zeros(1), one, 0.0, 0.0, np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64), np.ones((1, 1, 1)),
             np.zeros((1, 1)), np.zeros(1), 1.0, 1.0, 2.0, 1.0, 0.0, 0.0, np.zeros(1, dtype=np.int64),
             np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64),
-            np.ones(1, dtype=np.int64), np.ones((1, 1, 1)), np.ones((1, 1, 1)), 1, 0)
+            np.ones(1, dtype=np.int64), np.ones((1, 1, 1)), np.ones((1, 1, 1)), 1)
     _READY = True

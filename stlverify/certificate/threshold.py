@@ -185,8 +185,8 @@ def _rho_range(law: PhaseLaw, box: Interval, rho: Interval, grad: Interval) -> I
     return Interval(max(float(rho.lo), float(lower)), min(float(rho.hi), float(upper)))
 
 
-# The next four functions are the seams where the mutation tests plant faults; each is one
-# term of J or of hess rho, named after what it is.
+# The terms of J and of hess rho, each a function named after what it is (the mutation
+# tests replace them one at a time, from outside).
 def _hessian_covariance(w: Interval, grads: Interval) -> Interval:
     """``sum_{i<j} w_i w_j (g_i - g_j)(g_i - g_j)^T``."""
     iu, ju = np.triu_indices(w.shape[0], k=1)
@@ -198,11 +198,6 @@ def _hessian_covariance(w: Interval, grads: Interval) -> Interval:
 def _dg_term(dg: Interval, grad: Interval) -> Interval:
     """``C[:, j] = (dg/dx_j)^T grad rho``, shape (m, n)."""
     return (dg * grad[:, None, None]).sum(axis=0)
-
-
-def _xi_gain(eps: Interval, deps: Interval) -> Interval:
-    """The factor of ``v grad_rho^T / gamma`` in ``J_x``: ``eps'(xi)``."""
-    return deps
 
 
 def _time_column(dlog: Interval, v: Interval, inv: Interval) -> Interval:
@@ -289,10 +284,6 @@ def _scalar_factors(law: PhaseLaw, rho: Interval, tau_lo: float, tau_hi: float) 
     return _iv(xi), _iv(gamma), _iv(eps), _iv(deps), _iv(inv), _iv(dlog)
 
 
-#: Bit mask of faults planted in the compiled kernel; only the mutation tests set it.
-_KERNEL_FAULTS = 0
-
-
 @functools.lru_cache(maxsize=64)
 def _compiled(law: PhaseLaw) -> Any:
     from ._kernel import compile_law
@@ -303,7 +294,7 @@ def _compiled(law: PhaseLaw) -> Any:
 def _kernel_enclosure(law: PhaseLaw, compiled: Any, box: Interval, t_lo: float, t_hi: float) -> LawEnclosure | NoBox:
     from ._kernel import KernelStatus, enclose
 
-    r = enclose(law, compiled, box.lo, box.hi, t_lo, t_hi, _KERNEL_FAULTS)
+    r = enclose(law, compiled, box.lo, box.hi, t_lo, t_hi)
     if r.status is KernelStatus.XI_MAY_REACH_ZERO:
         return _xi_reaches_zero(law.funnel.rho_max, r.rho_hi)
     if r.status is KernelStatus.XI_MAY_REACH_MINUS_ONE:
@@ -368,7 +359,7 @@ def _enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, tangent
     v = (g * grad[:, None]).sum(axis=0)  # (m,)
     gth = (g[:, :, None] * hess[:, None, :]).sum(axis=0)  # (m, n)
     c = _dg_term(dg, grad)
-    jx = -((_xi_gain(eps, deps) / gamma) * (v[:, None] * grad[None, :]) + eps * (gth + c))
+    jx = -((deps / gamma) * (v[:, None] * grad[None, :]) + eps * (gth + c))
     jt = _time_column(dlog, v, inv)
     jac = Interval(np.column_stack([jx.lo, jt.lo]), np.column_stack([jx.hi, jt.hi]))
     mag = jac.mag

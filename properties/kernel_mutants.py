@@ -1,0 +1,87 @@
+"""Faults planted in a patched copy of the compiled kernel (``stlverify/certificate/_kernel.py``).
+
+The kernel has no switch for faults: each mutant here is one textual edit of its source,
+written to a module of its own outside the package, compiled by numba, and swapped in for
+the kernel function for the duration of a ``with`` block (:func:`planted`).  Each edit must
+match its line exactly once, so a change to the kernel that moves a term fails loudly here
+(``properties/test_certifier_mutations.py`` checks every edit applies) instead of leaving a
+mutant that plants nothing.
+
+Compiling a copy takes about 7 s; the copies are kept under the system's temporary folder,
+named by the hash of their text, so numba's cache serves later runs on the same machine.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import importlib.util
+import re
+import sys
+import tempfile
+from pathlib import Path
+from types import ModuleType
+from typing import Iterator
+
+import stlverify.certificate._kernel as kernel
+from stlverify.testing.store import atomic_write
+
+#: name -> (the kernel's line, its replacement): the same faults as the numpy reference's
+#: seams in properties/test_certifier_mutations.py
+EDITS = {
+    "drop the time column": ("        J_lo[kk, n], J_hi[kk, n] = -phi, -plo  # the time column\n",
+                             "        J_lo[kk, n], J_hi[kk, n] = 0.0, 0.0\n"),
+    "drop the dg/dx term": ("                if D_lo[i, kk, j] != 0.0 or D_hi[i, kk, j] != 0.0:  # the dg/dx term\n",
+                            "                if False:\n"),
+    "drop the covariance term of the Hessian": ("    if nl > 1:  # the covariance term of the soft-min's Hessian\n",
+                                                "    if False:\n"),
+    "use eps where eps' belongs": ("    a_lo, a_hi = _mul(de_lo, de_hi, rglo, rghi)  # eps'(xi) / gamma\n",
+                                   "    a_lo, a_hi = _mul(eps_lo, eps_hi, rglo, rghi)\n"),
+}
+
+_BUILT: dict[str, ModuleType] = {}
+
+
+def patched_source(name: str) -> str:
+    """The kernel's source with the edit ``name`` applied and its relative imports made
+    absolute (the copy lives outside the package); ``ValueError`` if the edit's line is not
+    in the source exactly once."""
+    source = Path(kernel.__file__).read_text()
+    line, replacement = EDITS[name]
+    if source.count(line) != 1:
+        raise ValueError(f"kernel mutant {name!r}: its line occurs {source.count(line)} times in "
+                         f"{kernel.__file__}, expected once: update properties/kernel_mutants.py")
+    source = source.replace(line, replacement)
+    return re.sub(r"^from \.\.(\w+)", r"from stlverify.\1", source, flags=re.M)
+
+
+def build(name: str) -> ModuleType:
+    """The compiled copy of the kernel with the fault ``name`` (built once per process)."""
+    if name in _BUILT:
+        return _BUILT[name]
+    text = patched_source(name)
+    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+    folder = Path(tempfile.gettempdir()) / "stlverify-kernel-mutants"
+    folder.mkdir(exist_ok=True)
+    path = folder / f"kernel_{digest}.py"
+    if not path.exists():
+        atomic_write(path, text)  # several test workers may build the same copy at once
+    module_name = f"_stlverify_kernel_mutant_{digest}"
+    spec = importlib.util.spec_from_file_location(module_name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[module_name] = module
+    spec.loader.exec_module(module)
+    _BUILT[name] = module
+    return module
+
+
+@contextlib.contextmanager
+def planted(name: str) -> Iterator[None]:
+    """Run the block with the kernel function replaced by the faulty copy's."""
+    faulty = build(name)._kernel
+    original = kernel._kernel
+    kernel._kernel = faulty
+    try:
+        yield
+    finally:
+        kernel._kernel = original
