@@ -176,9 +176,8 @@ def _softmin_bound(h: np.ndarray, eta: float, upper: bool) -> float:
 
 
 @njit(cache=True)
-def _kernel(blo, bhi, t_lo, t_hi, kinds, dims, mats, shifts, params, eta,
-            rho_max, gamma0, gamma_inf, decay, start,
-            bkind, boff, uoff, bn, bm, bmat_lo, bmat_hi, m_total):
+def _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params):
+    """Each leaf predicate's value, gradient and Hessian over the box [blo, bhi]."""
     n = blo.size
     nl = kinds.size
     h_lo = np.empty(nl)
@@ -280,6 +279,13 @@ def _kernel(blo, bhi, t_lo, t_hi, kinds, dims, mats, shifts, params, eta,
                             plo, phi = _mul(_dn(ab), _up(ab), d2lo[r, s], d2hi[r, s])
                             lo, hi = _dn(lo + plo), _up(hi + phi)
                     H_lo[k, i, j], H_hi[k, i, j] = lo, hi
+    return h_lo, h_hi, g_lo, g_hi, H_lo, H_hi
+
+
+@njit(cache=True)
+def _softmin(h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, kinds, eta):
+    """rho, grad rho and hess rho of the soft-min over the leaves' bounds."""
+    nl, n = g_lo.shape
     # rho range by soft-min monotonicity
     rho_lo = _softmin_bound(h_lo, eta, False)
     rho_hi = _softmin_bound(h_hi, eta, True)
@@ -335,12 +341,14 @@ def _kernel(blo, bhi, t_lo, t_hi, kinds, dims, mats, shifts, params, eta,
                             plo, phi = _mul(dalo, dahi, dblo, dbhi)
                         plo, phi = _mul(wlo, whi, plo, phi)
                         hs_lo[a, b], hs_hi[a, b] = _dn(hs_lo[a, b] - phi), _up(hs_hi[a, b] - plo)
-    for a in range(n):
-        for b in range(n):
-            if not (math.isfinite(hs_lo[a, b]) and math.isfinite(hs_hi[a, b])):
-                return 3, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(12), \
-                    np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1, 1)), np.zeros((1, 1, 1))
-    # scalar factors (as certify._scalar_factors)
+    return rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi
+
+
+@njit(cache=True)
+def _funnel_factors(rho_lo, rho_hi, t_lo, t_hi, rho_max, gamma0, gamma_inf, decay, start):
+    """The scalar factors over the box (as the threshold certificate's _scalar_factors):
+    the status (0, or the kernel's failure code) and lo/hi of xi, gamma, eps, eps',
+    1 / (1 + xi) and gamma' / gamma."""
     sp_lo, sp_hi = _dn(gamma0 - gamma_inf), _up(gamma0 - gamma_inf)
     tau0, tau1 = t_lo - start, t_hi - start
     e0lo, e0hi = _pmul(-decay, tau0, tau0)
@@ -354,18 +362,15 @@ def _kernel(blo, bhi, t_lo, t_hi, kinds, dims, mats, shifts, params, eta,
     gmlo, gmhi = min(g0lo, g1lo), max(g0hi, g1hi)
     scal = np.zeros(12)
     if not gmlo > 0.0:
-        return 4, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, np.zeros((1, 1)), np.zeros((1, 1)), scal, \
-            np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1, 1)), np.zeros((1, 1, 1))
+        return 4, scal
     elo_, ehi_ = _dn(rho_lo - rho_max), _up(rho_hi - rho_max)
     if not ehi_ < 0.0:
-        return 1, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, np.zeros((1, 1)), np.zeros((1, 1)), scal, \
-            np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1, 1)), np.zeros((1, 1, 1))
+        return 1, scal
     rglo, rghi = _recip(gmlo, gmhi)
     xlo, xhi = _mul(elo_, ehi_, rglo, rghi)
     if not xlo > -1.0:
         scal[0] = xlo
-        return 2, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, np.zeros((1, 1)), np.zeros((1, 1)), scal, \
-            np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1, 1)), np.zeros((1, 1, 1))
+        return 2, scal
     oplo, ophi = _dn(xlo + 1.0), _up(xhi + 1.0)
     eps_lo = _dn(_log_pt(oplo, True) - _log_pt(-xlo, False))
     eps_hi = _up(_log_pt(ophi, False) - _log_pt(-xhi, True))
@@ -384,7 +389,12 @@ def _kernel(blo, bhi, t_lo, t_hi, kinds, dims, mats, shifts, params, eta,
     dl_lo, dl_hi = min(d0lo, d1lo), max(d0hi, d1hi)
     scal[0], scal[1], scal[2], scal[3], scal[4], scal[5] = xlo, xhi, gmlo, gmhi, eps_lo, eps_hi
     scal[6], scal[7], scal[8], scal[9], scal[10], scal[11] = de_lo, de_hi, in_lo, in_hi, dl_lo, dl_hi
-    # plant g and dg/dx
+    return 0, scal
+
+
+@njit(cache=True)
+def _input_map(blo, bhi, n, bkind, boff, uoff, bn, bm, bmat_lo, bmat_hi, m_total):
+    """g K (n, m) and its derivative d(g K)/dx (n, m, n) over the box, block by block."""
     m = m_total
     G_lo = np.zeros((n, m))
     G_hi = np.zeros((n, m))
@@ -418,7 +428,17 @@ def _kernel(blo, bhi, t_lo, t_hi, kinds, dims, mats, shifts, params, eta,
                 p1lo, p1hi = _mul(b0l, b0h, clo, chi)
                 p2lo, p2hi = _mul(-b1h, -b1l, slo, shi)
                 D_lo[o + 1, u + c, o + 2], D_hi[o + 1, u + c, o + 2] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
-    # J
+    return G_lo, G_hi, D_lo, D_hi
+
+
+@njit(cache=True)
+def _jacobian(gr_lo, gr_hi, hs_lo, hs_hi, G_lo, G_hi, D_lo, D_hi, scal):
+    """J = du/dz (m, n + 1) from the factors: -(eps'/gamma) v grad^T - eps (g^T H + C), and
+    the time column -(gamma'/gamma) v / (1 + xi)."""
+    n, m = G_lo.shape
+    eps_lo, eps_hi, de_lo, de_hi = scal[4], scal[5], scal[6], scal[7]
+    in_lo, in_hi, dl_lo, dl_hi = scal[8], scal[9], scal[10], scal[11]
+    rglo, rghi = _recip(scal[2], scal[3])
     J_lo = np.zeros((m, n + 1))
     J_hi = np.zeros((m, n + 1))
     a_lo, a_hi = _mul(de_lo, de_hi, rglo, rghi)  # eps'(xi) / gamma
@@ -444,6 +464,32 @@ def _kernel(blo, bhi, t_lo, t_hi, kinds, dims, mats, shifts, params, eta,
         plo, phi = _mul(dl_lo, dl_hi, vlo, vhi)
         plo, phi = _mul(plo, phi, in_lo, in_hi)
         J_lo[kk, n], J_hi[kk, n] = -phi, -plo  # the time column
+    return J_lo, J_hi
+
+
+@njit(cache=True)
+def _kernel(blo, bhi, t_lo, t_hi, leaves, funnel, blocks):
+    """The enclosure of the law over ``[blo, bhi] x [t_lo, t_hi]``, stage by stage;
+    ``leaves = (kinds, dims, mats, shifts, params)``, ``funnel = (eta, rho_max, gamma0,
+    gamma_inf, decay, start)``, ``blocks = (bkind, boff, uoff, bn, bm, bmat_lo, bmat_hi,
+    m_total)`` (:class:`CompiledLaw`).  Returns the status code and the factors, as
+    :class:`KernelResult` names them."""
+    kinds, dims, mats, shifts, params = leaves
+    eta, rho_max, gamma0, gamma_inf, decay, start = funnel
+    bkind, boff, uoff, bn, bm, bmat_lo, bmat_hi, m_total = blocks
+    n = blo.size
+    h_lo, h_hi, g_lo, g_hi, H_lo, H_hi = _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params)
+    rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi = _softmin(h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, kinds, eta)
+    none2, none3 = np.zeros((1, 1)), np.zeros((1, 1, 1))
+    for a in range(n):
+        for b in range(n):
+            if not (math.isfinite(hs_lo[a, b]) and math.isfinite(hs_hi[a, b])):
+                return 3, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, none2, none2, np.zeros(12), none2, none2, none3, none3
+    status, scal = _funnel_factors(rho_lo, rho_hi, t_lo, t_hi, rho_max, gamma0, gamma_inf, decay, start)
+    if status != 0:
+        return status, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, none2, none2, scal, none2, none2, none3, none3
+    G_lo, G_hi, D_lo, D_hi = _input_map(blo, bhi, n, bkind, boff, uoff, bn, bm, bmat_lo, bmat_hi, m_total)
+    J_lo, J_hi = _jacobian(gr_lo, gr_hi, hs_lo, hs_hi, G_lo, G_hi, D_lo, D_hi, scal)
     return 0, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, J_lo, J_hi, scal, G_lo, G_hi, D_lo, D_hi
 
 
@@ -464,6 +510,16 @@ class CompiledLaw:
     bmat_lo: np.ndarray  # each block's constant factor (B, or the robot's base) times its block of K,
     bmat_hi: np.ndarray  # enclosed: the law's input map is g K
     m: int
+
+    @property
+    def leaves(self) -> tuple[np.ndarray, ...]:
+        """The predicates, as the kernel takes them."""
+        return self.kinds, self.dims, self.mats, self.shifts, self.params
+
+    @property
+    def blocks(self) -> tuple[Any, ...]:
+        """The plant's input map g K, block by block, as the kernel takes it."""
+        return self.bkind, self.boff, self.uoff, self.bn, self.bm, self.bmat_lo, self.bmat_hi, int(self.m)
 
 
 _KIND = {Affine: 0, Ball: 1, SquaredBall: 2, Band: 3}
@@ -537,10 +593,10 @@ def enclose(law: PhaseLaw, c: CompiledLaw, lo: np.ndarray, hi: np.ndarray, t_lo:
         The box in t.
     """
     f = law.funnel
+    funnel = (float(law.rho.eta), float(f.rho_max), float(f.gamma0), float(f.gamma_inf), float(f.decay),
+              float(law.start))
     status, *rest = _kernel(np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float), float(t_lo),
-                   float(t_hi), c.kinds, c.dims, c.mats, c.shifts, c.params, float(law.rho.eta), f.rho_max,
-                   f.gamma0, f.gamma_inf, f.decay, float(law.start), c.bkind, c.boff, c.uoff,
-                   c.bn, c.bm, c.bmat_lo, c.bmat_hi, c.m)
+                            float(t_hi), c.leaves, funnel, c.blocks)
     return KernelResult(KernelStatus(status), *rest)
 
 
@@ -552,9 +608,8 @@ def ensure_compiled() -> None:
     global _READY
     if _READY:
         return
-    one = np.ones(1)
-    _kernel(np.zeros(1), one, 0.0, 0.0, np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64), np.ones((1, 1, 1)),
-            np.zeros((1, 1)), np.zeros(1), 1.0, 1.0, 2.0, 1.0, 0.0, 0.0, np.zeros(1, dtype=np.int64),
-            np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64),
-            np.ones(1, dtype=np.int64), np.ones((1, 1, 1)), np.ones((1, 1, 1)), 1)
+    i1, o1 = np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64)
+    leaves = (i1, o1, np.ones((1, 1, 1)), np.zeros((1, 1)), np.zeros(1))
+    blocks = (i1, i1, i1, o1, o1, np.ones((1, 1, 1)), np.ones((1, 1, 1)), 1)
+    _kernel(np.zeros(1), np.ones(1), 0.0, 0.0, leaves, (1.0, 1.0, 2.0, 1.0, 0.0, 0.0), blocks)
     _READY = True
