@@ -345,10 +345,11 @@ def _softmin(h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, kinds, eta):
 
 
 @njit(cache=True)
-def _funnel_factors(rho_lo, rho_hi, t_lo, t_hi, rho_max, gamma0, gamma_inf, decay, start):
+def _funnel_factors(rho_lo, rho_hi, t_lo, t_hi, funnel):
     """The scalar factors over the box (as the threshold certificate's _scalar_factors):
     the status (0, or the kernel's failure code) and lo/hi of xi, gamma, eps, eps',
     1 / (1 + xi) and gamma' / gamma."""
+    _, rho_max, gamma0, gamma_inf, decay, start = funnel
     sp_lo, sp_hi = _dn(gamma0 - gamma_inf), _up(gamma0 - gamma_inf)
     tau0, tau1 = t_lo - start, t_hi - start
     e0lo, e0hi = _pmul(-decay, tau0, tau0)
@@ -393,8 +394,10 @@ def _funnel_factors(rho_lo, rho_hi, t_lo, t_hi, rho_max, gamma0, gamma_inf, deca
 
 
 @njit(cache=True)
-def _input_map(blo, bhi, n, bkind, boff, uoff, bn, bm, bmat_lo, bmat_hi, m_total):
+def _input_map(blo, bhi, blocks):
     """g K (n, m) and its derivative d(g K)/dx (n, m, n) over the box, block by block."""
+    bkind, boff, uoff, bn, bm, bmat_lo, bmat_hi, m_total = blocks
+    n = blo.size
     m = m_total
     G_lo = np.zeros((n, m))
     G_hi = np.zeros((n, m))
@@ -475,8 +478,7 @@ def _kernel(blo, bhi, t_lo, t_hi, leaves, funnel, blocks):
     m_total)`` (:class:`CompiledLaw`).  Returns the status code and the factors, as
     :class:`KernelResult` names them."""
     kinds, dims, mats, shifts, params = leaves
-    eta, rho_max, gamma0, gamma_inf, decay, start = funnel
-    bkind, boff, uoff, bn, bm, bmat_lo, bmat_hi, m_total = blocks
+    eta = funnel[0]
     n = blo.size
     h_lo, h_hi, g_lo, g_hi, H_lo, H_hi = _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params)
     rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi = _softmin(h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, kinds, eta)
@@ -485,10 +487,10 @@ def _kernel(blo, bhi, t_lo, t_hi, leaves, funnel, blocks):
         for b in range(n):
             if not (math.isfinite(hs_lo[a, b]) and math.isfinite(hs_hi[a, b])):
                 return 3, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, none2, none2, np.zeros(12), none2, none2, none3, none3
-    status, scal = _funnel_factors(rho_lo, rho_hi, t_lo, t_hi, rho_max, gamma0, gamma_inf, decay, start)
+    status, scal = _funnel_factors(rho_lo, rho_hi, t_lo, t_hi, funnel)
     if status != 0:
         return status, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, none2, none2, scal, none2, none2, none3, none3
-    G_lo, G_hi, D_lo, D_hi = _input_map(blo, bhi, n, bkind, boff, uoff, bn, bm, bmat_lo, bmat_hi, m_total)
+    G_lo, G_hi, D_lo, D_hi = _input_map(blo, bhi, blocks)
     J_lo, J_hi = _jacobian(gr_lo, gr_hi, hs_lo, hs_hi, G_lo, G_hi, D_lo, D_hi, scal)
     return 0, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, J_lo, J_hi, scal, G_lo, G_hi, D_lo, D_hi
 

@@ -35,7 +35,7 @@ import json
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -554,35 +554,79 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
         ensure_compiled()  # JIT compilation is start-up, not certification time
     started = time.perf_counter()
     xa = np.asarray(x, dtype=float)
+    n = xa.size
+    u_hat, j0 = _law_at_the_point(law, xa, float(t), "numpy" if tangent else engine)
+    weights, c0 = _search_weights(law, xa, u_hat, j0, delta_u, noise_bound, aniso)
+
+    def evaluate(c: float) -> tuple[LawEnclosure, Array] | NoBox:
+        d = c * weights
+        box_c = _box(xa, d[:n])
+        return enclose_refined(law, box_c.lo, box_c.hi, t, t + d[n], splits=splits, weights=weights, tangent=tangent,
+                               engine=engine)
+
+    best, reason = _search_scale(evaluate, weights, c0, delta_u, scale_hint, max_evals, rel_tol)
+    if best is None:
+        raise CertificationError(f"no box around the state at t = {t:g} can be certified: {reason}",
+                                 RefusalReason.NO_BOX)
+    scale, box_scale, enc, mag = best
+    d_box = box_scale * weights
+    thresholds = scale * weights
+    box = _box(xa, d_box[:n])
+    speed = speed_bound(law, _box(xa, thresholds[:n]), u_hat, noise_bound)
+    return Certificate(spec_sha256=spec_sha256, phase=phase, x=xa.copy(), t=float(t), box_lo=box.lo, box_hi=box.hi,
+                       t_hi=float(t + d_box[n]), u_hat=u_hat, lipschitz=row_sum_max_up(mag),
+                       delta=float(thresholds.min()) if aniso else float(scale), delta_x=thresholds[:n].copy(),
+                       delta_t=float(thresholds[n]), speed=speed,
+                       tau=zeno_bound(thresholds[:n], float(thresholds[n]), speed), noise_bound=float(noise_bound),
+                       seconds=time.perf_counter() - started, funnel=law.funnel_json(),
+                       design_state=np.asarray(design_state if design_state is not None else xa, dtype=float),
+                       enclosure=enc, row_mag=mag, splits=splits, tangent=tangent, aniso=aniso)
+
+
+def _law_at_the_point(law: PhaseLaw, x: Array, t: float, engine: str) -> tuple[Array, Array]:
+    """``u_hat = u(x, t)`` and ``|J|`` at the point; :class:`CertificationError` where either
+    is undefined (outside the funnel) or not finite."""
     try:
-        u_hat = law.u(xa, t)
+        u_hat = law.u(x, t)
     except OutsideFunnelError as e:
         raise CertificationError(f"cannot certify at t = {t:g}: {e}", RefusalReason.OUTSIDE_FUNNEL) from None
-    j0 = _point_magnitudes(law, xa, float(t), "numpy" if tangent else engine)
+    j0 = _point_magnitudes(law, x, t, engine)
     if not (np.all(np.isfinite(j0)) and np.all(np.isfinite(u_hat))):
         raise CertificationError(f"the law or its Jacobian is not finite at t = {t:g} (eps saturated or a kink)",
                                  RefusalReason.NOT_FINITE)
-    l0 = float(np.abs(j0).sum(axis=1).max())
-    n = xa.size
-    s0 = delta_u / l0 if l0 > 0 else 1.0
-    if aniso:
-        # weights: how fast each component moves, over a box of the isotropic scale
-        wbox = _box(xa, np.full(n, s0))
-        w = speed_bound(law, wbox, u_hat, noise_bound)
-        # d_j = c v_j and d_t = c make every component reach its threshold at the same time c
-        # (time moves at speed 1); the floor keeps a still component's threshold positive
-        w = np.append(np.maximum(w, 1e-6 * max(float(w.max()), 1.0)), 1.0)
-        weights = w / w.max()
-        # with d_j = c w_j, row k needs c * sum_j M_kj w_j <= delta_u; start at the point value
-        c0 = delta_u / max(float((np.abs(j0) * weights).sum(axis=1).max()), 1e-300)
-    else:
-        weights = np.ones(n + 1)
-        c0 = s0
+    return u_hat, j0
 
-    # Each evaluation at scale c brackets the optimum s* (where s = delta_u / L(s)): with
-    # cap = delta_u / L(c), s* lies between c and cap, because L is non-decreasing in the box.
-    # The certified value there is min(c, cap); stop once it is within rel_tol of the bracket.
-    best: tuple[float, float, LawEnclosure, Array] | None = None  # (certified, evaluated scale, enclosure, |J|)
+
+def _search_weights(law: PhaseLaw, x: Array, u_hat: Array, j0: Array, delta_u: float, noise_bound: float,
+                    aniso: bool) -> tuple[Array, float]:
+    """The box's shape ``w`` (n + 1,), its half-widths being ``c w``, and the search's upper
+    end ``c0 = delta_u / L`` at the point: all ones for the paper's single threshold."""
+    n = x.size
+    l0 = float(np.abs(j0).sum(axis=1).max())
+    s0 = delta_u / l0 if l0 > 0 else 1.0
+    if not aniso:
+        return np.ones(n + 1), s0
+    # weights: how fast each component moves, over a box of the isotropic scale
+    w = speed_bound(law, _box(x, np.full(n, s0)), u_hat, noise_bound)
+    # d_j = c v_j and d_t = c make every component reach its threshold at the same time c
+    # (time moves at speed 1); the floor keeps a still component's threshold positive
+    w = np.append(np.maximum(w, 1e-6 * max(float(w.max()), 1.0)), 1.0)
+    weights = w / w.max()
+    # with d_j = c w_j, row k needs c * sum_j M_kj w_j <= delta_u; start at the point value
+    return weights, delta_u / max(float((np.abs(j0) * weights).sum(axis=1).max()), 1e-300)
+
+
+def _search_scale(evaluate: Callable[[float], "tuple[LawEnclosure, Array] | NoBox"], weights: Array, c0: float,
+                  delta_u: float, scale_hint: float | None, max_evals: int, rel_tol: float
+                  ) -> tuple[tuple[float, float, LawEnclosure, Array] | None, NoBox | None]:
+    """The largest certified scale the search finds: ``(certified, evaluated scale, enclosure,
+    |J|)`` or ``None``, and the last box's failure.
+
+    Each evaluation at scale c brackets the optimum s* (where s = delta_u / L(s)): with
+    cap = delta_u / L(c), s* lies between c and cap, because L is non-decreasing in the box.
+    The certified value there is min(c, cap); the search stops once it is within ``rel_tol``
+    of the bracket."""
+    best: tuple[float, float, LawEnclosure, Array] | None = None
     reason: NoBox | None = None
     lo_b, hi_b = 0.0, c0
     c = 0.7 * c0  # L(s) > L0 for every box, so s* < c0
@@ -590,10 +634,7 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
         c = scale_hint
     prev: tuple[float, float] | None = None  # (log c, g) of the last evaluation, g = log c - log cap
     for _ in range(max_evals):
-        d = c * weights
-        box_c = _box(xa, d[:n])
-        got = enclose_refined(law, box_c.lo, box_c.hi, t, t + d[n], splits=splits, weights=weights, tangent=tangent,
-                              engine=engine)
+        got = evaluate(c)
         if isinstance(got, NoBox):
             reason = got
             hi_b = min(hi_b, c)
@@ -620,23 +661,7 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
         if not (lo_l < nxt < hi_l) or lo_b == 0.0:
             nxt = 0.5 * (lo_l + hi_l) if lo_b > 0 else min(nxt, hi_l)
         c = math.exp(nxt)
-    if best is None:
-        raise CertificationError(f"no box around the state at t = {t:g} can be certified: {reason}",
-                                 RefusalReason.NO_BOX)
-    scale, box_scale, enc, mag = best
-    d_box = box_scale * weights
-    thresholds = scale * weights
-    box = _box(xa, d_box[:n])
-    region = _box(xa, thresholds[:n])
-    speed = speed_bound(law, region, u_hat, noise_bound)
-    tau = zeno_bound(thresholds[:n], float(thresholds[n]), speed)
-    return Certificate(spec_sha256=spec_sha256, phase=phase, x=xa.copy(), t=float(t), box_lo=box.lo, box_hi=box.hi,
-                       t_hi=float(t + d_box[n]), u_hat=u_hat, lipschitz=row_sum_max_up(mag),
-                       delta=float(thresholds.min()) if aniso else float(scale), delta_x=thresholds[:n].copy(),
-                       delta_t=float(thresholds[n]), speed=speed, tau=tau, noise_bound=float(noise_bound),
-                       seconds=time.perf_counter() - started, funnel=law.funnel_json(),
-                       design_state=np.asarray(design_state if design_state is not None else xa, dtype=float),
-                       enclosure=enc, row_mag=mag, splits=splits, tangent=tangent, aniso=aniso)
+    return best, reason
 
 
 # -- rechecking a certificate ---------------------------------------------------------------------

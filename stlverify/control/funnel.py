@@ -152,7 +152,27 @@ def design(op: str, a: float, b: float, *, start: float, rho0: float | None, rho
     low = max(0.0, rho0) if rho0 is not None else 0.0
     if not rho_opt > 0:
         raise FunnelError(f"{where}: rho_opt = {rho_opt:.6g} <= 0, so no state satisfies psi (Assumption 3)")
-    # (6) t*
+    t_abs = _t_star(op, a, b, start, choices, where, notes)
+    t_star = t_abs - start
+    if rho0 is None and choices.rho_max == AUTO:
+        notes.append("rho_max, r, gamma0, gamma_inf and l: auto, chosen from the state at the switching time")
+        return Design(None, math.nan, t_abs, tuple(notes))
+    rho_max = _rho_max(low, rho_opt, choices, where, notes)
+    chi = rho_opt - rho_max  # below: the largest chi that (7) allows; above: minus the height over the optimum
+    r = _r(rho_max, rho_opt, choices, where, notes)
+    if rho0 is None:
+        return Design(None, chi, t_abs, tuple(notes))
+    if t_star == 0 and not rho0 > r:
+        raise FunnelError(f"{where}: t_star is the phase start, so rho(x0) = {rho0:.6g} must exceed r = {r:g} "
+                          "(the paper's condition after (11)); choose a later t_star or a smaller r")
+    gamma0 = _gamma0(rho_max, r, rho0, t_star, choices, where, notes)
+    gamma_inf = _gamma_inf(rho_max, r, rho_opt, gamma0, choices, where, notes)
+    decay = _decay(rho_max, r, gamma0, gamma_inf, t_star, choices, where, notes)
+    return Design(Funnel(rho_max, r, gamma0, gamma_inf, decay, t_star), chi, t_abs, tuple(notes))
+
+
+def _t_star(op: str, a: float, b: float, start: float, choices: FunnelChoices, where: str, notes: list[str]) -> float:
+    """Condition (6): the absolute time ``t*`` by which the funnel reaches ``r``."""
     if choices.t_star == AUTO:
         t_abs = a if op == "G" else max(a + T_STAR_FRACTION * (b - a), min(start, b))
         notes.append(f"t_star = {t_abs:.6g} (auto: {'a for G' if op == 'G' else f'a + {T_STAR_FRACTION} (b - a) for F'})")
@@ -162,14 +182,15 @@ def design(op: str, a: float, b: float, *, start: float, rho0: float | None, rho
         raise FunnelError(f"{where}: t_star = {t_abs:g} but condition (6) needs t_star = a = {a:g} for G[{a:g},{b:g}]")
     if op == "F" and not (a <= t_abs <= b):
         raise FunnelError(f"{where}: t_star = {t_abs:g} lies outside [a, b] = [{a:g}, {b:g}] (condition (6))")
-    t_star = t_abs - start
-    if t_star < 0:
+    if t_abs - start < 0:
         raise FunnelError(f"{where}: t_star = {t_abs:g} comes before the phase starts at t = {start:g}; "
                           "the previous phase ends too late for this one")
-    # (7) rho_max, below rho_opt (the paper's) or above it (the upper edge out of reach)
-    if rho0 is None and choices.rho_max == AUTO:
-        notes.append("rho_max, r, gamma0, gamma_inf and l: auto, chosen from the state at the switching time")
-        return Design(None, math.nan, t_abs, tuple(notes))
+    return t_abs
+
+
+def _rho_max(low: float, rho_opt: float, choices: FunnelChoices, where: str, notes: list[str]) -> float:
+    """Condition (7): ``rho_max`` below rho_opt (the paper's) or above it (the upper edge out
+    of reach); ``low = max(0, rho(x0))``."""
     if choices.rho_max == AUTO and choices.side == "above":
         rho_max = (1.0 + ABOVE_FRACTION) * rho_opt
         notes.append(f"rho_max = {rho_max:.6g} (auto: (1 + {ABOVE_FRACTION}) rho_opt, above the optimum, so rho "
@@ -189,8 +210,11 @@ def design(op: str, a: float, b: float, *, start: float, rho0: float | None, rho
             f"{where}: rho_max = {rho_max:.10g} is infeasible: condition (7) needs max(0, rho(x0)) = {low:.6g} "
             f"< rho_max <= rho_opt - chi < rho_opt = {rho_opt:.6g}, or rho_max >= rho_opt + {tol:.3g} (above the "
             "optimum, docs/funnel-above-optimum.md); choose rho_max in one of those ranges")
-    chi = rho_opt - rho_max  # below: the largest chi that (7) allows; above: minus the height over the optimum
-    # (8) r
+    return rho_max
+
+
+def _r(rho_max: float, rho_opt: float, choices: FunnelChoices, where: str, notes: list[str]) -> float:
+    """Condition (8): the level ``r`` the funnel's lower edge reaches by ``t*``."""
     if choices.r == AUTO:
         r = R_FRACTION * min(rho_max, rho_opt)
         notes.append(f"r = {r:.6g} (auto: {R_FRACTION} min(rho_max, rho_opt))")
@@ -198,12 +222,12 @@ def design(op: str, a: float, b: float, *, start: float, rho0: float | None, rho
         r = float(choices.r)
     if not (0 < r < rho_max):
         raise FunnelError(f"{where}: r = {r:g} must lie in (0, rho_max) = (0, {rho_max:g}) (condition (8))")
-    if rho0 is None:
-        return Design(None, chi, t_abs, tuple(notes))
-    if t_star == 0 and not rho0 > r:
-        raise FunnelError(f"{where}: t_star is the phase start, so rho(x0) = {rho0:.6g} must exceed r = {r:g} "
-                          "(the paper's condition after (11)); choose a later t_star or a smaller r")
-    # (9) gamma0
+    return r
+
+
+def _gamma0(rho_max: float, r: float, rho0: float, t_star: float, choices: FunnelChoices, where: str,
+            notes: list[str]) -> float:
+    """Condition (9): the funnel's initial width, from ``gamma0`` or ``xi0``."""
     e0 = rho_max - rho0
     if choices.xi0 != AUTO:
         xi0 = float(choices.xi0)
@@ -225,7 +249,12 @@ def design(op: str, a: float, b: float, *, start: float, rho0: float | None, rho
                           "or the initial state starts outside the funnel")
     if t_star == 0 and gamma0 > rho_max - r:
         raise FunnelError(f"{where}: with t_star = 0, gamma0 = {gamma0:g} must be <= rho_max - r = {rho_max - r:g} (condition (9))")
-    # (10) gamma_inf
+    return gamma0
+
+
+def _gamma_inf(rho_max: float, r: float, rho_opt: float, gamma0: float, choices: FunnelChoices, where: str,
+               notes: list[str]) -> float:
+    """Condition (10): the funnel's final width."""
     cap = min(gamma0, rho_max - r)
     # above the optimum the lower edge must end below it (gamma_inf > rho_max - rho_opt), where
     # grad rho is bounded away from zero; below it any gamma_inf > 0 keeps it there
@@ -244,7 +273,12 @@ def design(op: str, a: float, b: float, *, start: float, rho0: float | None, rho
         raise FunnelError(f"{where}: gamma_inf = {gamma_inf:g} must lie in (" + ("0" if floor == 0 else "rho_max - rho_opt")
                           + f", min(gamma0, rho_max - r)] = ({floor:g}, {cap:g}] (condition (10)"
                           + ("" if floor == 0 else "; above the optimum the lower edge must end below it") + ")")
-    # (11) decay l
+    return gamma_inf
+
+
+def _decay(rho_max: float, r: float, gamma0: float, gamma_inf: float, t_star: float, choices: FunnelChoices,
+           where: str, notes: list[str]) -> float:
+    """Condition (11): the decay rate ``l`` that puts the lower edge at ``r`` by ``t*``."""
     needs_decay = rho_max - gamma0 < r
     if needs_decay:
         if gamma_inf >= rho_max - r:
@@ -267,4 +301,4 @@ def design(op: str, a: float, b: float, *, start: float, rho0: float | None, rho
         if not (decay >= l_min * (1 - 1e-12) and decay >= 0):
             raise FunnelError(f"{where}: decay l = {decay:g} is below {l_min:.6g}, the value condition (11) requires "
                               "for the funnel to reach r by t_star")
-    return Design(Funnel(rho_max, r, gamma0, gamma_inf, decay, t_star), chi, t_abs, tuple(notes))
+    return decay

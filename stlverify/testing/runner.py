@@ -216,10 +216,50 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
     the examples finished so far, ``interrupted``, and stores the failure found so far (the
     shrink's smallest, or the unshrunk example if the shrink had not started).
     """
+    spec = load_spec(path)  # bad input stops here with the loader's message
+    ctl, budget, names = _checked(spec, controller, threshold, period, profile, max_examples, properties, workers,
+                                  engine)
+    horizon = _phases(spec)[-1].end  # assumptions and funnel design checked once, with their own messages
+    derandomize = profile == "ci"
+    if derandomize and seed is not None:
+        raise ParameterError("seed", seed, "the ci profile is derandomized (its examples are fixed); a seed applies "
+                             "to the dev and thorough profiles")
+    if not derandomize and seed is None:
+        seed = int(np.random.SeedSequence().entropy % 2**32)  # printed, so the run can be repeated
+    progress = progress or CheckProgress()
+    started = time.perf_counter()
+    search = _Search(names, budget)
+    suite = _search(spec_scenarios(spec.text, str(path), ctl, threshold, period), budget, derandomize, seed,
+                    search.body)
+    run_engine = engine or (InProcess() if workers == 1 else LocalPool(workers))
+    interrupted, flaky = False, False
+    try:
+        flaky = search.run(suite, run_engine, progress, horizon)
+    except KeyboardInterrupt:
+        interrupted = True
+        search.stop_at_the_interrupt()
+    finally:
+        if engine is None:
+            run_engine.close()
+    tallies = search.tallies()
+    if search.failure is not None:
+        sc, bad = search.failure
+        how = "; interrupted before the shrink ended" if interrupted else ""
+        path_w, _ = write_case(Case(f"check-{bad.check}", sc, bad, flaky=flaky,
+                                    note=f"found by stlverify check {path} --controller {ctl}{how}"), store)
+        tallies[bad.check].files.append(str(path_w))
+    return CheckReport(str(path), ctl, profile, len(search.seen), tallies, time.perf_counter() - started,
+                       budget=budget, workers=run_engine.workers, seed=seed, interrupted=interrupted,
+                       shrink_runs=search.shrink_runs)
+
+
+def _checked(spec: Any, controller: str | None, threshold: float | None, period: float, profile: str,
+             max_examples: int | None, properties: tuple[str, ...] | None, workers: int,
+             engine: Engine | None) -> tuple[str, int, tuple[str, ...]]:
+    """The arguments of :func:`run_check`, checked before anything runs: the controller's
+    name, the example budget and the properties to judge."""
     from ..sim.loop import CONTROLLERS, controller_named
 
-    spec = load_spec(path)  # bad input stops here with the loader's message
-    text = spec.text
     ctl = check_choice("controller", controller or "etc", CONTROLLERS)
     controller_named(ctl, threshold=threshold, period=period)  # a missing --threshold is bad input, before any run
     check_choice("profile", profile, CHECK_EXAMPLES)
@@ -230,55 +270,55 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
     unknown = [p for p in names if p not in CHECKS]
     if unknown:
         raise ParameterError("properties", unknown, f"expected one of {', '.join(CHECKS)}")
-    horizon = _phases(spec)[-1].end  # assumptions and funnel design checked once, with their own messages
-    derandomize = profile == "ci"
-    if derandomize and seed is not None:
-        raise ParameterError("seed", seed, "the ci profile is derandomized (its examples are fixed); a seed applies "
-                             "to the dev and thorough profiles")
-    if not derandomize and seed is None:
-        seed = int(np.random.SeedSequence().entropy % 2**32)  # printed, so the run can be repeated
-    progress = progress or CheckProgress()
-    started = time.perf_counter()
-    strategy = spec_scenarios(text, str(path), ctl, threshold, period)
+    return ctl, budget, names
 
-    plan: list[Scenario] = []
-    outcomes: dict[str, Outcome] = {}
-    seen: list[tuple[Scenario, Outcome]] = []  # the search's examples before its first failure
-    state: dict[str, Any] = {"planning": True, "failure": None, "shrink_runs": 0}
 
-    # one exception type per check: Hypothesis tells failures apart by their type and place,
-    # so the shrink keeps to the check that failed first instead of sliding to another one
-    failed_as = {c: type(f"Failed_{c}", (PropertyFailure,), {}) for c in names}
+class _Search:
+    """The state of a check's three steps (module docstring): the planned examples, their
+    outcomes once run, the examples the search met before its first failure, that failure."""
 
-    def body(sc: Scenario) -> None:
-        if state["planning"]:
-            plan.append(sc)
+    def __init__(self, names: tuple[str, ...], budget: int) -> None:
+        self.names, self.budget = names, budget
+        self.plan: list[Scenario] = []
+        self.outcomes: dict[str, Outcome] = {}
+        self.seen: list[tuple[Scenario, Outcome]] = []
+        self.failure: tuple[Scenario, Verdict] | None = None
+        self.planning = True
+        self.shrink_runs = 0
+        # one exception type per check: Hypothesis tells failures apart by their type and place,
+        # so the shrink keeps to the check that failed first instead of sliding to another one
+        self.failed_as = {c: type(f"Failed_{c}", (PropertyFailure,), {}) for c in names}
+
+    def body(self, sc: Scenario) -> None:
+        """The Hypothesis test: records the plan, then looks each example's outcome up (runs
+        it here if the shrink made it new) and fails on its first failed check."""
+        if self.planning:
+            self.plan.append(sc)
             return
-        out = outcomes.get(sc.dumps())
+        out = self.outcomes.get(sc.dumps())
         if out is None:
-            state["shrink_runs"] += 1
-            out = evaluate(-1, sc, names)
-        if state["failure"] is None and len(seen) < budget:
-            seen.append((sc, out))
+            self.shrink_runs += 1
+            out = evaluate(-1, sc, self.names)
+        if self.failure is None and len(self.seen) < self.budget:
+            self.seen.append((sc, out))
         bad = next((v for v in out.verdicts if not v.holds), None)
         if bad is not None:
-            state["failure"] = (sc, bad)
-            raise failed_as[bad.check](bad.check, sc, bad)
+            self.failure = (sc, bad)
+            raise self.failed_as[bad.check](bad.check, sc, bad)
 
-    suite = _search(strategy, budget, derandomize, seed, body)
-    run_engine = engine or (InProcess() if workers == 1 else LocalPool(workers))
-    interrupted, flaky = False, False
-    try:
+    def run(self, suite: Callable[[], None], engine: Engine, progress: CheckProgress, horizon: float) -> bool:
+        """1. plan, 2. run the plan on ``engine``, 3. search and shrink; returns whether the
+        failure was flaky (did not reproduce on Hypothesis's final replay)."""
         suite()  # 1. plan
-        state["planning"] = False
-        progress.planned(len(plan), run_engine.workers, horizon)
+        self.planning = False
+        progress.planned(len(self.plan), engine.workers, horizon)
         first_bad = [math.inf]
         done = 0
-        for out in run_engine.run(list(enumerate(plan)), names, on_tick=progress.tick,
-                                  stop=lambda i: i > first_bad[0]):  # 2. run
-            outcomes[plan[out.index].dumps()] = out
+        for out in engine.run(list(enumerate(self.plan)), self.names, on_tick=progress.tick,
+                              stop=lambda i: i > first_bad[0]):  # 2. run
+            self.outcomes[self.plan[out.index].dumps()] = out
             done += 1
-            progress.example(out, done, len(plan))
+            progress.example(out, done, len(self.plan))
             if not all(v.holds for v in out.verdicts):
                 first_bad[0] = min(first_bad[0], out.index)
         if math.isfinite(first_bad[0]):
@@ -288,34 +328,28 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
         except PropertyFailure:
             pass
         except (Flaky, FlakyFailure):  # the failure did not reproduce on its final replay
-            if state["failure"] is None:
+            if self.failure is None:
                 raise
-            flaky = True
-    except KeyboardInterrupt:
-        interrupted = True
-        if not seen:  # stopped before the search: the finished examples, in plan order, to the first failure
-            for sc in plan:
-                out = outcomes.get(sc.dumps())
-                if out is None:
-                    continue
-                seen.append((sc, out))
-                bad = next((v for v in out.verdicts if not v.holds), None)
-                if bad is not None:
-                    state["failure"] = (sc, bad)
-                    break
-    finally:
-        if engine is None:
-            run_engine.close()
-    tallies = {p: PropertyTally() for p in names}
-    for _, out in seen:
-        for v in out.verdicts:
-            tallies[v.check].add(v, out.seconds)
-    if state["failure"] is not None:
-        sc, bad = state["failure"]
-        how = "; interrupted before the shrink ended" if interrupted else ""
-        path_w, _ = write_case(Case(f"check-{bad.check}", sc, bad, flaky=flaky,
-                                    note=f"found by stlverify check {path} --controller {ctl}{how}"), store)
-        tallies[bad.check].files.append(str(path_w))
-    return CheckReport(str(path), ctl, profile, len(seen), tallies, time.perf_counter() - started, budget=budget,
-                       workers=run_engine.workers, seed=seed, interrupted=interrupted,
-                       shrink_runs=state["shrink_runs"])
+            return True
+        return False
+
+    def stop_at_the_interrupt(self) -> None:
+        """After Ctrl-C before the search: the finished examples, in plan order, up to the first failure."""
+        if self.seen:
+            return
+        for sc in self.plan:
+            out = self.outcomes.get(sc.dumps())
+            if out is None:
+                continue
+            self.seen.append((sc, out))
+            bad = next((v for v in out.verdicts if not v.holds), None)
+            if bad is not None:
+                self.failure = (sc, bad)
+                break
+
+    def tallies(self) -> dict[str, PropertyTally]:
+        out = {p: PropertyTally() for p in self.names}
+        for _, outcome in self.seen:
+            for v in outcome.verdicts:
+                out[v.check].add(v, outcome.seconds)
+        return out
