@@ -95,16 +95,16 @@ def _row(label: str, text: str, rule: str) -> str:
     s = summary(tr, spec)
     verdicts = judge(tr, spec)
     failed = [v.check for v in verdicts if not v.holds]
-    trig = " + ".join(f"{p['triggers']:,}" for p in s["phases"])
-    total = f"{s['triggers']:,}" if rule != "continuous" else "-"
-    gaps = [(p["min_inter_event"], p["min_tau"]) for p in s["phases"] if p["min_inter_event"] is not None]
+    trig = " + ".join(f"{p.triggers:,}" for p in s.phases)
+    total = f"{s.triggers:,}" if rule != "continuous" else "-"
+    gaps = [(p.min_inter_event, p.min_tau) for p in s.phases if p.min_inter_event is not None]
     gap = min(gaps, key=lambda g: g[0]) if gaps else None
     gap_text = "-" if gap is None else f"{gap[0] * 1e3:.3g} ms" + ("" if gap[1] is None else f" (tau {gap[1] * 1e3:.3g})")
-    margin = " / ".join(f"{p['funnel_margin']:.3f}" for p in s["phases"])
-    dev = f"{s['max_deviation']:.4g}" if s["max_deviation"] == s["max_deviation"] else "-"
-    rob = f"{s['robustness']['smooth']:.3f} / {s['robustness']['exact']:.3f}" if tr.ok else "-"
+    margin = " / ".join(f"{p.funnel_margin:.3f}" for p in s.phases)
+    dev = f"{s.max_deviation:.4g}" if s.max_deviation == s.max_deviation else "-"
+    rob = f"{s.robustness.smooth:.3f} / {s.robustness.exact:.3f}" if tr.ok else "-"
     verdict = "all six hold" if not failed else ("fails " + ", ".join(failed) + f": {tr.status.value}")
-    return (f"| {label} | `{rule}` | {total} ({trig}) | {s['samples_100hz']:,} | {gap_text} | {margin} | {dev} | {rob} "
+    return (f"| {label} | `{rule}` | {total} ({trig}) | {s.samples_100hz:,} | {gap_text} | {margin} | {dev} | {rob} "
             f"| {tr.seconds:.2f} s ({wall:.2f} s) | {verdict} |")
 
 

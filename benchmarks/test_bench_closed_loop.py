@@ -46,8 +46,8 @@ def _run(spec, controller):
 def test_box_closed_loop(benchmark, name):
     spec = loads_spec(BOX, source="box")
     tr, s = benchmark.pedantic(_run, args=(spec, controller_named(name)), rounds=3, iterations=1)
-    assert tr.ok and s["satisfied"] and s["funnel_margin"] > 0 and s["max_deviation"] <= s["delta_u"]
-    benchmark.extra_info.update(triggers=s["triggers"], samples_100hz=s["samples_100hz"])
+    assert tr.ok and s.satisfied and s.funnel_margin > 0 and s.max_deviation <= s.delta_u
+    benchmark.extra_info.update(triggers=s.triggers, samples_100hz=s.samples_100hz)
 
 
 @pytest.fixture(scope="module")

@@ -24,6 +24,7 @@ from .logic.parser import parse
 from .logic.semantics import robustness
 from .control.spec import load_spec
 from .logic.trace_io import read_csv_trace
+from .sim.traces import Summary
 
 __all__ = ["main", "version", "build_parser"]
 
@@ -337,34 +338,34 @@ class _Progress:
             print(file=sys.stderr)
 
 
-def _render_simulation(s: dict[str, Any], source: str) -> str:
-    rob = s["robustness"]
-    t0, t1 = s["horizon"]
-    lines = [f"simulate {source}  controller {s['controller']}  horizon [{t0:g}, {t1:g}] s",
-             f"  run        {'completed' if s['ok'] else 'FAILED'}: {s['message']}",
-             f"  theta      {'satisfied' if s['satisfied'] else 'NOT satisfied'}: rho^theta(x, 0) = {rob['exact']:.6g} exact, "
-             f"{rob['smooth']:.6g} smooth",
-             f"             min r_k = {s['r_min']:g} <= rho <= min rho_max,k = {s['rho_max_min']:g}: "
-             f"{'yes' if s['robustness_within_funnel_bounds'] else 'no'}"]
-    for p in s["phases"]:
+def _render_simulation(s: Summary, source: str) -> str:
+    rob = s.robustness
+    t0, t1 = s.horizon
+    lines = [f"simulate {source}  controller {s.controller}  horizon [{t0:g}, {t1:g}] s",
+             f"  run        {'completed' if s.ok else 'FAILED'}: {s.message}",
+             f"  theta      {'satisfied' if s.satisfied else 'NOT satisfied'}: rho^theta(x, 0) = {rob.exact:.6g} exact, "
+             f"{rob.smooth:.6g} smooth",
+             f"             min r_k = {s.r_min:g} <= rho <= min rho_max,k = {s.rho_max_min:g}: "
+             f"{'yes' if s.robustness_within_funnel_bounds else 'no'}"]
+    for p in s.phases:
         extra = ""
-        if p["triggers"]:
-            extra = f", {p['triggers']} triggers"
-            if p["min_inter_event"] is not None:
-                extra += f", min inter-event {p['min_inter_event']:.3g} s"
-            if p["min_tau"] is not None:
-                extra += f" (tau >= {p['min_tau']:.3g} s: {'holds' if p['inter_event_at_least_tau'] else 'VIOLATED'})"
-        lines.append(f"  phase {p['index']}    [{p['start']:g}, {p['end']:g}] s: funnel margin >= {p['funnel_margin']:.4g} "
-                     f"(at t = {p['funnel_margin_time']:.4g}), ||u - u_hat|| <= {_fmt(p['max_deviation'], 4)}{extra}"
-                     + ("" if p["ok"] else f"  FAILED: {p['message']}"))
-    dev_ok = "within" if s["deviation_within_delta_u"] else "EXCEEDS"
-    lines.append(f"  deviation  max ||u - u_hat||_inf = {_fmt(s['max_deviation'], 5)} ({dev_ok} delta_u = {s['delta_u']:g})")
-    if s["reduction_percent"] is not None:
-        lines.append(f"  updates    {s['triggers']} triggers against {s['samples_100hz']} samples at 100 Hz: "
-                     f"{s['reduction_percent']:.1f} % fewer")
+        if p.triggers:
+            extra = f", {p.triggers} triggers"
+            if p.min_inter_event is not None:
+                extra += f", min inter-event {p.min_inter_event:.3g} s"
+            if p.min_tau is not None:
+                extra += f" (tau >= {p.min_tau:.3g} s: {'holds' if p.inter_event_at_least_tau else 'VIOLATED'})"
+        lines.append(f"  phase {p.index}    [{p.start:g}, {p.end:g}] s: funnel margin >= {p.funnel_margin:.4g} "
+                     f"(at t = {p.funnel_margin_time:.4g}), ||u - u_hat|| <= {_fmt(p.max_deviation, 4)}{extra}"
+                     + ("" if p.ok else f"  FAILED: {p.message}"))
+    dev_ok = "within" if s.deviation_within_delta_u else "EXCEEDS"
+    lines.append(f"  deviation  max ||u - u_hat||_inf = {_fmt(s.max_deviation, 5)} ({dev_ok} delta_u = {s.delta_u:g})")
+    if s.reduction_percent is not None:
+        lines.append(f"  updates    {s.triggers} triggers against {s.samples_100hz} samples at 100 Hz: "
+                     f"{s.reduction_percent:.1f} % fewer")
     else:
-        lines.append(f"  updates    continuous law (no sampling); 100 Hz would take {s['samples_100hz']} samples")
-    lines.append(f"  time       {s['seconds']:.2f} s wall (integration and certification)")
+        lines.append(f"  updates    continuous law (no sampling); 100 Hz would take {s.samples_100hz} samples")
+    lines.append(f"  time       {s.seconds:.2f} s wall (integration and certification)")
     return "\n".join(lines)
 
 
@@ -383,22 +384,22 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     finally:
         progress.close()
     s = summary(tr, spec)
-    s["spec"] = spec.source
     if args.json:
         try:
-            _atomic_write(args.json, json.dumps(_jsonable(s), indent=2) + "\n")
+            _atomic_write(args.json, json.dumps(_jsonable({**s.to_json(), "spec": spec.source}), indent=2) + "\n")
         except OSError as e:
             raise StlVerifyError(f"--json {args.json}: cannot write the summary ({e})") from None
+    plots: list[str] = []
     if args.plot:
         from .plots import plot_trace
 
-        s["plots"] = [str(p) for p in plot_trace(tr, spec, args.plot)]
+        plots = [str(p) for p in plot_trace(tr, spec, args.plot)]
     print(_render_simulation(s, spec.source))
-    if args.plot:
-        print("  plots      " + ", ".join(s["plots"]))
+    if plots:
+        print("  plots      " + ", ".join(plots))
     if args.json:
         print(f"  json       {args.json}")
-    return 0 if s["ok"] and s["satisfied"] else 1
+    return 0 if s.ok and s.satisfied else 1
 
 
 def _period(value: float) -> float:

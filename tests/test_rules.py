@@ -205,7 +205,7 @@ def test_every_rule_keeps_the_guarantees_on_the_box_task(name):
     spec = loads_spec(box(10.0), source="box")
     tr = simulate(spec, controller_named(name), dt=0.002)
     s = summary(tr, spec)
-    assert tr.ok and s["satisfied"], tr.message
+    assert tr.ok and s.satisfied, tr.message
     assert all(v.holds for v in judge(tr, spec)), [v.message for v in judge(tr, spec) if not v.holds]
 
 
@@ -265,7 +265,7 @@ def test_a_run_refused_at_its_first_update_is_judged_not_crashed():
     tr = simulate(spec, controller_named("etc-periodic", period=0.5))
     assert tr.status is RunStatus.REFUSED and tr.refusal is RefusalReason.PERIOD_TOO_LONG
     s = summary(tr, spec)
-    assert not s["satisfied"] and s["robustness"]["exact"] == -np.inf
+    assert not s.satisfied and s.robustness.exact == -np.inf
     failed = {v.check for v in judge(tr, spec) if not v.holds}
     assert failed == {"satisfaction", "numerics"}
 

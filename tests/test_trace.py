@@ -33,23 +33,23 @@ def box_spec():
 def test_certified_runs_keep_the_guarantees_on_the_dense_grid(box_spec, controller):
     tr = simulate(box_spec, controller, dt=0.002)
     s = summary(tr, box_spec)
-    assert tr.ok and s["satisfied"]
-    assert s["funnel_margin"] > 0
-    assert 0 < s["max_deviation"] <= box_spec.controller.delta_u
+    assert tr.ok and s.satisfied
+    assert s.funnel_margin > 0
+    assert 0 < s.max_deviation <= box_spec.controller.delta_u
     p = tr.phases[0]
     # the grid holds both ends of every hold: the deviation at a trigger's left limit is measured
     assert np.all(np.isin(p.triggers, p.t))
-    assert s["phases"][0]["inter_event_at_least_tau"] is True
-    assert s["samples_100hz"] == 800 and s["triggers"] == p.triggers.size
-    assert s["reduction_percent"] == pytest.approx(100 * (1 - p.triggers.size / 800))
-    assert s["robustness_within_funnel_bounds"]
+    assert s.phases[0].inter_event_at_least_tau is True
+    assert s.samples_100hz == 800 and s.triggers == p.triggers.size
+    assert s.reduction_percent == pytest.approx(100 * (1 - p.triggers.size / 800))
+    assert s.robustness_within_funnel_bounds
 
 
 def test_continuous_run_has_no_deviation_and_no_triggers(box_spec):
     tr = simulate(box_spec, Continuous())
     s = summary(tr, box_spec)
-    assert tr.ok and s["satisfied"] and s["triggers"] == 0 and s["max_deviation"] == 0.0
-    assert s["reduction_percent"] is None
+    assert tr.ok and s.satisfied and s.triggers == 0 and s.max_deviation == 0.0
+    assert s.reduction_percent is None
 
 
 def test_grid_values_match_the_law(box_spec):
@@ -64,7 +64,7 @@ def test_grid_values_match_the_law(box_spec):
 def test_an_uncertified_threshold_that_is_too_large_is_judged_not_passed(box_spec):
     tr = simulate(box_spec, FixedThreshold(3.0))
     s = summary(tr, box_spec)
-    assert s["max_deviation"] > box_spec.controller.delta_u and not s["deviation_within_delta_u"]
+    assert s.max_deviation > box_spec.controller.delta_u and not s.deviation_within_delta_u
 
 
 def test_simulate_cli_json_and_plots(tmp_path, capsys):
@@ -108,7 +108,7 @@ def test_unit_gain_on_the_paper_plant_fails_and_says_where_and_why(capsys):
     spec = loads_spec(paper(gain="1.0", auto_funnels=True), source="unit gain")
     tr = simulate(spec, Continuous())
     s = summary(tr, spec)
-    assert not tr.ok and not s["satisfied"]
+    assert not tr.ok and not s.satisfied
     assert tr.message.startswith("phase 1: left the funnel through its lower edge at t = 8.02")
     p = tr.phases[0]
     assert p.min_margin[0] == pytest.approx(0.0, abs=1e-6) and p.min_margin[1] == pytest.approx(8.022, abs=1e-3)
@@ -122,19 +122,19 @@ def paper_spec():
 
 
 def _paper_guarantees(s):
-    assert s["ok"] and s["satisfied"]
+    assert s.ok and s.satisfied
     # the paper's claim: min r_k <= rho^theta(x, 0) <= min rho_max,k (smooth semantics, as controlled)
-    assert s["r_min"] == 0.5 and s["rho_max_min"] == 1.8
-    assert 0.5 <= s["robustness"]["smooth"] <= 1.8 and s["robustness_within_funnel_bounds"]
-    assert s["robustness"]["exact"] > 0
-    assert all(p["funnel_margin"] > 0 for p in s["phases"])
-    assert s["horizon"] == [0.0, 77.25] and s["samples_100hz"] == 7725
+    assert s.r_min == 0.5 and s.rho_max_min == 1.8
+    assert 0.5 <= s.robustness.smooth <= 1.8 and s.robustness_within_funnel_bounds
+    assert s.robustness.exact > 0
+    assert all(p.funnel_margin > 0 for p in s.phases)
+    assert s.horizon == (0.0, 77.25) and s.samples_100hz == 7725
 
 
 def test_paper_scenario_continuous(paper_spec):
     s = summary(simulate(paper_spec, Continuous(), dt=0.01), paper_spec)
     _paper_guarantees(s)
-    assert s["robustness"]["smooth"] == pytest.approx(1.1859, abs=2e-3)  # balanced 20 (1.175 at 10, 1.162 at k = 20000)
+    assert s.robustness.smooth == pytest.approx(1.1859, abs=2e-3)  # balanced 20 (1.175 at 10, 1.162 at k = 20000)
 
 
 def test_paper_scenario_first_order_rule_sends_fewer_updates_than_100hz(paper_spec):
@@ -143,9 +143,9 @@ def test_paper_scenario_first_order_rule_sends_fewer_updates_than_100hz(paper_sp
     tr = simulate(paper_spec, FirstOrder(), dt=0.01)
     s = summary(tr, paper_spec)
     _paper_guarantees(s)
-    assert s["max_deviation"] <= 50.0 and s["deviation_within_delta_u"]
-    assert all(p["inter_event_at_least_tau"] for p in s["phases"])
-    assert s["triggers"] <= 185
+    assert s.max_deviation <= 50.0 and s.deviation_within_delta_u
+    assert all(p.inter_event_at_least_tau for p in s.phases)
+    assert s.triggers <= 185
     assert all(v.holds for v in judge(tr, paper_spec)), [v.message for v in judge(tr, paper_spec) if not v.holds]
 
 

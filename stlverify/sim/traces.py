@@ -27,7 +27,7 @@ from ..control.funnel import XI_RESOLUTION, Funnel
 from ..logic.semantics import Signal, robustness
 from .loop import HoldEnd, RunStatus
 
-__all__ = ["PhaseTrace", "Trace", "trace", "summary", "EPS_SATURATION", "EVENT_TIME_RTOL", "event_slack"]
+__all__ = ["PhaseTrace", "Trace", "trace", "summary", "Summary", "PhaseSummary", "Robustness", "EPS_SATURATION", "EVENT_TIME_RTOL", "event_slack"]
 
 Array = NDArray[np.float64]
 
@@ -298,8 +298,104 @@ def trace(task_run: Any, assessment: Any, *, dt: float = 0.005, seconds: float =
     return Trace(controller, tuple(phases), status, message, seconds, refusal, gap)
 
 
-def summary(tr: Trace, spec: Any, *, sample_rate: float = 100.0) -> dict[str, Any]:
-    """The verdict on a trace as plain data (the ``simulate --json`` document)."""
+@dataclass(frozen=True, slots=True)
+class PhaseSummary:
+    """One phase of a :class:`Summary`."""
+
+    index: int
+    start: float
+    end: float
+    ok: bool
+    status: RunStatus
+    message: str
+    funnel: Funnel
+    funnel_margin: float  # min over the phase's grid
+    funnel_margin_time: float | None
+    max_deviation: float  # max ||u - u_hat||_inf (NaN for the continuous law)
+    max_deviation_time: float | None
+    triggers: int
+    min_inter_event: float | None  # observed (the last hold ends at the phase end)
+    min_tau: float | None  # the smallest certified Zeno bound
+    inter_event_at_least_tau: bool | None  # None where nothing was certified
+    rho_end: float | None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"index": self.index, "start": self.start, "end": self.end, "ok": self.ok, "status": self.status.value,
+                "message": self.message, "funnel": self.funnel.to_json(), "funnel_margin": self.funnel_margin,
+                "funnel_margin_time": self.funnel_margin_time, "max_deviation": self.max_deviation,
+                "max_deviation_time": self.max_deviation_time, "triggers": self.triggers,
+                "min_inter_event": self.min_inter_event, "min_tau": self.min_tau,
+                "inter_event_at_least_tau": self.inter_event_at_least_tau, "rho_end": self.rho_end}
+
+
+@dataclass(frozen=True, slots=True)
+class Robustness:
+    """``rho^theta(x, 0)``: exact, and smooth (of the formula the controller climbs)."""
+
+    exact: float
+    smooth: float
+
+
+@dataclass(frozen=True, slots=True)
+class Summary:
+    """The verdict on a trace as values (``simulate --json`` writes :meth:`to_json`)."""
+
+    controller: str
+    ok: bool
+    status: RunStatus
+    message: str
+    satisfied: bool  # a run that did not reach its horizon is not judged satisfied on the part it has
+    robustness: Robustness
+    robustness_within_funnel_bounds: bool
+    r_min: float
+    rho_max_min: float
+    horizon: tuple[float, float]
+    triggers: int  # 0 for the continuous law
+    samples_100hz: int
+    reduction_percent: float | None
+    funnel_margin: float
+    max_deviation: float
+    delta_u: float
+    deviation_within_delta_u: bool
+    seconds: float
+    phases: tuple[PhaseSummary, ...]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"controller": self.controller, "ok": self.ok, "status": self.status.value, "message": self.message,
+                "satisfied": self.satisfied,
+                "robustness": {"exact": self.robustness.exact, "smooth": self.robustness.smooth},
+                "robustness_within_funnel_bounds": self.robustness_within_funnel_bounds, "r_min": self.r_min,
+                "rho_max_min": self.rho_max_min, "horizon": list(self.horizon), "triggers": self.triggers,
+                "samples_100hz": self.samples_100hz, "reduction_percent": self.reduction_percent,
+                "funnel_margin": self.funnel_margin, "max_deviation": self.max_deviation, "delta_u": self.delta_u,
+                "deviation_within_delta_u": self.deviation_within_delta_u, "seconds": self.seconds,
+                "phases": [p.to_json() for p in self.phases]}
+
+
+def _phase_summary(p: PhaseTrace) -> PhaseSummary:
+    mm, mt = p.min_margin
+    md, mdt = p.max_deviation
+    gaps = p.inter_event  # observed inter-event times (the last hold ends at the phase end)
+    taus = p.tau[np.isfinite(p.tau)]
+    certified = np.isfinite(p.tau[:-1]) if p.tau.size > 1 else np.zeros(0, dtype=bool)
+    zeno_ok = bool(np.all(p.zeno_excess()[certified] > 0)) if np.any(certified) else None
+    return PhaseSummary(p.index, p.start, p.end, p.ok, p.status, p.message, p.funnel, mm, mt, md, mdt,
+                        int(p.triggers.size), float(gaps.min()) if gaps.size else None,
+                        float(taus.min()) if taus.size else None, zeno_ok,
+                        float(p.rho[-1]) if p.rho.size else None)
+
+
+def summary(tr: Trace, spec: Any, *, sample_rate: float = 100.0) -> Summary:
+    """The verdict on a trace, as a :class:`Summary`.
+
+    Parameters
+    ----------
+    tr : Trace
+    spec : Spec
+        The spec the trace was run from (its formula, eta and delta_u).
+    sample_rate : float
+        The periodic sampling the update count is compared against, in Hz.
+    """
     sig = tr.signal()
     if sig is None:  # nothing was run: nothing is satisfied
         exact = smooth = -math.inf
@@ -312,49 +408,19 @@ def summary(tr: Trace, spec: Any, *, sample_rate: float = 100.0) -> dict[str, An
     samples = int(round((t1 - t0) * sample_rate))
     triggers = int(tr.triggers.size)
     event_triggered = tr.controller != "continuous"
-    phases = []
-    for p in tr.phases:
-        mm, mt = p.min_margin
-        md, mdt = p.max_deviation
-        gaps = p.inter_event  # observed inter-event times (the last hold ends at the phase end)
-        taus = p.tau[np.isfinite(p.tau)]
-        certified = np.isfinite(p.tau[:-1]) if p.tau.size > 1 else np.zeros(0, dtype=bool)
-        zeno_ok = bool(np.all(p.zeno_excess()[certified] > 0)) if np.any(certified) else None
-        phases.append({
-            "index": p.index, "start": p.start, "end": p.end, "ok": p.ok, "status": p.status.value,
-            "message": p.message,
-            "funnel": p.funnel.to_json(),
-            "funnel_margin": mm, "funnel_margin_time": mt,
-            "max_deviation": md, "max_deviation_time": mdt,
-            "triggers": int(p.triggers.size),
-            "min_inter_event": float(gaps.min()) if gaps.size else None,
-            "min_tau": float(taus.min()) if taus.size else None,
-            "inter_event_at_least_tau": zeno_ok,
-            "rho_end": float(p.rho[-1]) if p.rho.size else None,
-        })
-    margins = [ph["funnel_margin"] for ph in phases]
-    devs = [ph["max_deviation"] for ph in phases if ph["max_deviation"] == ph["max_deviation"]]
+    phases = tuple(_phase_summary(p) for p in tr.phases)
+    margins = [ph.funnel_margin for ph in phases]
+    devs = [ph.max_deviation for ph in phases if ph.max_deviation == ph.max_deviation]
     delta_u = spec.controller.delta_u
     r_min = min(p.funnel.r for p in tr.phases) if tr.phases else math.nan
     rho_max_min = min(p.funnel.rho_max for p in tr.phases) if tr.phases else math.nan
-    return {
-        "controller": tr.controller,
-        "ok": tr.ok,
-        "status": tr.status.value,
-        "message": tr.message,
-        # a run that did not reach its horizon is not judged satisfied on the part it has
-        "satisfied": bool(exact > 0 and tr.ok),
-        "robustness": {"exact": exact, "smooth": smooth},
-        "robustness_within_funnel_bounds": bool(r_min <= smooth <= rho_max_min) if tr.phases else False,
-        "r_min": r_min, "rho_max_min": rho_max_min,
-        "horizon": [t0, t1],
-        "triggers": triggers if event_triggered else 0,
-        "samples_100hz": samples,
-        "reduction_percent": (100.0 * (1.0 - triggers / samples) if samples and event_triggered else None),
-        "funnel_margin": min(margins) if margins else math.nan,
-        "max_deviation": max(devs) if devs else math.nan,
-        "delta_u": delta_u,
-        "deviation_within_delta_u": bool(max(devs) <= delta_u) if devs else False,
-        "seconds": tr.seconds,
-        "phases": phases,
-    }
+    return Summary(
+        controller=tr.controller, ok=tr.ok, status=tr.status, message=tr.message,
+        satisfied=bool(exact > 0 and tr.ok), robustness=Robustness(exact, smooth),
+        robustness_within_funnel_bounds=bool(r_min <= smooth <= rho_max_min) if tr.phases else False,
+        r_min=r_min, rho_max_min=rho_max_min, horizon=(t0, t1), triggers=triggers if event_triggered else 0,
+        samples_100hz=samples,
+        reduction_percent=(100.0 * (1.0 - triggers / samples) if samples and event_triggered else None),
+        funnel_margin=min(margins) if margins else math.nan, max_deviation=max(devs) if devs else math.nan,
+        delta_u=delta_u, deviation_within_delta_u=bool(max(devs) <= delta_u) if devs else False,
+        seconds=tr.seconds, phases=phases)

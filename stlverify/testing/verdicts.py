@@ -146,8 +146,8 @@ def satisfaction(tr: Trace, spec: Any) -> Verdict:
     r_k``) and for G (the lower edge is above ``r_k`` on all of ``[a, b]``).
     """
     s = summary(tr, spec)
-    exact, smooth = s["robustness"]["exact"], s["robustness"]["smooth"]
-    lo, hi = s["r_min"], s["rho_max_min"]
+    exact, smooth = s.robustness.exact, s.robustness.smooth
+    lo, hi = s.r_min, s.rho_max_min
     m = min(exact, smooth - lo)
     holds = tr.ok and exact > 0 and smooth >= lo
     above = "" if smooth <= hi else f" (above min rho_max,k = {hi:g}: allowed, see the check's docstring)"
