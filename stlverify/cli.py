@@ -545,6 +545,8 @@ class _Version(argparse.Action):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The parser of the ``stlverify`` command line and its subcommands; each subcommand sets
+    ``run``, the function that carries it out and returns the exit code."""
     p = _Parser(prog="stlverify", description="Verify event-triggered STL controllers.")
     p.add_argument("--version", action=_Version, help="print the version and exit")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -655,6 +657,14 @@ def _message(e: StlVerifyError) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``stlverify`` command line and return its exit code (the module docstring's
+    codes; also 4, nothing could be certified, and 130, interrupted).
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments after the program's name; ``None``: ``sys.argv[1:]``.
+    """
     args = build_parser().parse_args(argv)
     try:
         return int(args.run(args))

@@ -21,7 +21,18 @@ __all__ = ["LiveProgress", "check_progress", "eta"]
 
 def eta(elapsed: float, t: float, start: float, horizon: float) -> float | None:
     """Seconds left for an example at simulated time ``t`` of ``[start, horizon]`` after
-    ``elapsed`` seconds, at its rate so far (None before it has moved)."""
+    ``elapsed`` seconds, at its rate so far (None before it has moved).
+
+    Parameters
+    ----------
+    elapsed : float
+        Wall time the example has run, in seconds.
+    t : float
+        The simulated time it has reached, in seconds.
+    start, horizon : float
+        The simulated times its run starts and ends at, in seconds (``None`` is returned if
+        ``horizon <= start``).
+    """
     done = t - start
     if done <= 0 or horizon <= start:
         return None
@@ -29,6 +40,15 @@ def eta(elapsed: float, t: float, start: float, horizon: float) -> float | None:
 
 
 class LiveProgress(CheckProgress):
+    """The live view: a :class:`~stlverify.testing.runner.CheckProgress` that draws the running
+    examples on stderr with rich and prints a line for each finished one.
+
+    Parameters
+    ----------
+    title : str
+        The header's first words (``check SPEC``).
+    """
+
     def __init__(self, title: str) -> None:
         from rich.console import Console
         from rich.live import Live
@@ -92,7 +112,15 @@ class LiveProgress(CheckProgress):
 
 
 def check_progress(title: str, enabled: bool) -> CheckProgress:
-    """The live view on a terminal, silence otherwise."""
+    """The live view on a terminal, silence otherwise.
+
+    Parameters
+    ----------
+    title : str
+        The live view's header (``check SPEC``).
+    enabled : bool
+        Draw the live view if stderr is a terminal; ``False``: silence (``--quiet``).
+    """
     if enabled and sys.stderr.isatty():
         return LiveProgress(title)
     return CheckProgress()

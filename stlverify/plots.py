@@ -208,7 +208,19 @@ def _inter_event(plt: Any, tr: Trace, path: Path) -> None:
 
 
 def plot_trace(tr: Trace, spec: Any, directory: str | os.PathLike[str]) -> list[Path]:
-    """Write the four figures into ``directory`` (created if needed); returns their paths."""
+    """Write the four figures into ``directory`` (created if needed); returns their paths.
+
+    A run of the continuous law has no triggers, so it gets no ``inter_event.png``.
+
+    Parameters
+    ----------
+    tr : Trace
+        The run.
+    spec : Spec
+        The spec it was run from (its plant and state space, its task's predicates).
+    directory : str or os.PathLike
+        The folder the PNGs are written to.
+    """
     plt = _pyplot()
     out = Path(directory)
     try:
@@ -228,7 +240,19 @@ def plot_trace(tr: Trace, spec: Any, directory: str | os.PathLike[str]) -> list[
 
 def plot_case(tr: Trace, spec: Any, verdict: Verdict, path: str | os.PathLike[str]) -> Path:
     """One figure of a counterexample: rho in its funnel per phase, the trajectory of the
-    first two state coordinates, the triggers, and the failing check marked."""
+    first two state coordinates, the triggers, and the failing check marked.
+
+    Parameters
+    ----------
+    tr : Trace
+        The run of the counterexample's scenario.
+    spec : Spec
+        The spec it was run from (the figure is drawn from ``tr`` and ``verdict`` alone).
+    verdict : Verdict
+        The failed check; its ``time`` (if not ``None``) is marked on both panels.
+    path : str or os.PathLike
+        The PNG file to write.
+    """
     plt = _pyplot()
     out = Path(path)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))

@@ -546,7 +546,14 @@ def _blocks(plant: Plant) -> list[tuple[int, int, int, int, int, np.ndarray]] | 
 
 def compile_law(law: PhaseLaw) -> CompiledLaw | None:
     """The kernel's arrays for ``law``, or ``None`` if it has a plant the kernel lacks or a
-    gain that couples the inputs of different agents."""
+    gain that couples the inputs of different agents.
+
+    Parameters
+    ----------
+    law : PhaseLaw
+        The law to flatten: its predicates (the leaves of ``rho``), its plant's input map
+        and its gain ``K`` become the arrays of the returned :class:`CompiledLaw`.
+    """
     blocks = _blocks(law.plant)
     if blocks is None or any(type(p) not in _KIND for p in law.rho.leaves):
         return None

@@ -96,7 +96,20 @@ def _(plant: Stack, x: list[Any]) -> Any:
 
 
 def rho_exact(law: PhaseLaw, x: list[Any]) -> tuple[Any, list[Any]]:
-    """``rho`` and ``grad rho`` at ``x`` (a list of mpf), in the current mpmath precision."""
+    """``rho`` and ``grad rho`` at ``x`` (a list of mpf), in the current mpmath precision.
+
+    Parameters
+    ----------
+    law : PhaseLaw
+        The law whose smooth robustness ``rho`` (its predicates and soft-min ``eta``) is evaluated.
+    x : list of mpf, length n
+        The state.
+
+    Returns
+    -------
+    rho : mpf
+    grad : list of mpf, length n
+    """
     eta = mpmath.mpf(law.rho.eta)
     hs, gs = zip(*(_h_grad(p, x) for p in law.rho.leaves))
     hmin = min(hs)
@@ -108,6 +121,19 @@ def rho_exact(law: PhaseLaw, x: list[Any]) -> tuple[Any, list[Any]]:
 
 
 def xi_exact(law: PhaseLaw, x: list[Any], t: Any) -> Any:
+    """``xi = (rho - rho_max) / gamma`` at ``(x, t)`` as an mpf, in the current mpmath precision.
+
+    It is returned as computed, also outside the funnel (where it is not in (-1, 0)).
+
+    Parameters
+    ----------
+    law : PhaseLaw
+        The law whose ``rho`` and funnel (``rho_max``, ``gamma``) are evaluated.
+    x : list of mpf, length n
+        The state.
+    t : mpf
+        Absolute time, in seconds; the funnel's clock starts at ``law.start``.
+    """
     f = law.funnel
     rho, _ = rho_exact(law, x)
     tau = t - mpmath.mpf(law.start)
@@ -117,7 +143,23 @@ def xi_exact(law: PhaseLaw, x: list[Any], t: Any) -> Any:
 
 
 def u_exact_mp(law: PhaseLaw, x: list[Any], t: Any) -> list[Any]:
-    """``u`` at ``(x, t)`` as mpf values (NaN outside the funnel)."""
+    """``u`` at ``(x, t)`` as mpf values (NaN outside the funnel).
+
+    Evaluated in the current mpmath precision (:func:`u_exact` sets it to ``DPS`` digits).
+
+    Parameters
+    ----------
+    law : PhaseLaw
+        The law ``u = -eps(xi) K g(x)^T grad rho(x)``.
+    x : list of mpf, length n
+        The state.
+    t : mpf
+        Absolute time, in seconds.
+
+    Returns
+    -------
+    list of mpf, length m
+    """
     _, grad = rho_exact(law, x)
     xi = xi_exact(law, x, t)
     if not -1 < xi < 0:
@@ -130,7 +172,20 @@ def u_exact_mp(law: PhaseLaw, x: list[Any], t: Any) -> list[Any]:
 
 
 def u_exact(law: PhaseLaw, z: np.ndarray) -> np.ndarray:
-    """``u`` at ``z = (x, t)`` computed with ``DPS`` significant digits, rounded to double."""
+    """``u`` at ``z = (x, t)`` computed with ``DPS`` significant digits, rounded to double.
+
+    Parameters
+    ----------
+    law : PhaseLaw
+        The law to evaluate.
+    z : ndarray, shape (n + 1,)
+        The state followed by the absolute time in seconds.
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        NaN in every entry outside the funnel.
+    """
     with mpmath.workdps(DPS):
         x = [mpmath.mpf(float(v)) for v in z[:-1]]
         t = mpmath.mpf(float(z[-1]))
@@ -142,6 +197,18 @@ def du_exact(law: PhaseLaw, za: np.ndarray, zb: np.ndarray) -> np.ndarray:
 
     Rounding each ``u`` to double first would cost ``1e-16 |u|`` of each, which on a box
     1e-11 wide is a relative error of 1e-7 in the difference.
+
+    Parameters
+    ----------
+    law : PhaseLaw
+        The law to evaluate.
+    za, zb : ndarray, shape (n + 1,)
+        The two points ``(x, t)``: the state followed by the absolute time in seconds.
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        Per input; NaN where either point is outside the funnel.
     """
     with mpmath.workdps(DPS):
         def at(z: np.ndarray) -> list[Any]:

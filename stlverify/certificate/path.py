@@ -381,6 +381,15 @@ def certify_path(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, t_end
         stays below ``delta_u``.
     scale_hint : float, optional
         A typical piece length (the previous certificate's), where the search starts.
+    spec_sha256 : str
+        The spec's digest, stored in the certificate so that :func:`verify_path` can tell it
+        was made for that spec.
+    phase : int
+        The index (from 1) of the phase ``law`` belongs to, stored in the certificate.
+    design_state : array_like, shape (n,), optional
+        The state the phase's funnel was designed from (the spec's initial state for phase 1,
+        the state at the switch for a later one), stored so that a recheck can design the
+        same law again; ``x`` if not given.
 
     Raises
     ------
@@ -577,7 +586,17 @@ def _velocity(data: dict[str, Any], n: int, where: str) -> tuple[Array, Array]:
 
 def parse_path_certificate(data: dict[str, Any], n: int, m: int) -> PathCertificate:
     """The :class:`PathCertificate` a JSON object stands for; raises
-    :class:`~stlverify.certificate.threshold.CertificationError` naming the first malformed field."""
+    :class:`~stlverify.certificate.threshold.CertificationError` naming the first malformed field.
+
+    Parameters
+    ----------
+    data : dict
+        The decoded JSON of a first-order certificate.
+    n : int
+        The dimension of the spec's state.
+    m : int
+        The number of the plant's inputs.
+    """
     if data.get("schema") != CERT_SCHEMA:
         raise CertificationError(f"certificate schema {data.get('schema')!r} is not the supported {CERT_SCHEMA}")
     for key in ("z", "funnel"):
@@ -615,8 +634,25 @@ def verify_path(cert: PathCertificate, law: PhaseLaw, *, delta_u: float, spec_sh
     enclosure over its box, every ``d`` must contain the recomputed enclosure of
     ``u(a) - u_hat``, the anchors must lie in their boxes and the pieces must cover
     ``[t_i, horizon]`` without gaps, and the speed bound and ``tau`` must follow from the
-    recomputed values.  Each failure is a reason naming the field.  ``noise_bound``: the
-    spec's, which the certificate's must cover.
+    recomputed values.  Each failure is a reason naming the field.
+
+    Parameters
+    ----------
+    cert : PathCertificate
+        The certificate, as :func:`parse_path_certificate` reads it.
+    law : PhaseLaw
+        The law the spec designs for the certificate's phase from its ``design_state``.
+    delta_u : float
+        The spec's bound on ``||u - u_hat||_inf``; the certificate's must equal it.
+    spec_sha256 : str
+        The spec's digest, which must equal the certificate's.
+    noise_bound : float, optional
+        The spec's ``W``, which the certificate's must cover; not checked if ``None``.
+
+    Returns
+    -------
+    Verdict
+        ``holds``, and a reason for every claim that does not follow.
     """
     reasons: list[str] = []
     if cert.spec_sha256 != spec_sha256:

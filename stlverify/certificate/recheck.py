@@ -88,6 +88,23 @@ def check_certificate(law: PhaseLaw, cert: Certificate, *, delta_u: float, pairs
     Half of the pairs are uniform in the box; the other half are adversarial steps along
     the sign pattern of each row of the pointwise Jacobian (the direction that makes that
     row's change largest to first order).
+
+    Parameters
+    ----------
+    law : PhaseLaw
+        The law the certificate was made for; ``u`` is sampled from it.
+    cert : Certificate
+        The certificate to test (its box, trigger region, ``u_hat``, ``row_mag`` and
+        ``lipschitz``).
+    delta_u : float
+        The bound ``||u(z) - u_hat||_inf <= delta_u`` that must hold on the trigger region.
+    pairs : int
+        How many pairs of points to sample in the box for the difference quotients.
+    seed : int
+        Seed of the random generator (:func:`numpy.random.default_rng`).
+    max_vertices : int
+        The trigger region's ``2^(n + 1)`` vertices are checked too when there are at most
+        this many.
     """
     rng = np.random.default_rng(seed)
     lo = np.append(cert.box_lo, cert.t)
@@ -174,6 +191,19 @@ def check_path_certificate(law: PhaseLaw, cert: PathCertificate, *, points: int 
     anchor to the box's corners (where the remainder term is largest relative to the
     first-order one).  Differences are credited the float error of ``u`` and re-evaluated in
     mpmath where they still exceed, as :func:`check_certificate` does.
+
+    Parameters
+    ----------
+    law : PhaseLaw
+        The law the certificate was made for; ``u`` is sampled from it.
+    cert : PathCertificate
+        The certificate to test.
+    points : int
+        How many points to sample in all, shared equally among the pieces (at least 8 per
+        piece); a point outside the box of the piece that holds its time, where the claim
+        says nothing, is dropped.
+    seed : int
+        Seed of the random generator (:func:`numpy.random.default_rng`).
     """
     rng = np.random.default_rng(seed)
     per = max(8, points // len(cert.pieces))

@@ -321,17 +321,35 @@ def enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, *,
                 tangent: bool = False, engine: str = "auto") -> LawEnclosure | NoBox:
     """Enclose every factor of ``J`` over ``box x [t_lo, t_hi]`` (absolute times).
 
-    With ``tangent=True`` the range of rho is also bounded at the box centre by concavity
-    (above) and the mean-value form (below); measured on the paper's phase 1 it narrows the
-    ``L_z`` ratio from 1.32 to 1.30 (median) for 26 % more time, so it is off by default.
+    Parameters
+    ----------
+    law : PhaseLaw
+        The law whose Jacobian is enclosed.
+    box : Interval, shape (n,)
+        The box in x.
+    t_lo, t_hi : float
+        The box in t: absolute times, in seconds.
+    tangent : bool
+        Also bound the range of rho at the box centre by concavity (above) and the
+        mean-value form (below); measured on the paper's phase 1 it narrows the ``L_z``
+        ratio from 1.32 to 1.30 (median) for 26 % more time, so it is off by default.
+    engine : {"auto", "numpy", "kernel"}
+        ``"numpy"``: the reference implementation in this module; ``"kernel"``: the compiled
+        twin in :mod:`stlverify.certificate._kernel`, about 40 times faster, which has no
+        tangent bound; ``"auto"``: the kernel where it supports the law and no tangent bound
+        is asked for, else numpy.
 
-    ``engine``: ``"numpy"`` (the reference implementation in this module), ``"kernel"``
-    (the compiled twin in :mod:`stlverify.certificate._kernel`, about 40 times faster; it has no
-    tangent bound), or ``"auto"``: the kernel where it supports the law and no tangent bound
-    is asked for.
+    Returns
+    -------
+    LawEnclosure or NoBox
+        The enclosure, or a :class:`NoBox` saying why the box cannot be certified (``xi``
+        may leave (-1, 0), or a predicate's kink lies in the box).
 
-    Returns the :class:`LawEnclosure`, or a :class:`NoBox` saying why the box cannot be
-    certified (``xi`` may leave (-1, 0), or a predicate's kink lies in the box).
+    Raises
+    ------
+    ValueError
+        For an unknown ``engine``, or ``engine="kernel"`` with a law the kernel does not
+        support.
     """
     if engine not in ("auto", "numpy", "kernel"):
         raise ValueError(f"engine={engine!r}: expected 'auto', 'numpy' or 'kernel'")
@@ -376,7 +394,26 @@ def enclose_refined(law: PhaseLaw, lo: Array, hi: Array, t_lo: float, t_hi: floa
     weighted load ``max_k sum_j M_kj w_j`` is cut in half along the column whose
     ``width x sum_k M_kj`` is largest.  Every partition gives a sound bound, the elementwise
     max of the pieces' magnitudes, so refining only tightens it.  Returns the enclosure of
-    the whole box (for the report) and the refined magnitudes ``(m, n + 1)``.
+    the whole box (for the report) and the refined magnitudes ``(m, n + 1)``, or the
+    :class:`NoBox` of the whole box or of the first piece that cannot be certified.
+
+    Parameters
+    ----------
+    law : PhaseLaw
+        The law whose Jacobian is enclosed.
+    lo, hi : ndarray, shape (n,)
+        The box in x.
+    t_lo, t_hi : float
+        The box in t: absolute times, in seconds.
+    splits : int
+        How many bisections to make; 0 or less encloses the whole box only.
+    weights : ndarray, shape (n + 1,)
+        The weights ``w_j`` of a piece's load ``max_k sum_j M_kj w_j``, one per column of
+        ``J`` (the last for t); the callers pass the shape of the threshold box.
+    tangent : bool
+        Passed to :func:`enclose_law` for every piece.
+    engine : {"auto", "numpy", "kernel"}
+        Passed to :func:`enclose_law` for every piece.
     """
     whole = enclose_law(law, Interval(lo, hi), t_lo, t_hi, tangent=tangent, engine=engine)
     if isinstance(whole, NoBox) or splits <= 0:
@@ -473,12 +510,41 @@ class Certificate:
 
 
 def velocity_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float) -> Interval:
-    """An enclosure (n,) of ``x' = f(x) + g(x) u_hat + w`` over ``box`` and ``||w||_inf <= W``."""
+    """An enclosure (n,) of ``x' = f(x) + g(x) u_hat + w`` over ``box`` and ``||w||_inf <= W``.
+
+    Parameters
+    ----------
+    law : PhaseLaw
+        The law whose plant gives ``f`` and ``g``.
+    box : Interval, shape (n,)
+        The states.
+    u_hat : ndarray, shape (m,)
+        The held input.
+    noise_bound : float
+        ``W``: every component of the enclosure is widened by ``[-W, W]``.
+    """
     return law.plant.enclose_velocity(box, u_hat) + Interval(-noise_bound, noise_bound)
 
 
 def speed_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float) -> Array:
-    """``v_j >= sup |f_j(x) + (g(x) u_hat)_j| + W`` over ``box`` (the trigger region)."""
+    """``v_j >= sup |f_j(x) + (g(x) u_hat)_j| + W`` over ``box`` (the trigger region).
+
+    Parameters
+    ----------
+    law : PhaseLaw
+        The law whose plant gives ``f`` and ``g``.
+    box : Interval, shape (n,)
+        The states, usually the trigger region ``|x_j - x_ij| <= delta_j``.
+    u_hat : ndarray, shape (m,)
+        The held input.
+    noise_bound : float
+        ``W``, added to every component.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The bounds ``v_j``, rounded up.
+    """
     plant = law.plant
     xdot = plant.enclose_f(box) + (plant.enclose_g(box) * Interval.point(u_hat)[None, :]).sum(axis=1)
     return np.nextafter(xdot.mag + noise_bound, np.inf)  # rounded up
@@ -504,6 +570,16 @@ def zeno_bound(delta_x: Array, delta_t: float, speed: Array) -> float:
 
     With one threshold ``delta`` for all components this is the paper's Lemma 2 bound
     ``delta min(1, 1 / v)`` with ``v = max_j v_j``.
+
+    Parameters
+    ----------
+    delta_x : ndarray, shape (n,)
+        The per-component thresholds ``delta_j``, in the state's units.
+    delta_t : float
+        The threshold in time, in seconds.
+    speed : ndarray, shape (n,)
+        Bounds ``v_j`` of ``|x_j'|`` over the trigger region (:func:`speed_bound`); a
+        component with ``v_j = 0`` sets no limit.
     """
     with np.errstate(divide="ignore", over="ignore"):
         per_comp = np.where(speed > 0, delta_x / np.maximum(speed, 1e-300), np.inf)
@@ -537,11 +613,31 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
         Per-component thresholds (beyond the paper) instead of the paper's single one.
     noise_bound : float
         ``W`` with ``||w||_inf <= W``, for the Zeno bound.
+    spec_sha256 : str
+        The spec's digest, stored in the certificate so that :func:`verify` can tell it was
+        made for that spec.
+    phase : int
+        The index (from 1) of the phase ``law`` belongs to, stored in the certificate.
+    design_state : array_like, shape (n,), optional
+        The state the phase's funnel was designed from (the spec's initial state for phase 1,
+        the state at the switch for a later one), stored so that a recheck can design the
+        same law again; ``x`` if not given.
     splits : int
         Bisections of the box per evaluation (the tighter, slower tier; 0 by default, see
         the README for the measured trade-off).
+    max_evals : int
+        The most scales the search evaluates (each one box, enclosed with ``splits``
+        bisections).
+    rel_tol : float
+        The search stops once the best certified scale is within this fraction of the upper
+        end of its bracket.
     scale_hint : float, optional
         Where to start the box search, e.g. the previous trigger's scale in a closed loop.
+    tangent : bool
+        The tangent bound on rho of :func:`enclose_law` for every box (numpy only, so it
+        also sets the engine of the point evaluation to numpy).
+    engine : {"auto", "numpy", "kernel"}
+        The enclosure's implementation, as in :func:`enclose_law`.
 
     Raises
     ------
@@ -701,7 +797,20 @@ def _num(data: dict[str, Any], key: str) -> float:
 
 
 def parse_certificate(data: object, n: int) -> dict[str, Any]:
-    """Validate the JSON form of a certificate; raise :class:`CertificationError` if malformed."""
+    """Validate the JSON form of a certificate; raise :class:`CertificationError` if malformed.
+
+    Parameters
+    ----------
+    data : object
+        The decoded JSON (an object with ``"kind": "stlverify-certificate"``).
+    n : int
+        The dimension of the spec's state; every per-component field must have this length.
+
+    Returns
+    -------
+    dict
+        The fields :func:`verify` reads, vectors as arrays.
+    """
     if not isinstance(data, dict) or data.get("kind") != "stlverify-certificate":
         raise CertificationError("not an stlverify certificate (no \"kind\": \"stlverify-certificate\")")
     if data.get("schema") != CERT_SCHEMA:
@@ -764,8 +873,25 @@ def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: 
     every claim must follow from the recomputed one: each stored enclosure (``bounds``)
     must contain the recomputed one, each stored magnitude (``row_mag``, ``speed``,
     ``lipschitz``) be at least the recomputed one, and ``delta``, the thresholds and
-    ``tau`` follow from them.  ``noise_bound``: the spec's, which the certificate's must
-    cover.
+    ``tau`` follow from them.
+
+    Parameters
+    ----------
+    cert : dict
+        The certificate as :func:`parse_certificate` returns it.
+    law : PhaseLaw
+        The law the spec designs for the certificate's phase from its ``design_state``.
+    delta_u : float
+        The spec's bound on ``||u - u_hat||_inf``, which the thresholds must respect.
+    spec_sha256 : str
+        The spec's digest, which must equal the certificate's.
+    noise_bound : float, optional
+        The spec's ``W``, which the certificate's must cover; not checked if ``None``.
+
+    Returns
+    -------
+    Verdict
+        ``holds``, and a reason for every claim that does not follow.
     """
     reasons: list[str] = []
     if cert["spec_sha256"] != spec_sha256:

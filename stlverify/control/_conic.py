@@ -73,7 +73,26 @@ _UNBOUNDED = (cp.UNBOUNDED, cp.UNBOUNDED_INACCURATE)
 
 
 def rho_opt_conic(rho: SoftMin) -> Optimum:
-    """``sup_x rho(x)`` by a concave maximisation (the conic solver)."""
+    """``sup_x rho(x)`` by a concave maximisation (the conic solver).
+
+    Parameters
+    ----------
+    rho : SoftMin
+        The smooth robustness of a non-temporal formula psi over the state ``x``, shape (n,)
+        (``n`` the dimension of its predicates).
+
+    Returns
+    -------
+    Optimum
+        ``value = inf`` (``argmax`` ``None``) when the solver reports the problem unbounded;
+        otherwise ``value`` is ``rho`` re-evaluated at the solver's maximiser ``argmax``,
+        ``solver_value`` the solver's optimum, and ``status`` the solver's status.
+
+    Raises
+    ------
+    AssumptionError
+        If the solver fails or ends in a status other than optimal or unbounded.
+    """
     n = rho.leaves[0].expr.n
     x = cp.Variable(n)
     prob = cp.Problem(cp.Maximize(_rho_expr(rho, x)))
@@ -92,6 +111,24 @@ def superlevel_bounds(rho: SoftMin, level: float = 0.0) -> tuple[NDArray[np.floa
     Returns ``(lower, upper)`` (entries ``+-inf`` in unbounded directions), or ``None`` if
     the set is empty.  For a closed concave ``rho`` one bounded non-empty superlevel set
     implies all are bounded, which is Assumption 4.2.
+
+    Parameters
+    ----------
+    rho : SoftMin
+        The smooth robustness of a non-temporal formula psi over the state ``x``, shape (n,)
+        (``n`` the dimension of its predicates).
+    level : float
+        The robustness level of the superlevel set.
+
+    Returns
+    -------
+    (lower, upper) : ndarray, shape (n,) each, or None
+        Per coordinate, the minimum and maximum of ``x_j`` over the set.
+
+    Raises
+    ------
+    AssumptionError
+        If a solve fails or ends in a status other than optimal, infeasible or unbounded.
     """
     n = rho.leaves[0].expr.n
     x = cp.Variable(n)

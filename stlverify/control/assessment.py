@@ -37,6 +37,21 @@ def smooth_equivalent(psi: Formula, *, bands_only: bool = False) -> Formula:
     ``bands_only``: replace only the bands, by their two half-planes.  That keeps the exact
     robustness (``r - |a| = min(r - a, r + a)``) and moves only the smooth one; balls keep
     their norm (their one kink is at the centre).
+
+    Parameters
+    ----------
+    psi : Formula
+        A non-temporal formula of the control fragment (flattened by
+        :func:`~stlverify.logic.semantics.leaves`, which raises ``FragmentError`` otherwise).
+    bands_only : bool
+        If true, replace only the bands (each by its two half-planes); if false, replace every
+        predicate by its ``smooth_equivalent()`` (a ball by a squared ball, a band by its two
+        half-planes; C^1 predicates stay as they are).
+
+    Returns
+    -------
+    Formula
+        The one predicate left, or the flat conjunction of all of them.
     """
     parts: list[Formula] = []
     for p in leaves(psi):
@@ -48,7 +63,18 @@ def smooth_equivalent(psi: Formula, *, bands_only: bool = False) -> Formula:
 def control_formula(formula: Formula, mode: str) -> Formula:
     """The task formula with every predicate replaced as :func:`control_psi` replaces it, so
     its smooth robustness is the one the funnels bound (conjunctions stay flat, because the
-    soft-min of a nested conjunction differs from the flat one)."""
+    soft-min of a nested conjunction differs from the flat one).
+
+    Parameters
+    ----------
+    formula : Formula
+        The task formula; every predicate in it, under any operator, is replaced.
+    mode : {"as_written", "split_bands", "smooth_equivalent"}
+        The spec's ``controller.predicates`` setting (:attr:`ControllerSpec.predicates`):
+        ``"as_written"`` returns ``formula`` itself, ``"smooth_equivalent"`` replaces every
+        predicate by its smooth equivalent, and any other value (``"split_bands"``) replaces
+        only the bands, by their two half-planes.
+    """
     if mode == "as_written":
         return formula
 
@@ -71,7 +97,18 @@ def control_formula(formula: Formula, mode: str) -> Formula:
 
 
 def control_psi(phase: Phase, mode: str) -> Formula:
-    """The psi the controller uses: as written, bands split, or its smooth equivalent."""
+    """The psi the controller uses: as written, bands split, or its smooth equivalent.
+
+    Parameters
+    ----------
+    phase : Phase
+        The phase whose ``psi`` is taken.
+    mode : {"as_written", "split_bands", "smooth_equivalent"}
+        The spec's ``controller.predicates`` setting (:attr:`ControllerSpec.predicates`):
+        ``"as_written"`` returns ``phase.psi`` itself, ``"split_bands"`` replaces only the
+        bands, and any other value (``"smooth_equivalent"``) every predicate, as
+        :func:`smooth_equivalent` does.
+    """
     if mode == "as_written":
         return phase.psi
     return smooth_equivalent(phase.psi, bands_only=(mode == "split_bands"))
@@ -154,6 +191,23 @@ def assess(spec: Spec) -> Assessment:
     The first phase is designed from the spec's initial state; later phases start from a
     state known only at their switching time, so only the conditions that do not depend
     on it are checked here.
+
+    Parameters
+    ----------
+    spec : Spec
+        A validated spec (from :func:`~stlverify.control.spec.load_spec` or
+        :func:`~stlverify.control.spec.loads_spec`); its plant, task phases, controller
+        choices, ``eta`` and initial state ``x0`` are used.
+
+    Raises
+    ------
+    PlantError
+        If Assumption 1 fails (:func:`~stlverify.control.plants.check_assumption1`).
+    AssumptionError
+        If a phase's rho is unbounded above, ``rho_opt <= 0`` (Assumption 3) or a superlevel
+        set is unbounded (Assumption 4.2).
+    FunnelError
+        If a funnel condition (6) to (11) fails (:func:`~stlverify.control.funnel.design`).
     """
     lam = check_assumption1(spec.plant)
     reports: list[PhaseReport] = []

@@ -124,6 +124,12 @@ def rho_opt(rho: SoftMin) -> Optimum:
     drawn task's, and the assessment of the same scenario solves it again.  The key is the
     pickled predicates and ``eta``, so only an identical problem (bit for bit) shares it.
 
+    Parameters
+    ----------
+    rho : SoftMin
+        The smooth robustness of a non-temporal formula psi over the state ``x``, shape (n,)
+        (``n`` the dimension of its predicates).
+
     Returns
     -------
     Optimum
@@ -243,6 +249,12 @@ def _unbounded_above(rho: SoftMin) -> bool:
 def superlevel_unbounded(rho: SoftMin) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """In which coordinates the non-empty superlevel sets of ``rho`` are unbounded.
 
+    Parameters
+    ----------
+    rho : SoftMin
+        The smooth robustness of a non-temporal formula psi over the state ``x``, shape (n,)
+        (``n`` the dimension of its predicates).
+
     Returns
     -------
     (below, above) : ndarray of bool, shape (n,) each
@@ -268,6 +280,19 @@ def superlevel_bounds(rho: SoftMin, level: float = 0.0) -> tuple[NDArray[np.floa
     Returns ``(lower, upper)`` (entries ``+-inf`` in unbounded directions), or ``None`` if
     the set is empty.  Only for reporting: deciding Assumption 4.2 needs no solver
     (:func:`superlevel_unbounded`).
+
+    Parameters
+    ----------
+    rho : SoftMin
+        The smooth robustness of a non-temporal formula psi over the state ``x``, shape (n,)
+        (``n`` the dimension of its predicates).
+    level : float
+        The robustness level of the superlevel set.
+
+    Returns
+    -------
+    (lower, upper) : ndarray, shape (n,) each, or None
+        As :func:`stlverify.control._conic.superlevel_bounds`, which this calls.
     """
     from ._conic import superlevel_bounds as conic_bounds
 

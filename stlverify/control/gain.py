@@ -34,6 +34,21 @@ def gain_matrix(value: object, m: int, *, where: str = "gain") -> NDArray[np.flo
     A number ``k > 0`` is ``k I``; ``m`` positive numbers are ``diag(k_1, ..., k_m)``; an
     ``m x m`` matrix must be symmetric positive definite.  Raises :class:`SpecError`
     naming ``where``, the value and the fix.
+
+    Parameters
+    ----------
+    value : float, array_like of shape (m,) or (m, m)
+        The gain as given: a number (not a bool), one number per input, or a matrix (nested
+        sequences or an ndarray).
+    m : int
+        The plant's number of inputs.
+    where : str
+        Prefix for error messages (``"spec.toml: controller.gain"``).
+
+    Returns
+    -------
+    ndarray, shape (m, m)
+        ``K``, a new array.
     """
     if isinstance(value, bool):
         raise SpecError(f"{where}: expected a number, {m} numbers or an {m} x {m} matrix, got {value!r}")
@@ -83,6 +98,23 @@ def balanced_gain(plant: Plant, rho: SoftMin, x: ArrayLike, scale: float) -> NDA
     ``x_j' = -eps p_j d rho/dx_j``, so each component contributes ``scale (d_j rho / s_j)^2``
     to ``-rho' / eps``: the predicates' units (degrees against metres) and the geometry at
     the start no longer decide which mode is stiff.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant; its :meth:`~stlverify.control.plants.Plant.balanced_gain` solves for ``K``
+        (and raises :class:`PlantError` if the model is not fully actuated at ``x``).
+    rho : SoftMin
+        Smooth robustness of the phase's psi; its predicates' gradients set ``s_j``.
+    x : array_like, shape (n,)
+        The design state (the phase's state at its start).
+    scale : float
+        The rate ``c > 0`` of ``{ balanced = c }`` (:attr:`Balanced.scale`).
+
+    Returns
+    -------
+    ndarray, shape (m, m)
+        The symmetric positive definite gain ``K``.
     """
     xa = np.asarray(x, dtype=float)
     grad = np.max([np.abs(p.gradient(xa)) for p in rho.leaves], axis=0)
@@ -93,7 +125,14 @@ def balanced_gain(plant: Plant, rho: SoftMin, x: ArrayLike, scale: float) -> NDA
 
 
 def gain_json(choice: float | NDArray[np.float64] | Balanced) -> object:
-    """A spec's gain as JSON: the number, the matrix as rows, or ``{"balanced": c}``."""
+    """A spec's gain as JSON: the number, the matrix as rows, or ``{"balanced": c}``.
+
+    Parameters
+    ----------
+    choice : float, ndarray of shape (m, m), or Balanced
+        A spec's ``controller.gain`` (:class:`~stlverify.control.spec.ControllerSpec`): the
+        scalar ``k``, the validated matrix ``K``, or the balanced-gain rate.
+    """
     if isinstance(choice, Balanced):
         return {"balanced": choice.scale}
     if isinstance(choice, np.ndarray):
@@ -102,7 +141,14 @@ def gain_json(choice: float | NDArray[np.float64] | Balanced) -> object:
 
 
 def gain_text(choice: float | NDArray[np.float64] | Balanced) -> str:
-    """A spec's gain in words, for reports."""
+    """A spec's gain in words, for reports.
+
+    Parameters
+    ----------
+    choice : float, ndarray of shape (m, m), or Balanced
+        A spec's ``controller.gain`` (:class:`~stlverify.control.spec.ControllerSpec`): the
+        scalar ``k``, the validated matrix ``K``, or the balanced-gain rate.
+    """
     if isinstance(choice, Balanced):
         return f"balanced (rate {choice.scale:g})"
     if isinstance(choice, np.ndarray):

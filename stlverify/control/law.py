@@ -202,6 +202,24 @@ def phase_law(assessment: "Assessment", k: int, x_start: ArrayLike) -> PhaseLaw:
 
     For phase 1 with the spec's initial state this is the funnel ``stlverify spec`` reports;
     for later phases ``x_start`` is the state at the switching time.
+
+    Parameters
+    ----------
+    assessment : Assessment
+        The spec's assessment (:func:`~stlverify.control.assessment.assess`): its phase
+        reports give psi, the window, the start time and ``rho_opt``.
+    k : int
+        The phase number, 1-based, ``1 <= k <= len(assessment.phases)``.
+    x_start : array_like, shape (n,)
+        The state at the phase start; the funnel's ``rho0`` is ``rho(x_start)``, and a
+        balanced gain, if the spec asks for one, is designed at it.
+
+    Raises
+    ------
+    StlVerifyError
+        If phase ``k`` does not exist or ``x_start`` has the wrong shape.
+    FunnelError
+        If the funnel conditions fail from ``x_start`` (:func:`~stlverify.control.funnel.design`).
     """
     from .funnel import design
 

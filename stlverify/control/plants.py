@@ -639,7 +639,21 @@ class Stack(Plant):
 
 
 def check_assumption1(plant: Plant, *, tol: float = 1e-12) -> float:
-    """Return ``lambda_min`` of ``g g^T`` or raise :class:`PlantError` saying why it fails."""
+    """Return ``lambda_min`` of ``g g^T`` or raise :class:`PlantError` saying why it fails.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant model; its :meth:`Plant.gram_lambda_min` is the bound tested.
+    tol : float
+        Assumption 1 holds when that lower bound of ``lambda_min(g(x) g(x)^T)`` over all
+        ``x`` is strictly greater than ``tol`` (absolute, in the units of ``g g^T``).
+
+    Returns
+    -------
+    float
+        The lower bound ``plant.gram_lambda_min()``.
+    """
     lam = plant.gram_lambda_min()
     if not lam > tol:
         raise PlantError(f"Assumption 1 fails for the {plant.describe()} plant: {plant.why_singular()}")

@@ -329,7 +329,24 @@ def _noise(top: _Section) -> NoiseSpec:
 
 
 def loads_spec(text: str, *, source: str = "<spec>") -> Spec:
-    """Parse and validate spec text (TOML)."""
+    """Parse and validate spec text (TOML).
+
+    Parameters
+    ----------
+    text : str
+        The spec, in TOML (the format of ``docs/spec-format.md``); it is kept as
+        :attr:`Spec.text`, whose SHA-256 is :attr:`Spec.digest`.
+    source : str
+        Where the text comes from (a file name); it starts every error message and is
+        kept as :attr:`Spec.source`.
+
+    Raises
+    ------
+    SpecError
+        For invalid TOML or a missing, unknown or malformed field; the subclasses
+        :class:`ParseError` for formula text, :class:`FragmentError` for a task outside the
+        control fragment and :class:`PlantError` for a malformed plant.
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
@@ -350,7 +367,18 @@ def loads_spec(text: str, *, source: str = "<spec>") -> Spec:
 
 
 def load_spec(path: str | Path) -> Spec:
-    """Read and validate a spec file."""
+    """Read and validate a spec file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The spec file, TOML in UTF-8; its path is the spec's ``source``.
+
+    Raises
+    ------
+    SpecError
+        If the file cannot be read, or as :func:`loads_spec`.
+    """
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")

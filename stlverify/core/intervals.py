@@ -250,7 +250,21 @@ class Interval:
 
 def sum_up(x: NDArray[np.float64], axis: int | None = None) -> NDArray[np.float64]:
     """``Interval(x, x).sum(axis).hi``: an upper bound of the exact sum of the floats ``x``
-    along ``axis``, without building the interval or its lower end."""
+    along ``axis``, without building the interval or its lower end.
+
+    Parameters
+    ----------
+    x : ndarray of float
+        The terms, of any shape (an ndarray: its ``size`` and ``shape`` are read).
+    axis : int or None
+        Axis to sum along; ``None`` sums every element.
+
+    Returns
+    -------
+    ndarray or float
+        ``x.sum(axis)`` raised by the a-posteriori rounding bound and one ulp: shape
+        ``x.shape`` without ``axis``, a numpy scalar when ``axis`` is ``None``.
+    """
     k = x.size if axis is None else x.shape[axis]
     e = _gamma(max(k - 1, 0)) * np.abs(x).sum(axis=axis) + k * _TINY
     return _up(x.sum(axis=axis) + _up(e))
@@ -346,35 +360,98 @@ def point_matmul(a: ArrayLike, x: Interval) -> Interval:
 # numpy's per-call overhead would dominate.  Rounding as above: one ulp outward per correctly
 # rounded operation, TRANSCENDENTAL_ULPS for exp, log, sin and cos.
 def scalar_down(v: float) -> float:
+    """The next float below ``v`` (``-inf`` stays ``-inf``): one ulp of outward rounding.
+
+    Parameters
+    ----------
+    v : float
+        A correctly rounded result to widen downward.
+    """
     return math.nextafter(v, -math.inf)
 
 
 def scalar_up(v: float) -> float:
+    """The next float above ``v`` (``inf`` stays ``inf``): one ulp of outward rounding.
+
+    Parameters
+    ----------
+    v : float
+        A correctly rounded result to widen upward.
+    """
     return math.nextafter(v, math.inf)
 
 
 def scalar_add(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+    """Enclosure ``(lo, hi)`` of ``a + b``, rounded outward by one ulp each way.
+
+    Parameters
+    ----------
+    a, b : tuple of float
+        Scalar intervals ``(lo, hi)`` with ``lo <= hi``.
+    """
     return scalar_down(a[0] + b[0]), scalar_up(a[1] + b[1])
 
 
 def scalar_mul(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+    """Enclosure ``(lo, hi)`` of ``a * b``: the extreme products of the bounds, rounded outward by one ulp.
+
+    Parameters
+    ----------
+    a, b : tuple of float
+        Scalar intervals ``(lo, hi)`` with ``lo <= hi``, expected finite: a zero bound times an
+        infinite one is a ``nan`` product, and the result then depends on where it falls among
+        the four (``Interval.__mul__`` counts it as 0; this does not).
+    """
     c = (a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1])
     return scalar_down(min(c)), scalar_up(max(c))
 
 
 def scalar_div(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+    """Enclosure ``(lo, hi)`` of ``a / b``; ``(-inf, inf)`` when ``b`` contains zero.
+
+    Computed as ``a * [1 / b_hi, 1 / b_lo]`` with the reciprocal rounded outward.
+
+    Parameters
+    ----------
+    a : tuple of float
+        The dividend, a scalar interval ``(lo, hi)`` with ``lo <= hi``.
+    b : tuple of float
+        The divisor, a scalar interval ``(lo, hi)`` with ``lo <= hi``.
+    """
     if b[0] <= 0.0 <= b[1]:
         return -math.inf, math.inf
     return scalar_mul(a, (scalar_down(1.0 / b[1]), scalar_up(1.0 / b[0])))
 
 
 def scalar_exp(a: tuple[float, float]) -> tuple[float, float]:
+    """Enclosure ``(lo, hi)`` of ``exp(a)``, widened by ``TRANSCENDENTAL_ULPS`` ulps each way (``lo >= 0``).
+
+    Parameters
+    ----------
+    a : tuple of float
+        A scalar interval ``(lo, hi)`` with ``lo <= hi``.
+
+    Raises
+    ------
+    OverflowError
+        From :func:`math.exp`, when a finite bound is above about 709.78 (``exp`` of it is
+        not a finite float); an infinite upper bound gives ``hi = inf``.
+    """
     k = TRANSCENDENTAL_ULPS
     lo, hi = math.exp(a[0]), math.exp(a[1])
     return max(scalar_down(lo - k * math.ulp(lo)), 0.0), scalar_up(hi + k * math.ulp(hi))
 
 
 def scalar_log(a: tuple[float, float]) -> tuple[float, float]:
+    """Enclosure ``(lo, hi)`` of the natural logarithm of ``a``, widened by ``TRANSCENDENTAL_ULPS`` ulps each way.
+
+    A bound ``<= 0`` maps to ``-inf`` (so ``lo = -inf`` where ``a`` reaches zero).
+
+    Parameters
+    ----------
+    a : tuple of float
+        A scalar interval ``(lo, hi)`` with ``lo <= hi``.
+    """
     k = TRANSCENDENTAL_ULPS
     lo = math.log(a[0]) if a[0] > 0 else -math.inf
     hi = math.log(a[1]) if a[1] > 0 else -math.inf
@@ -383,7 +460,22 @@ def scalar_log(a: tuple[float, float]) -> tuple[float, float]:
 
 
 def scalar_trig(lo: float, hi: float, peak: float) -> tuple[float, float]:
-    """``cos`` (``peak = 0``) or ``sin`` (``peak = pi/2``) over ``[lo, hi]``, as :func:`_periodic`."""
+    """``cos`` (``peak = 0``) or ``sin`` (``peak = pi/2``) over ``[lo, hi]``, as :func:`_periodic`.
+
+    Parameters
+    ----------
+    lo, hi : float
+        Bounds of the argument, in radians, ``lo <= hi``.  An infinite bound, or a width of
+        about ``2 pi`` or more (measured after padding by a few ulps), gives ``(-1.0, 1.0)``.
+    peak : float
+        Where the function reaches +1: ``0.0`` selects ``cos``, any other value ``sin``, so
+        pass exactly ``0.0`` or ``pi / 2`` (other values would misplace the crests).
+
+    Returns
+    -------
+    tuple of float
+        ``(lo, hi)`` enclosing the function over the interval, within ``[-1, 1]``.
+    """
     two_pi = 2.0 * math.pi
     pad = 4.0 * math.ulp(max(abs(lo), abs(hi))) + 1e-300
     plo, phi = lo - pad, hi + pad

@@ -46,7 +46,14 @@ _DEG = 180.0 / math.pi
 
 
 def format_number(x: float) -> str:
-    """Shortest text that parses back to exactly ``x`` (integers without ``.0``)."""
+    """Shortest text that parses back to exactly ``x`` (integers without ``.0``).
+
+    Parameters
+    ----------
+    x : float
+        The number to write; ``inf`` and ``-inf`` are written as such, an integral value
+        below ``1e15`` in magnitude as an integer, anything else as ``repr(float(x))``.
+    """
     if math.isinf(x):
         return "inf" if x > 0 else "-inf"
     if float(x).is_integer() and abs(x) < 1e15:
@@ -370,7 +377,19 @@ def horizon(f: Formula) -> float:
     without temporal operators, ``b + horizon(child)`` for ``F[a,b]`` and ``G[a,b]``,
     ``b + max(horizon(left), horizon(right))`` for ``U[a,b]``, the largest of its parts
     otherwise.  A trace from ``t0`` determines ``f`` at ``t0`` only if it reaches
-    ``t0 + horizon(f)``."""
+    ``t0 + horizon(f)``.
+
+    Parameters
+    ----------
+    f : Formula
+        Any formula (every operator, ``U`` included, is looked into).
+
+    Returns
+    -------
+    float
+        The horizon, in the time unit of the operators' bounds (``inf`` if an upper bound is
+        infinite).
+    """
     if isinstance(f, Temporal):
         return f.bounds.b + horizon(f.child)
     if isinstance(f, Until):

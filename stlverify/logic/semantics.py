@@ -83,7 +83,18 @@ def _sliding(v: NDArray[np.float64], w: int, op: np.ufunc, ident: float) -> NDAr
 
 
 def time_tolerance(t: NDArray[np.float64]) -> float:
-    """Window ends within this of a sample time reach it (absorbs ``0.1 * 3 != 0.3``)."""
+    """Window ends within this of a sample time reach it (absorbs ``0.1 * 3 != 0.3``).
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        The trace's sample times, ``N >= 1``.
+
+    Returns
+    -------
+    float
+        ``1e-9 * max(1, max |t|)``, in the unit of ``t``.
+    """
     return 1e-9 * max(1.0, float(np.max(np.abs(t))))
 
 
@@ -213,6 +224,16 @@ def leaves(psi: Formula) -> tuple[Predicate, ...]:
     """The predicates of a non-temporal fragment formula, conjunctions flattened.
 
     ``!affine`` becomes the negated affine predicate; ``true`` contributes nothing.
+
+    Parameters
+    ----------
+    psi : Formula
+        A formula built from predicates, ``true``, ``&`` and ``!`` (``!!f`` is read as ``f``).
+
+    Returns
+    -------
+    tuple of Predicate
+        The predicates in the order they appear, left to right.
 
     Raises
     ------

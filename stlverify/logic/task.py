@@ -77,7 +77,28 @@ def _nested(f: Formula) -> list[Phase] | None:
 
 
 def classify(formula: Formula) -> Task:
-    """The task class and phases of ``formula``, or a :class:`FragmentError`."""
+    """The task class and phases of ``formula``, or a :class:`FragmentError`.
+
+    Parameters
+    ----------
+    formula : Formula
+        The specification: ``F[a,b] psi`` or ``G[a,b] psi`` (``phi``), a conjunction of such
+        operators with disjoint intervals (``theta_s1``), or a chain
+        ``F[c1,d1](psi1 & F[c2,d2](...))`` (``theta_s2``), each ``psi`` non-temporal.
+
+    Returns
+    -------
+    Task
+        The formula, its class, and its phases in the order they run (for ``theta_s1``
+        sorted by interval, for ``theta_s2`` outermost first).
+
+    Raises
+    ------
+    FragmentError
+        If ``formula`` has no temporal operator, its intervals overlap (``theta_s1``), a
+        ``psi`` is outside the fragment (see :func:`~stlverify.logic.semantics.leaves`),
+        or it has any other shape.
+    """
     if not formula.is_temporal:
         leaves(formula)
         raise FragmentError(

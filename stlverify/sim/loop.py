@@ -270,9 +270,34 @@ def _ivp(rhs: Any, span: tuple[float, float], y0: Array, *, method: str, rtol: f
 def exit_diagnosis(law: PhaseLaw, x: Array, t: float, xdot: Array, noise_bound: float = 0.0,
                    rtol: float = 1e-9, atol: float = 1e-12, held: float = 0.0, resolved: bool = False) -> str:
     """Where and why the state left the funnel: which edge, the rates that met there, and
-    the ``eps`` the law would have needed to hold the state (:func:`demand`; ``held``: the
-    input was held within this of the law's; ``resolved``: the run integrated eps itself,
-    so its resolution of xi is not x's)."""
+    the ``eps`` the law would have needed to hold the state (:func:`demand`).
+
+    Parameters
+    ----------
+    law : PhaseLaw
+        The law of the phase that was run.
+    x : ndarray, shape (n,)
+        The state where it reached the edge.
+    t : float
+        Absolute time of the exit, in seconds.
+    xdot : ndarray, shape (n,)
+        The state's velocity ``x'`` there, for the rate at which rho moved.
+    noise_bound : float
+        ``W``, the noise's bound, for what holding the edge needs.
+    rtol, atol : float
+        The integrator's tolerances in the run, for the resolution of xi it gives.
+    held : float
+        The input was held within this of the law's (``delta_u`` for a sample-and-hold
+        rule); 0 for the continuous law.
+    resolved : bool
+        The run integrated eps itself (the continuous law), so its resolution of xi is not
+        that of x.
+
+    Returns
+    -------
+    str
+        The diagnosis, in words.
+    """
     f = law.funnel
     tau = t - law.start
     rho = float(law.rho.value(x))
@@ -311,7 +336,33 @@ def demand(law: PhaseLaw, x: Array, t: float, noise_bound: float, xi: float, rto
 
     ``held > 0`` (a sample-and-hold rule, whose input is within ``held = delta_u`` of the
     law's): the text adds what holding the edge needs when the held input's error pushes
-    too, and says so when no double gives that."""
+    too, and says so when no double gives that.
+
+    Parameters
+    ----------
+    law : PhaseLaw
+        The law of the phase.
+    x : ndarray, shape (n,)
+        The state.
+    t : float
+        Absolute time, in seconds.
+    noise_bound : float
+        ``W``, the noise's bound, which pushes towards the edge.
+    xi : float
+        The state's ``xi`` at ``(x, t)``; it picks the nearer edge (the lower one for
+        ``xi <= -1/2``).
+    rtol, atol : float
+        The integrator's tolerances in the run.
+    held : float
+        How far the applied input may be from the law's (``delta_u``); 0 for none.
+    resolved : bool
+        The run integrated eps itself.
+
+    Returns
+    -------
+    str
+        The demand, in words.
+    """
     up, low = law.holding_eps(x, t, noise_bound)
     lower = xi <= -0.5
     need, edge = (low, "lower") if lower else (up, "upper")
@@ -381,6 +432,22 @@ def edge_gap(law: PhaseLaw, x: Array, t: float, noise_bound: float) -> float:
     runs.  That is the paper's law and funnel at work (its Zeno bound ``tau_i > 0`` still
     holds, observed or not), so a property may accept a budget stop at a gap below
     :data:`STIFF_EDGE_GAP` as the end of the run (:func:`stlverify.testing.capture.check_scenario`).
+
+    Parameters
+    ----------
+    law : PhaseLaw
+        The law of the phase.
+    x : ndarray, shape (n,)
+        The state.
+    t : float
+        Absolute time, in seconds.
+    noise_bound : float
+        ``W``, the noise's bound, which pushes towards the edge.
+
+    Returns
+    -------
+    float
+        The gap in ``xi``; ``inf`` where ``(x, t)`` is outside the funnel.
     """
     xi = law.xi(x, t)
     if not -1.0 < xi < 0.0:
@@ -706,10 +773,37 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
 
     A state that leaves the funnel, a refusal, the trigger budget or a numerical failure
     ends the run with that :class:`RunStatus` and a message saying where and why; it never
-    raises.  ``progress(t, triggers)``, if given, is called at every trigger.  ``flow``:
-    ``"closed"`` integrates a hold in closed form where the plant has one
-    (:meth:`~stlverify.control.plants.Plant.held_flow`), ``"ode"`` always by ``solve_ivp`` at
-    ``rtol``/``atol``.
+    raises.
+
+    Parameters
+    ----------
+    law : PhaseLaw
+        The law of the phase.
+    x0 : array_like, shape (n,)
+        The state at ``t0``.
+    t0, t1 : float
+        Absolute start and end times of the run, in seconds.
+    controller : TriggerRule
+        The rule asked for a :class:`~stlverify.sim.rules.Hold` at each update.
+    delta_u : float
+        The bound on ``||u - u_hat||_inf`` the rule is asked to keep.
+    noise : Noise, optional
+        The noise ``w(t, x)`` added to the plant; none if ``None``.  Its bound is the
+        ``noise_bound`` the rule is given.
+    rtol, atol : float
+        Tolerances of ``solve_ivp``, for a hold integrated numerically (RK45) and for the
+        continuous law (LSODA); the diagnoses of an exit or of the trigger budget quote the
+        resolution they give.
+    max_triggers : int
+        The trigger budget: the run ends with ``RunStatus.TRIGGER_BUDGET`` when one more
+        hold than this would be needed.
+    progress : callable, optional
+        ``progress(t, triggers)``, called at every update with its time and the number of
+        holds so far.
+    flow : {"closed", "ode"}
+        ``"closed"`` integrates a hold in closed form where the plant has one
+        (:meth:`~stlverify.control.plants.Plant.held_flow`) and the noise is constant
+        between its jumps, ``"ode"`` always by ``solve_ivp`` at ``rtol``/``atol``.
     """
     _check_flow(flow)
     x = np.asarray(x0, dtype=float).copy()
@@ -798,10 +892,28 @@ def run_task(assessment: Any, *, controller: TriggerRule,
 
     Phase k runs from its start to its end (``t_star`` for F, ``b`` for G, as
     :func:`stlverify.control.assessment.assess` reports), its funnel designed from the state reached at
-    the switch (time origin shifted to the switch).  ``noise`` is one noise for the whole
-    run or a function of the phase's law (worst-case noise pushes against that phase's
-    ``grad rho``).  ``progress(phase, t, triggers)`` is called at every trigger; ``flow`` is
-    :func:`run_phase`'s.
+    the switch (time origin shifted to the switch).
+
+    Parameters
+    ----------
+    assessment : Assessment
+        The assessed spec (:func:`stlverify.control.assessment.assess`): its phases, and its
+        spec's initial state and ``delta_u``.
+    controller : TriggerRule
+        The rule every phase runs under.
+    noise : Noise or callable, optional
+        One noise for the whole run, or a function of the phase's law that returns the
+        phase's noise (worst-case noise pushes against that phase's ``grad rho``); none if
+        ``None``.
+    rtol, atol : float
+        :func:`run_phase`'s tolerances.
+    progress : callable, optional
+        ``progress(phase, t, triggers)``, called at every update with the phase's index, the
+        time and the number of holds so far in that phase.
+    max_triggers : int
+        The trigger budget of each phase.
+    flow : {"closed", "ode"}
+        :func:`run_phase`'s.
     """
     _check_flow(flow)
     from ..control.law import phase_law
@@ -830,8 +942,27 @@ def simulate(spec: Any, controller: TriggerRule, *, dt: float = 0.005, rtol: flo
              noise: Noise | None = None, progress: Callable[[int, float, int], None] | None = None,
              max_triggers: int = 1_000_000, flow: str = "closed") -> Any:
     """Assess ``spec``, run its task under ``controller`` with the spec's noise (or ``noise``)
-    and return the :class:`~stlverify.sim.traces.Trace` on a grid of step at most ``dt``;
-    ``flow`` is :func:`run_phase`'s."""
+    and return the :class:`~stlverify.sim.traces.Trace` on a grid of step at most ``dt``.
+
+    Parameters
+    ----------
+    spec : Spec
+        The validated spec (:func:`stlverify.control.spec.load_spec`).
+    controller : TriggerRule
+        The rule to run.
+    dt : float
+        The largest step of the trace's grid, in seconds.
+    rtol, atol : float
+        :func:`run_phase`'s tolerances.
+    noise : Noise, optional
+        Replaces the noise of the spec's ``[noise]`` section, which is used if ``None``.
+    progress : callable, optional
+        ``progress(phase, t, triggers)``, as for :func:`run_task`.
+    max_triggers : int
+        The trigger budget of each phase.
+    flow : {"closed", "ode"}
+        :func:`run_phase`'s.
+    """
     _check_flow(flow)
     import time
 

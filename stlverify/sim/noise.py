@@ -161,7 +161,21 @@ class WorstCase(Noise):
 
 def noise_from_spec(spec: NoiseSpec, n: int, *, horizon: float,
                     gradient: Callable[[Array], Array] | None = None) -> Noise:
-    """The noise a spec's ``[noise]`` section describes, for a state of dimension ``n``."""
+    """The noise a spec's ``[noise]`` section describes, for a state of dimension ``n``.
+
+    Parameters
+    ----------
+    spec : NoiseSpec
+        The section: its kind, bound ``W``, seed and the kind's own settings.
+    n : int
+        The dimension of the state (and of ``w``).
+    horizon : float
+        The run's end, in seconds: piecewise-constant noise draws its knots on
+        ``[0, horizon]`` (the last value holds on after it); the other kinds ignore it.
+    gradient : callable, optional
+        ``grad rho`` of the phase being run, ``x -> (n,)``; worst-case noise needs it (a
+        :class:`~stlverify.core.errors.SpecError` without it), the other kinds ignore it.
+    """
     if spec.kind == "zero":
         return ZeroNoise(n)
     if spec.kind == "piecewise_constant":

@@ -380,8 +380,23 @@ CONTROLLERS = ("continuous", "direct", "etc", "etc-aniso", "etc-linear", "etc-pa
 def controller_named(name: str, *, threshold: float | None = None, period: float = PERIOD) -> TriggerRule:
     """The rule a name on the command line stands for (:data:`CONTROLLERS`).
 
-    ``fixed`` needs ``threshold``; the periodic rules and ``sampled`` are checked every
-    ``period`` seconds (default 100 Hz).
+    Parameters
+    ----------
+    name : str
+        One of :data:`CONTROLLERS`.
+    threshold : float, optional
+        The uncertified threshold of ``fixed``, one ``delta`` for every state component
+        (in its units) and for time (in seconds); ``fixed`` needs it, the other rules
+        ignore it.
+    period : float
+        Seconds between the checks of the periodic rules and ``sampled`` (default
+        :data:`PERIOD`, 100 Hz); validated for every name, used by those rules only.
+
+    Raises
+    ------
+    StlVerifyError
+        For an unknown name, a period that is not a positive number, or ``fixed`` without
+        a positive threshold.
     """
     if not (isinstance(period, (int, float)) and math.isfinite(period) and period > 0):
         raise StlVerifyError(f"the check period must be a number of seconds > 0, got {period!r}")

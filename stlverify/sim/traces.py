@@ -156,7 +156,24 @@ def event_slack(triggers: Array, tau: Array, resolution: Array | None = None) ->
     """How far an observed ``t_(i+1) - t_i`` may fall below ``tau_i`` from numerics alone:
     the rounding of the two times, the event location's relative error, and the hold's own
     resolution (``Segment.resolution``: a threshold on a coordinate is seen to a few of its
-    ulp, which over the speed can be more than ``EVENT_TIME_RTOL`` of tau)."""
+    ulp, which over the speed can be more than ``EVENT_TIME_RTOL`` of tau).
+
+    Parameters
+    ----------
+    triggers : ndarray, shape (K,)
+        The trigger times ``t_i``, absolute, in seconds.
+    tau : ndarray, shape (K,)
+        The certified Zeno bound ``tau_i`` of each trigger's hold, in seconds, 0 for an
+        uncertified one (the last is not used).
+    resolution : ndarray, shape (K,), optional
+        Each hold's ``Segment.resolution``, in seconds (NaN counts as 0, the last is not
+        used); none if ``None``.
+
+    Returns
+    -------
+    ndarray, shape (K - 1,)
+        The slack of each inter-event time, in seconds.
+    """
     res = np.zeros(triggers.size - 1) if resolution is None else np.nan_to_num(resolution[:-1])
     return 4.0 * np.spacing(np.abs(triggers[1:]) + 1.0) + np.maximum(EVENT_TIME_RTOL * np.abs(tau[:-1]), res)
 
@@ -284,7 +301,20 @@ def _claim_excess(u: Array, u_hat: Array, bound: Array, kv: Array, xi: Array, rh
 
 
 def trace(task_run: Any, assessment: Any, *, dt: float = 0.005, seconds: float = math.nan) -> Trace:
-    """Sample a :class:`~stlverify.sim.loop.TaskRun` on a dense grid (step at most ``dt``)."""
+    """Sample a :class:`~stlverify.sim.loop.TaskRun` on a dense grid (step at most ``dt``).
+
+    Parameters
+    ----------
+    task_run : TaskRun
+        The run to sample.
+    assessment : Assessment
+        The assessment the run was made from: each phase's index, start and end.
+    dt : float
+        The largest step of the grid, in seconds; every hold is sampled at 8 points or more,
+        both ends included.
+    seconds : float
+        The wall time of the run, recorded in the trace (NaN if not measured).
+    """
     phases = []
     for rep, run in zip(assessment.phases, task_run.phases):
         phases.append(_phase_trace(rep.index, run, rep.start, rep.end, dt))

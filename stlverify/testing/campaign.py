@@ -66,7 +66,28 @@ class Tick:
 
 def evaluate(index: int, scenario: Scenario, checks: tuple[str, ...],
              tick: Callable[[Tick], None] | None = None) -> Outcome:
-    """Run ``scenario`` and judge it by ``checks``: what every engine does with an example."""
+    """Run ``scenario`` and judge it by ``checks``: what every engine does with an example.
+
+    Parameters
+    ----------
+    index : int
+        The example's place in the plan (from 0), carried into the :class:`Outcome` and
+        every :class:`Tick`; the shrink's extra runs pass -1.
+    scenario : Scenario
+        The closed loop to run.
+    checks : tuple of str
+        Names of the checks to judge (keys of :data:`stlverify.testing.verdicts.CHECKS`),
+        in the order the verdicts are returned.
+    tick : callable, optional
+        Called with a :class:`Tick` at most every :data:`TICK_SECONDS` of wall time while
+        the scenario runs; ``None``: no progress is reported.
+
+    Returns
+    -------
+    Outcome
+        The verdicts in the order of ``checks``; if the run or the judgement raised, one
+        failed verdict that says so instead (``numerics``, or the first check asked).
+    """
     from .verdicts import judge
 
     started = time.perf_counter()
@@ -124,6 +145,8 @@ class Engine:
 
 
 class InProcess(Engine):
+    """One example after another, in this process (``--workers 1``)."""
+
     def run(self, items, checks, *, on_tick=None, stop=lambda i: False):
         for i, sc in items:
             if stop(i):

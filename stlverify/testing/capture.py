@@ -43,7 +43,32 @@ def judge_scenario(scenario: Scenario, checks: tuple[str, ...] | None = None, *,
                    ) -> tuple[Any, Any, list[Verdict], bool]:
     """Run and judge ``scenario`` as :func:`check_scenario` does, without raising: returns
     the spec, the trace, every verdict, and whether the run's early end was accepted (then
-    only :data:`PARTIAL_CHECKS` were judged)."""
+    only :data:`PARTIAL_CHECKS` were judged).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The closed loop to run.
+    checks : tuple of str, optional
+        Names of the checks to judge (keys of :data:`stlverify.testing.verdicts.CHECKS`), in
+        order; ``None``: all of them.  After an accepted early end, only those of them in
+        :data:`PARTIAL_CHECKS` (all of :data:`PARTIAL_CHECKS` if ``None``).
+    refusals : tuple of RefusalReason
+        Refusals of the rule to certify a hold that are accepted as the end of the run.
+    stiff_edges : bool
+        Accept a run that met its trigger budget within
+        :data:`~stlverify.sim.loop.STIFF_EDGE_GAP` of a funnel edge as ended
+        (:func:`check_scenario` says why).
+
+    Returns
+    -------
+    spec : Spec
+    trace : Trace
+    verdicts : list of Verdict
+        One per check judged, in order.
+    accepted : bool
+        Whether the run ended early in a way ``refusals`` or ``stiff_edges`` accepts.
+    """
     from ..sim.loop import STIFF_EDGE_GAP
 
     spec, tr = scenario.run()
@@ -58,18 +83,44 @@ def check_scenario(prop: str, scenario: Scenario, checks: tuple[str, ...] | None
                    refusals: tuple[RefusalReason, ...] = (), stiff_edges: bool = False) -> list[Verdict]:
     """Run and judge ``scenario``; raise :class:`PropertyFailure` on the first failed check.
 
-    Two early ends a property may accept as an answer; a run that ends with one is judged
-    by :data:`PARTIAL_CHECKS` only (everything up to the stop must still hold, the certified
-    Zeno bound on every observed inter-event time included):
+    Two early ends a property may accept as an answer (``refusals`` and ``stiff_edges``); a
+    run that ends with one is judged by :data:`PARTIAL_CHECKS` only (everything up to the
+    stop must still hold, the certified Zeno bound on every observed inter-event time
+    included).
 
-    * ``refusals``: refusals such as a periodic rule's "the certified hold is shorter than
-      the check period", which is the rule declining to promise what it cannot keep;
-    * ``stiff_edges``: the trigger budget met while the law held the state within
-      :data:`~stlverify.sim.loop.STIFF_EDGE_GAP` of a funnel edge, where every certified
-      threshold is that many times smaller than mid-funnel: a limit of the law and the
-      funnel, which the paper's Zeno bound allows, not of the rule
-      (:func:`~stlverify.sim.loop.edge_gap`).  ``stlverify check`` does not accept it: for a
-      user's own design it is the finding."""
+    Parameters
+    ----------
+    prop : str
+        The property's name: a failure is stored under ``counterexamples/<prop>/``, so
+        lower-case letters, digits, '-' or '_', starting with a letter.
+    scenario : Scenario
+        The closed loop to run.
+    checks : tuple of str, optional
+        Names of the checks to judge (keys of :data:`stlverify.testing.verdicts.CHECKS`), in
+        order; ``None``: all of them.
+    refusals : tuple of RefusalReason
+        Refusals accepted as the end of the run, such as a periodic rule's "the certified
+        hold is shorter than the check period"
+        (:attr:`~stlverify.core.errors.RefusalReason.PERIOD_TOO_LONG`), which is the rule
+        declining to promise what it cannot keep.
+    stiff_edges : bool
+        Accept the trigger budget met while the law held the state within
+        :data:`~stlverify.sim.loop.STIFF_EDGE_GAP` of a funnel edge, where every certified
+        threshold is that many times smaller than mid-funnel: a limit of the law and the
+        funnel, which the paper's Zeno bound allows, not of the rule
+        (:func:`~stlverify.sim.loop.edge_gap`).  ``stlverify check`` does not accept it: for
+        a user's own design it is the finding.
+
+    Returns
+    -------
+    list of Verdict
+        Every verdict judged, all of which hold.
+
+    Raises
+    ------
+    PropertyFailure
+        Carrying ``prop``, ``scenario`` and the first failed verdict.
+    """
     verdicts = judge_scenario(scenario, checks, refusals=refusals, stiff_edges=stiff_edges)[2]
     for v in verdicts:
         if not v.holds:
@@ -84,6 +135,20 @@ def stored_property(prop: str, *, checks: tuple[str, ...] | None = None) -> Call
     plugin to store under ``counterexamples/<prop>/``, and the body then gets
     ``(scenario, trace)`` for assertions of its own (those are reported by pytest but not
     stored, because a replay can only re-judge the built-in checks).
+
+    Parameters
+    ----------
+    prop : str
+        The property's name, the folder its failures are stored under: lower-case letters,
+        digits, '-' or '_', starting with a letter.
+    checks : tuple of str, optional
+        Names of the checks to judge (keys of :data:`stlverify.testing.verdicts.CHECKS`), in
+        order; ``None``: all of them.
+
+    Raises
+    ------
+    ValueError
+        At decoration, for a bad ``prop`` or an unknown check.
     """
     from .store import _NAME
     from .verdicts import CHECKS
@@ -121,7 +186,19 @@ class Replay:
 
 
 def replay(path: str | Path) -> Replay:
-    """Rerun a stored case; raises :class:`~stlverify.testing.store.CaseError` if it cannot be read."""
+    """Rerun a stored case; raises :class:`~stlverify.testing.store.CaseError` if it cannot be read.
+
+    Parameters
+    ----------
+    path : str or Path
+        The case file, ``counterexamples/<property>/<hash>.json``.
+
+    Returns
+    -------
+    Replay
+        The case, every check's new verdict, and whether the stored check failed again (or
+        held by no more than :data:`REPLAY_TOLERANCE` of the stored violation).
+    """
     case = read_case(path)
     spec, tr = case.scenario.run()
     verdicts = tuple(judge(tr, spec))

@@ -39,6 +39,13 @@ def _failure_in(exc: BaseException | None) -> tuple[PropertyFailure | None, bool
 
 
 def pytest_addoption(parser: Any) -> None:
+    """Add the ``stlverify`` options: ``--stlverify-store DIR`` (where cases are written) and
+    ``--stlverify-no-store``.
+
+    Parameters
+    ----------
+    parser : pytest.Parser
+    """
     group = parser.getgroup("stlverify")
     group.addoption("--stlverify-store", default=None, help="where shrunk counterexamples are written "
                     "(default: counterexamples/ under the rootdir)")
@@ -47,6 +54,19 @@ def pytest_addoption(parser: Any) -> None:
 
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_makereport(item: Any, call: Any) -> Any:
+    """Store the case of a test whose call failed with a :class:`PropertyFailure` (also one
+    inside Hypothesis's flaky-failure group, stored as flaky), and name the file in a
+    ``stlverify`` section of the report.
+
+    Nothing is written with ``--stlverify-no-store``, or for a test that sets
+    ``_stlverify_replay`` on its node (a replay is not a new case).  Cases go under
+    ``--stlverify-store`` if given, else ``counterexamples/`` under the rootdir.
+
+    Parameters
+    ----------
+    item : pytest.Item
+    call : pytest.CallInfo
+    """
     outcome = yield
     report = outcome.get_result()
     if call.when != "call" or call.excinfo is None or item.config.getoption("--stlverify-no-store"):

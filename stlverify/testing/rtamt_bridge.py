@@ -16,7 +16,13 @@ __all__ = ["rtamt_vars", "to_rtamt", "rtamt_robustness", "same_robustness"]
 
 
 def rtamt_vars(space: StateSpace) -> list[str]:
-    """rtamt's variable names for the state coordinates of ``space`` (``p[0]`` -> ``p_0``)."""
+    """rtamt's variable names for the state coordinates of ``space`` (``p[0]`` -> ``p_0``).
+
+    Parameters
+    ----------
+    space : StateSpace
+        The state space; one name per coordinate, in the order of :meth:`StateSpace.labels`.
+    """
     return [lab.replace("[", "_").replace("]", "") for lab in space.labels()]
 
 

@@ -113,6 +113,22 @@ class CheckProgress:
 
 def spec_scenarios(text: str, source: str, controller: str, threshold: float | None,
                    period: float = 0.01) -> st.SearchStrategy[Scenario]:
+    """The examples of ``stlverify check``: the spec with its initial state moved and, if its
+    ``[noise]`` bound ``W`` is positive, piecewise-constant noise within ``W`` (module docstring).
+
+    Parameters
+    ----------
+    text : str
+        The spec as TOML text.
+    source : str
+        Its name in messages (the file's path), also each scenario's ``source``.
+    controller : str
+        The trigger rule every scenario runs, one of :data:`stlverify.sim.loop.CONTROLLERS`.
+    threshold : float or None
+        The threshold of the ``fixed`` rule; ``None`` for the others.
+    period : float
+        Check period of the periodic rules and of ``sampled``, in seconds.
+    """
     spec = load_spec_text(text, source)
     n = spec.space.dim
     x0 = spec.x0
@@ -138,6 +154,15 @@ def spec_scenarios(text: str, source: str, controller: str, threshold: float | N
 
 
 def load_spec_text(text: str, source: str) -> Any:
+    """Parse and validate a spec from its TOML text (:func:`stlverify.control.spec.loads_spec`).
+
+    Parameters
+    ----------
+    text : str
+        The spec as TOML text.
+    source : str
+        Its name in error messages (the file's path).
+    """
     from ..control.spec import loads_spec
 
     return loads_spec(text, source=source)
@@ -184,7 +209,28 @@ def _search(strategy: st.SearchStrategy[Scenario], budget: int, derandomize: boo
 def plan_examples(path: str, *, controller: str = "etc", threshold: float | None = None, period: float = 0.01,
                   profile: str = "ci", max_examples: int | None = None, seed: int | None = None) -> list[Scenario]:
     """The examples ``run_check`` with the same arguments runs before any shrink (its step 1),
-    for studies over the same initial states (``benchmarks/paper_table.py --over-check``)."""
+    for studies over the same initial states (``benchmarks/paper_table.py --over-check``).
+
+    The arguments are not checked as :func:`run_check` checks them.
+
+    Parameters
+    ----------
+    path : str
+        The spec file (TOML).
+    controller : str
+        The trigger rule, one of :data:`stlverify.sim.loop.CONTROLLERS`.
+    threshold : float or None
+        The threshold of the ``fixed`` rule; ``None`` for the others.
+    period : float
+        Check period of the periodic rules and of ``sampled``, in seconds.
+    profile : {"ci", "dev", "thorough"}
+        The example budget (:data:`CHECK_EXAMPLES`); ``"ci"`` draws derandomized.
+    max_examples : int, optional
+        The number of examples, instead of the profile's.
+    seed : int, optional
+        The search's seed for ``"dev"`` and ``"thorough"``; the plan of a ``run_check`` of one
+        of those is drawn again with the seed that run reported (``None``: a random draw).
+    """
     spec = load_spec(path)
     budget = CHECK_EXAMPLES[profile] if max_examples is None else int(max_examples)
     plan: list[Scenario] = []
@@ -215,6 +261,47 @@ def run_check(path: str, *, controller: str | None = None, threshold: float | No
     number of workers and every engine.  Ctrl-C (``KeyboardInterrupt``) returns the report of
     the examples finished so far, ``interrupted``, and stores the failure found so far (the
     shrink's smallest, or the unshrunk example if the shrink had not started).
+
+    Parameters
+    ----------
+    path : str
+        The spec file (TOML).
+    controller : str, optional
+        The trigger rule, one of :data:`stlverify.sim.loop.CONTROLLERS`; ``None``: ``"etc"``.
+    threshold : float or None
+        The threshold of the ``fixed`` rule (required by it); ``None`` for the others.
+    period : float
+        Check period of the periodic rules and of ``sampled``, in seconds.
+    profile : {"ci", "dev", "thorough"}
+        The example budget (:data:`CHECK_EXAMPLES`); ``"ci"`` is derandomized, the others
+        are seeded.
+    max_examples : int, optional
+        The number of examples, instead of the profile's.
+    properties : tuple of str, optional
+        The checks to judge (keys of :data:`stlverify.testing.verdicts.CHECKS`); ``None``:
+        all of them.
+    store : str or Path
+        The counterexample store: a failure is written to
+        ``<store>/check-<check>/<hash>.json``.
+    workers : int
+        Local processes the examples run on when no ``engine`` is given; 1 runs them here.
+    engine : Engine, optional
+        Where the examples run instead (e.g. a :class:`~stlverify.testing.campaign.DaskCluster`);
+        the caller closes it.
+    seed : int, optional
+        The search's seed for ``"dev"`` and ``"thorough"`` (``None``: a random one, given in
+        the report); the ``"ci"`` profile takes none.
+    progress : CheckProgress, optional
+        Told of the run as it goes; ``None``: nothing is told.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown controller, profile or property, a count below 1, or a seed with
+        ``"ci"``, before any run.
+    StlVerifyError
+        For a spec that does not load or a ``fixed`` rule without a threshold, also before
+        any run.
     """
     spec = load_spec(path)  # bad input stops here with the loader's message
     ctl, budget, names = _checked(spec, controller, threshold, period, profile, max_examples, properties, workers,

@@ -43,7 +43,17 @@ def _mat(m: Any) -> str:
 
 
 def plant_toml(plant: Any, component: str = "x") -> str:
-    """The ``[[system.plant]]`` table of a plant over one component of its dimension."""
+    """The ``[[system.plant]]`` table of a plant over one component of its dimension.
+
+    Parameters
+    ----------
+    plant : Plant
+        A single integrator, a linear plant (its ``A`` and ``B`` are written), the
+        omnidirectional robot (its ``L`` and ``R``) or the unicycle; any other model raises
+        :class:`ScenarioError`.
+    component : str
+        The name of the one state component, of dimension ``plant.n``.
+    """
     name = plant.name
     head = f'[[system.plant]]\nmodel = "{"linear" if name == "linear" else name}"\ncomponents = {{ {component} = {plant.n} }}\n'
     if name == "linear":
@@ -57,7 +67,14 @@ def plant_toml(plant: Any, component: str = "x") -> str:
 
 def gain_toml(gain: Any) -> str:
     """A gain as the TOML value of ``controller.gain``: a number, a list (one per input), a
-    matrix, or ``{ balanced = c }``."""
+    matrix, or ``{ balanced = c }``.
+
+    Parameters
+    ----------
+    gain : float, array_like or Balanced
+        A scalar ``k``, one gain per input, shape (m,), a matrix ``K``, shape (m, m), or a
+        :class:`~stlverify.control.gain.Balanced` gain.
+    """
     from ..control.gain import Balanced
 
     if isinstance(gain, Balanced):
@@ -77,7 +94,29 @@ def spec_text(plant: Any, formula: str, *, eta: float, gain: Any, delta_u: float
     drives to, where no Lipschitz bound exists and the certified thresholds collapse to
     rounding (found by the random suite: delta_t = 1e-16 at a band's kink).  ``rho_max_side``
     is written only when it is not the default "below", so the text of a case stored
-    before the key existed is the text it is replayed from."""
+    before the key existed is the text it is replayed from.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant, written by :func:`plant_toml` over the one component ``x``.
+    formula : str
+        The task formula over ``x`` in the spec's syntax (``task.formula``); written between
+        double quotes as it is, so it must not contain one.
+    eta : float
+        The soft-min's smoothing parameter (``task.eta``), > 0.
+    gain : float, array_like or Balanced
+        ``controller.gain``, as :func:`gain_toml` takes it.
+    delta_u : float
+        The bound ``||u - u_hat||_inf <= delta_u`` (``controller.delta_u``).
+    x0 : array_like, shape (n,)
+        The initial state.
+    noise_bound : float
+        ``W``: if > 0, a ``[noise]`` table of piecewise-constant noise with
+        ``||w||_inf <= W``; 0 writes none.
+    rho_max_side : {"below", "above"}
+        The side of ``rho_opt`` an ``"auto"`` ``rho_max`` takes (``controller.rho_max_side``).
+    """
     text = (plant_toml(plant)
             + f'\n[task]\nformula = "{formula}"\neta = {float(eta)!r}\n'
             + f'\n[controller]\ngain = {gain_toml(gain)}\ndelta_u = {float(delta_u)!r}\npredicates = "smooth_equivalent"\n'

@@ -77,7 +77,15 @@ def _versions() -> dict[str, str]:
 def atomic_write(path: str | os.PathLike[str], text: str) -> None:
     """Write ``text`` to ``path`` so that readers see the old file or the whole new one
     (a temporary file in the same folder, flushed to disk, then renamed over ``path``), with
-    the mode a plain ``open`` would give (0666 less the umask; a temporary file is 0600)."""
+    the mode a plain ``open`` would give (0666 less the umask; a temporary file is 0600).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write; its folder must exist.
+    text : str
+        The whole new content, written as UTF-8.
+    """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=path.suffix, dir=path.parent)
     try:
@@ -103,7 +111,17 @@ def _umask() -> int:
 
 def write_case(case: Case, root: str | os.PathLike[str] = DEFAULT_ROOT) -> tuple[Path, bool]:
     """Write ``case`` atomically; returns its path and whether it is new (False: the same
-    case was stored already and is left as it is)."""
+    case was stored already and is left as it is).
+
+    Parameters
+    ----------
+    case : Case
+        The case; its property must be lower-case letters, digits, '-' or '_', starting with
+        a letter (else :class:`CaseError`).
+    root : str or os.PathLike
+        The store: the case is written to ``<root>/<property>/<hash>.json`` (the folders are
+        created if needed), ``<hash>`` the first 16 hex digits of :attr:`Case.digest`.
+    """
     if not _NAME.match(case.prop):
         raise CaseError(f"property name {case.prop!r} must be lower-case letters, digits, '-' or '_'")
     folder = Path(root) / case.prop
@@ -132,7 +150,13 @@ def _not_json(p: Path, text: str, e: json.JSONDecodeError) -> str:
 
 
 def read_case(path: str | os.PathLike[str]) -> Case:
-    """Read and validate one stored case; :class:`CaseError` names the file and the fault."""
+    """Read and validate one stored case; :class:`CaseError` names the file and the fault.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The case file, ``counterexamples/<property>/<hash>.json``.
+    """
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -164,7 +188,14 @@ def read_case(path: str | os.PathLike[str]) -> Case:
 
 
 def case_files(root: str | os.PathLike[str] = DEFAULT_ROOT) -> list[Path]:
-    """Every stored case file under ``root``, sorted (temporary files excluded)."""
+    """Every stored case file under ``root``, sorted (temporary files excluded).
+
+    Parameters
+    ----------
+    root : str or os.PathLike
+        The store; its cases are the ``<root>/<property>/*.json`` files (none if it is not a
+        folder).
+    """
     r = Path(root)
     if not r.is_dir():
         return []

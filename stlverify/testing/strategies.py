@@ -111,7 +111,16 @@ KINDS = ("squared_ball", "affine", "ball", "band")
 def plants(*, max_dim: int = 3, omnidirectional: bool | None = None) -> st.SearchStrategy[Plant]:
     """Single integrators and linear plants with invertible ``B`` of dimension up to
     ``max_dim``, and the omnidirectional robot (n = 3) if ``omnidirectional`` (by default
-    when ``max_dim >= 3``)."""
+    when ``max_dim >= 3``).
+
+    Parameters
+    ----------
+    max_dim : int
+        The largest state dimension of the single integrators and linear plants, >= 1.
+    omnidirectional : bool, optional
+        Draw the omnidirectional robot too, whatever ``max_dim`` (``True``) or not
+        (``False``); ``None``: when ``max_dim >= 3``.
+    """
     if not (isinstance(max_dim, int) and max_dim >= 1):
         raise ValueError(f"plants(max_dim={max_dim!r}): max_dim must be a positive integer")
 
@@ -134,7 +143,21 @@ def formulas_around(draw: st.DrawFn, space: StateSpace, x_star: np.ndarray, *, m
     """A conjunction of predicates that all hold at ``x_star`` with margin >= 0.25.
 
     The first is a ball over the whole state (so ``{rho >= 0}`` is bounded, Assumption 4.2);
-    the others are drawn from ``kinds`` (a subset of :data:`KINDS`)."""
+    the others are drawn from ``kinds`` (a subset of :data:`KINDS`).
+
+    Parameters
+    ----------
+    space : StateSpace
+        The state space; the predicates are written over its first component, which must be
+        the whole state (as in ``StateSpace.from_dims({"x": n})``).
+    x_star : ndarray, shape (n,)
+        The point where every predicate holds.
+    max_predicates : int
+        The most predicates in the conjunction, the first ball included.
+    kinds : tuple of str
+        The kinds the predicates after the first are drawn from, a non-empty subset of
+        :data:`KINDS`.
+    """
     bad = [k for k in kinds if k not in KINDS]
     if bad or not kinds:
         raise ValueError(f"formulas_around(kinds={kinds!r}): expected a non-empty subset of {KINDS}")
@@ -177,7 +200,17 @@ def formulas_around(draw: st.DrawFn, space: StateSpace, x_star: np.ndarray, *, m
 def gains(draw: st.DrawFn, plant: Plant, rho: SoftMin, x: np.ndarray) -> float | np.ndarray:
     """A gain for ``u = -eps K g^T grad rho``: a scalar ``k`` (first, so it is what a failure
     shrinks to), one gain per input, a symmetric positive definite matrix ``k (I + L L^T)``, or
-    the balanced gain at ``x`` (:func:`stlverify.control.gain.balanced_gain`)."""
+    the balanced gain at ``x`` (:func:`stlverify.control.gain.balanced_gain`).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant; its number of inputs ``m`` sizes the gain.
+    rho : SoftMin
+        The smooth robustness the law climbs (read by the balanced gain only).
+    x : ndarray, shape (n,)
+        The state the balanced gain is designed at.
+    """
     k = draw(st.floats(0.2, 50.0))
     m = plant.m
     form = draw(st.sampled_from(["scalar", "per input", "matrix", "balanced"]))
@@ -194,7 +227,18 @@ def gains(draw: st.DrawFn, plant: Plant, rho: SoftMin, x: np.ndarray) -> float |
 def spec_gains(m: int, k: float, *, balanced_scale: float = 1.0) -> st.SearchStrategy[Any]:
     """A spec's ``controller.gain`` of scale ``k`` for ``m`` inputs: the scalar (first, so a
     failure shrinks to it), one gain per input, the balanced gain with rate
-    ``k * balanced_scale``, or an SPD matrix."""
+    ``k * balanced_scale``, or an SPD matrix.
+
+    Parameters
+    ----------
+    m : int
+        The plant's number of inputs.
+    k : float
+        The gain's scale: the scalar itself, and the factor of the per-input gains and of
+        the matrix ``k (I + L L^T)``.
+    balanced_scale : float
+        The balanced gain's rate is ``k * balanced_scale``.
+    """
     per_input = st.lists(st.floats(0.5, 2.0), min_size=m, max_size=m).map(lambda v: k * np.array(v))
     matrix = st.lists(st.floats(-0.5, 0.5), min_size=m * m, max_size=m * m).map(
         lambda v: _spd(k, np.tril(np.array(v).reshape(m, m))))
@@ -219,7 +263,14 @@ class LawCase:
 
 @st.composite
 def law_cases(draw: st.DrawFn, *, max_dim: int = 3) -> LawCase:
-    """Random plant, formula, funnel, gain and a state inside the funnel."""
+    """Random plant, formula, funnel, gain and a state inside the funnel.
+
+    Parameters
+    ----------
+    max_dim : int
+        The largest state dimension of the plant (:func:`plants`, which then also draws the
+        omnidirectional robot when ``max_dim >= 3``).
+    """
     plant = draw(plants(max_dim=max_dim))
     n = plant.n
     space = StateSpace.from_dims({"x": n})
@@ -270,7 +321,19 @@ def law_cases(draw: st.DrawFn, *, max_dim: int = 3) -> LawCase:
 def noise_knots(draw: st.DrawFn, n: int, horizon: float, *, max_bound: float = 0.5,
                 max_knots: int = 4) -> tuple[float, tuple[float, ...], tuple[tuple[float, ...], ...]]:
     """``(bound, times, values)`` of piecewise-constant noise; shrinks toward no knots, zero
-    values and a zero bound."""
+    values and a zero bound.
+
+    Parameters
+    ----------
+    n : int
+        The state dimension: each value has ``n`` coordinates, each within ``bound``.
+    horizon : float
+        The knots' times are drawn in ``[0, horizon]``, in seconds.
+    max_bound : float
+        The largest bound drawn (the others are 0, 0.05 and 0.2).
+    max_knots : int
+        The most knots drawn (times drawn twice count once).
+    """
     bound = draw(st.sampled_from([0.0, 0.05, 0.2, max_bound]))
     if bound == 0.0:
         return 0.0, (), ()
@@ -290,16 +353,34 @@ def scenarios(draw: st.DrawFn, *, controller: str = "etc", threshold: float | No
     a formula around a feasible point, an initial state away from it (so the funnel has work
     to do), gain, ``delta_u`` and bounded noise.
 
-    ``temporal``: ``"F"`` (``F[0,T] psi``), ``"G"`` (``G[T/2,T] psi``), or ``"F&G"``
-    (``F[0,T/2] psi1 & G[3T/4,T] psi2``, two phases of the hybrid strategy, psi2 around a
-    second point).
-
-    ``omnidirectional``: draw the omnidirectional robot too (n = 3, whatever ``max_dim``).
-
-    ``rho_max_side``: the side of rho_opt the funnels' ``rho_max = "auto"`` takes.  "above"
-    (docs/funnel-above-optimum.md) by default: measured on 100 derandomized examples per
-    suite it held every G example where "below" met the upper edge's limit in 5, and ran
-    about 9 times faster (README, "Which side of the optimum")."""
+    Parameters
+    ----------
+    controller : str
+        The trigger rule the scenario runs, one of :data:`stlverify.sim.loop.CONTROLLERS`.
+    threshold : float or None
+        The threshold of the ``fixed`` rule; ``None`` for the others.
+    max_dim : int
+        The largest state dimension of the single integrators and linear plants
+        (:func:`plants`).
+    max_predicates : int
+        The most predicates of each phase's formula (:func:`formulas_around`).
+    noise : bool
+        Draw piecewise-constant noise (:func:`noise_knots`); ``False``: none.
+    kinds : tuple of str
+        The predicate kinds after each formula's first ball, a subset of :data:`KINDS`.
+    temporal : {"F", "G", "F&G"}
+        ``"F"`` (``F[0,T] psi``), ``"G"`` (``G[T/2,T] psi``), or ``"F&G"``
+        (``F[0,T/2] psi1 & G[3T/4,T] psi2``, two phases of the hybrid strategy, psi2 around a
+        second point).
+    rho_max_side : {"above", "below"}
+        The side of rho_opt the funnels' ``rho_max = "auto"`` takes.  "above"
+        (docs/funnel-above-optimum.md) by default: measured on 100 derandomized examples per
+        suite it held every G example where "below" met the upper edge's limit in 5, and ran
+        about 9 times faster (README, "Which side of the optimum").
+    omnidirectional : bool
+        Draw the omnidirectional robot too (n = 3, whatever ``max_dim``); ``False`` leaves it
+        to :func:`plants`' default (drawn when ``max_dim >= 3``).
+    """
     if temporal not in ("F", "G", "F&G"):
         raise ValueError(f"scenarios(temporal={temporal!r}): expected 'F', 'G' or 'F&G'")
     from .scenario import Scenario, spec_text
@@ -365,6 +446,14 @@ _radius = st.floats(0.1, 6, allow_nan=False)
 
 @st.composite
 def scalar_expr(draw: st.DrawFn, space: StateSpace) -> AffineExpr:
+    """A scalar affine expression over ``space``: one to three distinct coordinates (a scalar
+    component, or one coordinate of a vector component) with drawn coefficients, plus an offset.
+
+    Parameters
+    ----------
+    space : StateSpace
+        The state space the expression is written over.
+    """
     refs = [(c, None) for c in space.components if c.dim == 1] + \
            [(c, i) for c in space.components if c.dim > 1 for i in range(c.dim)]
     picks = draw(st.lists(st.sampled_from(refs), min_size=1, max_size=3, unique=True))
@@ -374,6 +463,14 @@ def scalar_expr(draw: st.DrawFn, space: StateSpace) -> AffineExpr:
 
 @st.composite
 def vector_expr(draw: st.DrawFn, space: StateSpace) -> AffineExpr:
+    """The expression of a ball's norm: a whole vector component of ``space`` plus a drawn
+    offset, or a :func:`scalar_expr` (always when ``space`` has no vector component).
+
+    Parameters
+    ----------
+    space : StateSpace
+        The state space the expression is written over.
+    """
     vec = [c for c in space.components if c.dim > 1]
     if not vec or draw(st.booleans()):
         return draw(scalar_expr(space))
@@ -383,7 +480,13 @@ def vector_expr(draw: st.DrawFn, space: StateSpace) -> AffineExpr:
 
 
 def any_predicates(space: StateSpace) -> st.SearchStrategy[Formula]:
-    """Any predicate of the fragment over ``space``, valid or not for control (for monitors)."""
+    """Any predicate of the fragment over ``space``, valid or not for control (for monitors).
+
+    Parameters
+    ----------
+    space : StateSpace
+        The state space the predicates are written over.
+    """
     return st.one_of(
         scalar_expr(space).map(Affine),
         st.builds(Band, scalar_expr(space), _radius),
@@ -397,7 +500,17 @@ _bounds = st.tuples(st.integers(0, 6), st.integers(0, 6)).map(lambda ab: Bounds(
 
 def any_formulas(space: StateSpace, *, max_leaves: int = 6, until: bool = True) -> st.SearchStrategy[Formula]:
     """Any formula of the syntax (!, &, |, F, G and, if ``until``, U) over ``space``: for
-    monitoring tests; :func:`formulas_around` builds the ones a controller can be run on."""
+    monitoring tests; :func:`formulas_around` builds the ones a controller can be run on.
+
+    Parameters
+    ----------
+    space : StateSpace
+        The state space the predicates are written over (:func:`any_predicates`).
+    max_leaves : int
+        Hypothesis's bound on the predicates of one formula (``st.recursive``'s ``max_leaves``).
+    until : bool
+        Also draw ``U``.
+    """
     def extend(children: st.SearchStrategy[Formula]) -> st.SearchStrategy[Formula]:
         options = [
             children.map(Not),
@@ -414,7 +527,15 @@ def any_formulas(space: StateSpace, *, max_leaves: int = 6, until: bool = True) 
 
 
 def traces(space: StateSpace, *, min_len: int = 1, max_len: int = 40) -> st.SearchStrategy[np.ndarray]:
-    """Sampled states (N, n), N in [min_len, max_len], finite float32-representable values."""
+    """Sampled states (N, n), N in [min_len, max_len], finite float32-representable values.
+
+    Parameters
+    ----------
+    space : StateSpace
+        The state space; ``n`` is its dimension.
+    min_len, max_len : int
+        The fewest and the most samples ``N``.
+    """
     return st.integers(min_len, max_len).flatmap(
         lambda n: st.lists(st.lists(st.floats(-8, 8, allow_nan=False, width=32), min_size=space.dim, max_size=space.dim),
                            min_size=n, max_size=n)).map(lambda rows: np.asarray(rows, dtype=float))

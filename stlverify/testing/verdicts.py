@@ -80,6 +80,17 @@ NUMERICAL = (RunStatus.NUMERICAL_FAILURE, RunStatus.REFUSED, RunStatus.DESIGN_FA
 
 
 def funnel(tr: Trace, spec: Any) -> Verdict:
+    """The ``funnel`` check: ``rho_max - gamma(t) < rho(x(t)) < rho_max`` on the dense grid of
+    every phase; the margin is the smallest funnel margin, and a run that left the funnel
+    fails in the phase it left.
+
+    Parameters
+    ----------
+    tr : Trace
+        The run.
+    spec : Spec
+        The spec of the run (every check takes it; this one does not read it).
+    """
     worst = (math.inf, None, None)
     for p in tr.phases:
         m, t = p.min_margin
@@ -94,6 +105,17 @@ def funnel(tr: Trace, spec: Any) -> Verdict:
 
 
 def deviation(tr: Trace, spec: Any) -> Verdict:
+    """The ``deviation`` check: ``||u(x, t) - u_hat||_inf <= delta_u`` on the grid of every
+    phase; the margin is ``delta_u`` less the largest deviation (``delta_u`` if no hold was
+    measured).
+
+    Parameters
+    ----------
+    tr : Trace
+        The run.
+    spec : Spec
+        The spec of the run; its ``controller.delta_u`` is the bound.
+    """
     du = float(spec.controller.delta_u)
     worst = (-math.inf, None, None)
     for p in tr.phases:
@@ -111,7 +133,17 @@ def zeno(tr: Trace, spec: Any, *, budget: bool = True) -> Verdict:
     """The certified Zeno bound on every observed inter-event time and, with ``budget``,
     finitely many triggers: a run that met its trigger budget fails.  ``budget=False``
     judges only the inter-event times up to the stop, for a property that accepts the
-    budget stop as the end of the run (:func:`judge` with ``partial``)."""
+    budget stop as the end of the run (:func:`judge` with ``partial``).
+
+    Parameters
+    ----------
+    tr : Trace
+        The run.
+    spec : Spec
+        The spec of the run (every check takes it; this one does not read it).
+    budget : bool
+        Fail a run that ended at its trigger budget.
+    """
     if budget and tr.status is RunStatus.TRIGGER_BUDGET:
         bad = next((p for p in tr.phases if not p.ok), tr.phases[-1])
         return Verdict("zeno", False, 0.0, bad.index, float(bad.triggers[-1]) if bad.triggers.size else None, tr.message)
@@ -144,6 +176,14 @@ def satisfaction(tr: Trace, spec: Any) -> Verdict:
     ``rho_max,k`` afterwards (found by the two-phase suite: smooth 1.954 > rho_max 1.922
     for ``F[0,1] psi1 & G[1.5,2] psi2``).  The lower bound holds for F (``rho_k(t*_k) >=
     r_k``) and for G (the lower edge is above ``r_k`` on all of ``[a, b]``).
+
+    Parameters
+    ----------
+    tr : Trace
+        The run.
+    spec : Spec
+        The spec of the run: its task formula, ``eta`` and ``controller.predicates`` give
+        ``rho^theta`` (the bounds ``r_k`` and ``rho_max,k`` are the trace's funnels').
     """
     s = summary(tr, spec)
     exact, smooth = s.robustness.exact, s.robustness.smooth
@@ -171,7 +211,15 @@ def certificate(tr: Trace, spec: Any) -> Verdict:
     box, ``|u_k(z) - u_hat_k| <= sum_j M_kj |z_j - z_ij|`` (the mean value theorem with the
     certified bounds ``M`` of ``|du_k/dz_j|``), up to the rounding room of the trace and
     :data:`CLAIM_TOL`.  Stronger than ``deviation``: an unsound bound is caught even where
-    ``||u - u_hat||`` stays below ``delta_u``."""
+    ``||u - u_hat||`` stays below ``delta_u``.
+
+    Parameters
+    ----------
+    tr : Trace
+        The run.
+    spec : Spec
+        The spec of the run; its ``controller.delta_u`` scales the tolerance.
+    """
     tol = CLAIM_TOL * float(spec.controller.delta_u)
     worst = (-math.inf, None, None)
     for p in tr.phases:
@@ -193,6 +241,17 @@ def certificate(tr: Trace, spec: Any) -> Verdict:
 
 
 def numerics(tr: Trace, spec: Any) -> Verdict:
+    """The ``numerics`` check: the run did not end with one of the statuses of
+    :data:`NUMERICAL` (an integration failure, a refused hold, a funnel that could not be
+    designed at its switch).
+
+    Parameters
+    ----------
+    tr : Trace
+        The run.
+    spec : Spec
+        The spec of the run (every check takes it; this one does not read it).
+    """
     bad = tr.status in NUMERICAL
     return Verdict("numerics", not bad, 0.0 if bad else math.inf, None, None, tr.message)
 
@@ -205,6 +264,19 @@ CHECKS: dict[str, Callable[[Trace, Any], Verdict]] = {
 
 def judge(tr: Trace, spec: Any, checks: tuple[str, ...] | None = None, *, partial: bool = False) -> list[Verdict]:
     """Every named check (all by default) on one trace.  ``partial``: the run's early end is
-    an accepted answer, so ``zeno`` judges the triggers up to it, not the stop itself."""
+    an accepted answer, so ``zeno`` judges the triggers up to it, not the stop itself.
+
+    Parameters
+    ----------
+    tr : Trace
+        The run.
+    spec : Spec
+        The spec the run was made from.
+    checks : tuple of str, optional
+        Names of the checks (keys of :data:`CHECKS`), judged and returned in this order;
+        ``None``: all of them, in the order of :data:`CHECKS`.
+    partial : bool
+        The run's early end is accepted: ``zeno`` is judged with ``budget=False``.
+    """
     return [zeno(tr, spec, budget=False) if partial and c == "zeno" else CHECKS[c](tr, spec)
             for c in (checks or tuple(CHECKS))]
