@@ -88,6 +88,8 @@ def test_monitor_with_spec_on_the_paper_formula(tmp_path, capsys):
 @pytest.mark.parametrize("content, message", [
     ("time,x\n0,1\n1,abc\n", "{f}, line 3, column 'x': 'abc' is not a number"),
     ("time,x\n0,1\n1,inf\n", "{f}, line 3, column 'x': 'inf' is not finite"),
+    # blank lines are skipped, but a line is named by its number in the file
+    ("time,x\n\n0,1\n\n1,abc\n", "{f}, line 5, column 'x': 'abc' is not a number"),
     ("time,x\n0,1\n0,2\n", "{f}: times must be strictly increasing; sample 1 (t = 0.0) does not follow t = 0.0"),
     ("time\n0\n", "{f}: the header needs a time column and at least one state column"),
     ("time,x\n", "{f}: a trace needs a header row and at least one sample"),

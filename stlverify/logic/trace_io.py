@@ -52,6 +52,23 @@ def _space_from_header(columns: list[str], src: str) -> StateSpace:
 def read_csv_trace(path: str | Path, space: StateSpace | None = None) -> tuple[StateSpace, Signal]:
     """Read a CSV trace; infer the state space from the header unless ``space`` is given.
 
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file (UTF-8): a header row, the time column first (whatever its name), then
+        the state columns, one sample per row; blank rows are skipped.
+    space : StateSpace or None
+        The state space to read: its columns (:meth:`StateSpace.labels`) are picked by name,
+        in its order, and other columns are ignored.  ``None`` infers it from the header, every
+        column after the first being a state column.
+
+    Returns
+    -------
+    space : StateSpace
+        ``space`` as given, or the one inferred from the header.
+    signal : Signal
+        The sample times and the states in the order of ``space``.
+
     Raises
     ------
     TraceError
@@ -60,15 +77,16 @@ def read_csv_trace(path: str | Path, space: StateSpace | None = None) -> tuple[S
     src = str(path)
     try:
         with open(path, newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
+            reader = csv.reader(fh)
+            rows = [(reader.line_num, r) for r in reader]  # each row with its line in the file
     except FileNotFoundError:
         raise TraceError(f"{src}: no such file") from None
     except (OSError, UnicodeDecodeError, csv.Error) as e:
         raise TraceError(f"{src}: cannot read the trace ({e})") from None
-    rows = [r for r in rows if r and any(c.strip() for c in r)]
+    rows = [(line, r) for line, r in rows if r and any(c.strip() for c in r)]
     if len(rows) < 2:
         raise TraceError(f"{src}: a trace needs a header row and at least one sample")
-    header = [c.strip() for c in rows[0]]
+    header = [c.strip() for c in rows[0][1]]
     if len(header) < 2:
         raise TraceError(f"{src}: the header needs a time column and at least one state column")
     columns = header[1:]
@@ -87,9 +105,11 @@ def read_csv_trace(path: str | Path, space: StateSpace | None = None) -> tuple[S
         raise TraceError(f"{src}: {e}") from None
 
 
-def _numbers(rows: list[list[str]], header: list[str], src: str) -> np.ndarray:
-    """The samples as an array, shape (len(rows), len(header)); on anything malformed the
-    rows are read one cell at a time, to say which line and column."""
+def _numbers(numbered: list[tuple[int, list[str]]], header: list[str], src: str) -> np.ndarray:
+    """The samples as an array, shape (len(numbered), len(header)), from ``(line, row)``
+    pairs (each row with its line in the file); on anything malformed the rows are read one
+    cell at a time, to say which line and column."""
+    rows = [r for _, r in numbered]
     try:
         with np.errstate(all="ignore"):
             data = np.array(rows, dtype=float)
@@ -98,7 +118,7 @@ def _numbers(rows: list[list[str]], header: list[str], src: str) -> np.ndarray:
     except ValueError:  # a ragged row or a cell that is not a number
         pass
     data = np.empty((len(rows), len(header)))
-    for i, row in enumerate(rows, start=2):
+    for k, (i, row) in enumerate(numbered):
         if len(row) != len(header):
             raise TraceError(f"{src}, line {i}: {len(row)} values for {len(header)} columns")
         for j, cell in enumerate(row):
@@ -108,5 +128,5 @@ def _numbers(rows: list[list[str]], header: list[str], src: str) -> np.ndarray:
                 raise TraceError(f"{src}, line {i}, column {header[j]!r}: {cell.strip()!r} is not a number") from None
             if not math.isfinite(v):
                 raise TraceError(f"{src}, line {i}, column {header[j]!r}: {cell.strip()!r} is not finite")
-            data[i - 2, j] = v
+            data[k, j] = v
     return data
