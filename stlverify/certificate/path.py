@@ -41,8 +41,8 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .threshold import (CERT_SCHEMA, BoxFailure, LawEnclosure, NoBox, Verdict, _num as _number, enclose_law,
-                        velocity_bound)
+from .threshold import (CERT_SCHEMA, BoxFailure, LawEnclosure, NoBox, Verdict, _num as _number,
+                        _provenance_reasons, enclose_law, velocity_bound)
 from ..core.errors import CertificationError, RefusalReason, OutsideFunnelError
 from ..control.law import PhaseLaw
 from ..core.intervals import Interval
@@ -381,15 +381,9 @@ def certify_path(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, t_end
         stays below ``delta_u``.
     scale_hint : float, optional
         A typical piece length (the previous certificate's), where the search starts.
-    spec_sha256 : str
-        The spec's digest, stored in the certificate so that :func:`verify_path` can tell it
-        was made for that spec.
-    phase : int
-        The index (from 1) of the phase ``law`` belongs to, stored in the certificate.
-    design_state : array_like, shape (n,), optional
-        The state the phase's funnel was designed from (the spec's initial state for phase 1,
-        the state at the switch for a later one), stored so that a recheck can design the
-        same law again; ``x`` if not given.
+    spec_sha256, phase, design_state
+        Stored in the certificate, as :func:`stlverify.certificate.threshold.certify` stores
+        them, so that :func:`verify_path` can tell the spec and design the same law again.
 
     Raises
     ------
@@ -640,28 +634,17 @@ def verify_path(cert: PathCertificate, law: PhaseLaw, *, delta_u: float, spec_sh
     ----------
     cert : PathCertificate
         The certificate, as :func:`parse_path_certificate` reads it.
-    law : PhaseLaw
-        The law the spec designs for the certificate's phase from its ``design_state``.
+    law, spec_sha256, noise_bound
+        As for :func:`stlverify.certificate.threshold.verify`.
     delta_u : float
         The spec's bound on ``||u - u_hat||_inf``; the certificate's must equal it.
-    spec_sha256 : str
-        The spec's digest, which must equal the certificate's.
-    noise_bound : float, optional
-        The spec's ``W``, which the certificate's must cover; not checked if ``None``.
 
     Returns
     -------
     Verdict
         ``holds``, and a reason for every claim that does not follow.
     """
-    reasons: list[str] = []
-    if cert.spec_sha256 != spec_sha256:
-        reasons.append("the certificate was made for another spec (sha256 differs)")
-    if noise_bound is not None and cert.noise_bound < noise_bound:
-        reasons.append(f"the certificate assumes noise up to {cert.noise_bound:g}, less than the spec's {noise_bound:g}")
-    mine = law.funnel_json()
-    if any(not isinstance(cert.funnel.get(k), (int, float)) or float(cert.funnel[k]) != v for k, v in mine.items()):
-        reasons.append("the funnel in the certificate is not the one the spec designs from its design_state")
+    reasons = _provenance_reasons(cert.spec_sha256, cert.noise_bound, cert.funnel, law, spec_sha256, noise_bound)
     if cert.gain.shape != law.gain.shape or not np.array_equal(cert.gain, law.gain):
         reasons.append("the gain K in the certificate is not the one the spec gives at its design_state")
     if cert.delta_u != delta_u:

@@ -531,14 +531,9 @@ def speed_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float) 
 
     Parameters
     ----------
-    law : PhaseLaw
-        The law whose plant gives ``f`` and ``g``.
-    box : Interval, shape (n,)
-        The states, usually the trigger region ``|x_j - x_ij| <= delta_j``.
-    u_hat : ndarray, shape (m,)
-        The held input.
-    noise_bound : float
-        ``W``, added to every component.
+    law, box, u_hat, noise_bound
+        As for :func:`velocity_bound` (``box`` is usually the trigger region
+        ``|x_j - x_ij| <= delta_j``).
 
     Returns
     -------
@@ -865,6 +860,21 @@ def _weaker(name: str, stored: Array, recomputed: Array, side: str) -> list[str]
     return [f"{name}{index} = {float(stored[k]):.17g} is {word} {float(recomputed[k]):.17g}{more}"]
 
 
+def _provenance_reasons(cert_sha256: str, cert_noise: float, cert_funnel: dict[str, Any], law: PhaseLaw,
+                        spec_sha256: str, noise_bound: float | None) -> list[str]:
+    """What of a certificate's provenance does not match the spec: its digest, the noise it
+    assumes, and the funnel it was certified in (every certificate kind records them)."""
+    reasons: list[str] = []
+    if cert_sha256 != spec_sha256:
+        reasons.append("the certificate was made for another spec (sha256 differs)")
+    if noise_bound is not None and cert_noise < noise_bound:
+        reasons.append(f"the certificate assumes noise up to {cert_noise:g}, less than the spec's {noise_bound:g}")
+    mine = law.funnel_json()
+    if any(not isinstance(cert_funnel.get(k), (int, float)) or float(cert_funnel[k]) != v for k, v in mine.items()):
+        reasons.append("the funnel in the certificate is not the one the spec designs from its design_state")
+    return reasons
+
+
 def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: str,
            noise_bound: float | None = None) -> Verdict:
     """Recheck a parsed certificate from the spec's law and the stored box alone.
@@ -893,15 +903,8 @@ def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: 
     Verdict
         ``holds``, and a reason for every claim that does not follow.
     """
-    reasons: list[str] = []
-    if cert["spec_sha256"] != spec_sha256:
-        reasons.append("the certificate was made for another spec (sha256 differs)")
-    if noise_bound is not None and cert["noise_bound"] < noise_bound:
-        reasons.append(f"the certificate assumes noise up to {cert['noise_bound']:g}, less than the spec's "
-                       f"{noise_bound:g}")
-    mine = law.funnel_json()
-    if any(not isinstance(cert["funnel"].get(k), (int, float)) or float(cert["funnel"][k]) != v for k, v in mine.items()):
-        reasons.append("the funnel in the certificate is not the one the spec designs from its design_state")
+    reasons = _provenance_reasons(cert["spec_sha256"], cert["noise_bound"], cert["funnel"], law, spec_sha256,
+                                  noise_bound)
     x, t = cert["x"], cert["t"]
     lo, hi = cert["box_lo"], cert["box_hi"]
     dx, dt = cert["delta_x"], cert["delta_t"]

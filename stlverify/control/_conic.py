@@ -78,8 +78,7 @@ def rho_opt_conic(rho: SoftMin) -> Optimum:
     Parameters
     ----------
     rho : SoftMin
-        The smooth robustness of a non-temporal formula psi over the state ``x``, shape (n,)
-        (``n`` the dimension of its predicates).
+        As for :func:`stlverify.control.convex.rho_opt`.
 
     Returns
     -------
@@ -115,8 +114,7 @@ def superlevel_bounds(rho: SoftMin, level: float = 0.0) -> tuple[NDArray[np.floa
     Parameters
     ----------
     rho : SoftMin
-        The smooth robustness of a non-temporal formula psi over the state ``x``, shape (n,)
-        (``n`` the dimension of its predicates).
+        As for :func:`stlverify.control.convex.rho_opt`.
     level : float
         The robustness level of the superlevel set.
 

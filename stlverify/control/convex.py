@@ -252,8 +252,7 @@ def superlevel_unbounded(rho: SoftMin) -> tuple[NDArray[np.bool_], NDArray[np.bo
     Parameters
     ----------
     rho : SoftMin
-        The smooth robustness of a non-temporal formula psi over the state ``x``, shape (n,)
-        (``n`` the dimension of its predicates).
+        As for :func:`rho_opt`.
 
     Returns
     -------
@@ -284,8 +283,7 @@ def superlevel_bounds(rho: SoftMin, level: float = 0.0) -> tuple[NDArray[np.floa
     Parameters
     ----------
     rho : SoftMin
-        The smooth robustness of a non-temporal formula psi over the state ``x``, shape (n,)
-        (``n`` the dimension of its predicates).
+        As for :func:`rho_opt`.
     level : float
         The robustness level of the superlevel set.
 

@@ -146,8 +146,7 @@ def gain_text(choice: float | NDArray[np.float64] | Balanced) -> str:
     Parameters
     ----------
     choice : float, ndarray of shape (m, m), or Balanced
-        A spec's ``controller.gain`` (:class:`~stlverify.control.spec.ControllerSpec`): the
-        scalar ``k``, the validated matrix ``K``, or the balanced-gain rate.
+        As for :func:`gain_json`.
     """
     if isinstance(choice, Balanced):
         return f"balanced (rate {choice.scale:g})"

@@ -64,10 +64,8 @@ def check_count(parameter: str, value: Any, *, at_least: int = 1) -> int:
 
     Parameters
     ----------
-    parameter : str
-        The argument's name, for the message.
-    value : object
-        What was given (an int; a bool is not a count).
+    parameter, value
+        As for :func:`check_number` (a bool is not a count).
     at_least : int
         The smallest value allowed.
     """
@@ -81,10 +79,8 @@ def check_choice(parameter: str, value: Any, choices: Collection[Any], *, why: s
 
     Parameters
     ----------
-    parameter : str
-        The argument's name, for the message.
-    value : object
-        What was given.
+    parameter, value
+        As for :func:`check_number`.
     choices : collection
         The values allowed, in the order the message lists them.
     why : str, optional

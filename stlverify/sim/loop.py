@@ -435,14 +435,8 @@ def edge_gap(law: PhaseLaw, x: Array, t: float, noise_bound: float) -> float:
 
     Parameters
     ----------
-    law : PhaseLaw
-        The law of the phase.
-    x : ndarray, shape (n,)
-        The state.
-    t : float
-        Absolute time, in seconds.
-    noise_bound : float
-        ``W``, the noise's bound, which pushes towards the edge.
+    law, x, t, noise_bound
+        As for :func:`demand`.
 
     Returns
     -------

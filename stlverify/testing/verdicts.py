@@ -90,6 +90,8 @@ def funnel(tr: Trace, spec: Any) -> Verdict:
         The run.
     spec : Spec
         The spec of the run (every check takes it; this one does not read it).
+    tr, spec
+        As for :func:`funnel` (every check takes the spec; this one does not read it).
     """
     worst = (math.inf, None, None)
     for p in tr.phases:
@@ -137,10 +139,8 @@ def zeno(tr: Trace, spec: Any, *, budget: bool = True) -> Verdict:
 
     Parameters
     ----------
-    tr : Trace
-        The run.
-    spec : Spec
-        The spec of the run (every check takes it; this one does not read it).
+    tr, spec
+        As for :func:`funnel` (every check takes the spec; this one does not read it).
     budget : bool
         Fail a run that ended at its trigger budget.
     """
@@ -247,10 +247,8 @@ def numerics(tr: Trace, spec: Any) -> Verdict:
 
     Parameters
     ----------
-    tr : Trace
-        The run.
-    spec : Spec
-        The spec of the run (every check takes it; this one does not read it).
+    tr, spec
+        As for :func:`funnel` (every check takes the spec; this one does not read it).
     """
     bad = tr.status in NUMERICAL
     return Verdict("numerics", not bad, 0.0 if bad else math.inf, None, None, tr.message)
