@@ -7,12 +7,15 @@ match its line exactly once, so a change to the kernel that moves a term fails l
 (``properties/test_certifier_mutations.py`` checks every edit applies) instead of leaving a
 mutant that plants nothing.
 
-Compiling a copy takes about 7 s; the copies are kept under the system's temporary folder,
-named by the hash of their text, so numba's cache serves later runs on the same machine.
+A copy compiles only the stage its edit is in (and the kernel's short driver); the other
+stages are the package's own, already compiled.  The copies are kept under the system's
+temporary folder, named by the hash of their text, so numba's cache serves later runs on
+the same machine.
 """
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import hashlib
 import importlib.util
@@ -42,17 +45,31 @@ EDITS = {
 _BUILT: dict[str, ModuleType] = {}
 
 
+#: the kernel's compiled stages; a copy compiles only the one its edit is in, and takes the
+#: others from the package (already compiled, and cached by numba)
+STAGES = ("_leaf_bounds", "_softmin", "_funnel_factors", "_input_map", "_jacobian")
+
+
 def patched_source(name: str) -> str:
-    """The kernel's source with the edit ``name`` applied and its relative imports made
-    absolute (the copy lives outside the package); ``ValueError`` if the edit's line is not
-    in the source exactly once."""
+    """The kernel's source with the edit ``name`` applied, its relative imports made absolute
+    (the copy lives outside the package), and every stage but the edited one imported from
+    the package instead of compiled again; ``ValueError`` if the edit's line is not in the
+    source exactly once or not inside a stage."""
     source = Path(kernel.__file__).read_text()
     line, replacement = EDITS[name]
     if source.count(line) != 1:
         raise ValueError(f"kernel mutant {name!r}: its line occurs {source.count(line)} times in "
                          f"{kernel.__file__}, expected once: update properties/kernel_mutants.py")
-    source = source.replace(line, replacement)
-    return re.sub(r"^from \.\.(\w+)", r"from stlverify.\1", source, flags=re.M)
+    at = source[: source.index(line)].count("\n") + 1
+    functions = [n for n in ast.parse(source).body if isinstance(n, ast.FunctionDef)]
+    edited = next((f.name for f in functions if f.lineno <= at <= f.end_lineno), None)
+    if edited not in STAGES:
+        raise ValueError(f"kernel mutant {name!r}: its line is in {edited!r}, not in one of the stages {STAGES}")
+    lines = source.replace(line, replacement).splitlines(keepends=True)
+    for f in sorted((f for f in functions if f.name in STAGES and f.name != edited), key=lambda f: -f.lineno):
+        first = min([d.lineno for d in f.decorator_list] + [f.lineno]) - 1
+        lines[first:f.end_lineno] = [f"from stlverify.certificate._kernel import {f.name}  # unchanged\n"]
+    return re.sub(r"^from \.\.(\w+)", r"from stlverify.\1", "".join(lines), flags=re.M)
 
 
 def build(name: str) -> ModuleType:

@@ -53,7 +53,10 @@ MUTANTS = {
 def test_every_kernel_mutant_is_one_of_these_and_its_edit_applies():
     assert set(kernel_mutants.EDITS) == set(MUTANTS)
     for name in kernel_mutants.EDITS:
-        assert kernel_mutants.patched_source(name) != Path(kernel_mutants.kernel.__file__).read_text()
+        source = kernel_mutants.patched_source(name)
+        assert source != Path(kernel_mutants.kernel.__file__).read_text()
+        # the copy compiles the edited stage only; the others are the package's
+        assert sum(f"def {stage}(" in source for stage in kernel_mutants.STAGES) == 1
 
 
 @pytest.mark.parametrize("engine", ["numpy", "kernel"])
