@@ -48,15 +48,3 @@ def test_the_cli_takes_a_scheduler_address(cluster, tmp_path, capsys):
     assert main(["check", str(box), "--store", str(tmp_path / "cx"), "--quiet", "--max-examples", "4",
                  "--scheduler", local_cluster.scheduler_address]) == 0
     assert f"2 workers at {local_cluster.scheduler_address}" in capsys.readouterr().out
-
-
-def test_a_refused_scheduler_address_is_said_at_once_not_after_the_connect_timeout():
-    # nothing listens on port 1: the connection is refused, which Dask would retry until its
-    # timeout; the engine probes a tcp address first and says so (the message names the refusal)
-    pytest.importorskip("distributed")
-    from stlverify.core.errors import ParameterError
-    from stlverify.testing.campaign import DaskCluster
-
-    with pytest.raises(ParameterError, match=r"scheduler='tcp://127.0.0.1:1': cannot reach a Dask scheduler there "
-                                             r"\(nothing listens there: .*refused"):
-        DaskCluster("tcp://127.0.0.1:1")

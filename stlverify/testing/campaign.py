@@ -26,7 +26,6 @@ import math
 import multiprocessing as mp
 import os
 import queue as queue_mod
-import socket
 import time
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -43,8 +42,6 @@ __all__ = ["Outcome", "Tick", "Engine", "InProcess", "LocalPool", "DaskCluster",
 TICK_SECONDS = 0.2
 #: how long --scheduler waits for the scheduler to answer
 CONNECT_SECONDS = 10
-#: how long a scheduler address's port is probed for a refusal before Dask's own connect
-PROBE_SECONDS = 2.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -228,21 +225,6 @@ class LocalPool(Engine):
         self._ticks.close()
 
 
-def _refused(address: Any) -> str | None:
-    """Why a ``tcp://HOST:PORT`` address refuses a connection, or ``None`` (it accepts one, it
-    is no such address, or it does not answer at once: Dask's own connect decides those)."""
-    if not (isinstance(address, str) and address.startswith("tcp://")):
-        return None
-    host, _, port = address[len("tcp://"):].rpartition(":")
-    try:
-        socket.create_connection((host.strip("[]"), int(port)), timeout=PROBE_SECONDS).close()
-    except ConnectionRefusedError as e:
-        return str(e)
-    except (OSError, ValueError):
-        return None
-    return None
-
-
 class DaskCluster(Engine):
     """The workers of a Dask distributed scheduler at ``address`` (``tcp://host:8786``), or
     an existing ``distributed.Client``."""
@@ -253,10 +235,6 @@ class DaskCluster(Engine):
         except ImportError as e:  # pragma: no cover - depends on the install
             raise StlVerifyError("a Dask scheduler needs the cluster extra: pip install 'stlverify[cluster]'") from e
         self._own = not isinstance(address, Client)
-        refused = _refused(address) if self._own else None
-        if refused is not None:  # Dask would retry a refused connection until its timeout
-            raise ParameterError("scheduler", address, f"cannot reach a Dask scheduler there (nothing listens there: "
-                                 f"{refused}); start one with `dask scheduler` and give its tcp://HOST:PORT")
         try:
             self.client = Client(address, timeout=CONNECT_SECONDS) if self._own else address
         except (OSError, ValueError, TimeoutError) as e:
