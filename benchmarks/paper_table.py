@@ -127,7 +127,7 @@ def over_check(rule: str = "etc-path") -> None:
         for sc in plan:
             spec, tr = dataclasses.replace(sc, spec_text=text).run()
             margins.append(min(p.min_margin[0] for p in tr.phases))
-            updates.append(summary(tr, spec)["triggers"])
+            updates.append(summary(tr, spec).triggers)
             failed += any(not v.holds for v in judge(tr, spec))
         k = int(np.argmin(margins))
         print(f"| {rate:g} | {margins[k]:.3g} (example {k + 1}; the others from {sorted(margins)[1]:.3g}) | "

@@ -77,7 +77,9 @@ def build(name: str) -> ModuleType:
     if name in _BUILT:
         return _BUILT[name]
     text = patched_source(name)
-    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+    # the copy imports the unedited stages, whose compiled code numba's cache keeps inside the copy's
+    # own entries: the key must change with any edit of the kernel, not only of the copy
+    digest = hashlib.sha256((Path(kernel.__file__).read_text() + text).encode()).hexdigest()[:16]
     folder = Path(tempfile.gettempdir()) / "stlverify-kernel-mutants"
     folder.mkdir(exist_ok=True)
     path = folder / f"kernel_{digest}.py"

@@ -146,3 +146,14 @@ def test_core_modules_do_not_import_test_or_plot_libraries():
             "bad = [m for m in ('hypothesis', 'pytest', 'matplotlib') if m in sys.modules]; print(bad)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.strip()
     assert out == "[]"
+
+
+def test_the_errors_with_fields_survive_pickling_as_they_cross_processes():
+    import pickle
+
+    from stlverify.core.errors import CertificationError, OutsideFunnelError, ParameterError, RefusalReason
+
+    for e in (ParameterError("workers", 0, "expected at least 1"), OutsideFunnelError("xi = 0.1", xi=0.1, t=2.0),
+              CertificationError("no box", RefusalReason.NO_BOX)):
+        back = pickle.loads(pickle.dumps(e))
+        assert type(back) is type(e) and str(back) == str(e) and vars(back) == vars(e)

@@ -207,3 +207,12 @@ def test_what_a_case_says_about_its_run_is_not_its_identity(tmp_path):
     assert p == first and not new
     kept = read_case(p)
     assert kept.expected and kept.verdict == VERDICT and not kept.flaky
+
+
+def test_a_verdict_read_back_tolerates_what_a_hand_edit_may_leave():
+    # files the store writes carry every field; a case edited by hand may lack the message
+    # or write the phase as 1.0, and still reads (the store never loses a readable case)
+    v = Verdict.from_json({"check": "zeno", "holds": False, "margin": None, "phase": 1.0, "time": 0.5})
+    assert v.message == "" and v.phase == 1 and isinstance(v.phase, int) and v.margin != v.margin
+    with pytest.raises(CaseError, match=r"verdict.phase: expected an integer or null, got 1.5"):
+        Verdict.from_json({"check": "zeno", "holds": False, "margin": 0.0, "phase": 1.5, "time": 0.5})

@@ -44,6 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 from .threshold import (CERT_SCHEMA, BoxFailure, LawEnclosure, NoBox, Verdict, _num as _number,
                         _provenance_reasons, enclose_law, velocity_bound)
 from ..core.errors import CertificationError, RefusalReason, OutsideFunnelError
+from ..core.validation import check_count
 from ..control.law import PhaseLaw
 from ..core.intervals import Interval
 
@@ -390,6 +391,7 @@ def certify_path(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, t_end
     CertificationError
         Outside the funnel, or where no piece around ``z_i`` can be certified.
     """
+    check_count("max_pieces", max_pieces)
     started = time.perf_counter()
     xa = np.asarray(x, dtype=float)
     try:

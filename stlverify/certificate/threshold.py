@@ -42,6 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..control.law import PhaseLaw
 from ..core.errors import CertificationError, OutsideFunnelError, RefusalReason, StlVerifyError
+from ..core.validation import check_count
 from ..core.intervals import (Interval, point_matmul, row_sum_max_up, scalar_add, scalar_div, scalar_down, scalar_exp,
                              scalar_log, scalar_mul, scalar_up)
 from ..logic.predicates import Affine
@@ -643,6 +644,7 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
         from ._kernel import ensure_compiled
 
         ensure_compiled()  # JIT compilation is start-up, not certification time
+    check_count("max_evals", max_evals)
     started = time.perf_counter()
     xa = np.asarray(x, dtype=float)
     n = xa.size

@@ -123,7 +123,7 @@ class _Section:
             return AUTO
         problem = number_problem(v, positive=positive, nonnegative=nonneg)
         if problem is not None:
-            if number_problem(v) is not None:  # not a finite number at all: say what it is
+            if number_problem(v) is not None:  # not a (finite) number at all: say what it is
                 alt = ' or "auto"' if auto else ""
                 raise SpecError(f"{self.where(key)}: {problem}{alt}, got {v!r} ({_kind(v)})")
             raise SpecError(f"{self.where(key)}: {problem}, got {v!r}")

@@ -55,6 +55,9 @@ class ParameterError(StlVerifyError, ValueError):
         self.parameter, self.value, self.problem = parameter, value, problem
         super().__init__(f"{parameter}={value!r}: {problem}")
 
+    def __reduce__(self) -> tuple[Any, ...]:  # picklable across processes, fields and all
+        return type(self), (self.parameter, self.value, self.problem)
+
     def as_flag(self, flag: str) -> str:
         """The message as the command line says it, with ``flag`` for the parameter
         (``--workers 0: expected at least 1``)."""
@@ -139,6 +142,9 @@ class OutsideFunnelError(StlVerifyError, ValueError):
         super().__init__(message)
         self.xi, self.t = xi, t
 
+    def __reduce__(self) -> tuple[Any, ...]:  # picklable across processes, fields and all
+        return _outside_funnel, (str(self), self.xi, self.t)
+
 
 class RefusalReason(enum.Enum):
     """Why a certificate was refused (or a stored one could not be read)."""
@@ -197,3 +203,7 @@ class PropertyFailure(StlVerifyError, AssertionError):
     def __init__(self, prop: str, scenario: Any, verdict: Any) -> None:
         super().__init__(f"{prop}: {verdict.check} fails: {verdict.message}")
         self.prop, self.scenario, self.verdict = prop, scenario, verdict
+
+
+def _outside_funnel(message: str, xi: float, t: float) -> OutsideFunnelError:
+    return OutsideFunnelError(message, xi=xi, t=t)

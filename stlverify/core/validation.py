@@ -7,6 +7,7 @@ file's field, a stored case's key).
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Collection
 from typing import Any
 
@@ -33,7 +34,7 @@ def number_problem(value: Any, *, positive: bool = False, nonnegative: bool = Fa
         ``"expected a positive number"`` and the like, to follow the value's name.
     """
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
-        return "expected a finite number"
+        return "expected a number"
     if positive and not value > 0:
         return "expected a positive number"
     if nonnegative and value < 0:
@@ -69,7 +70,7 @@ def check_count(parameter: str, value: Any, *, at_least: int = 1) -> int:
     at_least : int
         The smallest value allowed.
     """
-    if isinstance(value, bool) or not isinstance(value, int) or value < at_least:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < at_least:
         raise ParameterError(parameter, value, f"expected at least {at_least}")
     return int(value)
 

@@ -351,7 +351,8 @@ class PhaseSummary:
 
     def to_json(self) -> dict[str, Any]:
         return {"index": self.index, "start": self.start, "end": self.end, "ok": self.ok, "status": self.status.value,
-                "message": self.message, "funnel": self.funnel.to_json(), "funnel_margin": self.funnel_margin,
+                "message": self.message, "funnel": {k: v for k, v in self.funnel.to_json().items() if k != "t_star"},
+                "funnel_margin": self.funnel_margin,
                 "funnel_margin_time": self.funnel_margin_time, "max_deviation": self.max_deviation,
                 "max_deviation_time": self.max_deviation_time, "triggers": self.triggers,
                 "min_inter_event": self.min_inter_event, "min_tau": self.min_tau,

@@ -66,10 +66,14 @@ class Verdict:
 
         holds = field("holds", lambda v: isinstance(v, bool), "true or false")
         margin = field("margin", lambda v: v is None or isinstance(v, real) and not isinstance(v, bool), "a number or null")
-        phase = field("phase", lambda v: v is None or isinstance(v, int) and not isinstance(v, bool), "an integer or null")
+        phase = field("phase", lambda v: v is None or isinstance(v, real) and not isinstance(v, bool)
+                      and float(v).is_integer(), "an integer or null")
         time = field("time", lambda v: v is None or isinstance(v, real) and not isinstance(v, bool), "a number or null")
-        message = field("message", lambda v: isinstance(v, str), "text")
-        return cls(data["check"], holds, math.nan if margin is None else float(margin), phase,
+        message = data.get("message", "")  # a case written by hand may leave it out
+        if not isinstance(message, str):
+            raise CaseError(f"{where}.message: expected text, got {message!r}")
+        return cls(data["check"], holds, math.nan if margin is None else float(margin),
+                   None if phase is None else int(phase),
                    None if time is None else float(time), message)
 
 
