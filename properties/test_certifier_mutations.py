@@ -59,6 +59,31 @@ def test_every_kernel_mutant_is_one_of_these_and_its_edit_applies():
         assert sum(f"def {stage}(" in source for stage in kernel_mutants.STAGES) == 1
 
 
+def _soundness(engine: str):
+    """The soundness property under the mutation tests' fixed budget (no shrinking: a failure
+    is all they need to show); it raises :class:`_Unsound` carrying the failed check."""
+
+    @settings(max_examples=150, derandomize=True, database=None, deadline=None, phases=[Phase.generate],
+              suppress_health_check=[HealthCheck.too_slow])
+    @given(case=law_cases())
+    def prop(case):
+        r = certificate_holds(case, aniso=False, engine=engine)
+        if r is not None and not r.holds:
+            raise _Unsound(r)
+
+    return prop
+
+
+class _Unsound(AssertionError):
+    """A certified bound that the sampling contradicts (the failure a mutant must cause; any
+    other exception from the run is not a kill)."""
+
+
+@pytest.mark.parametrize("engine", ["numpy", "kernel"])
+def test_without_a_mutant_the_same_budget_finds_nothing(engine):
+    _soundness(engine)()  # the control: a kill below is the mutant's doing, not the budget's
+
+
 @pytest.mark.parametrize("engine", ["numpy", "kernel"])
 @pytest.mark.parametrize("name", sorted(MUTANTS))
 def test_soundness_property_kills_the_mutant(name, engine, monkeypatch):
@@ -68,15 +93,6 @@ def test_soundness_property_kills_the_mutant(name, engine, monkeypatch):
         planted = contextlib.nullcontext()
     else:
         planted = kernel_mutants.planted(name)
-
-    # no shrinking: a failure is all this needs to show
-    @settings(max_examples=150, derandomize=True, database=None, deadline=None, phases=[Phase.generate],
-              suppress_health_check=[HealthCheck.too_slow])
-    @given(case=law_cases())
-    def prop(case):
-        r = certificate_holds(case, aniso=False, engine=engine)
-        if r is not None:
-            assert r.holds, r
-
-    with planted, pytest.raises(AssertionError):
-        prop()
+    with planted, pytest.raises(_Unsound) as killed:
+        _soundness(engine)()
+    assert not killed.value.args[0].holds
