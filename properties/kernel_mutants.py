@@ -45,9 +45,18 @@ EDITS = {
 _BUILT: dict[str, ModuleType] = {}
 
 
-#: the kernel's compiled stages; a copy compiles only the one its edit is in, and takes the
-#: others from the package (already compiled, and cached by numba)
-STAGES = ("_leaf_bounds", "_softmin", "_funnel_factors", "_input_map", "_jacobian")
+def _stages() -> tuple[str, ...]:
+    """The kernel's compiled stages: the module's functions that ``_kernel`` calls.  A copy
+    compiles only the one its edit is in, and takes the others from the package (already
+    compiled, and cached by numba)."""
+    tree = ast.parse(Path(kernel.__file__).read_text())
+    functions = {n.name: n for n in tree.body if isinstance(n, ast.FunctionDef)}
+    called = {c.func.id for c in ast.walk(functions["_kernel"])
+              if isinstance(c, ast.Call) and isinstance(c.func, ast.Name)}
+    return tuple(sorted(called & set(functions)))
+
+
+STAGES = _stages()
 
 
 def patched_source(name: str) -> str:

@@ -375,8 +375,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     spec = load_spec(args.spec)
     controller = controller_named(args.controller, threshold=args.threshold, period=_period(args.period))
-    if not (math.isfinite(args.dt) and args.dt > 0):
-        raise StlVerifyError(f"--dt {args.dt}: expected a grid step > 0 in seconds")
     a = assess(spec)
     progress = _Progress({p.index: p.end for p in a.phases}, sys.stderr.isatty() and not args.quiet)
     try:
@@ -646,7 +644,7 @@ EXIT_NOT_CERTIFIED = 4
 #: the command line's flag for each library parameter a command passes on as it was given
 FLAGS = {"controller": "--controller", "profile": "--profile", "max_examples": "--max-examples",
          "workers": "--workers", "properties": "--property", "seed": "--seed", "scheduler": "--scheduler",
-         "directory": "--plot"}
+         "directory": "--plot", "dt": "--dt"}
 
 
 def _message(e: StlVerifyError) -> str:

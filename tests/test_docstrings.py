@@ -10,14 +10,13 @@ import importlib
 import inspect
 import pkgutil
 import re
-from pathlib import Path
 
 import pytest
 
 import stlverify
 
-PACKAGE = Path(stlverify.__file__).parent
-LAYERS = ("core", "logic", "control", "certificate", "sim", "testing")
+from .test_layers import LAYERS, PACKAGE
+
 MODULES = [f"stlverify.{layer}.{m.name}" for layer in LAYERS for m in pkgutil.iter_modules([str(PACKAGE / layer)])] \
     + ["stlverify.cli", "stlverify.live", "stlverify.plots"]
 

@@ -18,10 +18,10 @@ from pathlib import Path
 import pytest
 
 import stlverify
+
+from .test_layers import LAYERS, PACKAGE
 from stlverify.core.surface import check_exports
 
-PACKAGE = Path(stlverify.__file__).parent
-LAYERS = ("core", "logic", "control", "certificate", "sim", "testing")
 
 
 def unlisted(module) -> list[str]:

@@ -24,7 +24,8 @@ TOP = ("__init__", "__main__", "cli", "live", "plots")
 
 
 def _imported(path: Path, package_root: Path) -> list[tuple[int, str]]:
-    """``(line, absolute module)`` of every stlverify module that ``path`` imports."""
+    """``(line, absolute module)`` of every module that ``path`` imports, relative imports
+    resolved against ``package_root`` (the folder ``path`` lies in, or above it)."""
     parts = list(path.relative_to(package_root.parent).with_suffix("").parts)
     here = parts[:-1]  # the package the module is in (a package's __init__ is in itself)
     out = []
@@ -38,7 +39,11 @@ def _imported(path: Path, package_root: Path) -> list[tuple[int, str]]:
                 out.append((node.lineno, module))
         elif isinstance(node, ast.Import):
             out += [(node.lineno, a.name) for a in node.names]
-    return [(line, t) for line, t in out if t == "stlverify" or t.startswith("stlverify.")]
+    return out
+
+
+def _stlverify(path: Path, package_root: Path) -> list[tuple[int, str]]:
+    return [(line, t) for line, t in _imported(path, package_root) if t == "stlverify" or t.startswith("stlverify.")]
 
 
 def _layer(module: str) -> int | None:
@@ -64,7 +69,7 @@ def violations(package_root: Path) -> list[str]:
             bad.append(f"{rel}: {rel.parts[0]} is not a layer ({', '.join(LAYERS)})")
             continue
         mine = LAYERS.index(rel.parts[0])
-        for line, target in _imported(path, package_root):
+        for line, target in _stlverify(path, package_root):
             theirs = _layer(target)
             if theirs is None:
                 what = "the top" if target != "stlverify" else "the package's root"
@@ -106,14 +111,9 @@ def test_the_layer_check_catches_a_planted_violation(tmp_path, plant, expected):
 
 
 def _imports_of(folder: Path) -> list[tuple[str, str]]:
-    out = []
-    for path in sorted(folder.rglob("*.py")):
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                out.append((path.name, node.module.split(".")[0]))
-            elif isinstance(node, ast.Import):
-                out += [(path.name, a.name.split(".")[0]) for a in node.names]
-    return out
+    """``(file, top-level package)`` of every import in ``folder`` (relative ones resolve to it)."""
+    return [(path.name, target.split(".")[0]) for path in sorted(folder.rglob("*.py"))
+            for _, target in _imported(path, folder)]
 
 
 def test_the_suites_share_helpers_through_the_package_not_through_each_other():

@@ -10,14 +10,14 @@ from .errors import (AssumptionError, CaseError, CertificationError, FragmentErr
 from .intervals import (Interval, TRANSCENDENTAL_ULPS, point_matmul, row_sum_max_up, scalar_add, scalar_div,
     scalar_down, scalar_exp, scalar_log, scalar_mul, scalar_trig, scalar_up, sum_up)
 from .surface import check_exports
-from .validation import check_choice, check_count, check_number, number_problem
+from .validation import check_choice, check_count, number_problem
 from .version import __version__
 
 __all__ = [
     "AssumptionError", "CaseError", "CertificationError", "FragmentError", "FunnelError", "Interval",
     "OutsideFunnelError", "ParameterError", "ParseError", "PlantError", "PropertyFailure", "RefusalReason",
     "ScenarioError", "SpecError", "StlVerifyError", "TRANSCENDENTAL_ULPS", "TraceError", "__version__",
-    "check_choice", "check_count", "check_exports", "check_number", "number_problem", "point_matmul",
+    "check_choice", "check_count", "check_exports", "number_problem", "point_matmul",
     "row_sum_max_up", "scalar_add", "scalar_div", "scalar_down", "scalar_exp", "scalar_log", "scalar_mul",
     "scalar_trig", "scalar_up", "sum_up",
 ]

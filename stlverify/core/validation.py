@@ -13,7 +13,7 @@ from typing import Any
 
 from .errors import ParameterError
 
-__all__ = ["number_problem", "check_number", "check_count", "check_choice"]
+__all__ = ["number_problem", "check_count", "check_choice"]
 
 
 def number_problem(value: Any, *, positive: bool = False, nonnegative: bool = False) -> str | None:
@@ -42,31 +42,15 @@ def number_problem(value: Any, *, positive: bool = False, nonnegative: bool = Fa
     return None
 
 
-def check_number(parameter: str, value: Any, *, positive: bool = False, nonnegative: bool = False) -> float:
-    """``value`` as a float, or :class:`ParameterError` naming ``parameter``.
+def check_count(parameter: str, value: Any, *, at_least: int = 1) -> int:
+    """``value`` as an int of at least ``at_least``, or :class:`ParameterError`.
 
     Parameters
     ----------
     parameter : str
         The argument's name, for the message.
     value : object
-        What was given.
-    positive, nonnegative : bool
-        As in :func:`number_problem`.
-    """
-    problem = number_problem(value, positive=positive, nonnegative=nonnegative)
-    if problem is not None:
-        raise ParameterError(parameter, value, problem)
-    return float(value)
-
-
-def check_count(parameter: str, value: Any, *, at_least: int = 1) -> int:
-    """``value`` as an int of at least ``at_least``, or :class:`ParameterError`.
-
-    Parameters
-    ----------
-    parameter, value
-        As for :func:`check_number` (a bool is not a count).
+        What was given (an integer, numpy's too; a bool is not a count).
     at_least : int
         The smallest value allowed.
     """
@@ -81,7 +65,7 @@ def check_choice(parameter: str, value: Any, choices: Collection[Any], *, why: s
     Parameters
     ----------
     parameter, value
-        As for :func:`check_number`.
+        As for :func:`check_count`.
     choices : collection
         The values allowed, in the order the message lists them.
     why : str, optional

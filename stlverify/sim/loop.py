@@ -29,8 +29,8 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..core.errors import RefusalReason, StlVerifyError
-from ..core.validation import check_choice
+from ..core.errors import ParameterError, RefusalReason, StlVerifyError
+from ..core.validation import check_choice, number_problem
 from ..control.law import PhaseLaw
 from ..control.funnel import EPS_RESOLVABLE, Funnel
 from .noise import Noise, ZeroNoise
@@ -957,6 +957,8 @@ def simulate(spec: Any, controller: TriggerRule, *, dt: float = 0.005, rtol: flo
     flow : {"closed", "ode"}
         :func:`run_phase`'s.
     """
+    if number_problem(dt, positive=True) is not None:
+        raise ParameterError("dt", dt, "expected a grid step > 0 in seconds")
     _check_flow(flow)
     import time
 
