@@ -208,6 +208,20 @@ class PathCertificate:
         return np.minimum(self.threshold - terms.max(axis=1), face)
 
     def safe(self, ts: ArrayLike, xs: ArrayLike, h: ArrayLike) -> Array:
+        """Whether, from each measured ``(t, x)``, the rule cannot fire within ``h`` (N,):
+        :meth:`safe_reference`'s answer, computed by its compiled twin
+        (:func:`stlverify.certificate._pathkernel.reach_safe`), which performs the same float
+        operations in the same order, one point at a time."""
+        from ._pathkernel import reach_safe
+
+        ts = np.ascontiguousarray(ts, dtype=float).reshape(-1)
+        xs = np.ascontiguousarray(np.atleast_2d(np.asarray(xs, dtype=float)))
+        hs = np.ascontiguousarray(np.broadcast_to(np.asarray(h, dtype=float), ts.shape))
+        st = self._stack
+        return reach_safe(ts, xs, hs, st["s0"], st["s1"], st["vlo"], st["vhi"], st["lo"], st["hi"], st["a"],
+                          st["j"], st["w"], st["dlo"], st["dhi"], float(self.horizon), float(self.threshold))
+
+    def safe_reference(self, ts: ArrayLike, xs: ArrayLike, h: ArrayLike) -> Array:
         """Whether, from each measured ``(t, x)``, the rule cannot fire within ``h`` (N,).
 
         For every piece ``k`` that ``[t, t + h]`` meets, during its part ``[t + e_a, t + e_b]``

@@ -1,0 +1,52 @@
+"""The compiled look-ahead of a first-order certificate gives numpy's answer to the bit."""
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from stlverify.core.errors import CertificationError
+from stlverify.certificate.path import certify_path
+from stlverify.testing.strategies import law_cases
+
+
+def _queries(cert, rng, size):
+    """Times across (and past) the certificate, states in and around its boxes, look-aheads
+    from zero to past the horizon, and the Zeno bound's own grid."""
+    span = cert.horizon - cert.t
+    ts = cert.t + rng.uniform(-0.05, 1.05, size) * span
+    ts[: size // 8] = cert.t
+    ts[size // 8: size // 4] = cert._stack["s0"][rng.integers(0, len(cert.pieces), size // 4 - size // 8)]
+    k = cert._piece_of(ts)
+    lo, hi = cert._stack["lo"][k, :-1], cert._stack["hi"][k, :-1]
+    xs = lo + rng.uniform(-0.1, 1.1, lo.shape) * (hi - lo)
+    xs[: size // 8] = cert.x
+    hs = span * 10.0 ** rng.uniform(-12, 0.1, size)
+    hs[::7] = 0.0
+    zeno = np.geomspace(1e-12 * span, span, 33)
+    return (np.concatenate([ts, np.full(33, cert.t)]), np.vstack([xs, np.repeat(cert.x[None], 33, axis=0)]),
+            np.concatenate([hs, zeno]))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=law_cases(max_dim=3), pieces=st.sampled_from([1, 4, 64]), seed=st.integers(0, 2**16))
+def test_the_compiled_look_ahead_equals_numpy(case, pieces, seed):
+    try:
+        cert = certify_path(case.law, case.x, case.t, delta_u=case.delta_u, t_end=case.t + 2.0,
+                            noise_bound=case.noise_bound, max_pieces=pieces)
+    except CertificationError:
+        return
+    ts, xs, hs = _queries(cert, np.random.default_rng(seed), 400)
+    fast, ref = cert.safe(ts, xs, hs), cert.safe_reference(ts, xs, hs)
+    assert fast.dtype == bool and fast.shape == ref.shape
+    assert np.array_equal(fast, ref), np.flatnonzero(fast != ref)[:5]
+    # one query at a time, and a scalar look-ahead, as the scan and the periodic rule ask
+    assert cert.safe(ts[:1], xs[:1], float(hs[0]))[0] == ref[0]
+
+
+def test_the_compiled_look_ahead_says_nothing_is_safe_past_the_horizon():
+    from .test_rules import _plane_law
+
+    law, x = _plane_law()
+    cert = certify_path(law, x, 0.0, delta_u=0.5, t_end=1.0)
+    h = cert.horizon - cert.t
+    assert not cert.safe(np.array([cert.t]), x[None], np.array([np.nextafter(h, np.inf)]))[0]
+    assert cert.safe(np.array([cert.t]), x[None], np.array([0.0]))[0]
