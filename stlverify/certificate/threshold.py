@@ -511,7 +511,9 @@ class Certificate:
 
 
 def velocity_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float) -> Interval:
-    """An enclosure (n,) of ``x' = f(x) + g(x) u_hat + w`` over ``box`` and ``||w||_inf <= W``.
+    """An enclosure (n,) of ``x' = f(x) + g(x) u_hat + w`` over ``box`` and ``||w||_inf <= W``:
+    the compiled one (:mod:`stlverify.certificate._velocity`) where the plant is supported,
+    else the plant's own.
 
     Parameters
     ----------
@@ -524,11 +526,19 @@ def velocity_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: floa
     noise_bound : float
         ``W``: every component of the enclosure is widened by ``[-W, W]``.
     """
+    from ._velocity import enclose_velocity
+
+    got = enclose_velocity(law.plant, box.lo, box.hi, u_hat, noise_bound)
+    if got is not None:
+        return Interval._new(*got)
     return law.plant.enclose_velocity(box, u_hat) + Interval(-noise_bound, noise_bound)
 
 
 def speed_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float) -> Array:
-    """``v_j >= sup |f_j(x) + (g(x) u_hat)_j| + W`` over ``box`` (the trigger region).
+    """``v_j >= sup |f_j(x) + (g(x) u_hat)_j| + W`` over ``box`` (the trigger region), from
+    the same velocity enclosure as :func:`velocity_bound` (for the robot ``Rot(x3) (M u)``,
+    whose heading alone is an interval; it used to be ``g(box) u``, which encloses every
+    entry of ``g`` on its own and is looser).
 
     Parameters
     ----------
@@ -541,9 +551,11 @@ def speed_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float) 
     ndarray, shape (n,)
         The bounds ``v_j``, rounded up.
     """
-    plant = law.plant
-    xdot = plant.enclose_f(box) + (plant.enclose_g(box) * Interval.point(u_hat)[None, :]).sum(axis=1)
-    return np.nextafter(xdot.mag + noise_bound, np.inf)  # rounded up
+    from ._velocity import enclose_velocity
+
+    got = enclose_velocity(law.plant, box.lo, box.hi, u_hat)
+    mag = np.maximum(np.abs(got[0]), np.abs(got[1])) if got is not None else law.plant.enclose_velocity(box, u_hat).mag
+    return np.nextafter(mag + noise_bound, np.inf)  # rounded up
 
 
 def _point_magnitudes(law: PhaseLaw, x: Array, t: float, engine: str) -> Array:
