@@ -7,8 +7,10 @@ match its line exactly once, so a change to the kernel that moves a term fails l
 (``properties/test_certifier_mutations.py`` checks every edit applies) instead of leaving a
 mutant that plants nothing.
 
-A copy compiles only the stage its edit is in (and the kernel's short driver); the other
-stages are the package's own, already compiled.  The copies are kept under the system's
+A copy compiles only the function its edit is in and the functions that call it (the
+kernel's short driver ``_kernel`` and the threshold search ``_search`` that calls it); every
+other function is the package's own, already compiled, and :func:`planted` swaps in each
+function the copy compiled, so every compiled entry point runs the fault.  The copies are kept under the system's
 temporary folder, named by the hash of their text, so numba's cache serves later runs on
 the same machine.
 """
@@ -45,12 +47,32 @@ EDITS = {
 _BUILT: dict[str, ModuleType] = {}
 
 
+def _functions(source: str) -> dict[str, ast.FunctionDef]:
+    return {n.name: n for n in ast.parse(source).body if isinstance(n, ast.FunctionDef)}
+
+
+def _compiled(node: ast.FunctionDef) -> bool:
+    """Whether the function is compiled (decorated with numba's ``njit``)."""
+    return any("njit" in ast.unparse(d) for d in node.decorator_list)
+
+
+def _callers(source: str, name: str) -> set[str]:
+    """``name`` and every compiled function that calls it, directly or through others (the
+    Python functions around them look the compiled ones up in the module at each call)."""
+    functions = {f: node for f, node in _functions(source).items() if _compiled(node)}
+    calls = {f: {c.func.id for c in ast.walk(node) if isinstance(c, ast.Call) and isinstance(c.func, ast.Name)}
+             for f, node in functions.items()}
+    found, grew = {name}, True
+    while grew:
+        more = {f for f, called in calls.items() if called & found} - found
+        found, grew = found | more, bool(more)
+    return found
+
+
 def _stages() -> tuple[str, ...]:
-    """The kernel's compiled stages: the module's functions that ``_kernel`` calls.  A copy
-    compiles only the one its edit is in, and takes the others from the package (already
-    compiled, and cached by numba)."""
-    tree = ast.parse(Path(kernel.__file__).read_text())
-    functions = {n.name: n for n in tree.body if isinstance(n, ast.FunctionDef)}
+    """The kernel's compiled stages: the module's functions that ``_kernel`` calls; every
+    edit must be in one."""
+    functions = _functions(Path(kernel.__file__).read_text())
     called = {c.func.id for c in ast.walk(functions["_kernel"])
               if isinstance(c, ast.Call) and isinstance(c.func, ast.Name)}
     return tuple(sorted(called & set(functions)))
@@ -59,23 +81,35 @@ def _stages() -> tuple[str, ...]:
 STAGES = _stages()
 
 
-def patched_source(name: str) -> str:
-    """The kernel's source with the edit ``name`` applied, its relative imports made absolute
-    (the copy lives outside the package), and every stage but the edited one imported from
-    the package instead of compiled again; ``ValueError`` if the edit's line is not in the
-    source exactly once or not inside a stage."""
+def _edited(name: str) -> tuple[str, str]:
+    """The kernel's source with the edit ``name`` applied, and the function it is in."""
     source = Path(kernel.__file__).read_text()
     line, replacement = EDITS[name]
     if source.count(line) != 1:
         raise ValueError(f"kernel mutant {name!r}: its line occurs {source.count(line)} times in "
                          f"{kernel.__file__}, expected once: update properties/kernel_mutants.py")
     at = source[: source.index(line)].count("\n") + 1
-    functions = [n for n in ast.parse(source).body if isinstance(n, ast.FunctionDef)]
-    edited = next((f.name for f in functions if f.lineno <= at <= f.end_lineno), None)
+    edited = next((f.name for f in _functions(source).values() if f.lineno <= at <= f.end_lineno), None)
     if edited not in STAGES:
         raise ValueError(f"kernel mutant {name!r}: its line is in {edited!r}, not in one of the stages {STAGES}")
-    lines = source.replace(line, replacement).splitlines(keepends=True)
-    for f in sorted((f for f in functions if f.name in STAGES and f.name != edited), key=lambda f: -f.lineno):
+    return source.replace(line, replacement), edited
+
+
+def compiled_in_copy(name: str) -> set[str]:
+    """The functions the copy with the edit ``name`` compiles: the edited stage and its callers."""
+    source, edited = _edited(name)
+    return _callers(source, edited)
+
+
+def patched_source(name: str) -> str:
+    """The kernel's source with the edit ``name`` applied, its relative imports made absolute
+    (the copy lives outside the package), and every function but the edited stage and its
+    callers imported from the package instead of defined again; ``ValueError`` if the edit's
+    line is not in the source exactly once or not inside a stage."""
+    source, edited = _edited(name)
+    keep = _callers(source, edited)
+    lines = source.splitlines(keepends=True)
+    for f in sorted((f for f in _functions(source).values() if f.name not in keep), key=lambda f: -f.lineno):
         first = min([d.lineno for d in f.decorator_list] + [f.lineno]) - 1
         lines[first:f.end_lineno] = [f"from stlverify.certificate._kernel import {f.name}  # unchanged\n"]
     return re.sub(r"^from \.\.(\w+)", r"from stlverify.\1", "".join(lines), flags=re.M)
@@ -105,11 +139,15 @@ def build(name: str) -> ModuleType:
 
 @contextlib.contextmanager
 def planted(name: str) -> Iterator[None]:
-    """Run the block with the kernel function replaced by the faulty copy's."""
-    faulty = build(name)._kernel
-    original = kernel._kernel
-    kernel._kernel = faulty
+    """Run the block with every function the faulty copy compiled in place of the package's
+    (``_kernel``, ``_search`` and the edited stage), so each compiled entry point runs it."""
+    copy = build(name)
+    names = sorted(compiled_in_copy(name))
+    originals = {f: getattr(kernel, f) for f in names}
+    for f in names:
+        setattr(kernel, f, getattr(copy, f))
     try:
         yield
     finally:
-        kernel._kernel = original
+        for f, original in originals.items():
+            setattr(kernel, f, original)

@@ -57,6 +57,8 @@ def test_every_kernel_mutant_is_one_of_these_and_its_edit_applies():
         assert source != Path(kernel_mutants.kernel.__file__).read_text()
         # the copy compiles the edited stage only; the others are the package's
         assert sum(f"def {stage}(" in source for stage in kernel_mutants.STAGES) == 1
+        # ... and every compiled function that reaches it, each swapped in by planted()
+        assert {"_kernel", "_search"} <= kernel_mutants.compiled_in_copy(name)
 
 
 def _soundness(engine: str):

@@ -8,6 +8,12 @@ operation is widened outward with ``nextafter`` (one ulp for ``+ - * / sqrt``,
 ``TRANSCENDENTAL_ULPS`` ulps for ``exp log sin cos``), sums are accumulated one rounded
 addition at a time, so no a-posteriori error term is needed.
 
+The threshold rule's search over box sizes runs here too (:func:`search`): each of its up
+to 24 enclosures costs about 40 microseconds of Python around 20 of kernel when called from
+:func:`stlverify.certificate.threshold._search_scale`, and next to a funnel edge every
+update uses all 24.  The compiled loop makes the same decisions from the same floats (its
+row sums are numpy's pairwise sums, :func:`_numpy_sum`).
+
 Supported: the four predicate kinds, and plants made of single integrators, linear plants
 (constant ``g``) and omnidirectional robots, alone or stacked.  :func:`compile_law` returns
 ``None`` for anything else and the caller falls back to numpy.
@@ -31,7 +37,7 @@ from ..core.intervals import TRANSCENDENTAL_ULPS, Interval, point_matmul
 from ..control.plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack
 from ..logic.predicates import Affine, Ball, Band, SquaredBall
 
-__all__ = ["CompiledLaw", "compile_law", "enclose", "ensure_compiled", "KernelStatus", "KernelResult"]
+__all__ = ["CompiledLaw", "compile_law", "enclose", "search", "ensure_compiled", "KernelStatus", "KernelResult"]
 
 
 class KernelStatus(enum.IntEnum):
@@ -495,6 +501,105 @@ def _kernel(blo, bhi, t_lo, t_hi, leaves, funnel, blocks):
     return 0, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, J_lo, J_hi, scal, G_lo, G_hi, D_lo, D_hi
 
 
+@njit(cache=True)
+def _numpy_sum(x: np.ndarray) -> float:
+    """``np.sum`` of a contiguous row of at most 128 floats, to the bit: numpy's pairwise
+    summation, which below 8 terms adds them in order and from 8 on keeps eight partial sums
+    (``tests/test_kernel_search.py`` compares the two)."""
+    k = x.size
+    if k < 8:
+        res = 0.0
+        for i in range(k):
+            res += x[i]
+        return res
+    r0, r1, r2, r3, r4, r5, r6, r7 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
+    i = 8
+    while i < k - (k % 8):
+        r0 += x[i]
+        r1 += x[i + 1]
+        r2 += x[i + 2]
+        r3 += x[i + 3]
+        r4 += x[i + 4]
+        r5 += x[i + 5]
+        r6 += x[i + 6]
+        r7 += x[i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < k:
+        res += x[i]
+        i += 1
+    return res
+
+
+@njit(cache=True)
+def _weighted_load(J_lo, J_hi, weights, gamma, tiny):
+    """``row_sum_max_up(|J| * weights)`` (:mod:`stlverify.core.intervals`) to the bit; NaN
+    if ``|J|`` is not finite (the enclosure is unbounded)."""
+    m, k = J_lo.shape
+    row = np.empty(k)
+    load = -_INF
+    for a in range(m):
+        for j in range(k):
+            if not (math.isfinite(J_lo[a, j]) and math.isfinite(J_hi[a, j])):
+                return math.nan
+            row[j] = max(abs(J_lo[a, j]), abs(J_hi[a, j])) * weights[j]
+        total = _numpy_sum(row)
+        err = gamma * total + k * tiny  # the terms are >= 0: |row| sums to the same
+        up = _up(total + _up(err))
+        if up > load:
+            load = up
+    return load
+
+
+@njit(cache=True)
+def _search(x, t, weights, c0, delta_u, hint, max_evals, rel_tol, margin, gamma, tiny, leaves, funnel, blocks):
+    """:func:`stlverify.certificate.threshold._search_scale` over the kernel's enclosures of
+    the boxes ``x +- c w[:n]`` x ``[t, t + c w[n]]``, in one compiled loop, with the same
+    float operations in the same order.  Returns ``(found, certified scale, evaluated
+    scale, scale of the last box that failed (NaN if none), evaluations)``; the caller
+    encloses the two boxes again for the certificate and for the reason of a failure."""
+    n = x.size
+    lo = np.empty(n)
+    hi = np.empty(n)
+    found, best_s, best_c, fail_c = False, 0.0, 0.0, math.nan
+    lo_b, hi_b = 0.0, c0
+    c = 0.7 * c0
+    if 0.0 < hint < c0:
+        c = hint
+    have_prev, prev0, prev1 = False, 0.0, 0.0
+    evals = 0
+    for _ in range(max_evals):
+        evals += 1
+        for i in range(n):
+            d = c * weights[i]
+            lo[i], hi[i] = _dn(x[i] - d), _up(x[i] + d)
+        out = _kernel(lo, hi, t, t + c * weights[n], leaves, funnel, blocks)
+        load = _weighted_load(out[7], out[8], weights, gamma, tiny) if out[0] == 0 else math.nan
+        if math.isnan(load):
+            fail_c = c
+            hi_b = min(hi_b, c)
+            c = math.sqrt(lo_b * c) if lo_b > 0 else 0.25 * c
+            have_prev = False
+            continue
+        cap = np.nextafter(delta_u / load * (1.0 - margin), 0.0)
+        lo_b, hi_b = max(lo_b, min(c, cap)), min(hi_b, max(c, cap))
+        if not found or min(c, cap) > best_s:
+            found, best_s, best_c = True, min(c, cap), c
+        if best_s >= (1.0 - rel_tol) * hi_b:
+            break
+        here0 = math.log(c)
+        here1 = math.log(c) - math.log(cap)
+        nxt = math.log(cap)  # the fixed-point step, used until there are two points
+        if have_prev and here1 != prev1:
+            nxt = here0 - here1 * (here0 - prev0) / (here1 - prev1)
+        have_prev, prev0, prev1 = True, here0, here1
+        lo_l, hi_l = math.log(max(lo_b, 1e-300)), math.log(hi_b)
+        if not (lo_l < nxt < hi_l) or lo_b == 0.0:
+            nxt = 0.5 * (lo_l + hi_l) if lo_b > 0 else min(nxt, hi_l)
+        c = math.exp(nxt)
+    return found, best_s, best_c, fail_c, evals
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class CompiledLaw:
     """A :class:`PhaseLaw` flattened into the arrays the kernel reads."""
@@ -601,12 +706,56 @@ def enclose(law: PhaseLaw, c: CompiledLaw, lo: np.ndarray, hi: np.ndarray, t_lo:
     t_lo, t_hi : float
         The box in t.
     """
-    f = law.funnel
-    funnel = (float(law.rho.eta), float(f.rho_max), float(f.gamma0), float(f.gamma_inf), float(f.decay),
-              float(law.start))
     status, *rest = _kernel(np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float), float(t_lo),
-                            float(t_hi), c.leaves, funnel, c.blocks)
+                            float(t_hi), c.leaves, _funnel(law), c.blocks)
     return KernelResult(KernelStatus(status), *rest)
+
+
+def _funnel(law: PhaseLaw) -> tuple[float, ...]:
+    f = law.funnel
+    return (float(law.rho.eta), float(f.rho_max), float(f.gamma0), float(f.gamma_inf), float(f.decay),
+            float(law.start))
+
+
+#: the longest row :func:`_numpy_sum` reproduces (numpy's pairwise block)
+SEARCH_MAX_COLUMNS = 128
+
+
+def search(law: PhaseLaw, c: CompiledLaw, x: np.ndarray, t: float, weights: np.ndarray, c0: float, delta_u: float,
+           hint: float | None, max_evals: int, rel_tol: float, margin: float) -> tuple[bool, float, float, float, int] | None:
+    """The threshold search's loop over boxes, compiled (:func:`_search`); ``None`` where a
+    row of the Jacobian is longer than :data:`SEARCH_MAX_COLUMNS`.
+
+    Parameters
+    ----------
+    law : PhaseLaw
+    c : CompiledLaw
+        ``compile_law(law)``.
+    x : ndarray, shape (n,)
+        The state of the update.
+    t : float
+        Its absolute time.
+    weights : ndarray, shape (n + 1,)
+        The box's shape: its half-widths are ``scale * weights``.
+    c0 : float
+        The search's upper end, ``delta_u / L`` at the point.
+    delta_u : float
+        The bound to certify.
+    hint : float, optional
+        The scale to start at (the previous update's), used when inside ``(0, c0)``.
+    max_evals, rel_tol : int, float
+        The search's budget and its stopping tolerance.
+    margin : float
+        The relative room left below ``delta_u / load`` for rounding.
+    """
+    from ..core.intervals import _TINY, _gamma
+
+    k = x.size + 1
+    if k > SEARCH_MAX_COLUMNS:
+        return None
+    return _search(np.ascontiguousarray(x, dtype=float), float(t), np.ascontiguousarray(weights, dtype=float),
+                   float(c0), float(delta_u), float(hint) if hint is not None else -1.0, int(max_evals), float(rel_tol),
+                   float(margin), _gamma(k - 1), float(_TINY), c.leaves, _funnel(law), c.blocks)
 
 
 _READY = False
@@ -620,5 +769,7 @@ def ensure_compiled() -> None:
     i1, o1 = np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64)
     leaves = (i1, o1, np.ones((1, 1, 1)), np.zeros((1, 1)), np.zeros(1))
     blocks = (i1, i1, i1, o1, o1, np.ones((1, 1, 1)), np.ones((1, 1, 1)), 1)
-    _kernel(np.zeros(1), np.ones(1), 0.0, 0.0, leaves, (1.0, 1.0, 2.0, 1.0, 0.0, 0.0), blocks)
+    funnel = (1.0, 1.0, 2.0, 1.0, 0.0, 0.0)
+    _kernel(np.zeros(1), np.ones(1), 0.0, 0.0, leaves, funnel, blocks)
+    _search(np.zeros(1), 0.0, np.ones(2), 1.0, 1.0, -1.0, 1, 0.05, 0.0, 0.0, 0.0, leaves, funnel, blocks)
     _READY = True

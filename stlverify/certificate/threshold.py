@@ -669,7 +669,12 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
         return enclose_refined(law, box_c.lo, box_c.hi, t, t + d[n], splits=splits, weights=weights, tangent=tangent,
                                engine=engine)
 
-    best, reason = _search_scale(evaluate, weights, c0, delta_u, scale_hint, max_evals, rel_tol)
+    compiled = _compiled(law) if engine != "numpy" and not tangent and splits <= 0 else None
+    if compiled is not None:
+        best, reason = _compiled_search(law, compiled, xa, t, weights, c0, delta_u, scale_hint, max_evals, rel_tol,
+                                        evaluate)
+    else:
+        best, reason = _search_scale(evaluate, weights, c0, delta_u, scale_hint, max_evals, rel_tol)
     if best is None:
         raise CertificationError(f"no box around the state at t = {t:g} can be certified: {reason}",
                                  RefusalReason.NO_BOX)
@@ -719,6 +724,34 @@ def _search_weights(law: PhaseLaw, x: Array, u_hat: Array, j0: Array, delta_u: f
     weights = w / w.max()
     # with d_j = c w_j, row k needs c * sum_j M_kj w_j <= delta_u; start at the point value
     return weights, delta_u / max(float((np.abs(j0) * weights).sum(axis=1).max()), 1e-300)
+
+
+def _compiled_search(law: PhaseLaw, compiled: Any, x: Array, t: float, weights: Array, c0: float, delta_u: float,
+                     scale_hint: float | None, max_evals: int, rel_tol: float,
+                     evaluate: Callable[[float], "tuple[LawEnclosure, Array] | NoBox"]
+                     ) -> tuple[tuple[float, float, LawEnclosure, Array] | None, NoBox | None]:
+    """:func:`_search_scale`'s answer from its compiled twin
+    (:func:`stlverify.certificate._kernel.search`), which runs the same search on the
+    kernel's enclosures without leaving compiled code; the chosen box (or, when none could
+    be certified, the last that failed) is then enclosed once more here, for the
+    certificate's factors or the failure's reason.  :func:`_search_scale` runs where the
+    compiled search declines (a row of ``J`` longer than numpy's pairwise block)."""
+    from . import _kernel
+
+    got = _kernel.search(law, compiled, x, t, weights, c0, delta_u, scale_hint, max_evals, rel_tol,
+                         _THRESHOLD_MARGIN)
+    if got is None:
+        return _search_scale(evaluate, weights, c0, delta_u, scale_hint, max_evals, rel_tol)
+    found, scale, c, failed_at, _ = got
+    if not found:
+        reason = evaluate(failed_at)
+        if not isinstance(reason, NoBox):  # pragma: no cover - the two searches disagree
+            raise RuntimeError(f"the compiled search failed the box of scale {failed_at!r}, which encloses")
+        return None, reason
+    enc = evaluate(c)
+    if isinstance(enc, NoBox):  # pragma: no cover - the two searches disagree
+        raise RuntimeError(f"the compiled search certified the box of scale {c!r}, which fails: {enc}")
+    return (scale, c, *enc), None
 
 
 def _search_scale(evaluate: Callable[[float], "tuple[LawEnclosure, Array] | NoBox"], weights: Array, c0: float,

@@ -1,0 +1,64 @@
+"""The compiled threshold search finds numpy's certificate to the bit."""
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from stlverify.certificate import _kernel, threshold
+from stlverify.core.errors import CertificationError
+from stlverify.core.intervals import _gamma, row_sum_max_up
+from stlverify.testing.strategies import law_cases
+
+
+@settings(max_examples=200, deadline=None)
+@given(k=st.integers(1, 128), m=st.integers(1, 4), seed=st.integers(0, 2**16))
+def test_the_compiled_row_sum_is_numpys(k, m, seed):
+    rng = np.random.default_rng(seed)
+    x = rng.random((m, k)) * 10.0 ** rng.uniform(-8, 8, (m, k))
+    for row in x:
+        assert _kernel._numpy_sum(np.ascontiguousarray(row)) == row.sum()
+    w = rng.random(k)
+    got = _kernel._weighted_load(x, -x, w, _gamma(k - 1), float(np.finfo(float).smallest_subnormal))
+    assert got == row_sum_max_up(x * w)
+
+
+def _python_search(monkeypatch):
+    monkeypatch.setattr(threshold, "_compiled_search",
+                        lambda law, compiled, x, t, weights, c0, delta_u, hint, max_evals, rel_tol, evaluate:
+                        threshold._search_scale(evaluate, weights, c0, delta_u, hint, max_evals, rel_tol))
+
+
+def _certify(case, aniso, hint, max_evals):
+    try:
+        return threshold.certify(case.law, case.x, case.t, delta_u=case.delta_u, aniso=aniso,
+                                 noise_bound=case.noise_bound, scale_hint=hint, max_evals=max_evals)
+    except CertificationError as e:
+        return str(e)
+
+
+FIELDS = ("x", "t", "box_lo", "box_hi", "t_hi", "u_hat", "lipschitz", "delta", "delta_x", "delta_t", "speed", "tau",
+          "row_mag")
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(case=law_cases(max_dim=3), aniso=st.booleans(), hint=st.sampled_from([None, 1e-9, 1e-4, 1e-2, 0.3, 10.0]),
+       max_evals=st.sampled_from([1, 3, 24]))
+def test_the_compiled_search_certifies_what_numpys_search_does(case, aniso, hint, max_evals, monkeypatch):
+    fast = _certify(case, aniso, hint, max_evals)
+    with monkeypatch.context() as m:
+        _python_search(m)
+        ref = _certify(case, aniso, hint, max_evals)
+    assert type(fast) is type(ref)
+    if isinstance(ref, str):
+        assert fast == ref  # the same refusal, with the same reason
+        return
+    for name in FIELDS:
+        a, b = getattr(fast, name), getattr(ref, name)
+        assert np.array_equal(a, b), (name, a, b)
+
+
+def test_a_jacobian_row_past_numpys_pairwise_block_is_left_to_numpy():
+    from .test_rules import _plane_law
+
+    law = _plane_law()[0]
+    compiled = threshold._compiled(law)
+    assert _kernel.search(law, compiled, np.zeros(128), 0.0, np.ones(129), 1.0, 0.5, None, 24, 0.05, 0.0) is None
