@@ -18,7 +18,9 @@ package moved every suite's ``ci`` examples (:func:`stlverify.testing.strategies
 more; ``tests/test_draws.py`` checks it).
 """
 
+import json
 import os
+from pathlib import Path
 
 from hypothesis import HealthCheck, settings
 
@@ -32,3 +34,51 @@ settings.register_profile("thorough", deadline=None, max_examples=2000, print_bl
 pin_draws()
 
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
+
+
+# -- the order tests are handed to pytest-xdist's workers -------------------------------------------
+#: seconds each test took in a full run (``--store-durations`` writes it); tests run longest
+#: first, so that under ``-n auto`` no worker is left with a long test after the others end
+#: (xdist's ``load`` scheduler hands out tests in collection order).  A test missing from the
+#: file runs after the listed ones, in collection order; the order changes no test's outcome
+#: (the ``ci`` draws do not depend on it, ``tests/test_draws.py``).
+DURATIONS = Path(__file__).resolve().parent / ".test-durations.json"
+
+
+def pytest_configure(config):
+    # pytest-xdist hands each worker a quarter of its share at once by default, which with the
+    # longest tests first put every one of them on one worker (563 s against 350 s for the same
+    # tests unordered, 2026-12-18); one at a time keeps both busy to the end
+    if getattr(config.option, "maxschedchunk", False) is None:
+        config.option.maxschedchunk = 1
+
+
+def pytest_addoption(parser):
+    parser.addoption("--store-durations", action="store_true",
+                     help=f"write each test's duration (setup + call + teardown) to {DURATIONS.name}")
+
+
+def _durations() -> dict[str, float]:
+    try:
+        return {str(k): float(v) for k, v in json.loads(DURATIONS.read_text()).items()}
+    except (OSError, ValueError, AttributeError):
+        return {}
+
+
+def pytest_collection_modifyitems(config, items):
+    seconds = _durations()
+    if seconds:
+        items.sort(key=lambda item: -seconds.get(item.nodeid, 0.0))  # stable: ties keep their order
+
+
+_measured: dict[str, float] = {}
+
+
+def pytest_runtest_logreport(report):
+    _measured[report.nodeid] = _measured.get(report.nodeid, 0.0) + report.duration
+
+
+def pytest_sessionfinish(session):
+    if session.config.getoption("--store-durations") and not hasattr(session.config, "workerinput"):
+        longer = {k: round(v, 2) for k, v in sorted(_measured.items()) if v >= 0.1}  # the rest keep their order
+        DURATIONS.write_text(json.dumps(longer, indent=0) + "\n")
