@@ -509,11 +509,19 @@ def _funnel_margin(law: PhaseLaw, ts: Array, xs: Array) -> Array:
 def _first_root(fun: Callable[[Array, Array], Array], traj: _Trajectory, ts: Array, xs: Array) -> float | None:
     """The first sign change of ``fun`` on the grid, refined by ``brentq``; ``None`` if the
     margin stays positive at every grid point."""
-    m = fun(ts, xs)
-    bad = np.flatnonzero(m <= 0)
-    if bad.size == 0:
-        return None
-    k = int(bad[0])
+    k = _first_bad(fun, ts, xs)
+    return None if k is None else _root_from(fun, traj, ts, k)
+
+
+def _first_bad(fun: Callable[[Array, Array], Array], ts: Array, xs: Array) -> int | None:
+    """The index of the first grid point where ``fun`` is not positive, or ``None``."""
+    bad = np.flatnonzero(fun(ts, xs) <= 0)
+    return int(bad[0]) if bad.size else None
+
+
+def _root_from(fun: Callable[[Array, Array], Array], traj: _Trajectory, ts: Array, k: int) -> float:
+    """The root of ``fun`` in ``[ts[k - 1], ts[k]]`` (``ts[0]`` for ``k = 0``), where the
+    margin is still >= 0; never below ``ts[k - 1]``."""
     if k == 0:
         return float(ts[0])
     a, b = float(ts[k - 1]), float(ts[k])
@@ -579,13 +587,14 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
             if ts.size < 2:
                 return traj.t_max, HoldEnd.FAILURE
         ends: list[tuple[float, HoldEnd]] = []
+        exit_at: _Exit | None = None  # where the funnel's margin first fails in the new part of this chunk
         if ts[-1] > watched:
             new = ts >= watched
             k = max(int(np.argmax(new)) - 1, 0)
-            te = _first_root(lambda s, y: _funnel_margin(law, s, y), traj, ts[k:], xs[k:])
+            exit_at = _Exit.find(law, traj, ts[k:], xs[k:])
             watched = float(ts[-1])
-            if te is not None:
-                ends.append((te, HoldEnd.FUNNEL))
+        if safe is None and exit_at is not None:  # sampled, not certified: both ends are located
+            ends.append((exit_at.time(), HoldEnd.FUNNEL))
         if cond is not None and safe is None:
             tc = _first_root(cond.margin, traj, ts, xs)
             if tc is not None:
@@ -595,14 +604,17 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
             bad = np.flatnonzero(~safe(ts[:-1], xs[:-1], steps))
             if bad.size:
                 j = int(bad[0])
-                if ends and min(ends, key=lambda e: e[0])[0] <= ts[j]:
-                    return min(ends, key=lambda e: e[0])
+                # the exit is located only if it can come first: it lies at or after its bracket's start
+                if exit_at is not None and exit_at.earliest <= ts[j] and exit_at.time() <= ts[j]:
+                    return exit_at.time(), HoldEnd.FUNNEL
                 if steps[j] <= _tolerance(float(ts[j + 1]), hold.t0):
                     return float(ts[j]), HoldEnd.STATE
                 # a failure at the first step is the condition close by: refine it at once;
                 # a later one may be the look-ahead's conservatism over a long step
                 t, h = float(ts[j]), float(steps[j]) / (_CHUNK if j == 0 else _SHRINK)
                 continue
+        if exit_at is not None and safe is not None:
+            ends.append((exit_at.time(), HoldEnd.FUNNEL))
         if ends:
             return min(ends, key=lambda e: e[0])
         if traj.failed is not None and traj.t_max <= ts[-1]:
@@ -610,6 +622,40 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
         t = float(ts[-1])
         h *= 2.0
     return stop, HoldEnd.TIME
+
+
+@dataclass(eq=False)
+class _Exit:
+    """A funnel exit bracketed on a scan grid: the margin is positive before ``ts[k]`` and
+    not at it.  :meth:`time` refines it (``brentq``) on first use only: next to an edge the
+    margin can fail on the grid at every hold while the rule's own condition ends the hold
+    first, and the refinement is then not needed (measured on a mutant of the suite, it was
+    a third of the run)."""
+
+    law: PhaseLaw
+    traj: _Trajectory
+    ts: Array
+    k: int
+    _time: float | None = None
+
+    @classmethod
+    def find(cls, law: PhaseLaw, traj: _Trajectory, ts: Array, xs: Array) -> "_Exit | None":
+        k = _first_bad(cls._margin(law), ts, xs)
+        return None if k is None else cls(law, traj, ts, k)
+
+    @staticmethod
+    def _margin(law: PhaseLaw) -> Callable[[Array, Array], Array]:
+        return lambda s, y: _funnel_margin(law, s, y)
+
+    @property
+    def earliest(self) -> float:
+        """No exit is located before this time (the bracket's start)."""
+        return float(self.ts[max(self.k - 1, 0)])
+
+    def time(self) -> float:
+        if self._time is None:
+            self._time = _root_from(self._margin(self.law), self.traj, self.ts, self.k)
+        return self._time
 
 
 def _locate_at_samples(law: PhaseLaw, hold: Hold, traj: _Trajectory, t_end: float) -> tuple[float, HoldEnd]:
