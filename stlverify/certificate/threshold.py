@@ -567,9 +567,13 @@ def _point_magnitudes(law: PhaseLaw, x: Array, t: float, engine: str) -> Array:
     if engine != "numpy":
         compiled = _compiled(law)
         if compiled is not None:
-            enc = _kernel_enclosure(law, compiled, Interval(x, x), t, t)
-            if not isinstance(enc, NoBox):
-                return enc.row_mag
+            from ._kernel import KernelStatus, enclose
+
+            r = enclose(law, compiled, x, x, t, t)  # only |J| is needed: no LawEnclosure is built
+            if r.status is KernelStatus.OK:
+                mag = np.maximum(np.abs(r.jac_lo), np.abs(r.jac_hi))  # Interval.mag, as _kernel_enclosure takes it
+                if np.all(np.isfinite(mag)):
+                    return mag
     return np.abs(law.jacobian(x, t))
 
 
