@@ -37,38 +37,47 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
 
 
 # -- the order tests are handed to pytest-xdist's workers -------------------------------------------
-#: seconds each test took in a full run (``--store-durations`` writes it); tests run longest
-#: first, so that under ``-n auto`` no worker is left with a long test after the others end
-#: (xdist's ``load`` scheduler hands out tests in collection order).  A test missing from the
-#: file runs after the listed ones, in collection order; the order changes no test's outcome
-#: (the ``ci`` draws do not depend on it, ``tests/test_draws.py``).
+#: seconds each test took in a full run (``--store-durations`` updates it).  Modules run
+#: longest first, and inside a module its tests longest first, so that under ``-n auto`` no
+#: worker is left with a long test after the others end (xdist's ``load`` scheduler hands out
+#: tests in collection order), while a module's tests stay together and its module-scoped
+#: fixtures are built once per worker.  A test missing from the file counts 0 s and keeps its
+#: collection order among those; the order changes no test's outcome (the ``ci`` draws do not
+#: depend on it, ``tests/test_draws.py``).
 DURATIONS = Path(__file__).resolve().parent / ".test-durations.json"
 
 
 def pytest_configure(config):
     # pytest-xdist hands each worker a quarter of its share at once by default, which with the
     # longest tests first put every one of them on one worker (563 s against 350 s for the same
-    # tests unordered, 2026-12-18); one at a time keeps both busy to the end
+    # tests unordered, 2026-12-18); a chunk of 1 keeps at most two tests pending per worker
     if getattr(config.option, "maxschedchunk", False) is None:
         config.option.maxschedchunk = 1
 
 
 def pytest_addoption(parser):
     parser.addoption("--store-durations", action="store_true",
-                     help=f"write each test's duration (setup + call + teardown) to {DURATIONS.name}")
+                     help=f"update {DURATIONS.name} with each test's duration (setup + call + teardown)")
 
 
 def _durations() -> dict[str, float]:
     try:
         return {str(k): float(v) for k, v in json.loads(DURATIONS.read_text()).items()}
-    except (OSError, ValueError, AttributeError):
+    except (OSError, ValueError, TypeError, AttributeError):
         return {}
 
 
 def pytest_collection_modifyitems(config, items):
     seconds = _durations()
-    if seconds:
-        items.sort(key=lambda item: -seconds.get(item.nodeid, 0.0))  # stable: ties keep their order
+    if not seconds:
+        return
+    per_module: dict[str, float] = {}
+    for item in items:
+        module = item.nodeid.split("::")[0]
+        per_module[module] = per_module.get(module, 0.0) + seconds.get(item.nodeid, 0.0)
+    # stable: ties keep their collection order
+    items.sort(key=lambda item: (-per_module[item.nodeid.split("::")[0]], item.nodeid.split("::")[0],
+                                 -seconds.get(item.nodeid, 0.0)))
 
 
 _measured: dict[str, float] = {}
@@ -80,5 +89,6 @@ def pytest_runtest_logreport(report):
 
 def pytest_sessionfinish(session):
     if session.config.getoption("--store-durations") and not hasattr(session.config, "workerinput"):
-        longer = {k: round(v, 2) for k, v in sorted(_measured.items()) if v >= 0.1}  # the rest keep their order
+        merged = {**_durations(), **_measured}  # a partial run updates what it ran and keeps the rest
+        longer = {k: round(v, 2) for k, v in sorted(merged.items()) if v >= 0.1}  # the rest keep their order
         DURATIONS.write_text(json.dumps(longer, indent=0) + "\n")

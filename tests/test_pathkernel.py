@@ -1,6 +1,9 @@
 """The compiled look-ahead of a first-order certificate gives numpy's answer to the bit."""
 
+import dataclasses
+
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from stlverify.core.errors import CertificationError
@@ -50,3 +53,37 @@ def test_the_compiled_look_ahead_says_nothing_is_safe_past_the_horizon():
     h = cert.horizon - cert.t
     assert not cert.safe(np.array([cert.t]), x[None], np.array([np.nextafter(h, np.inf)]))[0]
     assert cert.safe(np.array([cert.t]), x[None], np.array([0.0]))[0]
+
+
+def _one_piece(jac, delta_u):
+    """A first-order certificate of one piece anchored at 0 on the box [-1, 1]^2 x [0, 1]
+    with d = 0 and W = 0: its bound is |J z|."""
+    from stlverify.certificate.path import PathCertificate, Piece
+
+    z, jac = np.zeros(3), np.array([jac])
+    piece = Piece(0.0, 1.0, z, np.zeros(1), np.zeros(1), jac, np.zeros((1, 3)), np.array([-1.0, -1.0, 0.0]),
+                  np.array([1.0, 1.0, 1.0]), np.zeros(2), np.zeros(2))
+    return PathCertificate("", 1, np.zeros(2), 0.0, np.zeros(1), delta_u, 0.0, (piece,), 0.0, {}, np.zeros(2),
+                           np.eye(1), 0.0, "first-order-single")
+
+
+def test_a_bound_within_an_ulp_of_the_threshold_is_decided_alike():
+    """A query the review found: with einsum in the reference its sum of three products was
+    rounded in another order than the compiled loop's, and the two answers differed."""
+    jac = [-0.5526473205362324, -0.7847803553442784, 0.7487457707345911]
+    x, t = np.array([[0.4991761150650714, 0.15236911158798772]]), np.array([0.11725510083491197])
+    bound = float(_one_piece(jac, 1.0).bound(t, x).max())
+    for delta_u in (bound / (1 - 1e-12), np.nextafter(bound, 0) / (1 - 1e-12), 0.30765036715502003):
+        cert = _one_piece(jac, delta_u)
+        for scale in np.linspace(0.999, 1.001, 41):  # the threshold swept across the bound
+            c = dataclasses.replace(cert, delta_u=delta_u * scale)
+            assert c.safe(t, x, 0.0)[0] == c.safe_reference(t, x, 0.0)[0]
+
+
+def test_one_state_is_asked_at_every_time_and_a_negative_look_ahead_is_refused():
+    cert = _one_piece([0.1, 0.2, 0.3], 1.0)
+    ts, x = np.array([0.1, 0.5, 0.9]), np.array([[0.2, 0.1]])
+    assert cert.safe(ts, x, 0.05).shape == (3,)
+    assert np.array_equal(cert.safe(ts, x, 0.05), cert.safe_reference(ts, x, 0.05))
+    with pytest.raises(ValueError, match="look-ahead"):
+        cert.safe(ts, x, -0.01)

@@ -4,8 +4,11 @@ The closed loop asks a first-order certificate "can the rule fire within ``h`` o
 measured ``(t, x)``?" at every step of its scan and at 66 look-aheads of the Zeno bound: a
 few hundred questions per update, each answered in numpy by about 40 calls on arrays of 1
 to 4 elements.  This module answers them with the same arithmetic, one float operation at
-a time, in the order numpy performs it, so the two give the same answer to the bit
-(``tests/test_pathkernel.py`` compares them on certificates of real runs).  No rounding
+a time, in the order numpy performs it (its sums are numpy's pairwise sums of a contiguous
+row, which the reference uses for that reason: ``einsum``'s order depends on the CPU's
+vector unit), so the two give the same answer to the bit (``tests/test_pathkernel.py``
+compares them on certificates of real runs, and on a query whose bound lies within an ulp
+of the threshold).  No rounding
 mode is involved: ``safe`` compares float terms with the threshold exactly as the numpy
 version does, and the certificate's soundness rests on the enclosures inside its pieces.
 
@@ -16,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+from ._kernel import _numpy_sum
 
 __all__ = ["reach_safe"]
 
@@ -31,24 +36,19 @@ def _piece_of(s0: np.ndarray, t: float) -> int:
 def _term_max(jac: np.ndarray, w: np.ndarray, dlo: np.ndarray, dhi: np.ndarray, lo: np.ndarray,
               hi: np.ndarray) -> float:
     """``max_k (|centre_k| + radius_k + (W far)_k)`` of one piece over ``z - a`` in
-    ``[lo, hi]`` (``PathCertificate._terms``); sums run over ``j`` in index order, as
-    numpy's ``einsum`` does on these sizes."""
+    ``[lo, hi]`` (``PathCertificate._terms``), its three sums numpy's pairwise sums of the
+    same products (:func:`~stlverify.certificate._kernel._numpy_sum`)."""
     m, nz = jac.shape
+    pc, pr, pf = np.empty(nz), np.empty(nz), np.empty(nz)
     best = -np.inf
     for k in range(m):
-        c = 0.0
-        r = 0.0
-        f = 0.0
         for j in range(nz):
-            mid = 0.5 * (lo[j] + hi[j])
-            rad = 0.5 * (hi[j] - lo[j])
-            far = max(abs(lo[j]), abs(hi[j]))
-            c += jac[k, j] * mid
-            r += abs(jac[k, j]) * rad
-            f += w[k, j] * far
-        centre = c + 0.5 * (dlo[k] + dhi[k])
-        radius = r + 0.5 * (dhi[k] - dlo[k])
-        term = abs(centre) + radius + f
+            pc[j] = jac[k, j] * (0.5 * (lo[j] + hi[j]))
+            pr[j] = abs(jac[k, j]) * (0.5 * (hi[j] - lo[j]))
+            pf[j] = w[k, j] * max(abs(lo[j]), abs(hi[j]))
+        centre = _numpy_sum(pc) + 0.5 * (dlo[k] + dhi[k])
+        radius = _numpy_sum(pr) + 0.5 * (dhi[k] - dlo[k])
+        term = abs(centre) + radius + _numpy_sum(pf)
         if term > best or np.isnan(term):
             best = term
     return best

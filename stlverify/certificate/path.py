@@ -175,13 +175,15 @@ class PathCertificate:
     def _terms(self, k: Array, lo: Array, hi: Array) -> Array:
         """The largest bound (N, m) of piece ``k[q]`` over ``z - a`` in ``[lo_q, hi_q]``:
         ``d + J (z - a)`` in midpoint-radius form keeps the sign of ``J dz``."""
+        # the products are summed by numpy's pairwise sum along a contiguous row, which the
+        # compiled look-ahead reproduces (einsum's order depends on the CPU's vector unit)
         st = self._stack
         mid, rad = 0.5 * (lo + hi), 0.5 * (hi - lo)
         jac = st["j"][k]
-        centre = np.einsum("qkj,qj->qk", jac, mid) + 0.5 * (st["dlo"][k] + st["dhi"][k])
-        radius = np.einsum("qkj,qj->qk", np.abs(jac), rad) + 0.5 * (st["dhi"][k] - st["dlo"][k])
+        centre = (jac * mid[:, None, :]).sum(axis=-1) + 0.5 * (st["dlo"][k] + st["dhi"][k])
+        radius = (np.abs(jac) * rad[:, None, :]).sum(axis=-1) + 0.5 * (st["dhi"][k] - st["dlo"][k])
         far = np.maximum(np.abs(lo), np.abs(hi))
-        return np.abs(centre) + radius + np.einsum("qkj,qj->qk", st["w"][k], far)
+        return np.abs(centre) + radius + (st["w"][k] * far[:, None, :]).sum(axis=-1)
 
     def _at(self, ts: Array, xs: Array) -> tuple[Array, Array, Array]:
         k = self._piece_of(ts)
@@ -215,8 +217,10 @@ class PathCertificate:
         from ._pathkernel import reach_safe
 
         ts = np.ascontiguousarray(ts, dtype=float).reshape(-1)
-        xs = np.ascontiguousarray(np.atleast_2d(np.asarray(xs, dtype=float)))
+        xs = np.ascontiguousarray(np.broadcast_to(np.atleast_2d(np.asarray(xs, dtype=float)), (ts.size, self.x.size)))
         hs = np.ascontiguousarray(np.broadcast_to(np.asarray(h, dtype=float), ts.shape))
+        if np.any(hs < 0):
+            raise ValueError("safe(): a look-ahead h must be >= 0")
         st = self._stack
         return reach_safe(ts, xs, hs, st["s0"], st["s1"], st["vlo"], st["vhi"], st["lo"], st["hi"], st["a"],
                           st["j"], st["w"], st["dlo"], st["dhi"], float(self.horizon), float(self.threshold))
