@@ -71,13 +71,14 @@ def pytest_collection_modifyitems(config, items):
     seconds = _durations()
     if not seconds:
         return
+    def module(item) -> str:
+        return item.nodeid.split("::")[0]
+
     per_module: dict[str, float] = {}
     for item in items:
-        module = item.nodeid.split("::")[0]
-        per_module[module] = per_module.get(module, 0.0) + seconds.get(item.nodeid, 0.0)
+        per_module[module(item)] = per_module.get(module(item), 0.0) + seconds.get(item.nodeid, 0.0)
     # stable: ties keep their collection order
-    items.sort(key=lambda item: (-per_module[item.nodeid.split("::")[0]], item.nodeid.split("::")[0],
-                                 -seconds.get(item.nodeid, 0.0)))
+    items.sort(key=lambda item: (-per_module[module(item)], module(item), -seconds.get(item.nodeid, 0.0)))
 
 
 _measured: dict[str, float] = {}

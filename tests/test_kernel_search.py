@@ -43,10 +43,22 @@ FIELDS = ("x", "t", "box_lo", "box_hi", "t_hi", "u_hat", "lipschitz", "delta", "
 @given(case=law_cases(max_dim=3), aniso=st.booleans(), hint=st.sampled_from([None, 1e-9, 1e-4, 1e-2, 0.3, 10.0]),
        max_evals=st.sampled_from([1, 3, 24]))
 def test_the_compiled_search_certifies_what_numpys_search_does(case, aniso, hint, max_evals, monkeypatch):
-    fast = _certify(case, aniso, hint, max_evals)
+    searched = []
+    original = _kernel.search
+
+    def spy(*args):
+        searched.append(original(*args))
+        return searched[-1]
+
     with monkeypatch.context() as m:
+        m.setattr(_kernel, "search", spy)
+        fast = _certify(case, aniso, hint, max_evals)
+        # the comparison is of the compiled search, wherever the kernel encloses the law
+        assert (threshold._compiled(case.law) is not None) == bool(searched)
+        assert all(r is not None for r in searched)
         _python_search(m)
         ref = _certify(case, aniso, hint, max_evals)
+        assert len(searched) <= 1  # the reference ran without it
     assert type(fast) is type(ref)
     if isinstance(ref, str):
         assert fast == ref  # the same refusal, with the same reason

@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 from stlverify.core.errors import CertificationError
 from stlverify.certificate.path import certify_path
@@ -36,7 +36,7 @@ def test_the_compiled_look_ahead_equals_numpy(case, pieces, seed):
         cert = certify_path(case.law, case.x, case.t, delta_u=case.delta_u, t_end=case.t + 2.0,
                             noise_bound=case.noise_bound, max_pieces=pieces)
     except CertificationError:
-        return
+        assume(False)  # nothing to compare; Hypothesis fails the test if most draws end here
     ts, xs, hs = _queries(cert, np.random.default_rng(seed), 400)
     fast, ref = cert.safe(ts, xs, hs), cert.safe_reference(ts, xs, hs)
     assert fast.dtype == bool and fast.shape == ref.shape

@@ -292,6 +292,13 @@ def _compiled(law: PhaseLaw) -> Any:
     return compile_law(law)
 
 
+def _row_magnitudes(r: Any) -> Array | None:
+    """``|J|`` (m, n + 1) from the kernel's result ``r`` (``Interval.mag`` of its Jacobian), or
+    ``None`` where a magnitude is not finite (the enclosure is unbounded)."""
+    mag = np.maximum(np.abs(r.jac_lo), np.abs(r.jac_hi))
+    return mag if np.all(np.isfinite(mag)) else None
+
+
 def _kernel_enclosure(law: PhaseLaw, compiled: Any, box: Interval, t_lo: float, t_hi: float) -> LawEnclosure | NoBox:
     from ._kernel import KernelStatus, enclose
 
@@ -304,10 +311,10 @@ def _kernel_enclosure(law: PhaseLaw, compiled: Any, box: Interval, t_lo: float, 
         return _KINK
     if r.status is KernelStatus.GAMMA_NOT_POSITIVE:
         return _GAMMA
-    jac = Interval._new(r.jac_lo, r.jac_hi)
-    mag = jac.mag
-    if not np.all(np.isfinite(mag)):
+    mag = _row_magnitudes(r)
+    if mag is None:
         return _UNBOUNDED
+    jac = Interval._new(r.jac_lo, r.jac_hi)
     iv, sc = Interval._new, r.scalars
     return LawEnclosure(iv(r.rho_lo, r.rho_hi), iv(sc[0], sc[1]), iv(sc[2], sc[3]), iv(sc[4], sc[5]),
                         iv(sc[6], sc[7]), iv(sc[8], sc[9]), iv(sc[10], sc[11]), iv(r.grad_lo, r.grad_hi),
@@ -531,7 +538,8 @@ def velocity_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: floa
     got = enclose_velocity(law.plant, box.lo, box.hi, u_hat, noise_bound)
     if got is not None:
         return Interval._new(*got)
-    return law.plant.enclose_velocity(box, u_hat) + Interval(-noise_bound, noise_bound)
+    xdot = law.plant.enclose_velocity(box, u_hat)
+    return xdot + Interval(-noise_bound, noise_bound) if noise_bound else xdot  # adding 0 is exact
 
 
 def speed_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float) -> Array:
@@ -551,11 +559,7 @@ def speed_bound(law: PhaseLaw, box: Interval, u_hat: Array, noise_bound: float) 
     ndarray, shape (n,)
         The bounds ``v_j``, rounded up.
     """
-    from ._velocity import enclose_velocity
-
-    got = enclose_velocity(law.plant, box.lo, box.hi, u_hat)
-    mag = np.maximum(np.abs(got[0]), np.abs(got[1])) if got is not None else law.plant.enclose_velocity(box, u_hat).mag
-    return np.nextafter(mag + noise_bound, np.inf)  # rounded up
+    return np.nextafter(velocity_bound(law, box, u_hat, 0.0).mag + noise_bound, np.inf)  # rounded up
 
 
 def _point_magnitudes(law: PhaseLaw, x: Array, t: float, engine: str) -> Array:
@@ -570,10 +574,9 @@ def _point_magnitudes(law: PhaseLaw, x: Array, t: float, engine: str) -> Array:
             from ._kernel import KernelStatus, enclose
 
             r = enclose(law, compiled, x, x, t, t)  # only |J| is needed: no LawEnclosure is built
-            if r.status is KernelStatus.OK:
-                mag = np.maximum(np.abs(r.jac_lo), np.abs(r.jac_hi))  # Interval.mag, as _kernel_enclosure takes it
-                if np.all(np.isfinite(mag)):
-                    return mag
+            mag = _row_magnitudes(r) if r.status is KernelStatus.OK else None
+            if mag is not None:
+                return mag
     return np.abs(law.jacobian(x, t))
 
 
