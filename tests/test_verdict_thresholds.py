@@ -105,3 +105,19 @@ def test_numerics_fails_exactly_on_the_statuses_that_leave_no_verdict_on_the_law
     spec, tr = run
     v = numerics(dataclasses.replace(tr, status=status), spec)
     assert bool(v.holds) is (status not in (RunStatus.NUMERICAL_FAILURE, RunStatus.REFUSED, RunStatus.DESIGN_FAILED))
+
+
+def test_zeno_allows_the_scans_location_floor_where_tau_is_a_few_ulps():
+    """Next to a stiff edge tau is 32 ulps of t (the stored two-phase case 9a48f549): the scan
+    ends a hold at a step of up to LOCATE_ULPS ulps of |t| + 1 that it cannot prove safe, so
+    a gap that much below tau is the scan's resolution; twice that is not."""
+    from stlverify.sim.loop import LOCATE_ULPS, _tolerance
+
+    t0, tau = 0.893991508413011, 3.5472920928248144e-15
+    floor = _tolerance(t0 + tau, t0)
+    assert floor == LOCATE_ULPS * np.spacing(abs(t0) + 1.0)
+    taus, res = np.array([tau, np.nan]), np.zeros(2)
+    for short, positive in ((floor, True), (2.5 * floor, False)):
+        second = t0 + tau - short
+        excess = (second - t0) - tau + event_slack(np.array([t0, second]), taus, res)[0]
+        assert bool(excess > 0) is positive, (short, excess)

@@ -490,12 +490,16 @@ def _spans(noise: Noise, t0: float, t1: float) -> list[tuple[float, float]]:
 #: failure is often the look-ahead's conservatism over a long step, not the condition)
 _CHUNK = 64
 _SHRINK = 8
-#: a certified end is refined until its bracket is this fraction of the hold (or a few ulp)
+#: a certified end is refined until its bracket is this fraction of the hold, or at least
+#: ``LOCATE_ULPS`` ulps of ``|t| + 1``: the march stops at a step that short which it cannot
+#: prove safe, so a hold can end up to that much before its condition fires
+#: (:func:`stlverify.sim.traces.event_slack` allows for it)
 _REFINE_REL = 1e-10
+LOCATE_ULPS = 8.0
 
 
 def _tolerance(t: float, t0: float) -> float:
-    return max(8.0 * float(np.spacing(abs(t) + 1.0)), _REFINE_REL * (t - t0))
+    return max(LOCATE_ULPS * float(np.spacing(abs(t) + 1.0)), _REFINE_REL * (t - t0))
 
 
 def _funnel_margin(law: PhaseLaw, ts: Array, xs: Array) -> Array:

@@ -25,7 +25,7 @@ from ..control.assessment import control_formula
 from ..core.errors import RefusalReason
 from ..control.funnel import XI_RESOLUTION, Funnel
 from ..logic.semantics import Signal, robustness
-from .loop import HoldEnd, RunStatus
+from .loop import LOCATE_ULPS, HoldEnd, RunStatus
 
 __all__ = ["PhaseTrace", "Trace", "trace", "summary", "Summary", "PhaseSummary", "Robustness", "EPS_SATURATION", "EVENT_TIME_RTOL", "event_slack"]
 
@@ -154,9 +154,17 @@ EVENT_TIME_RTOL = 1e-8
 
 def event_slack(triggers: Array, tau: Array, resolution: Array | None = None) -> Array:
     """How far an observed ``t_(i+1) - t_i`` may fall below ``tau_i`` from numerics alone:
-    the rounding of the two times, the event location's relative error, and the hold's own
-    resolution (``Segment.resolution``: a threshold on a coordinate is seen to a few of its
-    ulp, which over the speed can be more than ``EVENT_TIME_RTOL`` of tau).
+    the rounding of the two times, plus the largest of the event location's relative error,
+    its absolute floor (the scan ends a hold at a step of up to
+    :data:`~stlverify.sim.loop.LOCATE_ULPS` ulps of ``|t| + 1`` that it cannot prove safe)
+    and the hold's own resolution (``Segment.resolution``: a threshold on a coordinate is
+    seen to a few of its ulp, which over the speed can be more than ``EVENT_TIME_RTOL`` of
+    tau).
+
+    The floor matters only where tau is a few ulps of t: next to a stiff funnel edge a
+    two-phase random scenario had ``tau = 3.5e-15`` s at ``t = 0.894`` (32 ulps of t) and
+    the scan, as it may, ended holds 16 ulps (1.8e-15 s) early
+    (``counterexamples/certified-etc-two-phases/9a48f54976dcfb89.json``).
 
     Parameters
     ----------
@@ -175,7 +183,11 @@ def event_slack(triggers: Array, tau: Array, resolution: Array | None = None) ->
         The slack of each inter-event time, in seconds.
     """
     res = np.zeros(triggers.size - 1) if resolution is None else np.nan_to_num(resolution[:-1])
-    return 4.0 * np.spacing(np.abs(triggers[1:]) + 1.0) + np.maximum(EVENT_TIME_RTOL * np.abs(tau[:-1]), res)
+    scale = np.abs(triggers[1:]) + 1.0
+    # the scan's step ends at most LOCATE_ULPS ulps past t_(i+1): its ulp is that of scale or
+    # of the next binade (the factor covers the step's end crossing one)
+    floor = LOCATE_ULPS * np.spacing(scale * (1.0 + 1e-14))
+    return 4.0 * np.spacing(scale) + np.maximum(np.maximum(EVENT_TIME_RTOL * np.abs(tau[:-1]), floor), res)
 
 
 def _sample_segment(seg: Any, dt: float) -> tuple[Array, Array]:
