@@ -197,7 +197,7 @@ class PhaseLaw:
         return np.column_stack([jx, jt])
 
 
-def phase_law(assessment: "Assessment", k: int, x_start: ArrayLike) -> PhaseLaw:
+def phase_law(assessment: "Assessment", k: int, x_start: ArrayLike, *, compiled: bool = False) -> PhaseLaw:
     """The law of phase ``k`` (1-based), its funnel designed from ``x_start`` at the phase start.
 
     For phase 1 with the spec's initial state this is the funnel ``stlverify spec`` reports;
@@ -213,6 +213,9 @@ def phase_law(assessment: "Assessment", k: int, x_start: ArrayLike) -> PhaseLaw:
     x_start : array_like, shape (n,)
         The state at the phase start; the funnel's ``rho0`` is ``rho(x_start)``, and a
         balanced gain, if the spec asks for one, is designed at it.
+    compiled : bool
+        Evaluate rho with the compiled twin (:class:`~stlverify.logic.semantics.SoftMin`'s
+        ``compiled``): for runs and commands that certify, which load numba anyway.
 
     Raises
     ------
@@ -227,7 +230,7 @@ def phase_law(assessment: "Assessment", k: int, x_start: ArrayLike) -> PhaseLaw:
     if not 1 <= k <= len(assessment.phases):
         raise StlVerifyError(f"phase {k} does not exist: the task has {len(assessment.phases)} phase(s)")
     rep = assessment.phases[k - 1]
-    rho = SoftMin(rep.psi, spec.eta)
+    rho = SoftMin(rep.psi, spec.eta, compiled=compiled)
     x0 = np.asarray(x_start, dtype=float)
     if x0.shape != (spec.space.dim,):
         raise StlVerifyError(f"the state has {x0.size} values but the spec's state has {spec.space.dim} "

@@ -285,11 +285,18 @@ class SoftMin:
         A non-temporal formula of the fragment (flattened by :func:`leaves`).
     eta : float
         Smoothing parameter, ``eta > 0``.
+    compiled : bool
+        Evaluate :meth:`value` and :meth:`gradient` with the compiled twin
+        (:mod:`stlverify.logic._softmin`, within an ulp or so of numpy, several times faster on
+        the closed loop's small batches) where every leaf is of the four predicate kinds, and
+        with numpy otherwise.  It loads numba (about 0.8 s in a fresh process), so only runs
+        that certify, and load the compiled certifier anyway, ask for it; numpy, the
+        default, is the reference.
     """
 
-    __slots__ = ("psi", "eta", "leaves")
+    __slots__ = ("psi", "eta", "leaves", "_packed")
 
-    def __init__(self, psi: Formula, eta: float) -> None:
+    def __init__(self, psi: Formula, eta: float, *, compiled: bool = False) -> None:
         if not (isinstance(eta, (int, float)) and math.isfinite(eta) and eta > 0):
             raise FragmentError(f"eta = {eta!r}: the smoothing parameter must be a positive number (Assumption 2)")
         self.psi = psi
@@ -297,7 +304,52 @@ class SoftMin:
         self.leaves = leaves(psi)
         if not self.leaves:
             raise FragmentError(f"'{psi}' has no predicates: there is nothing to control")
+        self._packed: tuple | bool | None = None if compiled else False  # the compiled arrays; False: numpy
 
+    @property
+    def compiled(self) -> bool:
+        """Whether :meth:`value` and :meth:`gradient` use the compiled twin (asked for, and no
+        leaf outside the four kinds found so far)."""
+        return self._packed is not False
+
+    def compiled_arrays(self) -> tuple | None:
+        """The leaves as the compiled evaluation takes them (:func:`stlverify.logic._softmin.pack`),
+        for compiled code that evaluates rho itself; ``None`` where :attr:`compiled` is false."""
+        if self._packed is None:
+            from . import _softmin
+
+            self._packed = _softmin.pack(self.leaves) or False
+        return None if self._packed is False else self._packed
+
+    # -- the compiled evaluation (:mod:`stlverify.logic._softmin`), numpy where it lacks a leaf --
+    def _compiled(self, x: NDArray[np.float64], want_grad: bool) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        packed = self.compiled_arrays()
+        if packed is None:
+            return None
+        from ._softmin import evaluate
+
+        n = x.shape[-1]
+        rows = np.ascontiguousarray(x.reshape(-1, n))
+        value, grad = evaluate(rows, *packed, self.eta, want_grad)
+        return value.reshape(x.shape[:-1]), grad.reshape(x.shape) if want_grad else grad
+
+    def value(self, x: ArrayLike) -> NDArray[np.float64]:
+        """``rho(x)`` for ``x`` of shape ``(..., n)``; result ``(...)``."""
+        xa = np.asarray(x, dtype=float)
+        got = self._compiled(xa, False)
+        return got[0] if got is not None else self.value_reference(xa)
+
+    def value_and_gradient(self, x: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(value(x), gradient(x))`` with the leaves and weights evaluated once."""
+        xa = np.asarray(x, dtype=float)
+        got = self._compiled(xa, True)
+        return got if got is not None else self.value_and_gradient_reference(xa)
+
+    def gradient(self, x: ArrayLike) -> NDArray[np.float64]:
+        """``grad rho = sum_i w_i grad h_i``, shape ``(..., n)``."""
+        return self.value_and_gradient(x)[1]
+
+    # -- the numpy reference --------------------------------------------------------------
     def _h(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.stack([p.value(x) for p in self.leaves], axis=-1)
 
@@ -312,12 +364,12 @@ class SoftMin:
         e, s, value = self._sums(h)
         return e / s, value
 
-    def value(self, x: ArrayLike) -> NDArray[np.float64]:
-        """``rho(x)`` for ``x`` of shape ``(..., n)``; result ``(...)``."""
+    def value_reference(self, x: ArrayLike) -> NDArray[np.float64]:
+        """:meth:`value` in numpy, the reference the compiled evaluation is tested against."""
         return self._sums(self._h(np.asarray(x, dtype=float)))[2]
 
-    def value_and_gradient(self, x: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``(value(x), gradient(x))`` with the leaves and weights evaluated once."""
+    def value_and_gradient_reference(self, x: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`value_and_gradient` in numpy (the reference)."""
         xa = np.asarray(x, dtype=float)
         w, value = self._weights(self._h(xa))
         grads = np.stack([p.gradient(xa) for p in self.leaves], axis=-2)
@@ -326,13 +378,6 @@ class SoftMin:
     def exact(self, x: ArrayLike) -> NDArray[np.float64]:
         """``min_i h_i(x)``, the exact (non-smooth) robustness of psi."""
         return self._h(np.asarray(x, dtype=float)).min(axis=-1)
-
-    def gradient(self, x: ArrayLike) -> NDArray[np.float64]:
-        """``grad rho = sum_i w_i grad h_i``, shape ``(..., n)``."""
-        xa = np.asarray(x, dtype=float)
-        w, _ = self._weights(self._h(xa))
-        grads = np.stack([p.gradient(xa) for p in self.leaves], axis=-2)
-        return np.einsum("...i,...ij->...j", w, grads)
 
     def hessian(self, x: ArrayLike) -> NDArray[np.float64]:
         """``sum w_i H_i - eta sum_{i<j} w_i w_j (g_i - g_j)(g_i - g_j)^T``, shape ``(..., n, n)``."""

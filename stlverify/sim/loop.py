@@ -604,18 +604,17 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
             if tc is not None:
                 ends.append((tc, HoldEnd.STATE))
         if safe is not None:
-            steps = np.diff(ts)
-            bad = np.flatnonzero(~safe(ts[:-1], xs[:-1], steps))
-            if bad.size:
-                j = int(bad[0])
+            j = _first_unsafe(cond, ts, xs)
+            if j is not None:
+                step = float(ts[j + 1] - ts[j])
                 # the exit is located only if it can come first: it lies at or after its bracket's start
                 if exit_at is not None and exit_at.earliest <= ts[j] and exit_at.time() <= ts[j]:
                     return exit_at.time(), HoldEnd.FUNNEL
-                if steps[j] <= _tolerance(float(ts[j + 1]), hold.t0):
+                if step <= _tolerance(float(ts[j + 1]), hold.t0):
                     return float(ts[j]), HoldEnd.STATE
                 # a failure at the first step is the condition close by: refine it at once;
                 # a later one may be the look-ahead's conservatism over a long step
-                t, h = float(ts[j]), float(steps[j]) / (_CHUNK if j == 0 else _SHRINK)
+                t, h = float(ts[j]), step / (_CHUNK if j == 0 else _SHRINK)
                 continue
         if exit_at is not None and safe is not None:
             ends.append((exit_at.time(), HoldEnd.FUNNEL))
@@ -626,6 +625,32 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
         t = float(ts[-1])
         h *= 2.0
     return stop, HoldEnd.TIME
+
+
+def _first_unsafe(cond: Any, ts: Array, xs: Array) -> int | None:
+    """The first step ``[ts[j], ts[j + 1]]`` from ``xs[j]`` that the condition's certified
+    look-ahead cannot prove safe, or ``None``: its compiled ``first_unsafe`` where it has one
+    (the threshold condition), else from ``safe``."""
+    fast = getattr(cond, "first_unsafe", None)
+    if fast is not None:
+        return fast(ts, xs)
+    bad = np.flatnonzero(~cond.safe(ts[:-1], xs[:-1], np.diff(ts)))
+    return int(bad[0]) if bad.size else None
+
+
+def _first_outside(law: PhaseLaw, ts: Array, xs: Array) -> int | None:
+    """The first grid point outside the funnel (:func:`_funnel_margin` not positive), or
+    ``None``: compiled (:func:`stlverify.sim._scankernel.first_outside`, the same floats)
+    where the law evaluates rho compiled, else in numpy."""
+    packed = law.rho.compiled_arrays()
+    if packed is None:
+        return _first_bad(_Exit._margin(law), ts, xs)
+    from ._scankernel import first_outside
+
+    f = law.funnel
+    k = first_outside(np.ascontiguousarray(xs, dtype=float), f.gamma(ts - law.start), float(f.rho_max), *packed,
+                      law.rho.eta)
+    return None if k < 0 else k
 
 
 @dataclass(eq=False)
@@ -644,7 +669,7 @@ class _Exit:
 
     @classmethod
     def find(cls, law: PhaseLaw, traj: _Trajectory, ts: Array, xs: Array) -> "_Exit | None":
-        k = _first_bad(cls._margin(law), ts, xs)
+        k = _first_outside(law, ts, xs)
         return None if k is None else cls(law, traj, ts, k)
 
     @staticmethod
@@ -967,7 +992,7 @@ def run_task(assessment: Any, *, controller: TriggerRule,
     runs: list[PhaseRun] = []
     for rep in assessment.phases:
         try:
-            law = phase_law(assessment, rep.index, x)
+            law = phase_law(assessment, rep.index, x, compiled=controller.certified)
         except StlVerifyError as e:
             return TaskRun(tuple(runs), RunStatus.DESIGN_FAILED,
                            f"phase {rep.index} cannot be designed at t = {rep.start:g}: {e}")

@@ -197,6 +197,19 @@ class _ThresholdCondition:
         reach = np.abs(xs - self.x0) + self.speed * (h[:, None] if h.ndim else h)
         return (reach <= self.delta_x).all(axis=1)
 
+    @property
+    def first_unsafe(self) -> Any:
+        """``(ts, xs) -> j``: the first step ``[ts[j], ts[j + 1]]`` that ``safe`` cannot prove,
+        or ``None``; compiled (:func:`stlverify.sim._scankernel.first_unsafe_box`, the same
+        floats).  Only a certified condition (with a ``speed``) has it."""
+        return None if self.speed is None else self._first_unsafe
+
+    def _first_unsafe(self, ts: Array, xs: Array) -> int | None:
+        from ._scankernel import first_unsafe_box
+
+        j = first_unsafe_box(ts, np.ascontiguousarray(xs, dtype=float), self.x0, self.delta_x, self.speed)
+        return None if j < 0 else j
+
 
 @dataclass(frozen=True, slots=True, eq=False)
 class BoxClaim:

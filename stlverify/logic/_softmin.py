@@ -1,0 +1,144 @@
+"""A compiled (numba) evaluation of :class:`~stlverify.logic.semantics.SoftMin` at points.
+
+The closed loop evaluates ``rho`` and ``grad rho`` at every update (the law), at every
+point of every scan chunk (the funnel's margin), at the trace's samples and inside the
+worst-case noise: tens of thousands of calls per run, each of which the numpy
+implementation spends in about ten calls on arrays of 1 to 65 rows (one or two per leaf,
+a stack, a min, an exp, a sum, a log, an einsum).  This module computes the same
+formulas point by point, leaf by leaf, in one compiled call.
+
+It is not the numpy code to the bit, and cannot be: numpy's ``exp`` and ``log`` on float64
+arrays use the CPU's vector unit where it has one (AVX-512 here) and the C library
+otherwise, and its small matrix products go through BLAS, whose order of summation and use
+of fused multiply-adds vary with the machine.  So numpy's own results already differ
+between machines in the last bits.  This module calls the C library's ``exp`` and ``log``
+and sums in a fixed order, one rounded operation at a time; ``tests/test_softmin_kernel.py``
+holds it to the numpy reference within a few ulps of the terms involved, and to the closed
+forms.  Special values follow numpy: a NaN anywhere in a point's leaves gives NaN,
+``min h = -inf`` gives NaN (``-inf - -inf``), the norm's kink has gradient 0 and ``sign(0) = 0``.
+
+Supported: the four predicate kinds of :mod:`stlverify.logic.predicates` (the fragment's
+leaves); a formula with any other leaf is evaluated by numpy.  Imported on first use, so a
+command that never evaluates a soft-min never loads numba.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["evaluate", "pack"]
+
+#: the leaf kinds, as :func:`evaluate` numbers them
+AFFINE, BALL, SQUARED_BALL, BAND = 0, 1, 2, 3
+
+
+def pack(leaves: tuple) -> tuple[np.ndarray, ...] | None:
+    """The leaves as arrays ``(kinds, dims, mats, shifts, params)``: kind numbers, each
+    leaf's ``dim``, its matrix and shift padded to the largest ``dim``, and its radius (or
+    squared radius); ``None`` if a leaf is of another kind.
+
+    Parameters
+    ----------
+    leaves : tuple of Predicate
+        The soft-min's leaves (:func:`~stlverify.logic.semantics.leaves`), in order.
+    """
+    from .predicates import Affine, Ball, Band, SquaredBall
+
+    kind = {Affine: AFFINE, Ball: BALL, SquaredBall: SQUARED_BALL, Band: BAND}
+    if any(type(p) not in kind for p in leaves):
+        return None
+    n = leaves[0].expr.n
+    dmax = max(p.expr.dim for p in leaves)
+    mats, shifts, params = np.zeros((len(leaves), dmax, n)), np.zeros((len(leaves), dmax)), np.zeros(len(leaves))
+    for k, p in enumerate(leaves):
+        mats[k, : p.expr.dim] = p.expr.matrix
+        shifts[k, : p.expr.dim] = p.expr.shift
+        params[k] = getattr(p, "radius", getattr(p, "radius_sq", 0.0))
+    return (np.array([kind[type(p)] for p in leaves], dtype=np.int64),
+            np.array([p.expr.dim for p in leaves], dtype=np.int64), mats, shifts, params)
+
+
+@njit(cache=True)
+def _leaf(x: np.ndarray, p: int, i: int, kinds: np.ndarray, dims: np.ndarray, mats: np.ndarray,
+          shifts: np.ndarray, params: np.ndarray, y: np.ndarray, dh: np.ndarray, want_grad: bool) -> float:
+    """Leaf ``i``'s ``h`` at row ``p`` of ``x``; its gradient into ``dh[i]`` if asked."""
+    n = x.shape[1]
+    d = dims[i]
+    for k in range(d):  # y = M x + c
+        acc = 0.0
+        for j in range(n):
+            acc += x[p, j] * mats[i, k, j]
+        y[k] = acc + shifts[i, k]
+    kind = kinds[i]
+    nrm = 0.0
+    if kind == AFFINE:
+        h = y[0]
+    elif kind == BAND:
+        h = params[i] - abs(y[0])
+    else:
+        s = 0.0
+        for k in range(d):
+            s += y[k] * y[k]
+        if kind == BALL:
+            nrm = math.sqrt(s)
+            h = params[i] - nrm
+        else:
+            h = params[i] - s
+    if want_grad:
+        for j in range(n):  # grad h = M^T dh/dy
+            acc = 0.0
+            for k in range(d):
+                if kind == AFFINE:
+                    c = 1.0
+                elif kind == BALL:
+                    c = -y[k] / nrm if nrm > 0 else (0.0 if nrm == 0 else math.nan)
+                elif kind == SQUARED_BALL:
+                    c = -2.0 * y[k]
+                else:  # -sign(y), NaN for NaN
+                    c = -1.0 if y[0] > 0 else (1.0 if y[0] < 0 else (0.0 if y[0] == 0 else math.nan))
+                acc += c * mats[i, k, j]
+            dh[i, j] = acc
+    return h
+
+
+@njit(cache=True)
+def evaluate(x: np.ndarray, kinds: np.ndarray, dims: np.ndarray, mats: np.ndarray, shifts: np.ndarray,
+             params: np.ndarray, eta: float, want_grad: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``rho`` (N,) and, if ``want_grad``, ``grad rho`` (N, n) at the rows of ``x`` (N, n):
+    ``rho = min h - ln(sum_i exp(-eta (h_i - min h))) / eta`` and
+    ``grad rho = sum_i w_i grad h_i`` with ``w_i = exp(-eta (h_i - min h)) / sum``."""
+    npts, n = x.shape
+    nl = kinds.size
+    rho = np.empty(npts)
+    grad = np.zeros((npts, n) if want_grad else (0, n))
+    h, e = np.empty(nl), np.empty(nl)
+    dh = np.zeros((nl, n))
+    y = np.empty(mats.shape[1])
+    for p in range(npts):
+        hmin, nan = math.inf, False
+        for i in range(nl):
+            h[i] = _leaf(x, p, i, kinds, dims, mats, shifts, params, y, dh, want_grad)
+            if math.isnan(h[i]):
+                nan = True  # numpy's min propagates NaN
+            elif h[i] < hmin:
+                hmin = h[i]
+        if nan:
+            rho[p] = math.nan
+            if want_grad:
+                grad[p, :] = math.nan
+            continue
+        s = 0.0
+        for i in range(nl):
+            e[i] = math.exp(-eta * (h[i] - hmin))
+            s += e[i]
+        rho[p] = hmin - math.log(s) / eta
+        if want_grad:
+            for j in range(n):
+                acc = 0.0
+                for i in range(nl):
+                    acc += (e[i] / s) * dh[i, j]
+                grad[p, j] = acc
+    return rho, grad
