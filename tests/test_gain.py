@@ -27,17 +27,18 @@ FLOW_PLANTS = [
 ]
 
 
+@pytest.mark.parametrize("compiled", [False, True], ids=["numpy", "compiled"])
 @pytest.mark.parametrize("plant", FLOW_PLANTS, ids=lambda p: p.describe() + ("" if p.name != "linear" else str(p.A[1, 0])))
 @settings(max_examples=25, deadline=None)
 @given(data=st.data())
-def test_held_flow_matches_solve_ivp_at_tight_tolerances(plant, data):
+def test_held_flow_matches_solve_ivp_at_tight_tolerances(plant, compiled, data):
     x0 = np.array(data.draw(st.lists(st.floats(-3, 3), min_size=plant.n, max_size=plant.n)))
     u = np.array(data.draw(st.lists(st.floats(-20, 20), min_size=plant.m, max_size=plant.m)))
     w = np.array(data.draw(st.lists(st.floats(-0.5, 0.5), min_size=plant.n, max_size=plant.n)))
     s = np.array([0.0, 1e-9, 0.013, 0.4, 1.7])
     ref = solve_ivp(lambda t, x: plant.f(x) + plant.g(x) @ u + w, (0.0, s[-1]), x0, method="DOP853",
                     rtol=1e-13, atol=1e-13, t_eval=s)
-    got = plant.held_flow(x0, u, w, s)
+    got = plant.held(x0, u, w, compiled=compiled)(s)
     scale = 1.0 + np.abs(ref.y.T).max()
     np.testing.assert_allclose(got, ref.y.T, rtol=0, atol=2e-10 * scale)
     assert np.array_equal(got[0], x0)

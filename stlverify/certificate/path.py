@@ -318,7 +318,7 @@ def _u_minus(enc: LawEnclosure, u_hat: Array) -> tuple[Array, Array]:
 def _predictor(law: PhaseLaw, x: Array, u_hat: Array) -> Callable[[Array], Array]:
     """The motion under the held input without noise, ``s -> x(s)`` (N, n): the plant's
     closed form, else a numerical solution.  It only shapes the boxes."""
-    flow = law.plant.held(x, u_hat, np.zeros(x.size))
+    flow = law.plant.held(x, u_hat, np.zeros(x.size), compiled=law.compiled)
     if flow is not None:
         return lambda s: flow(np.asarray(s, dtype=float))
     from scipy.integrate import solve_ivp

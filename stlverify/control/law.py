@@ -67,6 +67,12 @@ class PhaseLaw:
         object.__setattr__(self, "gain", gain_matrix(self.gain, self.plant.m))
 
     @property
+    def compiled(self) -> bool:
+        """Whether the law's runs evaluate with compiled code: rho (its soft-min's
+        ``compiled``) and the held flows (:meth:`~stlverify.control.plants.Plant.held`)."""
+        return self.rho.compiled
+
+    @property
     def scalar_gain(self) -> float | None:
         """``k`` if ``K = k I``, else ``None``."""
         k = float(self.gain[0, 0])

@@ -86,10 +86,12 @@ class Plant:
         flow = self.held(x0, u, w)
         return None if flow is None else flow(np.asarray(s, dtype=float))
 
-    def held(self, x0: Array, u: Array, w: Array) -> Callable[[Array], Array] | None:
+    def held(self, x0: Array, u: Array, w: Array, *, compiled: bool = False) -> Callable[[Array], Array] | None:
         """:meth:`held_flow` as a function of the elapsed times alone, ``s (N,) -> (N, n)``,
         with everything that does not depend on ``s`` computed once (the simulator evaluates
-        one hold at many times); ``None`` where the model has no closed form."""
+        one hold at many times); ``None`` where the model has no closed form.  ``compiled``:
+        evaluate the same closed form with :mod:`stlverify.control._flows` (numba) where it
+        has one, as the certified runs do."""
         return None
 
     def balanced_gain(self, p: Array, x: Array) -> Array:
@@ -153,7 +155,7 @@ class SingleIntegrator(Plant):
     def gram_lambda_min(self) -> float:
         return 1.0
 
-    def held(self, x0: Array, u: Array, w: Array) -> Callable[[Array], Array]:
+    def held(self, x0: Array, u: Array, w: Array, *, compiled: bool = False) -> Callable[[Array], Array]:
         start, v = x0[None, :], (u + w)[None, :]
         return lambda s: start + s[:, None] * v
 
@@ -215,10 +217,11 @@ class LinearDrift(Plant):
     def gram_lambda_min(self) -> float:
         return _lambda_min_gram(self.B)
 
-    def held(self, x0: Array, u: Array, w: Array) -> Callable[[Array], Array]:
+    def held(self, x0: Array, u: Array, w: Array, *, compiled: bool = False) -> Callable[[Array], Array]:
         """``x(s) = e^(A s) x0 + (int_0^s e^(A r) dr) c`` with ``c = B u + w``: through the
-        eigenvectors of ``A`` when they are well conditioned, otherwise through the
-        exponential of ``M = [[A, c], [0, 0]]`` (:class:`_SeriesFlow`)."""
+        eigenvectors of ``A`` when they are well conditioned (``compiled``: by
+        :func:`stlverify.control._flows.eigen_flow`), otherwise through the exponential of
+        ``M = [[A, c], [0, 0]]`` (:class:`_SeriesFlow`)."""
         c = self.B @ u + w
         eig = self._eig
         if eig is None:
@@ -228,6 +231,11 @@ class LinearDrift(Plant):
             return _SeriesFlow(aug, x0)
         lam, vec, inv = eig
         a, b = inv @ x0.astype(complex), inv @ c.astype(complex)
+        if compiled:
+            from ._flows import eigen_flow
+
+            x0c = np.ascontiguousarray(x0, dtype=float)
+            return lambda s: eigen_flow(np.ascontiguousarray(s, dtype=float), lam, vec, a, b, x0c)
         start = x0[None, :]
 
         def flow(s: Array) -> Array:
@@ -329,10 +337,16 @@ def _rotation(theta: float) -> Array:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def _team_flow(bases: Array, x0: Array, u: Array, w: Array) -> Callable[[Array], Array]:
+def _team_flow(bases: Array, x0: Array, u: Array, w: Array, compiled: bool = False) -> Callable[[Array], Array]:
     """The held flows of ``A`` omnidirectional robots at once, as a function of the elapsed
-    times ``s`` (N,) -> (N, A, 3): bases (A, 3, 3), states, inputs and disturbances (A, 3)."""
+    times ``s`` (N,) -> (N, A, 3): bases (A, 3, 3), states, inputs and disturbances (A, 3);
+    ``compiled``: by :func:`stlverify.control._flows.team_flow`."""
     v = np.einsum("aij,aj->ai", bases, u)
+    if compiled:
+        from ._flows import team_flow
+
+        xc, vc, wc = (np.ascontiguousarray(a, dtype=float) for a in (x0, v, w))
+        return lambda s: team_flow(np.ascontiguousarray(s, dtype=float), xc, vc, wc)
     rate = (v[:, 2] + w[:, 2])[None, :]
     p1, p2, th = x0[None, :, 0], x0[None, :, 1], x0[None, :, 2]
     v1, v2, w1, w2 = v[None, :, 0], v[None, :, 1], w[None, :, 0], w[None, :, 1]
@@ -459,12 +473,12 @@ class Omnidirectional(Plant):
         # Rot(x3) is orthogonal, so g g^T = Rot (M M^T) Rot^T has the eigenvalues of M M^T.
         return _lambda_min_gram(self.base)
 
-    def held(self, x0: Array, u: Array, w: Array) -> Callable[[Array], Array]:
+    def held(self, x0: Array, u: Array, w: Array, *, compiled: bool = False) -> Callable[[Array], Array]:
         """The heading turns at the constant rate ``Omega = (M u)_3 + w_3``; the position
         integrates the rotated body velocity: ``int_0^s Rot(th0 + Omega r) dr v =
         s [[C, -S], [S, C]] v`` with ``C + i S = exp(i (th0 + Omega s / 2)) sinc(Omega s / 2)``,
         which has no cancellation as ``Omega -> 0`` (:func:`_team_flow`)."""
-        team = _team_flow(self.base[None], x0[None], u[None], w[None])
+        team = _team_flow(self.base[None], x0[None], u[None], w[None], compiled)
         return lambda s: team(s)[:, 0, :]
 
     def balanced_gain(self, p: Array, x: Array) -> Array:
@@ -609,14 +623,14 @@ class Stack(Plant):
     def gram_lambda_min(self) -> float:
         return min(a.gram_lambda_min() for a in self.agents)
 
-    def held(self, x0: Array, u: Array, w: Array) -> Callable[[Array], Array] | None:
+    def held(self, x0: Array, u: Array, w: Array, *, compiled: bool = False) -> Callable[[Array], Array] | None:
         bases = self._robots()
         if bases is not None:
-            team = _team_flow(bases, x0.reshape(-1, 3), u.reshape(-1, 3), w.reshape(-1, 3))
+            team = _team_flow(bases, x0.reshape(-1, 3), u.reshape(-1, 3), w.reshape(-1, 3), compiled)
             return lambda s: team(s).reshape(s.size, -1)
         parts = []
         for sx, su, a in self._slices():
-            part = a.held(x0[sx], u[su], w[sx])
+            part = a.held(x0[sx], u[su], w[sx], compiled=compiled)
             if part is None:
                 return None
             parts.append(part)

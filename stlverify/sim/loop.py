@@ -95,12 +95,14 @@ class _Held(_Trajectory):
     failed: str | None = None
 
     @classmethod
-    def build(cls, plant: Any, u_hat: Array, noise: Noise, t0: float, x0: Array, t_max: float) -> "_Held | None":
-        """The hold's flow, or ``None`` if the plant has no closed form."""
+    def build(cls, plant: Any, u_hat: Array, noise: Noise, t0: float, x0: Array, t_max: float,
+              compiled: bool = False) -> "_Held | None":
+        """The hold's flow, or ``None`` if the plant has no closed form (``compiled``: the
+        plant's compiled closed form, :meth:`~stlverify.control.plants.Plant.held`)."""
         spans = _spans(noise, t0, t_max) or [(t0, t0)]
         flows, x = [], x0
         for k, (a, b) in enumerate(spans):
-            flow = plant.held(x, u_hat, noise(0.5 * (a + b), x))
+            flow = plant.held(x, u_hat, noise(0.5 * (a + b), x), compiled=compiled)
             if flow is None:
                 return None
             flows.append(flow)
@@ -731,7 +733,7 @@ def _hold_trajectory(law: PhaseLaw, hold: Hold, noise: Noise, stop: float, rtol:
                      flow: str) -> _Trajectory:
     plant, u_hat = law.plant, hold.u_hat
     if flow == "closed" and noise.constant_between_jumps:
-        held = _Held.build(plant, u_hat, noise, hold.t0, hold.x0, stop)
+        held = _Held.build(plant, u_hat, noise, hold.t0, hold.x0, stop, law.compiled)
         if held is not None:
             return held
 

@@ -1,0 +1,86 @@
+"""Compiled (numba) held flows: the closed forms of :mod:`stlverify.control.plants` evaluated
+at many elapsed times in one call.
+
+The scan, the trace and the first-order certificate's predictor evaluate a hold's flow at
+17 to 65 times per call, several times per update.  The numpy closures of
+:meth:`LinearDrift.held <stlverify.control.plants.LinearDrift.held>` (through ``A``'s
+eigenvectors, in complex arithmetic) and of the omnidirectional robots' team flow spend
+about 40 microseconds per call on array overhead; these are the same formulas, time by time:
+
+* :func:`eigen_flow`: ``x(s) = Re V (e^(lam s) a + phi(lam s) s b)`` with ``a = V^-1 x0``,
+  ``b = V^-1 c``, ``phi(z) = expm1(z) / z`` (``phi(0) = 1``) and ``expm1`` of a complex
+  number in the form without cancellation, ``expm1(x) cos y - 2 sin^2(y / 2) + i e^x sin y``;
+* :func:`team_flow`: the heading turns at the constant rate ``Omega``; the position moves by
+  ``s [[C, -S], [S, C]] v + w s`` with ``C + i S = exp(i (th0 + Omega s / 2))
+  sinc(Omega s / 2)``, ``sinc`` as numpy computes it.
+
+They are not numpy's to the bit (numpy's complex ``exp``, ``sin`` and ``cos`` and its BLAS
+products round differently); ``tests/test_flows.py`` holds them to numpy's closures and to
+the matrix exponential within a few ulps of the state's scale.  Used where the law is
+evaluated compiled (:attr:`stlverify.control.law.PhaseLaw.compiled`, the certified runs).
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["eigen_flow", "team_flow"]
+
+
+@njit(cache=True, inline="always")
+def _expm1(z: complex) -> complex:
+    a = math.sin(0.5 * z.imag)
+    return complex(math.expm1(z.real) * math.cos(z.imag) - 2.0 * a * a, math.exp(z.real) * math.sin(z.imag))
+
+
+@njit(cache=True)
+def eigen_flow(s: np.ndarray, lam: np.ndarray, vec: np.ndarray, a: np.ndarray, b: np.ndarray,
+               x0: np.ndarray) -> np.ndarray:
+    """The linear plant's held flow at the elapsed times ``s`` (N,): shape (N, n); ``lam``,
+    ``vec`` are ``A``'s eigenvalues and eigenvectors, ``a = V^-1 x0``, ``b = V^-1 c``, and
+    ``x(0)`` is ``x0`` exactly."""
+    npts, n = s.size, lam.size
+    out = np.empty((npts, n))
+    y = np.empty(n, dtype=np.complex128)
+    for p in range(npts):
+        sp = s[p]
+        if sp == 0.0:
+            out[p, :] = x0
+            continue
+        for k in range(n):
+            z = lam[k] * sp
+            phi = _expm1(z) / z if z != 0 else complex(1.0, 0.0)
+            y[k] = cmath.exp(z) * a[k] + phi * sp * b[k]
+        for i in range(n):
+            acc = complex(0.0, 0.0)
+            for k in range(n):
+                acc += y[k] * vec[i, k]
+            out[p, i] = acc.real
+    return out
+
+
+@njit(cache=True)
+def team_flow(s: np.ndarray, x0: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """The held flows of ``A`` omnidirectional robots at the elapsed times ``s`` (N,): shape
+    (N, A, 3); ``x0`` (A, 3) the states, ``v`` (A, 3) the body velocities ``M u``, ``w``
+    (A, 3) the disturbances."""
+    npts, agents = s.size, x0.shape[0]
+    out = np.empty((npts, agents, 3))
+    for p in range(npts):
+        sp = s[p]
+        for r in range(agents):
+            rate = v[r, 2] + w[r, 2]
+            half = 0.5 * rate * sp
+            x = half / math.pi  # numpy's sinc(x) = sin(pi x) / (pi x), with x = 0 read as 1e-20
+            y = math.pi * (x if x != 0.0 else 1.0e-20)
+            sc = sp * (math.sin(y) / y)
+            mid = x0[r, 2] + half
+            c, sn = sc * math.cos(mid), sc * math.sin(mid)
+            out[p, r, 0] = x0[r, 0] + c * v[r, 0] - sn * v[r, 1] + w[r, 0] * sp
+            out[p, r, 1] = x0[r, 1] + sn * v[r, 0] + c * v[r, 1] + w[r, 1] * sp
+            out[p, r, 2] = x0[r, 2] + rate * sp
+    return out

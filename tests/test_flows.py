@@ -1,0 +1,69 @@
+"""The compiled held flows (:mod:`stlverify.control._flows`) against numpy's closures.
+
+The linear flow is not equal to the bit (numpy's complex exp and its BLAS products round
+differently), so it is held within ``_ULPS`` ulps of the terms it sums (:func:`_modal_scale`);
+the team flow, within ulps of the state's scale ``1 + max |x|`` (measured: equal).  The
+accuracy of both against ``solve_ivp`` is ``tests/test_gain.py``'s.
+"""
+
+import numpy as np
+from hypothesis import assume, given, settings, strategies as st
+
+from stlverify.control.plants import LinearDrift, Omnidirectional, SingleIntegrator, Stack
+
+_ULPS = 64  # 2,000 draws of each: at most 28 ulps of the modal scale (linear), 0 (team: the same bits)
+_EPS = float(np.finfo(float).eps)
+entry = st.floats(-3, 3, allow_nan=False)
+TIMES = np.array([0.0, 1e-12, 1e-6, 0.013, 0.4, 1.0, 1.7, 3.0])
+
+
+def _agree(plant, x0, u, w, scale=None):
+    want = plant.held(x0, u, w)(TIMES)
+    got = plant.held(x0, u, w, compiled=True)(TIMES)
+    if scale is None:
+        scale = 1.0 + np.abs(want).max(axis=1, keepdims=True)
+    assert np.all(np.abs(got - want) <= _ULPS * _EPS * scale), np.max(np.abs(got - want) / (_EPS * scale))
+    assert np.array_equal(got[0], x0)
+    return got
+
+
+def _modal_scale(plant, x0, c):
+    """``1 + sum_k |y_k(s)| |V_ik|``: the size of the terms the eigenvector route sums into
+    each ``x_i(s)``, ``y_k = e^(lam_k s) a_k + phi(lam_k s) s b_k``; their cancellation (a
+    growing mode, a poorly conditioned ``V``) is where the two roundings part."""
+    lam, vec, inv = plant._eig
+    a, b = inv @ x0.astype(complex), inv @ c.astype(complex)
+    z = lam[None, :] * TIMES[:, None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        phi = np.where(z == 0, 1.0, np.expm1(z) / np.where(z == 0, 1.0, z))
+    y = np.exp(z) * a + phi * TIMES[:, None] * b
+    return 1.0 + np.abs(y) @ np.abs(vec).T
+
+
+@settings(max_examples=200, deadline=None)
+@given(n=st.integers(1, 4), data=st.data())
+def test_the_compiled_linear_flow_agrees_with_numpy(n, data):
+    a = np.array(data.draw(st.lists(st.lists(entry, min_size=n, max_size=n), min_size=n, max_size=n)))
+    plant = LinearDrift(a, np.eye(n))
+    assume(plant._eig is not None)  # the eigenvector route (else both use the series)
+    x0, u, w = (np.array(data.draw(st.lists(entry, min_size=n, max_size=n))) for _ in range(3))
+    _agree(plant, x0, u, w, _modal_scale(plant, x0, u + w))
+
+
+@settings(max_examples=200, deadline=None)
+@given(agents=st.integers(1, 3), data=st.data())
+def test_the_compiled_team_flow_agrees_with_numpy(agents, data):
+    robots = [Omnidirectional(L=data.draw(st.floats(0.1, 1.0)), R=data.draw(st.floats(0.01, 0.2)))
+              for _ in range(agents)]
+    plant = robots[0] if agents == 1 else Stack(tuple(robots))
+    x0, u, w = (np.array(data.draw(st.lists(st.floats(-5, 5), min_size=3 * agents, max_size=3 * agents)))
+                for _ in range(3))
+    if data.draw(st.booleans()):
+        u[2::3] = 0.0  # no rotation: sinc at 0
+        w[2::3] = 0.0
+    _agree(plant, x0, u, w)
+
+
+def test_a_mixed_stack_passes_compiled_to_each_agent():
+    plant = Stack((LinearDrift(np.array([[0.0, 1.0], [-2.0, -0.5]]), np.eye(2)), SingleIntegrator(1)))
+    _agree(plant, np.array([1.0, -2.0, 0.5]), np.array([0.3, 0.1, -1.0]), np.array([0.0, 0.05, 0.0]))
