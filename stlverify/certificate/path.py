@@ -47,6 +47,7 @@ from ..core.errors import CertificationError, RefusalReason, OutsideFunnelError
 from ..core.validation import check_count
 from ..control.law import PhaseLaw
 from ..core.intervals import Interval
+from ..core.spacing import geomspace, linspace
 
 __all__ = ["Piece", "PathCertificate", "certify_path", "verify_path", "parse_path_certificate", "RULE",
            "BOUND_MARGIN", "REMAINDER_SHARE"]
@@ -346,7 +347,7 @@ def _piece(law: PhaseLaw, predict: Callable[[Array], Array], t: float, s: float,
     """The piece on ``[t + s, t + e]`` anchored at the predicted state at ``t + s``, with the
     predicted motion on it ``(ts, xs)``; or why its box cannot be certified.  ``at``: the
     anchor's terms (:func:`_at_anchor`) when already computed for this anchor."""
-    ss = np.linspace(s, e, _SAMPLES)
+    ss = linspace(s, e, _SAMPLES)
     xs = predict(ss)
     ts = t + ss
     anchor = np.append(xs[0], ts[0])
@@ -559,7 +560,7 @@ def _zeno_bound(cert: PathCertificate) -> float:
     span = cert.horizon - cert.t
     lo, hi = 1e-12 * span, span
     for _ in range(2):
-        hs = np.geomspace(lo, hi, 33)
+        hs = geomspace(lo, hi, 33)
         ok = cert.safe(np.full(hs.size, cert.t), np.repeat(cert.x[None, :], hs.size, axis=0), hs)
         if not ok[0]:
             return 0.0

@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 
 from ..control.assessment import control_formula
 from ..core.errors import RefusalReason
+from ..core.spacing import linspace
 from ..control.funnel import XI_RESOLUTION, Funnel
 from ..logic.semantics import Signal, robustness
 from .loop import LOCATE_ULPS, HoldEnd, RunStatus
@@ -192,7 +193,7 @@ def event_slack(triggers: Array, tau: Array, resolution: Array | None = None) ->
 
 def _sample_segment(seg: Any, dt: float) -> tuple[Array, Array]:
     k = max(8, int(math.ceil((seg.t1 - seg.t0) / dt)) + 1)
-    ts = np.linspace(seg.t0, seg.t1, k)
+    ts = linspace(seg.t0, seg.t1, k)
     return ts, seg.states(ts)
 
 
