@@ -6,7 +6,12 @@ import numpy as np
 from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 from stlverify.certificate.threshold import certify
+from stlverify.control.funnel import Funnel
+from stlverify.control.law import PhaseLaw
+from stlverify.control.plants import SingleIntegrator
 from stlverify.core.errors import CertificationError
+from stlverify.logic.formula import AffineExpr, StateSpace, Term
+from stlverify.logic.predicates import Ball
 from stlverify.logic.semantics import SoftMin
 from stlverify.sim import loop
 from stlverify.sim.rules import _ThresholdCondition
@@ -34,8 +39,6 @@ def test_first_outside_is_numpys(case, seed, spread):
     with np.errstate(invalid="ignore"):
         want = _first(loop._funnel_margin(law, ts, xs) <= 0)
     assert loop._first_outside(law, ts, xs) == want
-    # the law's rho in numpy takes the numpy route, with the same decision here
-    assert loop._first_outside(case.law, ts, xs) == _first(loop._funnel_margin(case.law, ts, xs) <= 0)
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -54,8 +57,27 @@ def test_first_unsafe_box_is_numpys(case, seed):
     xs = case.x + cert.delta_x * rng.uniform(-1.2, 1.2, (65, case.x.size)) * rng.uniform(0, 1, (65, 1))
     want = _first(~cond.safe(ts[:-1], xs[:-1], np.diff(ts)))
     assert cond.first_unsafe(ts, xs) == want
-    # at the bound itself: a reach that equals delta_x is still safe, one ulp more is not
-    j = 3
-    h = ts[j + 1] - ts[j]
-    xs[j] = cond.x0 + cond.delta_x - cond.speed * h
-    assert cond.first_unsafe(ts, xs) == _first(~cond.safe(ts[:-1], xs[:-1], np.diff(ts)))
+
+
+def test_first_unsafe_box_at_the_bound():
+    """A reach equal to delta_x is safe, one ulp of it more is not; a zero step from inside is safe."""
+    cond = _ThresholdCondition(np.array([0.0, 1.0]), np.array([1.0, 2.0]), np.array([2.0, 0.0]))
+    ts = np.array([0.0, 0.25, 0.25, 0.5])
+    xs = np.array([[0.5, 2.5], [0.5, 2.5], [0.5, 2.5], [0.0, 0.0]])  # 0.5 + 2 * 0.25 = 1.0: at the bound
+    assert cond.first_unsafe(ts, xs) is None and cond.safe(ts[:-1], xs[:-1], np.diff(ts)).all()
+    xs[2, 0] = 0.5 + 2.0**-52  # reach 1 + 2^-52, the next double above delta_x
+    assert cond.first_unsafe(ts, xs) == 2
+    xs[1, 1] = np.nextafter(3.0, 4.0)  # component 2: speed 0, |x - x0| one ulp past 2
+    assert cond.first_unsafe(ts, xs) == 1
+
+
+def test_first_outside_on_a_chunk_with_exits_and_nan():
+    x = StateSpace.from_dims({"x": 1}).components[0]
+    rho = SoftMin(Ball(AffineExpr((Term(1.0, x),), (0.0,), 1), 2.0), 1.0, compiled=True)
+    law = PhaseLaw(rho, Funnel(2.5, 0.5, 1.0, 1.0, 0.0, 1.0), SingleIntegrator(1), 1.0, 0.0)  # gamma = 1
+    xs = np.array([[0.0], [1.0], [np.nan], [3.0]])  # rho 2, 1, nan, -1
+    ts = np.zeros(4)
+    # funnel rho_max 2.5, gamma 1: xi = -0.5, -1.5 (outside), nan, -3.5
+    assert loop._first_outside(law, ts, xs) == 1 == _first(loop._funnel_margin(law, ts, xs) <= 0)
+    assert loop._first_outside(law, ts[[0, 2]], xs[[0, 2]]) == 1  # NaN is outside
+    assert loop._first_outside(law, ts[:1], xs[:1]) is None

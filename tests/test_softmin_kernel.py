@@ -110,10 +110,14 @@ def test_special_values_follow_numpy(bad):
               Band(AffineExpr((Term(1.0, R),), (0.0,), N), 1.0),
               Affine(AffineExpr((Term(1.0, Q, 0),), (1.0,), N)))
     rho = SoftMin(And(leaves), 1.0, compiled=True)
-    x = np.array([[0.5, 0.5, 0.1, 0.2, 0.3], [bad, 0.5, 0.1, 0.2, 0.3], [0.5, 0.5, bad, 0.2, 0.3]])
+    # the last row: the ball's h is -inf (1e200 squared) while the others stay finite, so
+    # min h = -inf without a NaN in the leaves: numpy gives NaN there too (-inf - -inf)
+    x = np.array([[0.5, 0.5, 0.1, 0.2, 0.3], [bad, 0.5, 0.1, 0.2, 0.3], [0.5, 0.5, bad, 0.2, 0.3],
+                  [1e200, 0.5, 0.1, 0.2, 0.3]])
     value, grad = rho.value_and_gradient(x)
     with np.errstate(invalid="ignore"):  # numpy's matmul warns on inf * 0
         ref_value, ref_grad = rho.value_and_gradient_reference(x)
+    assert np.isnan(value[3]) and np.isnan(grad[3]).all()
     np.testing.assert_array_equal(np.isnan(value), np.isnan(ref_value))
     np.testing.assert_array_equal(np.isnan(grad), np.isnan(ref_grad))
     both = ~np.isnan(value)
@@ -133,3 +137,13 @@ def test_numpy_is_the_default_and_other_leaves_fall_back_to_it():
     other = SoftMin(Other(ball.expr, 2.0), 1.0, compiled=True)
     np.testing.assert_array_equal(other.value(x), other.value_reference(x))
     assert not other.compiled
+
+
+def test_a_state_of_the_wrong_size_is_refused_as_numpy_refuses_it():
+    ball = Ball(AffineExpr((Term(1.0, P),), (0.0, 0.0), N), 2.0)
+    rho = SoftMin(ball, 1.0, compiled=True)
+    for width in (N - 1, N + 1):
+        with pytest.raises(ValueError):
+            rho.value_reference(np.ones((1, width)))
+        with pytest.raises(ValueError, match=f"states of {N} components"):
+            rho.value(np.ones((1, width)))

@@ -17,6 +17,10 @@ holds it to the numpy reference within a few ulps of the terms involved, and to 
 forms.  Special values follow numpy: a NaN anywhere in a point's leaves gives NaN,
 ``min h = -inf`` gives NaN (``-inf - -inf``), the norm's kink has gradient 0 and ``sign(0) = 0``.
 
+:func:`first_outside` is the closed loop's funnel watch on a scan chunk in the same call
+(it is here, beside :func:`evaluate`, because numba's cache notices a change to a called
+function only in the caller's own file).
+
 Supported: the four predicate kinds of :mod:`stlverify.logic.predicates` (the fragment's
 leaves); a formula with any other leaf is evaluated by numpy.  Imported on first use, so a
 command that never evaluates a soft-min never loads numba.
@@ -29,7 +33,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["evaluate", "pack"]
+__all__ = ["evaluate", "pack", "first_outside"]
 
 #: the leaf kinds, as :func:`evaluate` numbers them
 AFFINE, BALL, SQUARED_BALL, BAND = 0, 1, 2, 3
@@ -142,3 +146,23 @@ def evaluate(x: np.ndarray, kinds: np.ndarray, dims: np.ndarray, mats: np.ndarra
                     acc += (e[i] / s) * dh[i, j]
                 grad[p, j] = acc
     return rho, grad
+
+
+@njit(cache=True)
+def first_outside(xs: np.ndarray, gamma: np.ndarray, rho_max: float, kinds: np.ndarray, dims: np.ndarray,
+                  mats: np.ndarray, shifts: np.ndarray, params: np.ndarray, eta: float) -> int:
+    """The first row of ``xs`` (N, n) whose funnel margin ``min(1 + xi, -xi)`` is not a
+    positive finite number, ``-1`` if none: the closed loop's scan
+    (:func:`stlverify.sim.loop._first_outside`).  ``xi = (rho - rho_max) / gamma`` with
+    ``gamma`` (N,) the funnel's width at each row's time, computed by the caller with the
+    funnel's own numpy :meth:`~stlverify.control.funnel.Funnel.gamma`, and ``rho`` from
+    :func:`evaluate`, so the decisions are numpy's ``_funnel_margin``'s to the bit for the
+    same rho."""
+    rho, _ = evaluate(xs, kinds, dims, mats, shifts, params, eta, False)
+    for i in range(rho.size):
+        xi = (rho[i] - rho_max) / gamma[i]
+        a, b = 1.0 + xi, -xi
+        m = b if (b < a or math.isnan(b)) else a  # np.minimum: NaN propagates
+        if not (math.isfinite(m) and m > 0):
+            return i
+    return -1

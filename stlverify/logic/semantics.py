@@ -328,7 +328,9 @@ class SoftMin:
             return None
         from ._softmin import evaluate
 
-        n = x.shape[-1]
+        n = x.shape[-1] if x.ndim else 0
+        if n != packed[2].shape[2]:  # numba reads past the arrays where numpy's matmul raises
+            raise ValueError(f"rho takes states of {packed[2].shape[2]} components, got an array of shape {x.shape}")
         rows = np.ascontiguousarray(x.reshape(-1, n))
         value, grad = evaluate(rows, *packed, self.eta, want_grad)
         return value.reshape(x.shape[:-1]), grad.reshape(x.shape) if want_grad else grad

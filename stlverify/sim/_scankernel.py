@@ -7,42 +7,21 @@ and where can the threshold rule's certified look-ahead first not prove a step s
 small arrays; here each is one call that makes the same float operations in the same
 order, element by element, so the answers are numpy's to the bit:
 
-* the margin is ``min(1 + xi, -xi)`` with ``xi = (rho - rho_max) / gamma``, ``rho`` from
-  the compiled soft-min (:mod:`stlverify.logic._softmin`, the same function the law's
-  ``rho.value`` calls) and ``gamma`` computed by the caller in numpy (the funnel's own
-  :meth:`~stlverify.control.funnel.Funnel.gamma`); a margin that is not finite counts as
-  outside, as :func:`~stlverify.sim.loop._funnel_margin` has it;
-* the look-ahead is the threshold condition's ``_safe``: elementwise, no sums.
+* the margin: :func:`stlverify.logic._softmin.first_outside`, which lives beside the
+  soft-min it evaluates because numba's cache notices a change to a called function only
+  in the caller's own file;
+* the look-ahead (:func:`first_unsafe_box`) is the threshold condition's ``_safe``:
+  elementwise, no sums.
 
-``tests/test_scankernel.py`` compares both with the numpy code on chunks of real runs.
+``tests/test_scankernel.py`` compares both with the numpy code.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
-from ..logic._softmin import evaluate
-
-__all__ = ["first_outside", "first_unsafe_box"]
-
-
-@njit(cache=True)
-def first_outside(xs: np.ndarray, gamma: np.ndarray, rho_max: float, kinds: np.ndarray, dims: np.ndarray,
-                  mats: np.ndarray, shifts: np.ndarray, params: np.ndarray, eta: float) -> int:
-    """The first row of ``xs`` (N, n) whose funnel margin ``min(1 + xi, -xi)`` is not a
-    positive finite number, ``-1`` if none; ``gamma`` (N,) is the funnel's width at each
-    row's time, the rest the soft-min's arrays and ``rho_max``."""
-    rho, _ = evaluate(xs, kinds, dims, mats, shifts, params, eta, False)
-    for i in range(rho.size):
-        xi = (rho[i] - rho_max) / gamma[i]
-        a, b = 1.0 + xi, -xi
-        m = b if (b < a or math.isnan(b)) else a  # np.minimum: NaN propagates
-        if not (math.isfinite(m) and m > 0):
-            return i
-    return -1
+__all__ = ["first_unsafe_box"]
 
 
 @njit(cache=True)

@@ -642,12 +642,12 @@ def _first_unsafe(cond: Any, ts: Array, xs: Array) -> int | None:
 
 def _first_outside(law: PhaseLaw, ts: Array, xs: Array) -> int | None:
     """The first grid point outside the funnel (:func:`_funnel_margin` not positive), or
-    ``None``: compiled (:func:`stlverify.sim._scankernel.first_outside`, the same floats)
+    ``None``: compiled (:func:`stlverify.logic._softmin.first_outside`, the same floats)
     where the law evaluates rho compiled, else in numpy."""
     packed = law.rho.compiled_arrays()
     if packed is None:
         return _first_bad(_Exit._margin(law), ts, xs)
-    from ._scankernel import first_outside
+    from ..logic._softmin import first_outside
 
     f = law.funnel
     k = first_outside(np.ascontiguousarray(xs, dtype=float), f.gamma(ts - law.start), float(f.rho_max), *packed,

@@ -185,9 +185,9 @@ def event_slack(triggers: Array, tau: Array, resolution: Array | None = None) ->
     """
     res = np.zeros(triggers.size - 1) if resolution is None else np.nan_to_num(resolution[:-1])
     scale = np.abs(triggers[1:]) + 1.0
-    # the scan's step ends at most LOCATE_ULPS ulps past t_(i+1): its ulp is that of scale or
-    # of the next binade (the factor covers the step's end crossing one)
-    floor = LOCATE_ULPS * np.spacing(scale * (1.0 + 1e-14))
+    # the scan's step ends at most LOCATE_ULPS ulps (of its own end) past t_(i+1), i.e. within
+    # a factor 1 + 2 LOCATE_ULPS eps of scale: its ulp is that of scale or of the next binade
+    floor = LOCATE_ULPS * np.spacing(scale * (1.0 + 4.0 * LOCATE_ULPS * np.finfo(float).eps))
     return 4.0 * np.spacing(scale) + np.maximum(np.maximum(EVENT_TIME_RTOL * np.abs(tau[:-1]), floor), res)
 
 
