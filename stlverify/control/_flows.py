@@ -49,7 +49,8 @@ def eigen_flow(s: np.ndarray, lam: np.ndarray, vec: np.ndarray, a: np.ndarray, b
     for p in range(npts):
         sp = s[p]
         if sp == 0.0:
-            out[p, :] = x0
+            for i in range(n):  # an explicit loop: a slice assignment costs numba 2 s to compile
+                out[p, i] = x0[i]
             continue
         for k in range(n):
             z = lam[k] * sp

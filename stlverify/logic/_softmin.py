@@ -132,7 +132,8 @@ def evaluate(x: np.ndarray, kinds: np.ndarray, dims: np.ndarray, mats: np.ndarra
         if nan:
             rho[p] = math.nan
             if want_grad:
-                grad[p, :] = math.nan
+                for j in range(n):  # an explicit loop: a slice assignment costs numba 2 s to compile
+                    grad[p, j] = math.nan
             continue
         s = 0.0
         for i in range(nl):
