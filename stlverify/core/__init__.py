@@ -9,6 +9,7 @@ from .errors import (AssumptionError, CaseError, CertificationError, FragmentErr
     TraceError)
 from .intervals import (Interval, TRANSCENDENTAL_ULPS, point_matmul, row_sum_max_up, scalar_add, scalar_div,
     scalar_down, scalar_exp, scalar_log, scalar_mul, scalar_trig, scalar_up, sum_up)
+from .spacing import geomspace, linspace
 from .surface import check_exports
 from .validation import check_choice, check_count, number_problem
 from .version import __version__
@@ -17,9 +18,9 @@ __all__ = [
     "AssumptionError", "CaseError", "CertificationError", "FragmentError", "FunnelError", "Interval",
     "OutsideFunnelError", "ParameterError", "ParseError", "PlantError", "PropertyFailure", "RefusalReason",
     "ScenarioError", "SpecError", "StlVerifyError", "TRANSCENDENTAL_ULPS", "TraceError", "__version__",
-    "check_choice", "check_count", "check_exports", "number_problem", "point_matmul",
+    "check_choice", "check_count", "check_exports", "geomspace", "linspace", "number_problem", "point_matmul",
     "row_sum_max_up", "scalar_add", "scalar_div", "scalar_down", "scalar_exp", "scalar_log", "scalar_mul",
     "scalar_trig", "scalar_up", "sum_up",
 ]
 
-check_exports(__name__, __all__, ('errors', 'intervals', 'surface', 'validation', 'version'))
+check_exports(__name__, __all__, ('errors', 'intervals', 'spacing', 'surface', 'validation', 'version'))
