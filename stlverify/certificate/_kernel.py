@@ -35,6 +35,7 @@ from numba import njit
 from ..control.law import PhaseLaw
 from ..core.intervals import TRANSCENDENTAL_ULPS, Interval, point_matmul
 from ..control.plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack
+from ..logic._softmin import AFFINE, BALL, BAND, SQUARED_BALL, pack
 from ..logic.predicates import Affine, Ball, Band, SquaredBall
 
 __all__ = ["CompiledLaw", "compile_law", "enclose", "search", "ensure_compiled", "KernelStatus", "KernelResult"]
@@ -629,7 +630,7 @@ class CompiledLaw:
         return self.bkind, self.boff, self.uoff, self.bn, self.bm, self.bmat_lo, self.bmat_hi, int(self.m)
 
 
-_KIND = {Affine: 0, Ball: 1, SquaredBall: 2, Band: 3}
+_KIND = {Affine: AFFINE, Ball: BALL, SquaredBall: SQUARED_BALL, Band: BAND}  # 0, 1, 2, 3: what _leaf_bounds tests
 
 
 def _blocks(plant: Plant) -> list[tuple[int, int, int, int, int, np.ndarray]] | None:
@@ -668,16 +669,7 @@ def compile_law(law: PhaseLaw) -> CompiledLaw | None:
         inside[b[2]:b[2] + b[4], b[2]:b[2] + b[4]] = True
     if np.any(kmat[~inside] != 0.0):
         return None
-    leaves = law.rho.leaves
-    n = leaves[0].expr.n
-    dmax = max(p.expr.dim for p in leaves)
-    mats = np.zeros((len(leaves), dmax, n))
-    shifts = np.zeros((len(leaves), dmax))
-    params = np.zeros(len(leaves))
-    for k, p in enumerate(leaves):
-        mats[k, : p.expr.dim] = p.expr.matrix
-        shifts[k, : p.expr.dim] = p.expr.shift
-        params[k] = getattr(p, "radius", getattr(p, "radius_sq", 0.0))
+    kinds, dims, mats, shifts, params = pack(law.rho.leaves)  # the soft-min's arrays, numbered as _KIND
     bsize = max(max(b[3], b[4]) for b in blocks)
     bmat_lo, bmat_hi = np.zeros((len(blocks), bsize, bsize)), np.zeros((len(blocks), bsize, bsize))
     for i, b in enumerate(blocks):
@@ -685,8 +677,7 @@ def compile_law(law: PhaseLaw) -> CompiledLaw | None:
         prod = point_matmul(kb.T, Interval.point(b[5].T))  # (base K)^T = K^T base^T, outward rounded
         bmat_lo[i, : b[5].shape[0], : b[5].shape[1]] = prod.lo.T
         bmat_hi[i, : b[5].shape[0], : b[5].shape[1]] = prod.hi.T
-    return CompiledLaw(np.array([_KIND[type(p)] for p in leaves], dtype=np.int64),
-                       np.array([p.expr.dim for p in leaves], dtype=np.int64), mats, shifts, params,
+    return CompiledLaw(kinds, dims, mats, shifts, params,
                        np.array([b[0] for b in blocks], dtype=np.int64), np.array([b[1] for b in blocks], dtype=np.int64),
                        np.array([b[2] for b in blocks], dtype=np.int64), np.array([b[3] for b in blocks], dtype=np.int64),
                        np.array([b[4] for b in blocks], dtype=np.int64), bmat_lo, bmat_hi, law.plant.m)
