@@ -61,15 +61,19 @@ def test_every_kernel_mutant_is_one_of_these_and_its_edit_applies():
         assert {"_kernel", "_search"} <= kernel_mutants.compiled_in_copy(name)
 
 
-def _soundness(engine: str):
+def _soundness(engine: str, checked: list | None = None):
     """The soundness property under the mutation tests' fixed budget (no shrinking: a failure
-    is all they need to show); it raises :class:`_Unsound` carrying the failed check."""
+    is all they need to show); it raises :class:`_Unsound` carrying the failed check.
+    ``checked`` collects one entry per draw that was certified and rechecked (a refusal,
+    sound by definition, adds none)."""
 
     @settings(max_examples=150, derandomize=True, database=None, deadline=None, phases=[Phase.generate],
               suppress_health_check=[HealthCheck.too_slow])
     @given(case=law_cases())
     def prop(case):
         r = certificate_holds(case, aniso=False, engine=engine)
+        if r is not None and checked is not None:
+            checked.append(r)
         if r is not None and not r.holds:
             raise _Unsound(r)
 
@@ -83,7 +87,10 @@ class _Unsound(AssertionError):
 
 @pytest.mark.parametrize("engine", ["numpy", "kernel"])
 def test_without_a_mutant_the_same_budget_finds_nothing(engine):
-    _soundness(engine)()  # the control: a kill below is the mutant's doing, not the budget's
+    checked: list = []
+    _soundness(engine, checked)()  # the control: a kill below is the mutant's doing, not the budget's
+    # ... and the budget rechecks real certificates, not refusals (148 of the 150 draws, 2026-12-18)
+    assert len(checked) >= 120, f"only {len(checked)} of 150 draws were certified: the property sees too little"
 
 
 @pytest.mark.parametrize("engine", ["numpy", "kernel"])

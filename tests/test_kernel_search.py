@@ -1,6 +1,7 @@
 """The compiled threshold search finds numpy's certificate to the bit."""
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from stlverify.certificate import _kernel, threshold
@@ -39,33 +40,42 @@ FIELDS = ("x", "t", "box_lo", "box_hi", "t_hi", "u_hat", "lipschitz", "delta", "
           "row_mag")
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(case=law_cases(max_dim=3), aniso=st.booleans(), hint=st.sampled_from([None, 1e-9, 1e-4, 1e-2, 0.3, 10.0]),
-       max_evals=st.sampled_from([1, 3, 24]))
-def test_the_compiled_search_certifies_what_numpys_search_does(case, aniso, hint, max_evals, monkeypatch):
-    searched = []
-    original = _kernel.search
+def test_the_compiled_search_certifies_what_numpys_search_does():
+    outcomes: list[str] = []
 
-    def spy(*args):
-        searched.append(original(*args))
-        return searched[-1]
+    @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(case=law_cases(max_dim=3), aniso=st.booleans(), hint=st.sampled_from([None, 1e-9, 1e-4, 1e-2, 0.3, 10.0]),
+           max_evals=st.sampled_from([1, 3, 24]))
+    def compare(case, aniso, hint, max_evals):
+        searched = []
+        original = _kernel.search
 
-    with monkeypatch.context() as m:
-        m.setattr(_kernel, "search", spy)
-        fast = _certify(case, aniso, hint, max_evals)
-        # the comparison is of the compiled search, wherever the kernel encloses the law
-        assert (threshold._compiled(case.law) is not None) == bool(searched)
-        assert all(r is not None for r in searched)
-        _python_search(m)
-        ref = _certify(case, aniso, hint, max_evals)
-        assert len(searched) <= 1  # the reference ran without it
-    assert type(fast) is type(ref)
-    if isinstance(ref, str):
-        assert fast == ref  # the same refusal, with the same reason
-        return
-    for name in FIELDS:
-        a, b = getattr(fast, name), getattr(ref, name)
-        assert np.array_equal(a, b), (name, a, b)
+        def spy(*args):
+            searched.append(original(*args))
+            return searched[-1]
+
+        with pytest.MonkeyPatch.context() as m:
+            m.setattr(_kernel, "search", spy)
+            fast = _certify(case, aniso, hint, max_evals)
+            # the comparison is of the compiled search, wherever the kernel encloses the law
+            assert (threshold._compiled(case.law) is not None) == bool(searched)
+            assert all(r is not None for r in searched)
+            _python_search(m)
+            ref = _certify(case, aniso, hint, max_evals)
+            assert len(searched) <= 1  # the reference ran without it
+        assert type(fast) is type(ref)
+        if isinstance(ref, str):
+            assert fast == ref  # the same refusal, with the same reason
+            outcomes.append("refused")
+            return
+        for name in FIELDS:
+            a, b = getattr(fast, name), getattr(ref, name)
+            assert np.array_equal(a, b), (name, a, b)
+        outcomes.append("compiled" if searched else "numpy")
+
+    compare()
+    # most draws are certificates the compiled search found (387 of 400 draws certified, 2026-12-18)
+    assert outcomes.count("compiled") >= 0.6 * len(outcomes), outcomes
 
 
 def test_a_jacobian_row_past_numpys_pairwise_block_is_left_to_numpy():
