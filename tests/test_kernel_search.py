@@ -1,4 +1,4 @@
-"""The compiled threshold search finds numpy's certificate to the bit."""
+"""The compiled threshold certificate, and its search, find numpy's certificate to the bit."""
 
 import numpy as np
 import pytest
@@ -23,6 +23,9 @@ def test_the_compiled_row_sum_is_numpys(k, m, seed):
 
 
 def _python_search(monkeypatch):
+    """The reference: the point, the box's shape, the search and the bounds in Python, each
+    box enclosed by the kernel (the fused certificate and the compiled search declined)."""
+    monkeypatch.setattr(_kernel, "certify_point", lambda *args: None)
     monkeypatch.setattr(threshold, "_compiled_search",
                         lambda law, compiled, x, t, weights, c0, delta_u, hint, max_evals, rel_tol, evaluate:
                         threshold._search_scale(evaluate, weights, c0, delta_u, hint, max_evals, rel_tol))
@@ -40,11 +43,57 @@ FIELDS = ("x", "t", "box_lo", "box_hi", "t_hi", "u_hat", "lipschitz", "delta", "
           "row_mag")
 
 
-def test_the_compiled_search_certifies_what_numpys_search_does():
+def test_the_compiled_certificate_is_numpys():
+    """The fused compiled certificate (:func:`stlverify.certificate._kernel.certify_point`:
+    the point's |J|, the box's shape, the search, the speed and Zeno bounds) against the
+    same steps in Python: the same numbers to the bit, the same refusals, and the same
+    enclosure of the certified box, which the fused path computes only when asked."""
     outcomes: list[str] = []
 
     @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
     @given(case=law_cases(max_dim=3), aniso=st.booleans(), hint=st.sampled_from([None, 1e-9, 1e-4, 1e-2, 0.3, 10.0]),
+           max_evals=st.sampled_from([1, 3, 24]))
+    def compare(case, aniso, hint, max_evals):
+        fused = []
+        original = _kernel.certify_point
+
+        def spy(*args):
+            fused.append(original(*args))
+            return fused[-1]
+
+        with pytest.MonkeyPatch.context() as m:
+            m.setattr(_kernel, "certify_point", spy)
+            fast = _certify(case, aniso, hint, max_evals)
+            # the comparison is of the fused path, wherever the kernel encloses the law
+            assert (threshold._compiled(case.law) is not None) == bool(fused)
+            _python_search(m)
+            ref = _certify(case, aniso, hint, max_evals)
+            assert len(fused) <= 1  # the reference ran without it
+        assert type(fast) is type(ref)
+        if isinstance(ref, str):
+            assert fast == ref  # the same refusal, with the same reason
+            outcomes.append("refused")
+            return
+        for name in FIELDS:
+            a, b = getattr(fast, name), getattr(ref, name)
+            assert np.array_equal(a, b), (name, a, b)
+        assert fast.enclosure.to_json() == ref.enclosure.to_json()
+        assert fast.to_json() | {"seconds": 0} == ref.to_json() | {"seconds": 0}
+        outcomes.append("compiled" if fused and fused[0] is not None else "numpy")
+
+    compare()
+    # most draws are certificates the fused path made (387 of 400 draws certified through the
+    # compiled search, 2026-12-18)
+    assert outcomes.count("compiled") >= 0.6 * len(outcomes), outcomes
+
+
+def test_the_compiled_search_certifies_what_numpys_search_does():
+    """Where the fused path declines, the compiled search alone (:func:`_kernel.search`)
+    still makes the reference search's decisions."""
+    outcomes: list[str] = []
+
+    @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(case=law_cases(max_dim=3), aniso=st.booleans(), hint=st.sampled_from([None, 1e-9, 1e-2, 10.0]),
            max_evals=st.sampled_from([1, 3, 24]))
     def compare(case, aniso, hint, max_evals):
         searched = []
@@ -55,26 +104,22 @@ def test_the_compiled_search_certifies_what_numpys_search_does():
             return searched[-1]
 
         with pytest.MonkeyPatch.context() as m:
+            m.setattr(_kernel, "certify_point", lambda *args: None)
             m.setattr(_kernel, "search", spy)
             fast = _certify(case, aniso, hint, max_evals)
-            # the comparison is of the compiled search, wherever the kernel encloses the law
-            assert (threshold._compiled(case.law) is not None) == bool(searched)
             assert all(r is not None for r in searched)
             _python_search(m)
             ref = _certify(case, aniso, hint, max_evals)
-            assert len(searched) <= 1  # the reference ran without it
         assert type(fast) is type(ref)
         if isinstance(ref, str):
-            assert fast == ref  # the same refusal, with the same reason
+            assert fast == ref
             outcomes.append("refused")
             return
         for name in FIELDS:
-            a, b = getattr(fast, name), getattr(ref, name)
-            assert np.array_equal(a, b), (name, a, b)
+            assert np.array_equal(getattr(fast, name), getattr(ref, name)), name
         outcomes.append("compiled" if searched else "numpy")
 
     compare()
-    # most draws are certificates the compiled search found (387 of 400 draws certified, 2026-12-18)
     assert outcomes.count("compiled") >= 0.6 * len(outcomes), outcomes
 
 

@@ -38,7 +38,8 @@ from ..control.plants import LinearDrift, Omnidirectional, Plant, SingleIntegrat
 from ..logic._softmin import AFFINE, BALL, BAND, SQUARED_BALL, pack
 from ..logic.predicates import Affine, Ball, Band, SquaredBall
 
-__all__ = ["CompiledLaw", "compile_law", "enclose", "search", "ensure_compiled", "KernelStatus", "KernelResult"]
+__all__ = ["CompiledLaw", "compile_law", "enclose", "search", "certify_point", "FusedCertificate", "ensure_compiled",
+           "KernelStatus", "KernelResult"]
 
 
 class KernelStatus(enum.IntEnum):
@@ -557,11 +558,13 @@ def _search(x, t, weights, c0, delta_u, hint, max_evals, rel_tol, margin, gamma,
     """:func:`stlverify.certificate.threshold._search_scale` over the kernel's enclosures of
     the boxes ``x +- c w[:n]`` x ``[t, t + c w[n]]``, in one compiled loop, with the same
     float operations in the same order.  Returns ``(found, certified scale, evaluated
-    scale, scale of the last box that failed (NaN if none), evaluations)``; the caller
-    encloses the two boxes again for the certificate and for the reason of a failure."""
+    scale, scale of the last box that failed (NaN if none), evaluations, |J| over the
+    evaluated box (m, n + 1))``; the caller encloses a failed box again for the reason of
+    the failure."""
     n = x.size
     lo = np.empty(n)
     hi = np.empty(n)
+    best_mag = np.zeros((blocks[7], n + 1))
     found, best_s, best_c, fail_c = False, 0.0, 0.0, math.nan
     lo_b, hi_b = 0.0, c0
     c = 0.7 * c0
@@ -586,6 +589,7 @@ def _search(x, t, weights, c0, delta_u, hint, max_evals, rel_tol, margin, gamma,
         lo_b, hi_b = max(lo_b, min(c, cap)), min(hi_b, max(c, cap))
         if not found or min(c, cap) > best_s:
             found, best_s, best_c = True, min(c, cap), c
+            _magnitudes(out[7], out[8], best_mag)
         if best_s >= (1.0 - rel_tol) * hi_b:
             break
         here0 = math.log(c)
@@ -598,7 +602,150 @@ def _search(x, t, weights, c0, delta_u, hint, max_evals, rel_tol, margin, gamma,
         if not (lo_l < nxt < hi_l) or lo_b == 0.0:
             nxt = 0.5 * (lo_l + hi_l) if lo_b > 0 else min(nxt, hi_l)
         c = math.exp(nxt)
-    return found, best_s, best_c, fail_c, evals
+    return found, best_s, best_c, fail_c, evals, best_mag
+
+
+@njit(cache=True)
+def _magnitudes(J_lo, J_hi, out):
+    """``out = max(|J_lo|, |J_hi|)``, elementwise (``Interval.mag``)."""
+    m, k = J_lo.shape
+    for a in range(m):
+        for j in range(k):
+            out[a, j] = max(abs(J_lo[a, j]), abs(J_hi[a, j]))
+
+
+@njit(cache=True)
+def _point_sum(mat: np.ndarray, b: int, r: int, u: np.ndarray, uo: int, mb: int) -> tuple[float, float]:
+    """``sum_c mat[b, r, c] u[uo + c]`` enclosed, one rounded term at a time."""
+    lo, hi = 0.0, 0.0
+    for c in range(mb):
+        plo, phi = _pmul(mat[b, r, c], u[uo + c], u[uo + c])
+        lo, hi = _dn(lo + plo), _up(hi + phi)
+    return lo, hi
+
+
+@njit(cache=True)
+def _velocity(blo, bhi, u, noise, kind, xoff, uoff, nb, mb, drift, inmap):
+    """Enclosure ``(lo, hi)`` (n,) of ``f(x) + g(x) u + w`` over the box ``[blo, bhi]``
+    and ``|w_i| <= noise`` (:mod:`stlverify.certificate._velocity` documents it and
+    flattens the plant into its arguments)."""
+    n = blo.size
+    lo = np.zeros(n)
+    hi = np.zeros(n)
+    for b in range(kind.size):
+        o, uo, k, m = xoff[b], uoff[b], nb[b], mb[b]
+        if kind[b] == 0:
+            for r in range(k):
+                vlo, vhi = _point_sum(inmap, b, r, u, uo, m)
+                for j in range(k):
+                    a = drift[b, r, j]
+                    if a != 0.0:
+                        plo, phi = _pmul(a, blo[o + j], bhi[o + j])
+                        vlo, vhi = _dn(vlo + plo), _up(vhi + phi)
+                lo[o + r], hi[o + r] = vlo, vhi
+        else:  # Rot(th) (M u): the body velocity is a point up to rounding, th = x[o + 2]
+            v0lo, v0hi = _point_sum(inmap, b, 0, u, uo, 3)
+            v1lo, v1hi = _point_sum(inmap, b, 1, u, uo, 3)
+            v2lo, v2hi = _point_sum(inmap, b, 2, u, uo, 3)
+            clo, chi = _trig(blo[o + 2], bhi[o + 2], 0.0)
+            slo, shi = _trig(blo[o + 2], bhi[o + 2], 0.5 * math.pi)
+            p1lo, p1hi = _mul(clo, chi, v0lo, v0hi)
+            p2lo, p2hi = _mul(-shi, -slo, v1lo, v1hi)
+            lo[o], hi[o] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
+            p1lo, p1hi = _mul(slo, shi, v0lo, v0hi)
+            p2lo, p2hi = _mul(clo, chi, v1lo, v1hi)
+            lo[o + 1], hi[o + 1] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
+            lo[o + 2], hi[o + 2] = v2lo, v2hi
+    if noise > 0.0:
+        for i in range(n):
+            lo[i], hi[i] = _dn(lo[i] - noise), _up(hi[i] + noise)
+    return lo, hi
+
+
+@njit(cache=True)
+def _nan_max(a: float, b: float) -> float:
+    """numpy's ``max`` of two floats: NaN if either is."""
+    if a != a or b != b:
+        return math.nan
+    return a if a >= b else b
+
+
+@njit(cache=True)
+def _speed(x, d, u_hat, noise_bound, velocity):
+    """:func:`stlverify.certificate.threshold.speed_bound` over the box ``x +- d``:
+    ``|x'|`` enclosed without the noise, plus ``noise_bound``, rounded up."""
+    kind, xoff, uoff, nb, mb, drift, inmap = velocity
+    n = x.size
+    blo, bhi = np.empty(n), np.empty(n)
+    for i in range(n):
+        blo[i], bhi[i] = _dn(x[i] - d[i]), _up(x[i] + d[i])
+    vlo, vhi = _velocity(blo, bhi, u_hat, 0.0, kind, xoff, uoff, nb, mb, drift, inmap)
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = _up(max(abs(vlo[i]), abs(vhi[i])) + noise_bound)
+    return out
+
+
+@njit(cache=True)
+def _certify(x, t, u_hat, delta_u, noise_bound, aniso, hint, max_evals, rel_tol, margin, gamma, tiny, leaves, funnel,
+             blocks, velocity):
+    """:func:`stlverify.certificate.threshold.certify` after ``u_hat`` in one compiled call,
+    with the numpy code's floats: the point's ``|J|`` (the kernel on the point box), the
+    box's shape and the search's upper end (:func:`~stlverify.certificate.threshold._search_weights`),
+    the search (:func:`_search`), the speed bound over the thresholds' region and the Zeno
+    bound.  Returns ``(status, found, certified scale, evaluated scale, scale of the last box
+    that failed, weights (n + 1,), |J| (m, n + 1), speed (n,), L_z, tau)``; status 1: the
+    kernel cannot enclose the law at the point (the caller takes numpy's Jacobian there)."""
+    n = x.size
+    k = n + 1
+    ones = np.ones(k)
+    mag0 = np.zeros((blocks[7], k))
+    out = _kernel(x, x, t, t, leaves, funnel, blocks)
+    if out[0] != 0:
+        return 1, False, 0.0, 0.0, math.nan, ones, mag0, np.zeros(n), 0.0, 0.0
+    _magnitudes(out[7], out[8], mag0)
+    l0 = -_INF
+    for a in range(mag0.shape[0]):
+        for j in range(k):
+            if not math.isfinite(mag0[a, j]):
+                return 1, False, 0.0, 0.0, math.nan, ones, mag0, np.zeros(n), 0.0, 0.0
+        l0 = _nan_max(l0, _numpy_sum(mag0[a]))
+    s0 = delta_u / l0 if l0 > 0 else 1.0
+    weights, c0 = ones, s0
+    if aniso:  # the components' speeds over the isotropic box of scale s0, floored, then normalised
+        w = _speed(x, np.full(n, s0), u_hat, noise_bound, velocity)
+        top = -_INF
+        for i in range(n):
+            top = _nan_max(top, w[i])
+        floor = 1e-6 * (top if not (1.0 > top) else 1.0)
+        weights = np.empty(k)
+        for i in range(n):
+            weights[i] = _nan_max(w[i], floor)
+        weights[n] = 1.0
+        top = -_INF
+        for i in range(k):
+            top = _nan_max(top, weights[i])
+        for i in range(k):
+            weights[i] = weights[i] / top
+        row = np.empty(k)
+        load = -_INF
+        for a in range(mag0.shape[0]):
+            for j in range(k):
+                row[j] = mag0[a, j] * weights[j]
+            load = _nan_max(load, _numpy_sum(row))
+        c0 = delta_u / (load if not (1e-300 > load) else 1e-300)
+    found, scale, c, fail_c, _, mag = _search(x, t, weights, c0, delta_u, hint, max_evals, rel_tol, margin, gamma,
+                                              tiny, leaves, funnel, blocks)
+    if not found:
+        return 0, False, 0.0, 0.0, fail_c, weights, mag, np.zeros(n), 0.0, 0.0
+    thresholds = scale * weights
+    speed = _speed(x, thresholds[:n], u_hat, noise_bound, velocity)
+    reach = _INF
+    for i in range(n):
+        r = thresholds[i] / max(speed[i], 1e-300) if speed[i] > 0 else _INF
+        reach = r if (r < reach or r != r) and reach == reach else reach
+    tau = np.nextafter(reach if reach < thresholds[n] else thresholds[n], 0.0)
+    return 0, True, scale, c, fail_c, weights, mag, speed, _weighted_load(mag, mag, ones, gamma, tiny), tau
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -713,9 +860,10 @@ SEARCH_MAX_COLUMNS = 128
 
 
 def search(law: PhaseLaw, c: CompiledLaw, x: np.ndarray, t: float, weights: np.ndarray, c0: float, delta_u: float,
-           hint: float | None, max_evals: int, rel_tol: float, margin: float) -> tuple[bool, float, float, float, int] | None:
-    """The threshold search's loop over boxes, compiled (:func:`_search`); ``None`` where a
-    row of the Jacobian is longer than :data:`SEARCH_MAX_COLUMNS`.
+           hint: float | None, max_evals: int, rel_tol: float, margin: float
+           ) -> tuple[bool, float, float, float, int, np.ndarray] | None:
+    """The threshold search's loop over boxes, compiled (:func:`_search`, whose tuple it
+    returns); ``None`` where a row of the Jacobian is longer than :data:`SEARCH_MAX_COLUMNS`.
 
     Parameters
     ----------
@@ -749,6 +897,62 @@ def search(law: PhaseLaw, c: CompiledLaw, x: np.ndarray, t: float, weights: np.n
                    float(margin), _gamma(k - 1), float(_TINY), c.leaves, _funnel(law), c.blocks)
 
 
+class FusedCertificate(NamedTuple):
+    """What :func:`certify_point` computes of a threshold certificate, by name."""
+
+    found: bool  # a box was certified
+    scale: float  # the certified scale: thresholds = scale * weights
+    box_scale: float  # the evaluated box's: half-widths box_scale * weights
+    failed_at: float  # the scale of the last box that failed (NaN if none)
+    weights: np.ndarray  # (n + 1,)
+    row_mag: np.ndarray  # (m, n + 1): |J| over the evaluated box
+    speed: np.ndarray  # (n,): the speed bound over the thresholds' region
+    lipschitz: float  # L_z = row_sum_max_up(row_mag)
+    tau: float  # the Zeno bound
+
+
+def certify_point(law: PhaseLaw, c: CompiledLaw, x: np.ndarray, t: float, u_hat: np.ndarray, delta_u: float,
+                  noise_bound: float, aniso: bool, hint: float | None, max_evals: int, rel_tol: float,
+                  margin: float) -> FusedCertificate | None:
+    """The threshold certificate's numbers at ``(x, t)`` after ``u_hat``, in one compiled
+    call (:func:`_certify`), or ``None`` where the compiled path declines: the kernel
+    cannot enclose the law at the point, a row of the Jacobian is longer than
+    :data:`SEARCH_MAX_COLUMNS`, or the plant has no compiled velocity.
+
+    Parameters
+    ----------
+    law : PhaseLaw
+    c : CompiledLaw
+        ``compile_law(law)``.
+    x : ndarray, shape (n,)
+        The state of the update.
+    t : float
+        Its absolute time.
+    u_hat : ndarray, shape (m,)
+        ``u(x, t)``, the held input.
+    delta_u, noise_bound : float
+        The bound to certify, and ``W``.
+    aniso : bool
+        One threshold per component, else the paper's one.
+    hint : float, optional
+        The scale to start the search at.
+    max_evals, rel_tol, margin
+        As for :func:`search`.
+    """
+    from ..core.intervals import _TINY, _gamma
+    from ._velocity import velocity_blocks
+
+    k = x.size + 1
+    vb = velocity_blocks(law.plant)
+    if k > SEARCH_MAX_COLUMNS or vb is None:
+        return None
+    got = _certify(np.ascontiguousarray(x, dtype=float), float(t), np.ascontiguousarray(u_hat, dtype=float),
+                   float(delta_u), float(noise_bound), bool(aniso), float(hint) if hint is not None else -1.0,
+                   int(max_evals), float(rel_tol), float(margin), _gamma(k - 1), float(_TINY), c.leaves, _funnel(law),
+                   c.blocks, vb.arrays)
+    return None if got[0] != 0 else FusedCertificate(*got[1:])
+
+
 _READY = False
 
 
@@ -763,4 +967,6 @@ def ensure_compiled() -> None:
     funnel = (1.0, 1.0, 2.0, 1.0, 0.0, 0.0)
     _kernel(np.zeros(1), np.ones(1), 0.0, 0.0, leaves, funnel, blocks)
     _search(np.zeros(1), 0.0, np.ones(2), 1.0, 1.0, -1.0, 1, 0.05, 0.0, 0.0, 0.0, leaves, funnel, blocks)
+    velocity = (i1, i1, i1, o1, o1, np.zeros((1, 1, 1)), np.ones((1, 1, 1)))
+    _certify(np.zeros(1), 0.0, np.zeros(1), 1.0, 0.0, True, -1.0, 1, 0.05, 0.0, 0.0, 0.0, leaves, funnel, blocks, velocity)
     _READY = True

@@ -8,9 +8,11 @@ it, 100 to 250 microseconds on these sizes; this module computes it in one compi
 for the plants the law kernel supports (single integrators, linear plants, omnidirectional
 robots, alone or stacked) and returns ``None`` for the rest, which then use the plant's.
 
-Rounding is the kernel's (:mod:`stlverify.certificate._kernel`): every product and sum
-is widened outward by one ulp, sums one term at a time, and ``cos``/``sin`` by the kernel's
-interval trigonometry.  The result is sound, and tighter than or equal to the plant's own
+The compiled function itself, ``_velocity``, lives in :mod:`stlverify.certificate._kernel`,
+whose fused threshold certificate (``_certify``) calls it; this module flattens the plant
+into its arguments.  Rounding is the kernel's: every product and sum is widened outward by
+one ulp, sums one term at a time, and ``cos``/``sin`` by the kernel's interval
+trigonometry.  The result is sound, and tighter than or equal to the plant's own
 up to those few ulps; ``tests/test_velocity.py`` checks it against sampled velocities
 and the plant's enclosure.
 """
@@ -18,13 +20,11 @@ and the plant's enclosure.
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
-from ._kernel import _dn, _mul, _pmul, _trig, _up
+from ._kernel import _velocity
 from ..control.plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack
 
 __all__ = ["VelocityBlocks", "velocity_blocks", "enclose_velocity"]
@@ -44,6 +44,11 @@ class VelocityBlocks:
     mb: np.ndarray
     drift: np.ndarray  # (blocks, size, size)
     inmap: np.ndarray  # (blocks, size, size)
+
+    @property
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """The blocks as ``_velocity`` takes them, after the box, the input and the noise."""
+        return self.kind, self.xoff, self.uoff, self.nb, self.mb, self.drift, self.inmap
 
 
 def _agent_block(a: Plant) -> tuple[int, np.ndarray, np.ndarray] | None:
@@ -84,53 +89,6 @@ def velocity_blocks(plant: Plant) -> VelocityBlocks | None:
     return VelocityBlocks(col(0), col(1), col(2), col(3), col(4), drift, inmap)
 
 
-@njit(cache=True)
-def _point_sum(mat: np.ndarray, b: int, r: int, u: np.ndarray, uo: int, mb: int) -> tuple[float, float]:
-    """``sum_c mat[b, r, c] u[uo + c]`` enclosed, one rounded term at a time."""
-    lo, hi = 0.0, 0.0
-    for c in range(mb):
-        plo, phi = _pmul(mat[b, r, c], u[uo + c], u[uo + c])
-        lo, hi = _dn(lo + plo), _up(hi + phi)
-    return lo, hi
-
-
-@njit(cache=True)
-def _velocity(blo, bhi, u, noise, kind, xoff, uoff, nb, mb, drift, inmap):
-    """Enclosure ``(lo, hi)`` (n,) of ``f(x) + g(x) u + w`` over the box ``[blo, bhi]``
-    and ``|w_i| <= noise``."""
-    n = blo.size
-    lo = np.zeros(n)
-    hi = np.zeros(n)
-    for b in range(kind.size):
-        o, uo, k, m = xoff[b], uoff[b], nb[b], mb[b]
-        if kind[b] == 0:
-            for r in range(k):
-                vlo, vhi = _point_sum(inmap, b, r, u, uo, m)
-                for j in range(k):
-                    a = drift[b, r, j]
-                    if a != 0.0:
-                        plo, phi = _pmul(a, blo[o + j], bhi[o + j])
-                        vlo, vhi = _dn(vlo + plo), _up(vhi + phi)
-                lo[o + r], hi[o + r] = vlo, vhi
-        else:  # Rot(th) (M u): the body velocity is a point up to rounding, th = x[o + 2]
-            v0lo, v0hi = _point_sum(inmap, b, 0, u, uo, 3)
-            v1lo, v1hi = _point_sum(inmap, b, 1, u, uo, 3)
-            v2lo, v2hi = _point_sum(inmap, b, 2, u, uo, 3)
-            clo, chi = _trig(blo[o + 2], bhi[o + 2], 0.0)
-            slo, shi = _trig(blo[o + 2], bhi[o + 2], 0.5 * math.pi)
-            p1lo, p1hi = _mul(clo, chi, v0lo, v0hi)
-            p2lo, p2hi = _mul(-shi, -slo, v1lo, v1hi)
-            lo[o], hi[o] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
-            p1lo, p1hi = _mul(slo, shi, v0lo, v0hi)
-            p2lo, p2hi = _mul(clo, chi, v1lo, v1hi)
-            lo[o + 1], hi[o + 1] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
-            lo[o + 2], hi[o + 2] = v2lo, v2hi
-    if noise > 0.0:
-        for i in range(n):
-            lo[i], hi[i] = _dn(lo[i] - noise), _up(hi[i] + noise)
-    return lo, hi
-
-
 def enclose_velocity(plant: Plant, lo: np.ndarray, hi: np.ndarray, u: np.ndarray,
                      noise_bound: float = 0.0) -> tuple[np.ndarray, np.ndarray] | None:
     """An enclosure ``(lo, hi)`` (n,) of ``x' = f(x) + g(x) u + w`` over the box ``[lo, hi]``
@@ -151,5 +109,4 @@ def enclose_velocity(plant: Plant, lo: np.ndarray, hi: np.ndarray, u: np.ndarray
     if vb is None:
         return None
     return _velocity(np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float),
-                     np.ascontiguousarray(u, dtype=float), float(noise_bound), vb.kind, vb.xoff, vb.uoff, vb.nb, vb.mb,
-                     vb.drift, vb.inmap)
+                     np.ascontiguousarray(u, dtype=float), float(noise_bound), *vb.arrays)

@@ -472,11 +472,22 @@ class Certificate:
     seconds: float
     funnel: dict[str, float]
     design_state: Array
-    enclosure: LawEnclosure = field(repr=False)
+    #: the box's enclosure, or the function that computes it on first use (the compiled
+    #: certificate needs only ``row_mag``; the enclosure is for the report)
+    _enclosure: "LawEnclosure | Callable[[], LawEnclosure]" = field(repr=False)
     row_mag: Array = field(repr=False, default_factory=lambda: np.zeros((0, 0)))  # refined |J| bounds
     splits: int = 0
     tangent: bool = False
     aniso: bool = False  # one threshold per component (beyond the paper), else the paper's one
+
+    @property
+    def enclosure(self) -> LawEnclosure:
+        """Every intermediate bound over the certified box (:class:`LawEnclosure`)."""
+        got = self._enclosure
+        if not isinstance(got, LawEnclosure):
+            got = got()
+            object.__setattr__(self, "_enclosure", got)
+        return got
 
     @property
     def method(self) -> str:
@@ -667,51 +678,83 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     started = time.perf_counter()
     xa = np.asarray(x, dtype=float)
     n = xa.size
-    u_hat, j0 = _law_at_the_point(law, xa, float(t), "numpy" if tangent else engine)
-    weights, c0 = _search_weights(law, xa, u_hat, j0, delta_u, noise_bound, aniso)
+    u_hat = _u_at_the_point(law, xa, float(t))
 
-    def evaluate(c: float) -> tuple[LawEnclosure, Array] | NoBox:
+    def evaluate(c: float, weights: Array) -> tuple[LawEnclosure, Array] | NoBox:
         d = c * weights
         box_c = _box(xa, d[:n])
         return enclose_refined(law, box_c.lo, box_c.hi, t, t + d[n], splits=splits, weights=weights, tangent=tangent,
                                engine=engine)
 
+    def refused(reason: NoBox | None) -> CertificationError:
+        return CertificationError(f"no box around the state at t = {t:g} can be certified: {reason}",
+                                  RefusalReason.NO_BOX)
+
+    def certificate(scale: float, box_scale: float, weights: Array, mag: Array, speed: Array, lipschitz: float,
+                    tau: float, enclosure: "LawEnclosure | Callable[[], LawEnclosure]") -> Certificate:
+        thresholds = scale * weights
+        box = _box(xa, (box_scale * weights)[:n])
+        return Certificate(spec_sha256=spec_sha256, phase=phase, x=xa.copy(), t=float(t), box_lo=box.lo,
+                           box_hi=box.hi, t_hi=float(t + box_scale * weights[n]), u_hat=u_hat, lipschitz=lipschitz,
+                           delta=float(thresholds.min()) if aniso else float(scale), delta_x=thresholds[:n].copy(),
+                           delta_t=float(thresholds[n]), speed=speed, tau=tau, noise_bound=float(noise_bound),
+                           seconds=time.perf_counter() - started, funnel=law.funnel_json(),
+                           design_state=np.asarray(design_state if design_state is not None else xa, dtype=float),
+                           _enclosure=enclosure, row_mag=mag, splits=splits, tangent=tangent, aniso=aniso)
+
     compiled = _compiled(law) if engine != "numpy" and not tangent and splits <= 0 else None
     if compiled is not None:
-        best, reason = _compiled_search(law, compiled, xa, t, weights, c0, delta_u, scale_hint, max_evals, rel_tol,
-                                        evaluate)
+        from . import _kernel
+
+        fused = _kernel.certify_point(law, compiled, xa, float(t), u_hat, delta_u, noise_bound, aniso, scale_hint,
+                                      max_evals, rel_tol, _THRESHOLD_MARGIN)
+        if fused is not None:  # the whole certificate in one compiled call; the report's enclosure on demand
+            w = fused.weights
+            if not fused.found:
+                raise refused(evaluate(fused.failed_at, w))  # type: ignore[arg-type]
+            return certificate(fused.scale, fused.box_scale, w, fused.row_mag, fused.speed, fused.lipschitz,
+                               fused.tau, lambda: _enclosed(evaluate(fused.box_scale, w)))
+    j0 = _point_magnitudes(law, xa, float(t), "numpy" if tangent else engine)
+    if not np.all(np.isfinite(j0)):
+        raise _not_finite(t)
+    weights, c0 = _search_weights(law, xa, u_hat, j0, delta_u, noise_bound, aniso)
+    at = lambda c: evaluate(c, weights)  # noqa: E731
+    if compiled is not None:
+        best, reason = _compiled_search(law, compiled, xa, t, weights, c0, delta_u, scale_hint, max_evals, rel_tol, at)
     else:
-        best, reason = _search_scale(evaluate, weights, c0, delta_u, scale_hint, max_evals, rel_tol)
+        best, reason = _search_scale(at, weights, c0, delta_u, scale_hint, max_evals, rel_tol)
     if best is None:
-        raise CertificationError(f"no box around the state at t = {t:g} can be certified: {reason}",
-                                 RefusalReason.NO_BOX)
+        raise refused(reason)
     scale, box_scale, enc, mag = best
-    d_box = box_scale * weights
+    speed = speed_bound(law, _box(xa, (scale * weights)[:n]), u_hat, noise_bound)
     thresholds = scale * weights
-    box = _box(xa, d_box[:n])
-    speed = speed_bound(law, _box(xa, thresholds[:n]), u_hat, noise_bound)
-    return Certificate(spec_sha256=spec_sha256, phase=phase, x=xa.copy(), t=float(t), box_lo=box.lo, box_hi=box.hi,
-                       t_hi=float(t + d_box[n]), u_hat=u_hat, lipschitz=row_sum_max_up(mag),
-                       delta=float(thresholds.min()) if aniso else float(scale), delta_x=thresholds[:n].copy(),
-                       delta_t=float(thresholds[n]), speed=speed,
-                       tau=zeno_bound(thresholds[:n], float(thresholds[n]), speed), noise_bound=float(noise_bound),
-                       seconds=time.perf_counter() - started, funnel=law.funnel_json(),
-                       design_state=np.asarray(design_state if design_state is not None else xa, dtype=float),
-                       enclosure=enc, row_mag=mag, splits=splits, tangent=tangent, aniso=aniso)
+    return certificate(scale, box_scale, weights, mag, speed, row_sum_max_up(mag),
+                       zeno_bound(thresholds[:n], float(thresholds[n]), speed), enc)
 
 
-def _law_at_the_point(law: PhaseLaw, x: Array, t: float, engine: str) -> tuple[Array, Array]:
-    """``u_hat = u(x, t)`` and ``|J|`` at the point; :class:`CertificationError` where either
-    is undefined (outside the funnel) or not finite."""
+def _enclosed(got: "tuple[LawEnclosure, Array] | NoBox") -> LawEnclosure:
+    """The enclosure of a box the compiled search certified (a :class:`NoBox` there would be
+    the two implementations disagreeing)."""
+    if isinstance(got, NoBox):  # pragma: no cover - the kernel and this module disagree
+        raise RuntimeError(f"the compiled certificate's box fails when enclosed again: {got}")
+    return got[0]
+
+
+def _not_finite(t: float) -> CertificationError:
+    return CertificationError(f"the law or its Jacobian is not finite at t = {t:g} (eps saturated or a kink)",
+                              RefusalReason.NOT_FINITE)
+
+
+def _u_at_the_point(law: PhaseLaw, x: Array, t: float) -> Array:
+    """``u_hat = u(x, t)``; :class:`CertificationError` where it is undefined (outside the
+    funnel) or not finite."""
     try:
         u_hat = law.u(x, t)
     except OutsideFunnelError as e:
         raise CertificationError(f"cannot certify at t = {t:g}: {e}", RefusalReason.OUTSIDE_FUNNEL) from None
-    j0 = _point_magnitudes(law, x, t, engine)
-    if not (np.all(np.isfinite(j0)) and np.all(np.isfinite(u_hat))):
-        raise CertificationError(f"the law or its Jacobian is not finite at t = {t:g} (eps saturated or a kink)",
-                                 RefusalReason.NOT_FINITE)
-    return u_hat, j0
+    if not np.all(np.isfinite(u_hat)):
+        raise _not_finite(t)
+    return u_hat
 
 
 def _search_weights(law: PhaseLaw, x: Array, u_hat: Array, j0: Array, delta_u: float, noise_bound: float,
@@ -749,7 +792,7 @@ def _compiled_search(law: PhaseLaw, compiled: Any, x: Array, t: float, weights: 
                          _THRESHOLD_MARGIN)
     if got is None:
         return _search_scale(evaluate, weights, c0, delta_u, scale_hint, max_evals, rel_tol)
-    found, scale, c, failed_at, _ = got
+    found, scale, c, failed_at = got[:4]
     if not found:
         reason = evaluate(failed_at)
         if not isinstance(reason, NoBox):  # pragma: no cover - the two searches disagree

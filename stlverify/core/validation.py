@@ -54,6 +54,8 @@ def check_count(parameter: str, value: Any, *, at_least: int = 1) -> int:
     at_least : int
         The smallest value allowed.
     """
+    if type(value) is int and value >= at_least:  # the common case, without the ABC check below (30 us in a run)
+        return value
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < at_least:
         raise ParameterError(parameter, value, f"expected at least {at_least}")
     return int(value)
