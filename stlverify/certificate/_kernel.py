@@ -25,6 +25,7 @@ The mutation tests plant faults in a patched copy of this file
 from __future__ import annotations
 
 import enum
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -694,21 +695,24 @@ def _certify(x, t, u_hat, delta_u, noise_bound, aniso, hint, max_evals, rel_tol,
     box's shape and the search's upper end (:func:`~stlverify.certificate.threshold._search_weights`),
     the search (:func:`_search`), the speed bound over the thresholds' region and the Zeno
     bound.  Returns ``(status, found, certified scale, evaluated scale, scale of the last box
-    that failed, weights (n + 1,), |J| (m, n + 1), speed (n,), L_z, tau)``; status 1: the
-    kernel cannot enclose the law at the point (the caller takes numpy's Jacobian there)."""
+    that failed, weights (n + 1,), thresholds (n + 1,), |J| (m, n + 1), speed (n,), the
+    evaluated box's lo and hi (n,), L_z, tau)`` (:class:`FusedCertificate` names them);
+    status 1: the kernel cannot enclose the law at the point (the caller takes numpy's
+    Jacobian there)."""
     n = x.size
     k = n + 1
     ones = np.ones(k)
     mag0 = np.zeros((blocks[7], k))
+    none = np.zeros(n)
     out = _kernel(x, x, t, t, leaves, funnel, blocks)
     if out[0] != 0:
-        return 1, False, 0.0, 0.0, math.nan, ones, mag0, np.zeros(n), 0.0, 0.0
+        return 1, False, 0.0, 0.0, math.nan, ones, ones, mag0, none, none, none, 0.0, 0.0
     _magnitudes(out[7], out[8], mag0)
     l0 = -_INF
     for a in range(mag0.shape[0]):
         for j in range(k):
             if not math.isfinite(mag0[a, j]):
-                return 1, False, 0.0, 0.0, math.nan, ones, mag0, np.zeros(n), 0.0, 0.0
+                return 1, False, 0.0, 0.0, math.nan, ones, ones, mag0, none, none, none, 0.0, 0.0
         l0 = _nan_max(l0, _numpy_sum(mag0[a]))
     s0 = delta_u / l0 if l0 > 0 else 1.0
     weights, c0 = ones, s0
@@ -737,7 +741,7 @@ def _certify(x, t, u_hat, delta_u, noise_bound, aniso, hint, max_evals, rel_tol,
     found, scale, c, fail_c, _, mag = _search(x, t, weights, c0, delta_u, hint, max_evals, rel_tol, margin, gamma,
                                               tiny, leaves, funnel, blocks)
     if not found:
-        return 0, False, 0.0, 0.0, fail_c, weights, mag, np.zeros(n), 0.0, 0.0
+        return 0, False, 0.0, 0.0, fail_c, weights, ones, mag, none, none, none, 0.0, 0.0
     thresholds = scale * weights
     speed = _speed(x, thresholds[:n], u_hat, noise_bound, velocity)
     reach = _INF
@@ -745,7 +749,12 @@ def _certify(x, t, u_hat, delta_u, noise_bound, aniso, hint, max_evals, rel_tol,
         r = thresholds[i] / max(speed[i], 1e-300) if speed[i] > 0 else _INF
         reach = r if (r < reach or r != r) and reach == reach else reach
     tau = np.nextafter(reach if reach < thresholds[n] else thresholds[n], 0.0)
-    return 0, True, scale, c, fail_c, weights, mag, speed, _weighted_load(mag, mag, ones, gamma, tiny), tau
+    box_lo, box_hi = np.empty(n), np.empty(n)
+    for i in range(n):  # Interval.around(x, c w)
+        d = c * weights[i]
+        box_lo[i], box_hi[i] = _dn(x[i] - d), _up(x[i] + d)
+    return (0, True, scale, c, fail_c, weights, thresholds, mag, speed, box_lo, box_hi,
+            _weighted_load(mag, mag, ones, gamma, tiny), tau)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -905,10 +914,29 @@ class FusedCertificate(NamedTuple):
     box_scale: float  # the evaluated box's: half-widths box_scale * weights
     failed_at: float  # the scale of the last box that failed (NaN if none)
     weights: np.ndarray  # (n + 1,)
+    thresholds: np.ndarray  # (n + 1,): scale * weights, the last for time
     row_mag: np.ndarray  # (m, n + 1): |J| over the evaluated box
     speed: np.ndarray  # (n,): the speed bound over the thresholds' region
+    box_lo: np.ndarray  # (n,): the evaluated box, x -+ box_scale * weights[:n] rounded outward
+    box_hi: np.ndarray
     lipschitz: float  # L_z = row_sum_max_up(row_mag)
     tau: float  # the Zeno bound
+
+
+@functools.lru_cache(maxsize=64)
+def _fused_arguments(law: PhaseLaw, c: CompiledLaw) -> tuple[Any, ...] | None:
+    """:func:`_certify`'s arguments that depend on the law alone (computed once per law):
+    the row sums' rounding term and tiny, the leaves, the funnel, the blocks, the plant's
+    velocity blocks; ``None`` where a row of ``J`` is longer than :data:`SEARCH_MAX_COLUMNS`
+    or the plant has no compiled velocity."""
+    from ..core.intervals import _TINY, _gamma
+    from ._velocity import velocity_blocks
+
+    n = law.plant.n
+    vb = velocity_blocks(law.plant)
+    if n + 1 > SEARCH_MAX_COLUMNS or vb is None:
+        return None
+    return _gamma(n), float(_TINY), c.leaves, _funnel(law), c.blocks, vb.arrays
 
 
 def certify_point(law: PhaseLaw, c: CompiledLaw, x: np.ndarray, t: float, u_hat: np.ndarray, delta_u: float,
@@ -939,17 +967,12 @@ def certify_point(law: PhaseLaw, c: CompiledLaw, x: np.ndarray, t: float, u_hat:
     max_evals, rel_tol, margin
         As for :func:`search`.
     """
-    from ..core.intervals import _TINY, _gamma
-    from ._velocity import velocity_blocks
-
-    k = x.size + 1
-    vb = velocity_blocks(law.plant)
-    if k > SEARCH_MAX_COLUMNS or vb is None:
+    static = _fused_arguments(law, c)
+    if static is None:
         return None
     got = _certify(np.ascontiguousarray(x, dtype=float), float(t), np.ascontiguousarray(u_hat, dtype=float),
                    float(delta_u), float(noise_bound), bool(aniso), float(hint) if hint is not None else -1.0,
-                   int(max_evals), float(rel_tol), float(margin), _gamma(k - 1), float(_TINY), c.leaves, _funnel(law),
-                   c.blocks, vb.arrays)
+                   int(max_evals), float(rel_tol), float(margin), *static)
     return None if got[0] != 0 else FusedCertificate(*got[1:])
 
 

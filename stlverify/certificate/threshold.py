@@ -690,12 +690,11 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
         return CertificationError(f"no box around the state at t = {t:g} can be certified: {reason}",
                                   RefusalReason.NO_BOX)
 
-    def certificate(scale: float, box_scale: float, weights: Array, mag: Array, speed: Array, lipschitz: float,
-                    tau: float, enclosure: "LawEnclosure | Callable[[], LawEnclosure]") -> Certificate:
-        thresholds = scale * weights
-        box = _box(xa, (box_scale * weights)[:n])
-        return Certificate(spec_sha256=spec_sha256, phase=phase, x=xa.copy(), t=float(t), box_lo=box.lo,
-                           box_hi=box.hi, t_hi=float(t + box_scale * weights[n]), u_hat=u_hat, lipschitz=lipschitz,
+    def certificate(scale: float, box_scale: float, weights: Array, thresholds: Array, box: tuple[Array, Array],
+                    mag: Array, speed: Array, lipschitz: float, tau: float,
+                    enclosure: "LawEnclosure | Callable[[], LawEnclosure]") -> Certificate:
+        return Certificate(spec_sha256=spec_sha256, phase=phase, x=xa.copy(), t=float(t), box_lo=box[0],
+                           box_hi=box[1], t_hi=float(t + box_scale * weights[n]), u_hat=u_hat, lipschitz=lipschitz,
                            delta=float(thresholds.min()) if aniso else float(scale), delta_x=thresholds[:n].copy(),
                            delta_t=float(thresholds[n]), speed=speed, tau=tau, noise_bound=float(noise_bound),
                            seconds=time.perf_counter() - started, funnel=law.funnel_json(),
@@ -712,8 +711,9 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
             w = fused.weights
             if not fused.found:
                 raise refused(evaluate(fused.failed_at, w))  # type: ignore[arg-type]
-            return certificate(fused.scale, fused.box_scale, w, fused.row_mag, fused.speed, fused.lipschitz,
-                               fused.tau, lambda: _enclosed(evaluate(fused.box_scale, w)))
+            return certificate(fused.scale, fused.box_scale, w, fused.thresholds, (fused.box_lo, fused.box_hi),
+                               fused.row_mag, fused.speed, fused.lipschitz, fused.tau,
+                               lambda: _enclosed(evaluate(fused.box_scale, w)))
     j0 = _point_magnitudes(law, xa, float(t), "numpy" if tangent else engine)
     if not np.all(np.isfinite(j0)):
         raise _not_finite(t)
@@ -726,9 +726,10 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     if best is None:
         raise refused(reason)
     scale, box_scale, enc, mag = best
-    speed = speed_bound(law, _box(xa, (scale * weights)[:n]), u_hat, noise_bound)
     thresholds = scale * weights
-    return certificate(scale, box_scale, weights, mag, speed, row_sum_max_up(mag),
+    speed = speed_bound(law, _box(xa, thresholds[:n]), u_hat, noise_bound)
+    box = _box(xa, (box_scale * weights)[:n])
+    return certificate(scale, box_scale, weights, thresholds, (box.lo, box.hi), mag, speed, row_sum_max_up(mag),
                        zeno_bound(thresholds[:n], float(thresholds[n]), speed), enc)
 
 

@@ -271,10 +271,13 @@ def _resolution(cert: Certificate, x: Array) -> float:
     """``tau`` minus the earliest time any component can be seen at its threshold once its
     coordinate is resolved only to :data:`STATE_ULPS` ulp (found on the paper's robots under
     the scalar gain: positions near 90 m have an ulp of 1.4e-14 against thresholds of 3e-7 m,
-    so a crossing is located only to 5e-8 of tau)."""
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        reach = (cert.delta_x - STATE_ULPS * np.spacing(np.abs(x) + cert.delta_x)) / cert.speed
-    earliest = float(np.min(np.where(cert.speed > 0, reach, np.inf)))
+    so a crossing is located only to 5e-8 of tau).  In Python floats (a few components:
+    numpy's per-call cost was 20 us an update); ``math.ulp`` is ``np.spacing`` on the finite
+    values a certificate holds."""
+    earliest = math.inf
+    for d, v, xj in zip(cert.delta_x.tolist(), cert.speed.tolist(), x.tolist()):
+        if v > 0:
+            earliest = min(earliest, (d - STATE_ULPS * math.ulp(abs(xj) + d)) / v)
     return max(0.0, float(cert.tau) - min(earliest, float(cert.delta_t)))
 
 
