@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from stlverify import loads_spec
 from stlverify.cli import main
@@ -205,3 +206,52 @@ def test_the_trajectory_figure_shades_the_goal_discs_and_counts_what_it_cannot_d
     assert ax.get_xlim()[1] >= 99.5 and ax.get_ylim()[1] >= 99.5
     assert ax.get_xlim()[0] <= 10.5  # psi1's disc around (20, 30) reaches x = 10
     plt.close(fig)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-1e3, 1e3), st.floats(0.0, 50.0), st.sampled_from([0.0, 1.0])), min_size=1,
+                max_size=12), st.sampled_from([1e-3, 5e-3, 0.1, 3.0]))
+def test_the_batched_sample_times_are_each_segments_linspace(spans, dt):
+    """The trace samples every segment in one pass; each segment's grid is still
+    ``linspace(t0, t1, max(8, ceil(length / dt) + 1))`` to the bit, ``[t0]`` where it has no length."""
+    from types import SimpleNamespace
+
+    from stlverify.core.spacing import linspace
+    from stlverify.sim.traces import _sample_times
+
+    segs = [SimpleNamespace(t0=a, t1=a + length * keep) for a, length, keep in spans]
+    for seg, got in zip(segs, _sample_times(segs, dt)):
+        if seg.t1 > seg.t0:
+            want = linspace(seg.t0, seg.t1, max(8, int(np.ceil((seg.t1 - seg.t0) / dt)) + 1))
+            assert got.tobytes() == want.tobytes()
+        else:
+            assert got.tolist() == [seg.t0]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 3), st.integers(1, 3), st.integers(1, 5), st.integers(0, 2**16))
+def test_the_threshold_claims_judged_in_one_batch_are_each_claims_own(n, m, k, seed):
+    """``BoxClaim.bound_many`` gives every row the floats its own claim's ``bound`` gives,
+    NaN outside that claim's box (in x or in t), whichever batch the row is in."""
+    from stlverify.sim.rules import BoxClaim
+
+    rng = np.random.default_rng(seed)
+    claims = []
+    for _ in range(k):
+        x0 = rng.uniform(-5, 5, n)
+        d = rng.uniform(0.01, 1.0, n)
+        t0 = float(rng.uniform(0, 10))
+        claims.append(BoxClaim(rng.uniform(0, 100, (m, n + 1)), x0 - d, x0 + d, t0, t0 + float(rng.uniform(0, 1)), x0))
+    which = rng.integers(0, k, 50)
+    ts = np.array([claims[i].t0 for i in which]) + rng.uniform(-0.1, 1.1, 50)
+    xs = np.array([claims[i].x0 for i in which]) + rng.uniform(-1.2, 1.2, (50, n))
+    got = BoxClaim.bound_many(claims, which, ts, xs)
+    for p, i in enumerate(which):
+        own = claims[i].bound(ts[p:p + 1], xs[p:p + 1])[0]
+        assert own.tobytes() == got[p].tobytes()
+        c = claims[i]
+        inside = bool(np.all((xs[p] >= c.lo) & (xs[p] <= c.hi)) and c.t0 <= ts[p] <= c.t_hi)
+        assert inside == bool(np.all(np.isfinite(got[p])))
+        if inside:
+            want = c.mag @ np.append(np.abs(xs[p] - c.x0), ts[p] - c.t0)
+            assert np.allclose(got[p], want, rtol=1e-14, atol=0)

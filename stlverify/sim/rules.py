@@ -224,12 +224,22 @@ class BoxClaim:
     x0: Array
 
     def bound(self, ts: Array, xs: Array) -> Array:
-        inside = ((xs >= self.lo) & (xs <= self.hi)).all(axis=1) & (ts >= self.t0) & (ts <= self.t_hi)
-        dz = np.column_stack([np.abs(xs - self.x0), ts - self.t0])
-        if inside.all():
-            return dz @ self.mag.T
-        out = np.full((ts.size, self.mag.shape[0]), np.nan)
-        out[inside] = dz[inside] @ self.mag.T
+        return BoxClaim.bound_many([self], np.zeros(ts.size, dtype=np.intp), ts, xs)
+
+    @staticmethod
+    def bound_many(claims: "list[BoxClaim]", which: NDArray[np.intp], ts: Array, xs: Array) -> Array:
+        """The bounds (N, m) of several claims at once: row ``p`` is ``claims[which[p]]``'s at
+        ``(ts[p], xs[p])``, NaN outside its box.  The sum over ``j`` is numpy's sum of the
+        products ``M_kj |z_j - z_ij|`` along the last axis, so each row's floats are the same
+        whichever batch it is in (a matrix product's would depend on BLAS)."""
+        mag = np.stack([c.mag for c in claims])[which]  # (N, m, n + 1)
+        lo, hi, x0 = (np.stack([getattr(c, a) for c in claims])[which] for a in ("lo", "hi", "x0"))
+        t0 = np.array([c.t0 for c in claims])[which]
+        t_hi = np.array([c.t_hi for c in claims])[which]
+        inside = ((xs >= lo) & (xs <= hi)).all(axis=1) & (ts >= t0) & (ts <= t_hi)
+        dz = np.concatenate([np.abs(xs - x0), (ts - t0)[:, None]], axis=1)
+        out = (mag * dz[:, None, :]).sum(axis=2)
+        out[~inside] = np.nan
         return out
 
 

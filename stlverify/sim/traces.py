@@ -23,7 +23,6 @@ from numpy.typing import NDArray
 
 from ..control.assessment import control_formula
 from ..core.errors import RefusalReason
-from ..core.spacing import linspace
 from ..control.funnel import XI_RESOLUTION, Funnel
 from ..logic.semantics import Signal, robustness
 from .loop import LOCATE_ULPS, HoldEnd, RunStatus
@@ -192,37 +191,67 @@ def event_slack(triggers: Array, tau: Array, resolution: Array | None = None) ->
 
 
 def _sample_segment(seg: Any, dt: float) -> tuple[Array, Array]:
-    k = max(8, int(math.ceil((seg.t1 - seg.t0) / dt)) + 1)
-    ts = linspace(seg.t0, seg.t1, k)
+    ts = _sample_times([seg], dt)[0]
     return ts, seg.states(ts)
+
+
+def _sample_times(segments: list[Any], dt: float) -> list[Array]:
+    """Each segment's sample times: ``linspace(t0, t1, max(8, ceil((t1 - t0) / dt) + 1))``
+    to the bit (:func:`~stlverify.core.spacing.linspace`'s floats, for all segments in one
+    pass), or ``[t0]`` for a segment of no length."""
+    if not segments:
+        return []
+    t0 = np.array([s.t0 for s in segments])
+    t1 = np.array([s.t1 for s in segments])
+    num = np.array([max(8, int(math.ceil((b - a) / dt)) + 1) if b > a else 1
+                    for a, b in zip(t0.tolist(), t1.tolist())])
+    ends = np.cumsum(num)
+    first = np.repeat(ends - num, num)
+    k = np.arange(int(ends[-1]), dtype=float) - first  # 0 .. num - 1 in each segment, exact
+    div = np.maximum(num - 1, 1).astype(float)
+    delta = t1 - t0
+    step = delta / div
+    with np.errstate(invalid="ignore"):
+        y = np.where(np.repeat(step == 0, num), (k / np.repeat(div, num)) * np.repeat(delta, num),
+                     k * np.repeat(step, num))
+    y += np.repeat(t0, num)
+    y[ends - 1] = np.where(num > 1, t1, t0)
+    return np.split(y, ends[:-1])
 
 
 def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> PhaseTrace:
     law = run.law
     n, m = law.plant.n, law.plant.m
-    ts_l, xs_l, uh_l, cl_l, eps_l = [], [], [], [], []
+    segs = [s for s in run.segments if s.t1 > s.t0 or s.cause is HoldEnd.FAILURE]
+    grids = _sample_times(segs, dt)
+    ts_l, xs_l, held, eps_l = [], [], [], []
     trig, delta, delta_t, tau, causes, res = [], [], [], [], [], []
-    for seg in run.segments:
-        if seg.t1 <= seg.t0 and seg.cause is not HoldEnd.FAILURE:
-            continue
-        ts, xs = _sample_segment(seg, dt) if seg.t1 > seg.t0 else (np.array([seg.t0]), seg.x0[None, :].copy())
+    for seg, ts in zip(segs, grids):
+        xs = seg.states(ts) if seg.t1 > seg.t0 else seg.x0[None, :].copy()
         ts_l.append(ts)
         xs_l.append(xs)
-        aux = seg.trajectory.aux(ts) if seg.t1 > seg.t0 else np.zeros((ts.size, 0))
-        eps_l.append(aux[:, 0] if aux.shape[1] == 1 else np.full(ts.size, np.nan))
-        uh_l.append(np.full((ts.size, m), np.nan) if seg.u_hat is None else np.broadcast_to(seg.u_hat, (ts.size, m)))
-        cl_l.append(_claim_bound(seg, ts, xs, m))
+        held.append(seg)
+        if seg.u_hat is None:  # the continuous law, whose run integrated eps beside x
+            aux = seg.trajectory.aux(ts) if seg.t1 > seg.t0 else np.zeros((ts.size, 0))
+            eps_l.append(aux[:, 0] if aux.shape[1] == 1 else np.full(ts.size, np.nan))
+        else:
+            eps_l.append(None)
         causes.append(seg.cause)
         if seg.u_hat is not None:
             trig.append(seg.t0)
-            delta.append(float(np.min(seg.delta_x)) if seg.delta_x is not None else math.nan)
+            delta.append(float(seg.delta_x.min()) if seg.delta_x is not None else math.nan)
             delta_t.append(seg.delta_t if seg.delta_t is not None else math.nan)
             tau.append(seg.tau if seg.tau is not None else math.nan)
             res.append(seg.resolution)
     if ts_l:
-        t, x, u_hat = np.concatenate(ts_l), np.concatenate(xs_l), np.concatenate(uh_l)
+        t, x = np.concatenate(ts_l), np.concatenate(xs_l)
+        counts = np.array([a.size for a in ts_l])
+        u_hat = np.repeat(np.array([np.full(m, np.nan) if s.u_hat is None else s.u_hat for s in held]), counts, axis=0)
+        eps_l = [np.full(c, np.nan) if e is None else e for e, c in zip(eps_l, counts.tolist())]
+        bound = _claim_bounds(held, t, x, counts, m)
     else:
         t, x, u_hat = np.zeros(0), np.zeros((0, n)), np.zeros((0, m))
+        bound = np.zeros((0, m))
     f = law.funnel
     rho = law.rho.value(x) if t.size else np.zeros(0)
     tau_f = t - law.start
@@ -248,7 +277,6 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
         u_hat = u.copy()
     with np.errstate(invalid="ignore"):
         deviation = np.max(np.abs(u - u_hat), axis=1) if t.size else np.zeros(0)
-    bound = np.concatenate(cl_l) if cl_l else np.zeros((0, m))
     if np.any(np.isfinite(bound)):  # some hold was certified: judge its claim
         kv = np.einsum("kim,ki->km", law.abs_input_map_many(x), np.abs(law.rho.gradient(x)))
         claim_excess = _claim_excess(u, u_hat, bound, kv, xi, rho, f.rho_max, gamma)
@@ -286,6 +314,29 @@ def _claim_bound(seg: Any, ts: Array, xs: Array, m: int) -> Array:
     out = np.full((ts.size, m), np.nan)
     if fin.any():
         out[fin] = seg.claim.bound(ts[fin], xs[fin])
+    return out
+
+
+def _claim_bounds(segments: list[Any], t: Array, x: Array, counts: Array, m: int) -> Array:
+    """:func:`_claim_bound` of every segment, at their samples concatenated ``(t, x)``
+    (``counts[i]`` rows each): the threshold rule's claims (:class:`~stlverify.sim.rules.BoxClaim`)
+    in one batch (:meth:`BoxClaim.bound_many`, the same floats as each claim's own), any other
+    claim segment by segment."""
+    from .rules import BoxClaim
+
+    out = np.full((t.size, m), np.nan)
+    ends = np.cumsum(counts)
+    boxes = [i for i, s in enumerate(segments) if isinstance(s.claim, BoxClaim) and s.u_hat is not None]
+    for i, s in enumerate(segments):
+        if s.claim is not None and s.u_hat is not None and not isinstance(s.claim, BoxClaim):
+            a, b = int(ends[i] - counts[i]), int(ends[i])
+            out[a:b] = _claim_bound(s, t[a:b], x[a:b], m)
+    if boxes:
+        is_box = np.zeros(len(segments), dtype=bool)
+        is_box[boxes] = True
+        rows = np.flatnonzero(np.repeat(is_box, counts))
+        which = np.repeat(np.arange(len(boxes)), counts[boxes])
+        out[rows] = BoxClaim.bound_many([segments[i].claim for i in boxes], which, t[rows], x[rows])
     return out
 
 
