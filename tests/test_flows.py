@@ -67,3 +67,17 @@ def test_the_compiled_team_flow_agrees_with_numpy(agents, data):
 def test_a_mixed_stack_passes_compiled_to_each_agent():
     plant = Stack((LinearDrift(np.array([[0.0, 1.0], [-2.0, -0.5]]), np.eye(2)), SingleIntegrator(1)))
     _agree(plant, np.array([1.0, -2.0, 0.5]), np.array([0.3, 0.1, -1.0]), np.array([0.0, 0.05, 0.0]))
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(1, 4), st.integers(0, 2**16))
+def test_the_compiled_integrator_flow_is_numpys_to_the_bit(n, seed):
+    """The single integrator's compiled flow (:class:`CompiledFlow` of kind INTEGRATOR) makes
+    numpy's float operations, ``x0 + s (u + w)``, so its states are numpy's."""
+    from stlverify.control.plants import SingleIntegrator
+
+    rng = np.random.default_rng(seed)
+    x0, u, w = rng.uniform(-50, 50, n), rng.uniform(-5, 5, n), rng.uniform(-0.5, 0.5, n)
+    s = np.concatenate([[0.0], np.sort(rng.uniform(0, 10, 40))])
+    plant = SingleIntegrator(n)
+    assert plant.held(x0, u, w, compiled=True)(s).tobytes() == plant.held(x0, u, w)(s).tobytes()

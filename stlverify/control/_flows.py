@@ -14,7 +14,13 @@ about 40 microseconds per call on array overhead; these are the same formulas, t
   ``s [[C, -S], [S, C]] v + w s`` with ``C + i S = exp(i (th0 + Omega s / 2))
   sinc(Omega s / 2)``, ``sinc`` as numpy computes it.
 
-They are not numpy's to the bit (numpy's complex ``exp``, ``sin`` and ``cos`` and its BLAS
+:class:`CompiledFlow` holds a hold's flow as data (its kind and arrays), and
+:func:`held_states` evaluates any of them: the single integrator's ``x0 + s (u + w)`` (numpy's
+floats), the linear plant's :func:`eigen_flow` and the robots' :func:`team_flow`.  Compiled code
+that scans a hold (:func:`stlverify.sim._scankernel.held_chunk`) takes the data and
+evaluates the flow itself.
+
+The linear and robot flows are not numpy's to the bit (numpy's complex ``exp``, ``sin`` and ``cos`` and its BLAS
 products round differently); ``tests/test_flows.py`` holds them to numpy's closures and to
 the matrix exponential within a few ulps of the state's scale.  Used where the law is
 evaluated compiled (:attr:`stlverify.control.law.PhaseLaw.compiled`, the certified runs).
@@ -28,7 +34,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["eigen_flow", "team_flow"]
+__all__ = ["eigen_flow", "team_flow", "held_states", "CompiledFlow", "INTEGRATOR", "EIGEN", "TEAM"]
 
 
 @njit(cache=True, inline="always")
@@ -85,3 +91,44 @@ def team_flow(s: np.ndarray, x0: np.ndarray, v: np.ndarray, w: np.ndarray) -> np
             out[p, r, 1] = x0[r, 1] + sn * v[r, 0] + c * v[r, 1] + w[r, 1] * sp
             out[p, r, 2] = x0[r, 2] + rate * sp
     return out
+
+
+#: :class:`CompiledFlow` kinds
+INTEGRATOR, EIGEN, TEAM = 0, 1, 2
+_NO_COMPLEX1 = np.zeros(0, dtype=np.complex128)
+_NO_COMPLEX2 = np.zeros((0, 0), dtype=np.complex128)
+
+
+@njit(cache=True)
+def held_states(s: np.ndarray, kind: int, x0: np.ndarray, v: np.ndarray, w: np.ndarray, lam: np.ndarray,
+                vec: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The held flow of kind ``kind`` (:class:`CompiledFlow`) at the elapsed times ``s``
+    (N,): shape (N, n)."""
+    if kind == EIGEN:
+        return eigen_flow(s, lam, vec, a, b, x0)
+    n = x0.size
+    if kind == TEAM:
+        team = team_flow(s, x0.reshape((n // 3, 3)), v.reshape((n // 3, 3)), w.reshape((n // 3, 3)))
+        return team.reshape((s.size, n))
+    out = np.empty((s.size, n))
+    for p in range(s.size):  # x0 + s v, v = u + w: the single integrator
+        for i in range(n):
+            out[p, i] = x0[i] + s[p] * v[i]
+    return out
+
+
+class CompiledFlow:
+    """A held flow as data: ``kind`` (:data:`INTEGRATOR`: ``x0 + s v``; :data:`EIGEN`:
+    :func:`eigen_flow` with ``lam, vec, a, b``; :data:`TEAM`: :func:`team_flow` of the
+    robots' stacked states ``x0``, body velocities ``v`` and disturbances ``w``), callable
+    as ``s (N,) -> (N, n)`` like the plants' other flows."""
+
+    __slots__ = ("data",)
+
+    def __init__(self, kind: int, x0: np.ndarray, v: np.ndarray, w: np.ndarray, lam: np.ndarray = _NO_COMPLEX1,
+                 vec: np.ndarray = _NO_COMPLEX2, a: np.ndarray = _NO_COMPLEX1, b: np.ndarray = _NO_COMPLEX1) -> None:
+        f, c = (lambda y: np.ascontiguousarray(y, dtype=float).ravel()), (lambda y: np.ascontiguousarray(y, dtype=complex))
+        self.data = (int(kind), f(x0), f(v), f(w), c(lam), c(vec), c(a), c(b))
+
+    def __call__(self, s: np.ndarray) -> np.ndarray:
+        return held_states(np.ascontiguousarray(s, dtype=float), *self.data)

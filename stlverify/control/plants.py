@@ -156,6 +156,10 @@ class SingleIntegrator(Plant):
         return 1.0
 
     def held(self, x0: Array, u: Array, w: Array, *, compiled: bool = False) -> Callable[[Array], Array]:
+        if compiled:
+            from ._flows import INTEGRATOR, CompiledFlow
+
+            return CompiledFlow(INTEGRATOR, x0, u + w, w)
         start, v = x0[None, :], (u + w)[None, :]
         return lambda s: start + s[:, None] * v
 
@@ -232,10 +236,9 @@ class LinearDrift(Plant):
         lam, vec, inv = eig
         a, b = inv @ x0.astype(complex), inv @ c.astype(complex)
         if compiled:
-            from ._flows import eigen_flow
+            from ._flows import EIGEN, CompiledFlow
 
-            x0c = np.ascontiguousarray(x0, dtype=float)
-            return lambda s: eigen_flow(np.ascontiguousarray(s, dtype=float), lam, vec, a, b, x0c)
+            return CompiledFlow(EIGEN, x0, c, w, lam, vec, a, b)
         start = x0[None, :]
 
         def flow(s: Array) -> Array:
@@ -340,13 +343,13 @@ def _rotation(theta: float) -> Array:
 def _team_flow(bases: Array, x0: Array, u: Array, w: Array, compiled: bool = False) -> Callable[[Array], Array]:
     """The held flows of ``A`` omnidirectional robots at once, as a function of the elapsed
     times ``s`` (N,) -> (N, A, 3): bases (A, 3, 3), states, inputs and disturbances (A, 3);
-    ``compiled``: by :func:`stlverify.control._flows.team_flow`."""
+    ``compiled``: by :func:`stlverify.control._flows.team_flow`, as a
+    :class:`~stlverify.control._flows.CompiledFlow` whose states are (N, 3 A)."""
     v = np.einsum("aij,aj->ai", bases, u)
-    if compiled:
-        from ._flows import team_flow
+    if compiled:  # (N, n) rather than (N, A, 3): the callers reshape it to that anyway
+        from ._flows import TEAM, CompiledFlow
 
-        xc, vc, wc = (np.ascontiguousarray(a, dtype=float) for a in (x0, v, w))
-        return lambda s: team_flow(np.ascontiguousarray(s, dtype=float), xc, vc, wc)
+        return CompiledFlow(TEAM, x0, v, w)
     rate = (v[:, 2] + w[:, 2])[None, :]
     p1, p2, th = x0[None, :, 0], x0[None, :, 1], x0[None, :, 2]
     v1, v2, w1, w2 = v[None, :, 0], v[None, :, 1], w[None, :, 0], w[None, :, 1]
@@ -479,7 +482,7 @@ class Omnidirectional(Plant):
         s [[C, -S], [S, C]] v`` with ``C + i S = exp(i (th0 + Omega s / 2)) sinc(Omega s / 2)``,
         which has no cancellation as ``Omega -> 0`` (:func:`_team_flow`)."""
         team = _team_flow(self.base[None], x0[None], u[None], w[None], compiled)
-        return lambda s: team(s)[:, 0, :]
+        return team if compiled else lambda s: team(s)[:, 0, :]
 
     def balanced_gain(self, p: Array, x: Array) -> Array:
         """``K = M^-1 Rot(x3)^T diag(p) Rot(x3) M^-T``, so that ``g K g^T = diag(p)`` at the
@@ -627,7 +630,7 @@ class Stack(Plant):
         bases = self._robots()
         if bases is not None:
             team = _team_flow(bases, x0.reshape(-1, 3), u.reshape(-1, 3), w.reshape(-1, 3), compiled)
-            return lambda s: team(s).reshape(s.size, -1)
+            return team if compiled else lambda s: team(s).reshape(s.size, -1)
         parts = []
         for sx, su, a in self._slices():
             part = a.held(x0[sx], u[su], w[sx], compiled=compiled)

@@ -581,12 +581,16 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
     safe.  An uncertified condition and the funnel are sampled on the same grid."""
     cond = hold.condition
     safe = getattr(cond, "safe", None) if cond is not None else None
+    chunk = _compiled_chunk(traj, cond) if safe is not None else None
     t = hold.t0
     h = max(h0, _tolerance(t, t))
     watched = t  # the funnel has been watched up to here (a refinement re-scans no new time)
     while t < stop:
-        ts = _grid(t, h, stop)
-        xs = traj(ts)
+        if chunk is not None:
+            ts, xs, unsafe = chunk(t, h, stop)
+        else:
+            ts = _grid(t, h, stop)
+            xs = traj(ts)
         if traj.failed is not None and traj.t_max < ts[-1]:
             ok = ts <= traj.t_max
             ts, xs = ts[ok], xs[ok]
@@ -606,7 +610,7 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
             if tc is not None:
                 ends.append((tc, HoldEnd.STATE))
         if safe is not None:
-            j = _first_unsafe(cond, ts, xs)
+            j = (None if unsafe < 0 else unsafe) if chunk is not None else _first_unsafe(cond, ts, xs)
             if j is not None:
                 step = float(ts[j + 1] - ts[j])
                 # the exit is located only if it can come first: it lies at or after its bracket's start
@@ -627,6 +631,24 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
         t = float(ts[-1])
         h *= 2.0
     return stop, HoldEnd.TIME
+
+
+def _compiled_chunk(traj: _Trajectory, cond: Any) -> Callable[[float, float, float], tuple[Array, Array, int]] | None:
+    """``(t, h, stop) -> (ts, xs, j)``: a scan chunk's grid (:func:`_grid`), the states there
+    and the first step the look-ahead cannot prove (``-1``: none), in one compiled call
+    (:func:`stlverify.sim._scankernel.held_chunk`), where the hold has one span of a compiled
+    flow (:class:`~stlverify.control._flows.CompiledFlow`, which exposes its ``data``) and a
+    box look-ahead (the threshold rule's); else ``None``."""
+    box = getattr(cond, "look_ahead_box", None)
+    if box is None or not isinstance(traj, _Held) or len(traj.flows) != 1:
+        return None
+    data = getattr(traj.flows[0], "data", None)
+    if data is None:
+        return None
+    from ._scankernel import held_chunk
+
+    cut = float(traj.cuts[0])
+    return lambda t, h, stop: held_chunk(float(t), float(h), float(stop), _CHUNK, cut, *data, *box)
 
 
 def _first_unsafe(cond: Any, ts: Array, xs: Array) -> int | None:

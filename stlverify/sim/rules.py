@@ -204,6 +204,15 @@ class _ThresholdCondition:
         floats).  Only a certified condition (with a ``speed``) has it."""
         return None if self.speed is None else self._first_unsafe
 
+    @property
+    def look_ahead_box(self) -> tuple[Array, Array, Array] | None:
+        """``(x0, delta_x, speed)`` as compiled code reads them, or ``None`` for an uncertified
+        condition (no ``speed``)."""
+        if self.speed is None:
+            return None
+        c = np.ascontiguousarray
+        return c(self.x0, dtype=float), c(self.delta_x, dtype=float), c(self.speed, dtype=float)
+
     def _first_unsafe(self, ts: Array, xs: Array) -> int | None:
         from ._scankernel import first_unsafe_box
 
