@@ -117,6 +117,16 @@ def held_states(s: np.ndarray, kind: int, x0: np.ndarray, v: np.ndarray, w: np.n
     return out
 
 
+def _floats(y: np.ndarray) -> np.ndarray:
+    return y.ravel() if type(y) is np.ndarray and y.dtype == np.float64 and y.flags.c_contiguous else \
+        np.ascontiguousarray(y, dtype=float).ravel()
+
+
+def _complexes(y: np.ndarray) -> np.ndarray:
+    return y if type(y) is np.ndarray and y.dtype == np.complex128 and y.flags.c_contiguous else \
+        np.ascontiguousarray(y, dtype=complex)
+
+
 class CompiledFlow:
     """A held flow as data: ``kind`` (:data:`INTEGRATOR`: ``x0 + s v``; :data:`EIGEN`:
     :func:`eigen_flow` with ``lam, vec, a, b``; :data:`TEAM`: :func:`team_flow` of the
@@ -127,7 +137,8 @@ class CompiledFlow:
 
     def __init__(self, kind: int, x0: np.ndarray, v: np.ndarray, w: np.ndarray, lam: np.ndarray = _NO_COMPLEX1,
                  vec: np.ndarray = _NO_COMPLEX2, a: np.ndarray = _NO_COMPLEX1, b: np.ndarray = _NO_COMPLEX1) -> None:
-        f, c = (lambda y: np.ascontiguousarray(y, dtype=float).ravel()), (lambda y: np.ascontiguousarray(y, dtype=complex))
+        f = _floats
+        c = _complexes
         self.data = (int(kind), f(x0), f(v), f(w), c(lam), c(vec), c(a), c(b))
 
     def __call__(self, s: np.ndarray) -> np.ndarray:

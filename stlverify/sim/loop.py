@@ -476,7 +476,7 @@ SLIVER_ULPS = 8
 
 def _spans(noise: Noise, t0: float, t1: float) -> list[tuple[float, float]]:
     """Integration spans of ``[t0, t1]`` cut at the noise's jumps, without slivers."""
-    tol = SLIVER_ULPS * np.spacing(max(abs(t0), abs(t1), 1.0))
+    tol = SLIVER_ULPS * math.ulp(max(abs(t0), abs(t1), 1.0))  # np.spacing of a finite positive float
     cuts = [t0]
     for c in noise.breakpoints(t0, t1).tolist():
         if c - cuts[-1] > tol and t1 - c > tol:
@@ -599,8 +599,7 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
         ends: list[tuple[float, HoldEnd]] = []
         exit_at: _Exit | None = None  # where the funnel's margin first fails in the new part of this chunk
         if ts[-1] > watched:
-            new = ts >= watched
-            k = max(int(np.argmax(new)) - 1, 0)
+            k = max(int(np.searchsorted(ts, watched)) - 1, 0)  # the grid is sorted: its first point >= watched
             exit_at = _Exit.find(law, traj, ts[k:], xs[k:])
             watched = float(ts[-1])
         if safe is None and exit_at is not None:  # sampled, not certified: both ends are located
@@ -669,12 +668,17 @@ def _first_outside(law: PhaseLaw, ts: Array, xs: Array) -> int | None:
     packed = law.rho.compiled_arrays()
     if packed is None:
         return _first_bad(_Exit._margin(law), ts, xs)
-    from ..logic._softmin import first_outside
-
     f = law.funnel
-    k = first_outside(np.ascontiguousarray(xs, dtype=float), f.gamma(ts - law.start), float(f.rho_max), *packed,
-                      law.rho.eta)
+    k = _softmin().first_outside(np.ascontiguousarray(xs, dtype=float), f.gamma(ts - law.start), float(f.rho_max),
+                                 *packed, law.rho.eta)
     return None if k < 0 else k
+
+
+def _softmin() -> Any:
+    """:mod:`stlverify.logic._softmin`, imported on first use (it loads numba)."""
+    from ..logic import _softmin as module
+
+    return module
 
 
 @dataclass(eq=False)
