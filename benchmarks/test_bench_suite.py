@@ -178,17 +178,35 @@ def psytaliro_search(mutant: str, budget: int = 60, seed: int = 1):
 
 
 def _warm_up() -> None:
-    """The one-off start-up, outside the timing (as the closed-loop benchmarks do): numba's
-    cache load of the certifier's kernel, cvxpy's and scipy's first calls.  About 0.4 s,
-    which the 20 examples would otherwise carry as if it were a cost per example."""
-    rng = np.random.default_rng(0)
-    sc = None
-    while sc is None:
-        sc = random_scenario(rng)
-    try:
-        check_scenario("bench-warm-up", sc)
-    except PropertyFailure:
-        pass  # only the start-up matters here; the suite below judges its own examples
+    """The one-off start-up, outside the timing (as the closed-loop benchmarks do): one example
+    of each plant kind the suite draws (single integrator, linear plant, omnidirectional
+    robot), so that numba's cache of every compiled function the suite calls is loaded (each
+    kind and state size has its own compiled entries: about 0.3 s for the first robot), and
+    cvxpy's and scipy's first calls are made.  The 20 examples would otherwise carry a
+    process's start-up as if it were a cost per example; ``stlverify --version`` and the
+    start-up benchmark measure it on its own, and the README gives the rate without this
+    warm-up too."""
+    from hypothesis import HealthCheck, Phase, given, settings
+
+    from stlverify.testing.strategies import scenarios
+
+    seen: set[tuple[str, int]] = set()
+
+    @settings(max_examples=60, derandomize=True, deadline=None, database=None, phases=[Phase.generate],
+              suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+    @given(scenarios(controller="etc", rho_max_side="above", omnidirectional=True))
+    def warm(scenario):
+        spec = scenario.spec()
+        kind = (type(spec.plant).__name__, spec.plant.n)
+        if kind in seen or len(seen) >= 4:
+            return
+        seen.add(kind)
+        try:
+            check_scenario("bench-warm-up", scenario)
+        except PropertyFailure:
+            pass  # only the start-up matters here; the suite below judges its own examples
+
+    warm()
 
 
 @pytest.mark.benchmark(group="suite-throughput")
