@@ -129,3 +129,17 @@ def test_a_jacobian_row_past_numpys_pairwise_block_is_left_to_numpy():
     law = _plane_law()[0]
     compiled = threshold._compiled(law)
     assert _kernel.search(law, compiled, np.zeros(128), 0.0, np.ones(129), 1.0, 0.5, None, 24, 0.05, 0.0) is None
+
+
+def test_a_compiled_certificate_pickles_with_its_enclosure():
+    """The fused path computes the report's enclosure on first use through a closure, which
+    does not pickle: pickling computes it first, and the copy is the same certificate."""
+    import pickle
+
+    from .test_rules import _plane_law
+
+    law = _plane_law()[0]
+    cert = threshold.certify(law, np.array([-1.0, -0.5]), 0.0, delta_u=0.5)
+    assert not isinstance(cert._enclosure, threshold.LawEnclosure)  # on demand: the fused path made it
+    copy = pickle.loads(pickle.dumps(cert))
+    assert copy.to_json() == cert.to_json()

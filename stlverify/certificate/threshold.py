@@ -28,6 +28,7 @@ It never returns an uncertified number: where no box can be certified it raises
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import functools
 import hashlib
@@ -488,6 +489,10 @@ class Certificate:
             got = got()
             object.__setattr__(self, "_enclosure", got)
         return got
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        self.enclosure  # computed first: the function that computes it on demand does not pickle
+        return self.__class__, tuple(getattr(self, f.name) for f in dataclasses.fields(self))
 
     @property
     def method(self) -> str:
