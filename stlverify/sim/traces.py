@@ -227,9 +227,8 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
     ts_l, xs_l, held, eps_l = [], [], [], []
     trig, delta, delta_t, tau, causes, res = [], [], [], [], [], []
     for seg, ts in zip(segs, grids):
-        xs = seg.states(ts) if seg.t1 > seg.t0 else seg.x0[None, :].copy()
         ts_l.append(ts)
-        xs_l.append(xs)
+        xs_l.append(seg.states(ts) if seg.t1 > seg.t0 else seg.x0[None, :].copy())
         held.append(seg)
         if seg.u_hat is None:  # the continuous law, whose run integrated eps beside x
             aux = seg.trajectory.aux(ts) if seg.t1 > seg.t0 else np.zeros((ts.size, 0))
@@ -239,7 +238,7 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
         causes.append(seg.cause)
         if seg.u_hat is not None:
             trig.append(seg.t0)
-            delta.append(float(seg.delta_x.min()) if seg.delta_x is not None else math.nan)
+            delta.append(min(seg.delta_x.tolist()) if seg.delta_x is not None else math.nan)
             delta_t.append(seg.delta_t if seg.delta_t is not None else math.nan)
             tau.append(seg.tau if seg.tau is not None else math.nan)
             res.append(seg.resolution)
