@@ -111,3 +111,47 @@ def test_a_compiled_chunk_is_the_grid_the_states_and_the_look_ahead_of_the_numpy
     assert xs.tobytes() == traj(want_ts).tobytes()
     want = cond.first_unsafe(want_ts, traj(want_ts))
     assert (None if j < 0 else j) == want
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=law_cases(max_dim=3), band=st.sampled_from([None, 1e-12, 0.3, 2.0]))
+def test_the_compiled_scan_ends_every_hold_where_the_numpy_scan_does(case, band):
+    """:func:`loop._compiled_scan` (the whole scan of a threshold hold in one call) against
+    the numpy scan on the same run: every hold ends at the same time for the same cause, so
+    the runs are the same to the bit.  A band of 0.3 or 2 (wider than the funnel's half
+    width of 0.5) hands chunks, or every chunk, back to the numpy scan mid-hold, which must
+    give the same run too."""
+    import pytest
+
+    from stlverify.sim.rules import Threshold
+
+    law = _compiled(case.law)
+    t_end = case.t + 1.0
+
+    def run():
+        return loop.run_phase(law, case.x, case.t, t_end, controller=Threshold(), delta_u=case.delta_u,
+                              max_triggers=300)
+
+    from stlverify.sim import _scankernel
+
+    statuses = []
+    original = _scankernel.locate_held
+
+    def spy(*args):
+        statuses.append(original(*args)[0])
+        return tuple([statuses[-1], *original(*args)[1:]])
+
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(_scankernel, "locate_held", spy)
+        if band is not None:
+            m.setattr(loop, "WATCH_BAND", band)
+        fast = run()
+        m.setattr(loop, "_compiled_scan", lambda *args: None)
+        ref = run()
+    assert statuses, "the compiled scan did not run"
+    if band == 2.0:  # every margin is below 0.5: each hold is handed back at its first chunk
+        assert set(statuses) == {_scankernel.HANDED_OVER}
+    assert fast.status is ref.status and len(fast.segments) == len(ref.segments)
+    for a, b in zip(fast.segments, ref.segments):
+        assert (a.t0, a.t1, a.cause) == (b.t0, b.t1, b.cause)
+        assert a.state(a.t1).tobytes() == b.state(b.t1).tobytes()

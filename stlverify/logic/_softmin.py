@@ -159,11 +159,19 @@ def first_outside(xs: np.ndarray, gamma: np.ndarray, rho_max: float, kinds: np.n
     funnel's own numpy :meth:`~stlverify.control.funnel.Funnel.gamma`, and ``rho`` from
     :func:`evaluate`, so the decisions are numpy's ``_funnel_margin``'s to the bit for the
     same rho."""
+    return first_within(xs, gamma, rho_max, kinds, dims, mats, shifts, params, eta, 0.0)
+
+
+@njit(cache=True)
+def first_within(xs: np.ndarray, gamma: np.ndarray, rho_max: float, kinds: np.ndarray, dims: np.ndarray,
+                 mats: np.ndarray, shifts: np.ndarray, params: np.ndarray, eta: float, band: float) -> int:
+    """:func:`first_outside` with a band: the first row whose margin is not a finite number
+    above ``band`` (``band = 0``: not positive), ``-1`` if none."""
     rho, _ = evaluate(xs, kinds, dims, mats, shifts, params, eta, False)
     for i in range(rho.size):
         xi = (rho[i] - rho_max) / gamma[i]
         a, b = 1.0 + xi, -xi
         m = b if (b < a or math.isnan(b)) else a  # np.minimum: NaN propagates
-        if not (math.isfinite(m) and m > 0):
+        if not (math.isfinite(m) and m > band):
             return i
     return -1

@@ -21,17 +21,28 @@ file, so after an edit of ``control/_flows.py`` numba's cache of this file can b
 (numba checks only the caller's own file): clear the ``__pycache__`` folders, or set
 ``NUMBA_CACHE_DIR`` to a new folder.
 
+:func:`locate_held` runs the whole scan of a threshold hold that way (the march, its
+refinement, the funnel watch), as :func:`stlverify.sim.loop._locate` does, as long as the
+funnel's margin stays above a band (:data:`stlverify.sim.loop.WATCH_BAND`): its width
+``gamma`` comes from the C library's ``exp``, not numpy's (which uses AVX-512 here), so
+the margin can differ from numpy's by a few ulps, and where it comes within the band of an
+edge the scan hands the chunk back to the numpy code, which decides it.  Away from an
+edge both say "inside", so the hold ends where the numpy scan ends it, to the bit.
+
 ``tests/test_scankernel.py`` compares them with the numpy code.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
 from ..control._flows import held_states
+from ..logic._softmin import first_within
 
-__all__ = ["first_unsafe_box", "held_chunk"]
+__all__ = ["first_unsafe_box", "held_chunk", "locate_held", "HANDED_OVER"]
 
 
 @njit(cache=True)
@@ -68,3 +79,59 @@ def held_chunk(t: float, h: float, stop: float, steps: int, cut: float, kind: in
     ts = ts[:count]
     xs = held_states(ts - cut, kind, fx0, v, w, lam, vec, a, b)
     return ts, xs, first_unsafe_box(ts, xs, x0, delta_x, speed)
+
+
+#: :func:`locate_held`'s status: the hold ends by its condition, at its horizon, or the
+#: numpy scan takes over at the returned ``(t, h, watched)``
+STATE_END, TIME_END, HANDED_OVER = 0, 1, 2
+
+
+@njit(cache=True)
+def _tolerance(t: float, t0: float, locate_ulps: float, refine_rel: float) -> float:
+    """:func:`stlverify.sim.loop._tolerance`: ``np.spacing`` of the positive ``|t| + 1`` is
+    its distance to the next double."""
+    a = abs(t) + 1.0
+    x = locate_ulps * (np.nextafter(a, np.inf) - a)
+    y = refine_rel * (t - t0)
+    return y if y > x else x
+
+
+@njit(cache=True)
+def locate_held(t0: float, stop: float, h0: float, steps: int, shrink: float, locate_ulps: float,
+                refine_rel: float, cut: float, kind: int, fx0: np.ndarray, v: np.ndarray, w: np.ndarray,
+                lam: np.ndarray, vec: np.ndarray, a: np.ndarray, b: np.ndarray, x0: np.ndarray,
+                delta_x: np.ndarray, speed: np.ndarray, funnel: tuple, kinds: np.ndarray, dims: np.ndarray,
+                mats: np.ndarray, shifts: np.ndarray, params: np.ndarray, eta: float,
+                band: float) -> tuple[int, float, float, float, float]:
+    """:func:`stlverify.sim.loop._locate` for a certified threshold hold under a compiled
+    held flow: chunks of :func:`held_chunk`, the march refined where the look-ahead fails,
+    the funnel watched on each chunk's new part.  ``funnel = (gamma0, gamma_inf, decay,
+    start, rho_max)``.  Returns ``(status, end, t, h, watched)``: :data:`STATE_END` at
+    ``end``, :data:`TIME_END` at ``stop``, or :data:`HANDED_OVER` where the margin comes
+    within ``band`` of an edge, with the scan's state there."""
+    gamma0, gamma_inf, decay, start, rho_max = funnel
+    t = t0
+    tol = _tolerance(t, t, locate_ulps, refine_rel)
+    h = tol if tol > h0 else h0
+    watched = t
+    while t < stop:
+        ts, xs, j = held_chunk(t, h, stop, steps, cut, kind, fx0, v, w, lam, vec, a, b, x0, delta_x, speed)
+        if ts[-1] > watched:
+            k = np.searchsorted(ts, watched) - 1
+            k = k if k > 0 else 0
+            gam = np.empty(ts.size - k)
+            for i in range(gam.size):
+                gam[i] = (gamma0 - gamma_inf) * math.exp(-decay * (ts[k + i] - start)) + gamma_inf
+            if first_within(xs[k:], gam, rho_max, kinds, dims, mats, shifts, params, eta, band) >= 0:
+                return HANDED_OVER, math.nan, t, h, watched
+            watched = ts[-1]
+        if j >= 0:
+            step = ts[j + 1] - ts[j]
+            if step <= _tolerance(ts[j + 1], t0, locate_ulps, refine_rel):
+                return STATE_END, ts[j], t, h, watched
+            t = ts[j]
+            h = step / (steps if j == 0 else shrink)
+            continue
+        t = ts[-1]
+        h *= 2.0
+    return TIME_END, stop, t, h, watched

@@ -585,6 +585,15 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
     t = hold.t0
     h = max(h0, _tolerance(t, t))
     watched = t  # the funnel has been watched up to here (a refinement re-scans no new time)
+    scan = _compiled_scan(law, traj, cond) if chunk is not None else None
+    if scan is not None:  # the whole scan compiled, unless the state comes near an edge
+        from ._scankernel import STATE_END, TIME_END
+
+        status, end, t, h, watched = scan(t, stop, h0)
+        if status == STATE_END:
+            return end, HoldEnd.STATE
+        if status == TIME_END:
+            return stop, HoldEnd.TIME
     while t < stop:
         if chunk is not None:
             ts, xs, unsafe = chunk(t, h, stop)
@@ -648,6 +657,33 @@ def _compiled_chunk(traj: _Trajectory, cond: Any) -> Callable[[float, float, flo
 
     cut = float(traj.cuts[0])
     return lambda t, h, stop: held_chunk(float(t), float(h), float(stop), _CHUNK, cut, *data, *box)
+
+
+#: The funnel margin (``min(1 + xi, -xi)``) above which the compiled scan decides a chunk
+#: itself (:func:`stlverify.sim._scankernel.locate_held`): its ``gamma`` comes from the C
+#: library's ``exp``, numpy's may differ from it by an ulp or two, which moves the margin by
+#: under 1e-15; within this of an edge the numpy scan decides, so the two never disagree.
+WATCH_BAND = 1e-12
+
+
+def _compiled_scan(law: PhaseLaw, traj: _Trajectory, cond: Any
+                   ) -> Callable[[float, float, float], tuple[int, float, float, float, float]] | None:
+    """``(t0, stop, h0) -> (status, end, t, h, watched)``: :func:`_locate`'s whole scan of a
+    certified threshold hold in one compiled call
+    (:func:`stlverify.sim._scankernel.locate_held`), where the hold has a compiled chunk
+    (:func:`_compiled_chunk`) and the law a compiled rho; else ``None``."""
+    packed = law.rho.compiled_arrays()
+    if packed is None:
+        return None
+    from ._scankernel import locate_held
+
+    f = law.funnel
+    funnel = (float(f.gamma0), float(f.gamma_inf), float(f.decay), float(law.start), float(f.rho_max))
+    data, cut, box = traj.flows[0].data, float(traj.cuts[0]), cond.look_ahead_box  # type: ignore[attr-defined]
+    eta = float(law.rho.eta)
+    return lambda t0, stop, h0: locate_held(float(t0), float(stop), float(h0), _CHUNK, float(_SHRINK),
+                                            LOCATE_ULPS, _REFINE_REL, cut, *data, *box, funnel, *packed, eta,
+                                            WATCH_BAND)
 
 
 def _first_unsafe(cond: Any, ts: Array, xs: Array) -> int | None:
