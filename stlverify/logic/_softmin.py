@@ -33,7 +33,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["evaluate", "pack", "first_outside"]
+__all__ = ["evaluate", "pack", "first_outside", "first_within"]
 
 #: the leaf kinds, as :func:`evaluate` numbers them
 AFFINE, BALL, SQUARED_BALL, BAND = 0, 1, 2, 3

@@ -42,7 +42,7 @@ from numba import njit
 from ..control._flows import held_states
 from ..logic._softmin import first_within
 
-__all__ = ["first_unsafe_box", "held_chunk", "locate_held", "HANDED_OVER"]
+__all__ = ["first_unsafe_box", "held_chunk", "locate_held", "STATE_END", "TIME_END", "HANDED_OVER"]
 
 
 @njit(cache=True)
