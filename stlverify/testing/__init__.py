@@ -13,7 +13,7 @@ from .campaign import (DaskCluster, Engine, InProcess, LocalPool, Outcome, TICK_
     evaluate)
 from .capture import REPLAY_TOLERANCE, Replay, check_scenario, judge_scenario, replay, stored_property
 from .rtamt_bridge import rtamt_robustness, rtamt_vars, same_robustness, to_rtamt
-from .scenario import Scenario, box_spec, gain_toml, plant_toml, spec_text
+from .scenario import Scenario, box_spec, gain_toml, plant_toml, settle_process, spec_text
 from .store import Case, DEFAULT_ROOT, SCHEMA, atomic_write, case_files, read_case, write_case
 from .verdicts import CHECKS, Verdict, certificate, deviation, funnel, judge, numerics, satisfaction, zeno
 from ..core.surface import check_exports
@@ -23,7 +23,8 @@ __all__ = [
     "REPLAY_TOLERANCE", "Replay", "SCHEMA", "Scenario", "TICK_SECONDS", "Tick", "Verdict", "atomic_write",
     "box_spec", "case_files", "certificate", "check_scenario", "default_workers", "deviation", "evaluate",
     "funnel", "gain_toml", "judge", "judge_scenario", "numerics", "plant_toml", "read_case", "replay",
-    "rtamt_robustness", "rtamt_vars", "same_robustness", "satisfaction", "spec_text", "stored_property",
+    "rtamt_robustness", "rtamt_vars", "same_robustness", "satisfaction", "settle_process", "spec_text",
+    "stored_property",
     "to_rtamt", "write_case", "zeno",
 ]
 

@@ -88,6 +88,7 @@ def evaluate(index: int, scenario: Scenario, checks: tuple[str, ...],
         The verdicts in the order of ``checks``; if the run or the judgement raised, one
         failed verdict that says so instead (``numerics``, or the first check asked).
     """
+    from .scenario import settle_process
     from .verdicts import judge
 
     started = time.perf_counter()
@@ -101,6 +102,7 @@ def evaluate(index: int, scenario: Scenario, checks: tuple[str, ...],
 
     try:
         spec, tr = scenario.run(progress=progress if tick is not None else None)
+        settle_process()
         verdicts = tuple(judge(tr, spec, checks))
     except Exception as e:  # an example the tool cannot run is a failure to store, not the end of the campaign
         verdicts = (_raised(e, checks),)

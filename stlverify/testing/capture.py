@@ -71,7 +71,10 @@ def judge_scenario(scenario: Scenario, checks: tuple[str, ...] | None = None, *,
     """
     from ..sim.loop import STIFF_EDGE_GAP
 
+    from .scenario import settle_process
+
     spec, tr = scenario.run()
+    settle_process()
     accepted = (tr.refusal is not None and tr.refusal in refusals) or (
         stiff_edges and tr.edge_gap is not None and tr.edge_gap <= STIFF_EDGE_GAP)
     if accepted:

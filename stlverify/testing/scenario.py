@@ -21,7 +21,7 @@ from ..core.errors import ScenarioError, StlVerifyError
 from ..sim.noise import Noise, PiecewiseConstant, ZeroNoise
 from ..control.spec import Spec, loads_spec
 
-__all__ = ["Scenario", "plant_toml", "spec_text", "gain_toml", "box_spec"]
+__all__ = ["Scenario", "plant_toml", "spec_text", "gain_toml", "box_spec", "settle_process"]
 
 
 #: triggers per phase after which a scenario's run is ended and judged not Zeno-free
@@ -152,6 +152,32 @@ delta_u = 1.0
 [initial]
 x = [0.0, 0.0]
 """
+
+
+_SETTLED = False
+
+
+def settle_process() -> None:
+    """Once per process, after its first run: collect, then move every object alive to the
+    cyclic garbage collector's permanent generation (``gc.freeze``), so that its collections
+    during the runs after it traverse only what those runs allocate.
+
+    A suite's process holds about 130,000 objects the collector tracks once numpy, scipy,
+    cvxpy, numba's compiled code and Hypothesis are loaded, all of them as long-lived as the
+    process; each run allocates thousands more (its segments and certificates), and every
+    full collection walked all of them: the suite benchmark's 20 examples ran 10 to 20 %
+    faster frozen (2026-12-19).  Frozen objects are still freed by reference counting; only
+    a cycle among them would never be collected.  The runners call it (:func:`~stlverify.testing.capture.judge_scenario`,
+    and through it the property suites and replays, and ``stlverify check``'s examples), so a
+    program that runs scenarios itself keeps its collector as it was."""
+    global _SETTLED
+    if _SETTLED:
+        return
+    _SETTLED = True
+    import gc
+
+    gc.collect()
+    gc.freeze()
 
 
 @dataclass(frozen=True, slots=True)
