@@ -155,3 +155,10 @@ def test_the_compiled_scan_ends_every_hold_where_the_numpy_scan_does(case, band)
     for a, b in zip(fast.segments, ref.segments):
         assert (a.t0, a.t1, a.cause) == (b.t0, b.t1, b.cause)
         assert a.state(a.t1).tobytes() == b.state(b.t1).tobytes()
+
+
+def test_the_loop_reads_the_compiled_scans_statuses_as_the_kernel_numbers_them():
+    from stlverify.sim import _scankernel
+
+    assert (loop._STATE_END, loop._TIME_END) == (_scankernel.STATE_END, _scankernel.TIME_END)
+    assert _scankernel.HANDED_OVER not in (loop._STATE_END, loop._TIME_END)

@@ -22,6 +22,7 @@ certified look-ahead (``safe``) is marched with steps it proves safe and refined
 from __future__ import annotations
 
 import enum
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, Callable
@@ -581,19 +582,17 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
     safe.  An uncertified condition and the funnel are sampled on the same grid."""
     cond = hold.condition
     safe = getattr(cond, "safe", None) if cond is not None else None
-    chunk = _compiled_chunk(traj, cond) if safe is not None else None
     t = hold.t0
     h = max(h0, _tolerance(t, t))
     watched = t  # the funnel has been watched up to here (a refinement re-scans no new time)
-    scan = _compiled_scan(law, traj, cond) if chunk is not None else None
+    scan = _compiled_scan(law, traj, cond) if safe is not None else None
     if scan is not None:  # the whole scan compiled, unless the state comes near an edge
-        from ._scankernel import STATE_END, TIME_END
-
         status, end, t, h, watched = scan(t, stop, h0)
-        if status == STATE_END:
+        if status == _STATE_END:
             return end, HoldEnd.STATE
-        if status == TIME_END:
+        if status == _TIME_END:
             return stop, HoldEnd.TIME
+    chunk = _compiled_chunk(traj, cond) if safe is not None else None
     while t < stop:
         if chunk is not None:
             ts, xs, unsafe = chunk(t, h, stop)
@@ -670,20 +669,40 @@ def _compiled_scan(law: PhaseLaw, traj: _Trajectory, cond: Any
                    ) -> Callable[[float, float, float], tuple[int, float, float, float, float]] | None:
     """``(t0, stop, h0) -> (status, end, t, h, watched)``: :func:`_locate`'s whole scan of a
     certified threshold hold in one compiled call
-    (:func:`stlverify.sim._scankernel.locate_held`), where the hold has a compiled chunk
-    (:func:`_compiled_chunk`) and the law a compiled rho; else ``None``."""
+    (:func:`stlverify.sim._scankernel.locate_held`), where the hold has one span of a
+    compiled flow and a box look-ahead (as for :func:`_compiled_chunk`) and the law a
+    compiled rho; else ``None``."""
+    box = getattr(cond, "look_ahead_box", None)
+    if box is None or not isinstance(traj, _Held) or len(traj.flows) != 1:
+        return None
+    data = getattr(traj.flows[0], "data", None)
+    static = _scan_arguments(law) if data is not None else None
+    if static is None:
+        return None
+    kernel, funnel, packed, eta = static
+    cut = float(traj.cuts[0])
+    return lambda t0, stop, h0: kernel.locate_held(float(t0), float(stop), float(h0), _CHUNK, float(_SHRINK),
+                                                   LOCATE_ULPS, _REFINE_REL, cut, *data, *box, funnel, *packed, eta,
+                                                   WATCH_BAND)
+
+
+#: :func:`stlverify.sim._scankernel.locate_held`'s statuses (that module loads numba)
+_STATE_END, _TIME_END = 0, 1
+
+
+@functools.lru_cache(maxsize=64)
+def _scan_arguments(law: PhaseLaw) -> tuple[Any, ...] | None:
+    """What :func:`_compiled_scan` passes for the law, once per law: the compiled scan's
+    module (its function is looked up at each call), the funnel ``(gamma0, gamma_inf, decay,
+    start, rho_max)``, rho's packed leaves and eta; ``None`` where rho is not compiled."""
     packed = law.rho.compiled_arrays()
     if packed is None:
         return None
-    from ._scankernel import locate_held
+    from . import _scankernel
 
     f = law.funnel
     funnel = (float(f.gamma0), float(f.gamma_inf), float(f.decay), float(law.start), float(f.rho_max))
-    data, cut, box = traj.flows[0].data, float(traj.cuts[0]), cond.look_ahead_box  # type: ignore[attr-defined]
-    eta = float(law.rho.eta)
-    return lambda t0, stop, h0: locate_held(float(t0), float(stop), float(h0), _CHUNK, float(_SHRINK),
-                                            LOCATE_ULPS, _REFINE_REL, cut, *data, *box, funnel, *packed, eta,
-                                            WATCH_BAND)
+    return _scankernel, funnel, packed, float(law.rho.eta)
 
 
 def _first_unsafe(cond: Any, ts: Array, xs: Array) -> int | None:
