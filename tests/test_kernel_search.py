@@ -22,10 +22,13 @@ def test_the_compiled_row_sum_is_numpys(k, m, seed):
     assert got == row_sum_max_up(x * w)
 
 
-def _python_search(monkeypatch):
+def _python_search(monkeypatch, u_hat=None):
     """The reference: the point, the box's shape, the search and the bounds in Python, each
-    box enclosed by the kernel (the fused certificate and the compiled search declined)."""
+    box enclosed by the kernel (the fused certificate and the compiled search declined);
+    ``u_hat``: the held input it starts from, instead of the law's numpy ``u``."""
     monkeypatch.setattr(_kernel, "certify_point", lambda *args: None)
+    if u_hat is not None:
+        monkeypatch.setattr(threshold, "_u_at_the_point", lambda law, x, t: u_hat.copy())
     monkeypatch.setattr(threshold, "_compiled_search",
                         lambda law, compiled, x, t, weights, c0, delta_u, hint, max_evals, rel_tol, evaluate:
                         threshold._search_scale(evaluate, weights, c0, delta_u, hint, max_evals, rel_tol))
@@ -45,9 +48,11 @@ FIELDS = ("x", "t", "box_lo", "box_hi", "t_hi", "u_hat", "lipschitz", "delta", "
 
 def test_the_compiled_certificate_is_numpys():
     """The fused compiled certificate (:func:`stlverify.certificate._kernel.certify_point`:
-    the point's |J|, the box's shape, the search, the speed and Zeno bounds) against the
-    same steps in Python: the same numbers to the bit, the same refusals, and the same
-    enclosure of the certified box, which the fused path computes only when asked."""
+    ``u_hat``, the point's |J|, the box's shape, the search, the speed and Zeno bounds)
+    against the same steps in Python from the same ``u_hat``: the same numbers to the bit,
+    the same refusals, and the same enclosure of the certified box, which the fused path
+    computes only when asked; its ``u_hat`` is the law's ``u`` within the rounding of two
+    evaluations."""
     outcomes: list[str] = []
 
     @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -66,7 +71,10 @@ def test_the_compiled_certificate_is_numpys():
             fast = _certify(case, aniso, hint, max_evals)
             # the comparison is of the fused path, wherever the kernel encloses the law
             assert (threshold._compiled(case.law) is not None) == bool(fused)
-            _python_search(m)
+            u_hat = fused[0].u_hat if fused and fused[0] is not None else None
+            if u_hat is not None:
+                _assert_u_within_two_evaluations(case, u_hat)
+            _python_search(m, u_hat)
             ref = _certify(case, aniso, hint, max_evals)
             assert len(fused) <= 1  # the reference ran without it
         assert type(fast) is type(ref)
@@ -85,6 +93,23 @@ def test_the_compiled_certificate_is_numpys():
     # most draws are certificates the fused path made (387 of 400 draws certified through the
     # compiled search, 2026-12-18)
     assert outcomes.count("compiled") >= 0.6 * len(outcomes), outcomes
+
+
+def _assert_u_within_two_evaluations(case, u_hat):
+    """The fused path's ``u_hat`` against the law's numpy ``u`` at the point: within the
+    rounding the trace's certificate check allows between two evaluations of the law
+    (:data:`stlverify.sim.traces.CLAIM_ULPS_U`, ``CLAIM_ULPS_RHO``), i.e. the check's excess
+    with a claimed bound of 0 is not positive."""
+    from stlverify.sim.traces import _claim_excess
+
+    law, x, t = case.law, case.x[None, :], np.array([case.t])
+    u = law.u_many(x, t)
+    rho = law.rho.value(x)
+    gamma = law.funnel.gamma(t - law.start)
+    xi = law.funnel.xi(rho, t - law.start)
+    kv = np.einsum("kim,ki->km", law.abs_input_map_many(x), np.abs(law.rho.gradient(x)))
+    excess = _claim_excess(u, u_hat[None, :], np.zeros_like(u), kv, xi, rho, law.funnel.rho_max, gamma)
+    assert excess[0] <= 0, (u, u_hat, excess)
 
 
 def test_the_compiled_search_certifies_what_numpys_search_does():

@@ -37,6 +37,7 @@ from ..control.law import PhaseLaw
 from ..core.intervals import TRANSCENDENTAL_ULPS, Interval, point_matmul
 from ..control.plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack
 from ..logic._softmin import AFFINE, BALL, BAND, SQUARED_BALL, pack
+from ..logic._softmin import evaluate as _rho_at
 from ..logic.predicates import Affine, Ball, Band, SquaredBall
 
 __all__ = ["CompiledLaw", "compile_law", "enclose", "search", "certify_point", "FusedCertificate", "ensure_compiled",
@@ -688,31 +689,35 @@ def _speed(x, d, u_hat, noise_bound, velocity):
 
 
 @njit(cache=True)
-def _certify(x, t, u_hat, delta_u, noise_bound, aniso, hint, max_evals, rel_tol, margin, gamma, tiny, leaves, funnel,
-             blocks, velocity):
-    """:func:`stlverify.certificate.threshold.certify` after ``u_hat`` in one compiled call,
-    with the numpy code's floats: the point's ``|J|`` (the kernel on the point box), the
+def _certify(x, t, delta_u, noise_bound, aniso, hint, max_evals, rel_tol, margin, gamma, tiny, leaves, funnel,
+             blocks, velocity, point_map):
+    """:func:`stlverify.certificate.threshold.certify` in one compiled call: ``u_hat``
+    (:func:`_point_law`), then, with the numpy code's floats: the point's ``|J|`` (the kernel on the point box), the
     box's shape and the search's upper end (:func:`~stlverify.certificate.threshold._search_weights`),
     the search (:func:`_search`), the speed bound over the thresholds' region and the Zeno
     bound.  Returns ``(status, found, certified scale, evaluated scale, scale of the last box
     that failed, weights (n + 1,), thresholds (n + 1,), |J| (m, n + 1), speed (n,), the
-    evaluated box's lo and hi (n,), L_z, tau)`` (:class:`FusedCertificate` names them);
-    status 1: the kernel cannot enclose the law at the point (the caller takes numpy's
-    Jacobian there)."""
+    evaluated box's lo and hi (n,), L_z, tau, u_hat (m,))`` (:class:`FusedCertificate` names
+    them); status 1: the kernel cannot enclose the law at the point, 2: ``u_hat`` is not
+    defined (outside the funnel) or not finite; the caller takes the numpy path there, which
+    says why."""
     n = x.size
     k = n + 1
     ones = np.ones(k)
     mag0 = np.zeros((blocks[7], k))
     none = np.zeros(n)
+    status, u_hat = _point_law(x, t, leaves, funnel, blocks, point_map)
+    if status != 0:
+        return 2, False, 0.0, 0.0, math.nan, ones, ones, mag0, none, none, none, 0.0, 0.0, u_hat
     out = _kernel(x, x, t, t, leaves, funnel, blocks)
     if out[0] != 0:
-        return 1, False, 0.0, 0.0, math.nan, ones, ones, mag0, none, none, none, 0.0, 0.0
+        return 1, False, 0.0, 0.0, math.nan, ones, ones, mag0, none, none, none, 0.0, 0.0, u_hat
     _magnitudes(out[7], out[8], mag0)
     l0 = -_INF
     for a in range(mag0.shape[0]):
         for j in range(k):
             if not math.isfinite(mag0[a, j]):
-                return 1, False, 0.0, 0.0, math.nan, ones, ones, mag0, none, none, none, 0.0, 0.0
+                return 1, False, 0.0, 0.0, math.nan, ones, ones, mag0, none, none, none, 0.0, 0.0, u_hat
         l0 = _nan_max(l0, _numpy_sum(mag0[a]))
     s0 = delta_u / l0 if l0 > 0 else 1.0
     weights, c0 = ones, s0
@@ -741,7 +746,7 @@ def _certify(x, t, u_hat, delta_u, noise_bound, aniso, hint, max_evals, rel_tol,
     found, scale, c, fail_c, _, mag = _search(x, t, weights, c0, delta_u, hint, max_evals, rel_tol, margin, gamma,
                                               tiny, leaves, funnel, blocks)
     if not found:
-        return 0, False, 0.0, 0.0, fail_c, weights, ones, mag, none, none, none, 0.0, 0.0
+        return 0, False, 0.0, 0.0, fail_c, weights, ones, mag, none, none, none, 0.0, 0.0, u_hat
     thresholds = scale * weights
     speed = _speed(x, thresholds[:n], u_hat, noise_bound, velocity)
     reach = _INF
@@ -754,7 +759,56 @@ def _certify(x, t, u_hat, delta_u, noise_bound, aniso, hint, max_evals, rel_tol,
         d = c * weights[i]
         box_lo[i], box_hi[i] = _dn(x[i] - d), _up(x[i] + d)
     return (0, True, scale, c, fail_c, weights, thresholds, mag, speed, box_lo, box_hi,
-            _weighted_load(mag, mag, ones, gamma, tiny), tau)
+            _weighted_load(mag, mag, ones, gamma, tiny), tau, u_hat)
+
+
+@njit(cache=True)
+def _point_law(x, t, leaves, funnel, blocks, point_map):
+    """``u(x, t) = -eps(xi) (g(x) K)^T grad rho(x)`` at a point, as
+    :meth:`stlverify.control.law.PhaseLaw.u` computes it: rho and its gradient by the compiled
+    soft-min (:func:`stlverify.logic._softmin.evaluate`), ``gamma`` with the C library's
+    ``exp``, ``eps = log1p(xi) - log(-xi)``, each block's ``g K`` as a product of points (the
+    robot's ``Rot(x3) base``, then ``K``).  Not numpy's to the bit: numpy's ``exp``, ``log``
+    and small products round otherwise (``tests/test_kernel_search.py`` holds it to the law's
+    ``u`` within the rounding the trace's certificate check allows for two evaluations).
+    Returns ``(status, u)``: status 1 where ``xi`` is not in (-1, 0) or ``u`` is not finite."""
+    kinds, dims, mats, shifts, params = leaves
+    eta, rho_max, gamma0, gamma_inf, decay, start = funnel
+    bkind, boff, uoff, bn, bm = blocks[0], blocks[1], blocks[2], blocks[3], blocks[4]
+    pbase, pgain = point_map
+    n = x.size
+    u = np.zeros(blocks[7])
+    rho, grad = _rho_at(x.reshape((1, n)), kinds, dims, mats, shifts, params, eta, True)
+    gam = (gamma0 - gamma_inf) * math.exp(-decay * (t - start)) + gamma_inf
+    xi = (rho[0] - rho_max) / gam
+    if not (-1.0 < xi < 0.0):
+        return 1, u
+    eps = math.log1p(xi) - math.log(-xi)
+    g = np.empty((pbase.shape[1], pbase.shape[2]))  # a robot's block is 3 x 3, so the blocks are at least that
+    for b in range(bkind.size):
+        o, uo, k, mb = boff[b], uoff[b], bn[b], bm[b]
+        if bkind[b] == 1:  # the robot: Rot(x3) base
+            c, sn = math.cos(x[o + 2]), math.sin(x[o + 2])
+            for j in range(3):
+                g[0, j] = c * pbase[b, 0, j] + (-sn) * pbase[b, 1, j]
+                g[1, j] = sn * pbase[b, 0, j] + c * pbase[b, 1, j]
+                g[2, j] = pbase[b, 2, j]
+        else:
+            for r in range(k):
+                for j in range(mb):
+                    g[r, j] = pbase[b, r, j]
+        for col in range(mb):
+            acc = 0.0
+            for r in range(k):
+                gk = 0.0
+                for j in range(mb):
+                    gk += g[r, j] * pgain[b, j, col]
+                acc += gk * grad[0, o + r]
+            u[uo + col] = -eps * acc
+    for i in range(u.size):
+        if not math.isfinite(u[i]):
+            return 1, u
+    return 0, u
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -774,6 +828,8 @@ class CompiledLaw:
     bmat_lo: np.ndarray  # each block's constant factor (B, or the robot's base) times its block of K,
     bmat_hi: np.ndarray  # enclosed: the law's input map is g K
     m: int
+    pbase: np.ndarray  # each block's constant factor (B, the robot's base, I) and its block of K, as
+    pgain: np.ndarray  # points: the law's u(x, t) at the update (:func:`_point_law`)
 
     @property
     def leaves(self) -> tuple[np.ndarray, ...]:
@@ -784,6 +840,11 @@ class CompiledLaw:
     def blocks(self) -> tuple[Any, ...]:
         """The plant's input map g K, block by block, as the kernel takes it."""
         return self.bkind, self.boff, self.uoff, self.bn, self.bm, self.bmat_lo, self.bmat_hi, int(self.m)
+
+    @property
+    def point_map(self) -> tuple[np.ndarray, np.ndarray]:
+        """The blocks' constant factors and gains as points, as :func:`_point_law` takes them."""
+        return self.pbase, self.pgain
 
 
 _KIND = {Affine: AFFINE, Ball: BALL, SquaredBall: SQUARED_BALL, Band: BAND}  # 0, 1, 2, 3: what _leaf_bounds tests
@@ -828,15 +889,18 @@ def compile_law(law: PhaseLaw) -> CompiledLaw | None:
     kinds, dims, mats, shifts, params = pack(law.rho.leaves)  # the soft-min's arrays, numbered as _KIND
     bsize = max(max(b[3], b[4]) for b in blocks)
     bmat_lo, bmat_hi = np.zeros((len(blocks), bsize, bsize)), np.zeros((len(blocks), bsize, bsize))
+    pbase, pgain = np.zeros((len(blocks), bsize, bsize)), np.zeros((len(blocks), bsize, bsize))
     for i, b in enumerate(blocks):
         kb = kmat[b[2]:b[2] + b[4], b[2]:b[2] + b[4]]
+        pbase[i, : b[5].shape[0], : b[5].shape[1]] = b[5]
+        pgain[i, : kb.shape[0], : kb.shape[1]] = kb
         prod = point_matmul(kb.T, Interval.point(b[5].T))  # (base K)^T = K^T base^T, outward rounded
         bmat_lo[i, : b[5].shape[0], : b[5].shape[1]] = prod.lo.T
         bmat_hi[i, : b[5].shape[0], : b[5].shape[1]] = prod.hi.T
     return CompiledLaw(kinds, dims, mats, shifts, params,
                        np.array([b[0] for b in blocks], dtype=np.int64), np.array([b[1] for b in blocks], dtype=np.int64),
                        np.array([b[2] for b in blocks], dtype=np.int64), np.array([b[3] for b in blocks], dtype=np.int64),
-                       np.array([b[4] for b in blocks], dtype=np.int64), bmat_lo, bmat_hi, law.plant.m)
+                       np.array([b[4] for b in blocks], dtype=np.int64), bmat_lo, bmat_hi, law.plant.m, pbase, pgain)
 
 
 def enclose(law: PhaseLaw, c: CompiledLaw, lo: np.ndarray, hi: np.ndarray, t_lo: float,
@@ -921,13 +985,14 @@ class FusedCertificate(NamedTuple):
     box_hi: np.ndarray
     lipschitz: float  # L_z = row_sum_max_up(row_mag)
     tau: float  # the Zeno bound
+    u_hat: np.ndarray  # (m,): u(x, t), the held input (_point_law)
 
 
 @functools.lru_cache(maxsize=64)
 def _fused_arguments(law: PhaseLaw, c: CompiledLaw) -> tuple[Any, ...] | None:
     """:func:`_certify`'s arguments that depend on the law alone (computed once per law):
     the row sums' rounding term and tiny, the leaves, the funnel, the blocks, the plant's
-    velocity blocks; ``None`` where a row of ``J`` is longer than :data:`SEARCH_MAX_COLUMNS`
+    velocity blocks, the point input map; ``None`` where a row of ``J`` is longer than :data:`SEARCH_MAX_COLUMNS`
     or the plant has no compiled velocity."""
     from ..core.intervals import _TINY, _gamma
     from ._velocity import velocity_blocks
@@ -936,16 +1001,17 @@ def _fused_arguments(law: PhaseLaw, c: CompiledLaw) -> tuple[Any, ...] | None:
     vb = velocity_blocks(law.plant)
     if n + 1 > SEARCH_MAX_COLUMNS or vb is None:
         return None
-    return _gamma(n), float(_TINY), c.leaves, _funnel(law), c.blocks, vb.arrays
+    return _gamma(n), float(_TINY), c.leaves, _funnel(law), c.blocks, vb.arrays, c.point_map
 
 
-def certify_point(law: PhaseLaw, c: CompiledLaw, x: np.ndarray, t: float, u_hat: np.ndarray, delta_u: float,
-                  noise_bound: float, aniso: bool, hint: float | None, max_evals: int, rel_tol: float,
+def certify_point(law: PhaseLaw, c: CompiledLaw, x: np.ndarray, t: float, delta_u: float, noise_bound: float,
+                  aniso: bool, hint: float | None, max_evals: int, rel_tol: float,
                   margin: float) -> FusedCertificate | None:
-    """The threshold certificate's numbers at ``(x, t)`` after ``u_hat``, in one compiled
-    call (:func:`_certify`), or ``None`` where the compiled path declines: the kernel
-    cannot enclose the law at the point, a row of the Jacobian is longer than
-    :data:`SEARCH_MAX_COLUMNS`, or the plant has no compiled velocity.
+    """The threshold certificate's numbers at ``(x, t)``, ``u_hat`` included, in one compiled
+    call (:func:`_certify`), or ``None`` where the compiled path declines: ``u_hat`` is not
+    defined or not finite there, the kernel cannot enclose the law at the point, a row of
+    the Jacobian is longer than :data:`SEARCH_MAX_COLUMNS`, or the plant has no compiled
+    velocity (the numpy path then certifies, or says why it cannot).
 
     Parameters
     ----------
@@ -956,8 +1022,6 @@ def certify_point(law: PhaseLaw, c: CompiledLaw, x: np.ndarray, t: float, u_hat:
         The state of the update.
     t : float
         Its absolute time.
-    u_hat : ndarray, shape (m,)
-        ``u(x, t)``, the held input.
     delta_u, noise_bound : float
         The bound to certify, and ``W``.
     aniso : bool
@@ -970,9 +1034,8 @@ def certify_point(law: PhaseLaw, c: CompiledLaw, x: np.ndarray, t: float, u_hat:
     static = _fused_arguments(law, c)
     if static is None:
         return None
-    got = _certify(np.ascontiguousarray(x, dtype=float), float(t), np.ascontiguousarray(u_hat, dtype=float),
-                   float(delta_u), float(noise_bound), bool(aniso), float(hint) if hint is not None else -1.0,
-                   int(max_evals), float(rel_tol), float(margin), *static)
+    got = _certify(np.ascontiguousarray(x, dtype=float), float(t), float(delta_u), float(noise_bound), bool(aniso),
+                   float(hint) if hint is not None else -1.0, int(max_evals), float(rel_tol), float(margin), *static)
     return None if got[0] != 0 else FusedCertificate(*got[1:])
 
 
@@ -991,5 +1054,7 @@ def ensure_compiled() -> None:
     _kernel(np.zeros(1), np.ones(1), 0.0, 0.0, leaves, funnel, blocks)
     _search(np.zeros(1), 0.0, np.ones(2), 1.0, 1.0, -1.0, 1, 0.05, 0.0, 0.0, 0.0, leaves, funnel, blocks)
     velocity = (i1, i1, i1, o1, o1, np.zeros((1, 1, 1)), np.ones((1, 1, 1)))
-    _certify(np.zeros(1), 0.0, np.zeros(1), 1.0, 0.0, True, -1.0, 1, 0.05, 0.0, 0.0, 0.0, leaves, funnel, blocks, velocity)
+    point_map = (np.ones((1, 1, 1)), np.ones((1, 1, 1)))
+    _certify(np.zeros(1), 0.0, 1.0, 0.0, True, -1.0, 1, 0.05, 0.0, 0.0, 0.0, leaves, funnel, blocks, velocity,
+             point_map)
     _READY = True

@@ -683,7 +683,6 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     started = time.perf_counter()
     xa = np.asarray(x, dtype=float)
     n = xa.size
-    u_hat = _u_at_the_point(law, xa, float(t))
 
     def evaluate(c: float, weights: Array) -> tuple[LawEnclosure, Array] | NoBox:
         d = c * weights
@@ -695,8 +694,8 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
         return CertificationError(f"no box around the state at t = {t:g} can be certified: {reason}",
                                   RefusalReason.NO_BOX)
 
-    def certificate(scale: float, box_scale: float, weights: Array, thresholds: Array, box: tuple[Array, Array],
-                    mag: Array, speed: Array, lipschitz: float, tau: float,
+    def certificate(u_hat: Array, scale: float, box_scale: float, weights: Array, thresholds: Array,
+                    box: tuple[Array, Array], mag: Array, speed: Array, lipschitz: float, tau: float,
                     enclosure: "LawEnclosure | Callable[[], LawEnclosure]") -> Certificate:
         return Certificate(spec_sha256=spec_sha256, phase=phase, x=xa.copy(), t=float(t), box_lo=box[0],
                            box_hi=box[1], t_hi=float(t + box_scale * weights[n]), u_hat=u_hat, lipschitz=lipschitz,
@@ -710,15 +709,16 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     if compiled is not None:
         from . import _kernel
 
-        fused = _kernel.certify_point(law, compiled, xa, float(t), u_hat, delta_u, noise_bound, aniso, scale_hint,
-                                      max_evals, rel_tol, _THRESHOLD_MARGIN)
+        fused = _kernel.certify_point(law, compiled, xa, float(t), delta_u, noise_bound, aniso, scale_hint, max_evals,
+                                      rel_tol, _THRESHOLD_MARGIN)
         if fused is not None:  # the whole certificate in one compiled call; the report's enclosure on demand
             w = fused.weights
             if not fused.found:
                 raise refused(evaluate(fused.failed_at, w))  # type: ignore[arg-type]
-            return certificate(fused.scale, fused.box_scale, w, fused.thresholds, (fused.box_lo, fused.box_hi),
-                               fused.row_mag, fused.speed, fused.lipschitz, fused.tau,
+            return certificate(fused.u_hat, fused.scale, fused.box_scale, w, fused.thresholds,
+                               (fused.box_lo, fused.box_hi), fused.row_mag, fused.speed, fused.lipschitz, fused.tau,
                                lambda: _enclosed(evaluate(fused.box_scale, w)))
+    u_hat = _u_at_the_point(law, xa, float(t))
     j0 = _point_magnitudes(law, xa, float(t), "numpy" if tangent else engine)
     if not np.all(np.isfinite(j0)):
         raise _not_finite(t)
@@ -734,8 +734,8 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     thresholds = scale * weights
     speed = speed_bound(law, _box(xa, thresholds[:n]), u_hat, noise_bound)
     box = _box(xa, (box_scale * weights)[:n])
-    return certificate(scale, box_scale, weights, thresholds, (box.lo, box.hi), mag, speed, row_sum_max_up(mag),
-                       zeno_bound(thresholds[:n], float(thresholds[n]), speed), enc)
+    return certificate(u_hat, scale, box_scale, weights, thresholds, (box.lo, box.hi), mag, speed,
+                       row_sum_max_up(mag), zeno_bound(thresholds[:n], float(thresholds[n]), speed), enc)
 
 
 def _enclosed(got: "tuple[LawEnclosure, Array] | NoBox") -> LawEnclosure:
@@ -1041,6 +1041,8 @@ def verify(cert: dict[str, Any], law: PhaseLaw, *, delta_u: float, spec_sha256: 
         return Verdict(False, tuple(reasons + [str(e)]))
     if u_hat.shape != cert["u_hat"].shape or not np.allclose(u_hat, cert["u_hat"], rtol=1e-9, atol=1e-12):
         reasons.append("u_hat is not u(x_i, t_i)")
+    else:  # the speed bound is of the input the certificate holds: its own u_hat, shown to be u(x_i, t_i)
+        u_hat = cert["u_hat"]
     region = Interval.around(x, dx)
     speed = speed_bound(law, region, u_hat, cert["noise_bound"])
     reasons += _weaker("speed", cert["speed"], speed, "hi")
