@@ -127,6 +127,10 @@ def test_the_compiled_scan_ends_every_hold_where_the_numpy_scan_does(case, band)
 
     law = _compiled(case.law)
     t_end = case.t + 1.0
+    n, m = law.plant.n, law.plant.m
+    # a linear plant whose A has no well-conditioned eigenvectors is held by the series flow,
+    # which the compiled scan does not take
+    assume(getattr(law.plant.held(case.x, np.zeros(m), np.zeros(n), compiled=True), "data", None) is not None)
 
     def run():
         return loop.run_phase(law, case.x, case.t, t_end, controller=Threshold(), delta_u=case.delta_u,
@@ -149,8 +153,9 @@ def test_the_compiled_scan_ends_every_hold_where_the_numpy_scan_does(case, band)
         m.setattr(loop, "_compiled_scan", lambda *args: None)
         ref = run()
     assert statuses, "the compiled scan did not run"
-    if band == 2.0:  # every margin is below 0.5: each hold is handed back at its first chunk
-        assert set(statuses) == {_scankernel.HANDED_OVER}
+    if band == 2.0:  # every margin is below 0.5: each hold is handed back at its first chunk (a
+        # hold of no length, at the phase's end, has no chunk and ends at once)
+        assert _scankernel.HANDED_OVER in statuses and _scankernel.STATE_END not in statuses
     assert fast.status is ref.status and len(fast.segments) == len(ref.segments)
     for a, b in zip(fast.segments, ref.segments):
         assert (a.t0, a.t1, a.cause) == (b.t0, b.t1, b.cause)
