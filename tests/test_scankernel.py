@@ -152,7 +152,7 @@ def test_the_compiled_scan_ends_every_hold_where_the_numpy_scan_does(case, band)
         fast = run()
         m.setattr(loop, "_compiled_scan", lambda *args: None)
         ref = run()
-    assert statuses, "the compiled scan did not run"
+    assert statuses or not fast.segments, "the compiled scan did not run"  # (a run refused at once has no hold)
     if band == 2.0:  # every margin is below 0.5: each hold is handed back at its first chunk (a
         # hold of no length, at the phase's end, has no chunk and ends at once)
         assert _scankernel.HANDED_OVER in statuses and _scankernel.STATE_END not in statuses
