@@ -193,7 +193,7 @@ def _warm_up() -> None:
     seen: set[tuple[str, int]] = set()
 
     @settings(max_examples=60, derandomize=True, deadline=None, database=None, phases=[Phase.generate],
-              suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+              suppress_health_check=[HealthCheck.too_slow])
     @given(scenarios(controller="etc", rho_max_side="above", omnidirectional=True))
     def warm(scenario):
         spec = scenario.spec()

@@ -34,6 +34,14 @@ def _python_search(monkeypatch, u_hat=None):
                         threshold._search_scale(evaluate, weights, c0, delta_u, hint, max_evals, rel_tol))
 
 
+def _recording(function, results):
+    """``function``, with each result appended to ``results``."""
+    def spy(*args):
+        results.append(function(*args))
+        return results[-1]
+    return spy
+
+
 def _certify(case, aniso, hint, max_evals):
     try:
         return threshold.certify(case.law, case.x, case.t, delta_u=case.delta_u, aniso=aniso,
@@ -60,14 +68,8 @@ def test_the_compiled_certificate_is_numpys():
            max_evals=st.sampled_from([1, 3, 24]))
     def compare(case, aniso, hint, max_evals):
         fused = []
-        original = _kernel.certify_point
-
-        def spy(*args):
-            fused.append(original(*args))
-            return fused[-1]
-
         with pytest.MonkeyPatch.context() as m:
-            m.setattr(_kernel, "certify_point", spy)
+            m.setattr(_kernel, "certify_point", _recording(_kernel.certify_point, fused))
             fast = _certify(case, aniso, hint, max_evals)
             # the comparison is of the fused path, wherever the kernel encloses the law
             assert (threshold._compiled(case.law) is not None) == bool(fused)
@@ -122,15 +124,9 @@ def test_the_compiled_search_certifies_what_numpys_search_does():
            max_evals=st.sampled_from([1, 3, 24]))
     def compare(case, aniso, hint, max_evals):
         searched = []
-        original = _kernel.search
-
-        def spy(*args):
-            searched.append(original(*args))
-            return searched[-1]
-
         with pytest.MonkeyPatch.context() as m:
             m.setattr(_kernel, "certify_point", lambda *args: None)
-            m.setattr(_kernel, "search", spy)
+            m.setattr(_kernel, "search", _recording(_kernel.search, searched))
             fast = _certify(case, aniso, hint, max_evals)
             assert all(r is not None for r in searched)
             _python_search(m)

@@ -113,53 +113,64 @@ def test_a_compiled_chunk_is_the_grid_the_states_and_the_look_ahead_of_the_numpy
     assert (None if j < 0 else j) == want
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(case=law_cases(max_dim=3), band=st.sampled_from([None, 1e-12, 0.3, 2.0]))
-def test_the_compiled_scan_ends_every_hold_where_the_numpy_scan_does(case, band):
+def test_the_compiled_scan_ends_every_hold_where_the_numpy_scan_does():
     """:func:`loop._compiled_scan` (the whole scan of a threshold hold in one call) against
     the numpy scan on the same run: every hold ends at the same time for the same cause, so
     the runs are the same to the bit.  A band of 0.3 or 2 (wider than the funnel's half
     width of 0.5) hands chunks, or every chunk, back to the numpy scan mid-hold, which must
-    give the same run too."""
+    give the same run too.  The draws must mostly reach the compiled scan, and some of them
+    hand chunks back, or the comparison would hold by running neither."""
     import pytest
 
+    from stlverify.sim import _scankernel
     from stlverify.sim.rules import Threshold
 
-    law = _compiled(case.law)
-    t_end = case.t + 1.0
-    n, m = law.plant.n, law.plant.m
-    # a linear plant whose A has no well-conditioned eigenvectors is held by the series flow,
-    # which the compiled scan does not take
-    assume(getattr(law.plant.held(case.x, np.zeros(m), np.zeros(n), compiled=True), "data", None) is not None)
+    scanned, handed = [], []
 
-    def run():
-        return loop.run_phase(law, case.x, case.t, t_end, controller=Threshold(), delta_u=case.delta_u,
-                              max_triggers=300)
+    @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(case=law_cases(max_dim=3), band=st.sampled_from([None, 1e-12, 0.3, 2.0]))
+    def compare(case, band):
+        law = _compiled(case.law)
+        t_end = case.t + 1.0
+        n, m = law.plant.n, law.plant.m
+        # a linear plant whose A has no well-conditioned eigenvectors is held by the series
+        # flow, which the compiled scan does not take
+        assume(getattr(law.plant.held(case.x, np.zeros(m), np.zeros(n), compiled=True), "data", None) is not None)
 
-    from stlverify.sim import _scankernel
+        def run():
+            return loop.run_phase(law, case.x, case.t, t_end, controller=Threshold(), delta_u=case.delta_u,
+                                  max_triggers=300)
 
-    statuses = []
-    original = _scankernel.locate_held
+        statuses = []
+        original = _scankernel.locate_held
 
-    def spy(*args):
-        statuses.append(original(*args)[0])
-        return tuple([statuses[-1], *original(*args)[1:]])
+        def spy(*args):
+            got = original(*args)
+            statuses.append(got[0])
+            return got
 
-    with pytest.MonkeyPatch.context() as m:
-        m.setattr(_scankernel, "locate_held", spy)
-        if band is not None:
-            m.setattr(loop, "WATCH_BAND", band)
-        fast = run()
-        m.setattr(loop, "_compiled_scan", lambda *args: None)
-        ref = run()
-    assert statuses or not fast.segments, "the compiled scan did not run"  # (a run refused at once has no hold)
-    if band == 2.0:  # every margin is below 0.5: each hold is handed back at its first chunk (a
-        # hold of no length, at the phase's end, has no chunk and ends at once)
-        assert _scankernel.HANDED_OVER in statuses and _scankernel.STATE_END not in statuses
-    assert fast.status is ref.status and len(fast.segments) == len(ref.segments)
-    for a, b in zip(fast.segments, ref.segments):
-        assert (a.t0, a.t1, a.cause) == (b.t0, b.t1, b.cause)
-        assert a.state(a.t1).tobytes() == b.state(b.t1).tobytes()
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(_scankernel, "locate_held", spy)
+            if band is not None:
+                mp.setattr(loop, "WATCH_BAND", band)
+            fast = run()
+            mp.setattr(loop, "_compiled_scan", lambda *args: None)
+            ref = run()
+        assert statuses or not fast.segments, "a hold was not scanned compiled"  # (a run refused at once has none)
+        scanned.append(bool(statuses))
+        handed.append(_scankernel.HANDED_OVER in statuses)
+        if band == 2.0:  # every margin is below 0.5: each hold is handed back at its first chunk (a
+            # hold of no length, at the phase's end, has no chunk and ends at once)
+            assert _scankernel.STATE_END not in statuses
+            assert _scankernel.HANDED_OVER in statuses or not statuses
+        assert fast.status is ref.status and len(fast.segments) == len(ref.segments)
+        for a, b in zip(fast.segments, ref.segments):
+            assert (a.t0, a.t1, a.cause) == (b.t0, b.t1, b.cause)
+            assert a.state(a.t1).tobytes() == b.state(b.t1).tobytes()
+
+    compare()
+    assert sum(scanned) >= 0.6 * len(scanned), scanned
+    assert any(handed), "no draw handed a chunk back to the numpy scan"
 
 
 def test_the_loop_reads_the_compiled_scans_statuses_as_the_kernel_numbers_them():

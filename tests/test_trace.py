@@ -173,7 +173,7 @@ def test_a_failed_solve_that_took_no_step_is_sampled_as_missing_not_a_crash():
 
     from stlverify.sim.noise import ZeroNoise
     from stlverify.sim.loop import _Ode
-    from stlverify.sim.traces import _sample_segment
+    from stlverify.sim.traces import _sample_times
 
     t1 = 8.0
     with pytest.warns(UserWarning, match="lsoda"):
@@ -182,7 +182,8 @@ def test_a_failed_solve_that_took_no_step_is_sampled_as_missing_not_a_crash():
     good = solve_ivp(lambda t, y: -y, (7.0, float(np.nextafter(t1, 0.0))), [1.0], dense_output=True)
     traj = _Ode(lambda t, y: -y, ZeroNoise(1), 7.0, np.ones(1), t1, "LSODA", 1e-9, 1e-12)
     traj.sols, traj.t_max = [good.sol, bad.sol], t1
-    ts, xs = _sample_segment(SimpleNamespace(t0=7.0, t1=t1, x0=np.ones(1), states=traj), 0.1)
+    ts = _sample_times([SimpleNamespace(t0=7.0, t1=t1)], 0.1)[0]
+    xs = traj(ts)  # what the trace asks of the segment: its states at its sample times
     assert ts[-1] == t1 and np.isfinite(xs[:-1]).all() and np.isclose(xs[-2, 0], np.exp(-(ts[-2] - 7.0)), rtol=1e-2)
 
 

@@ -640,21 +640,29 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
     return stop, HoldEnd.TIME
 
 
-def _compiled_chunk(traj: _Trajectory, cond: Any) -> Callable[[float, float, float], tuple[Array, Array, int]] | None:
-    """``(t, h, stop) -> (ts, xs, j)``: a scan chunk's grid (:func:`_grid`), the states there
-    and the first step the look-ahead cannot prove (``-1``: none), in one compiled call
-    (:func:`stlverify.sim._scankernel.held_chunk`), where the hold has one span of a compiled
-    flow (:class:`~stlverify.control._flows.CompiledFlow`, which exposes its ``data``) and a
-    box look-ahead (the threshold rule's); else ``None``."""
+def _compiled_hold(traj: _Trajectory, cond: Any) -> tuple[tuple[Any, ...], float, tuple[Array, ...]] | None:
+    """What compiled code needs to scan a hold itself: its flow's data, the span's start and
+    the condition's box look-ahead ``(x0, delta_x, speed)``, where the hold has one span of a
+    compiled flow (:class:`~stlverify.control._flows.CompiledFlow`, which exposes its
+    ``data``) and the condition a box look-ahead (the threshold rule's); else ``None``."""
     box = getattr(cond, "look_ahead_box", None)
     if box is None or not isinstance(traj, _Held) or len(traj.flows) != 1:
         return None
     data = getattr(traj.flows[0], "data", None)
-    if data is None:
+    return None if data is None else (data, float(traj.cuts[0]), box)
+
+
+def _compiled_chunk(traj: _Trajectory, cond: Any) -> Callable[[float, float, float], tuple[Array, Array, int]] | None:
+    """``(t, h, stop) -> (ts, xs, j)``: a scan chunk's grid (:func:`_grid`), the states there
+    and the first step the look-ahead cannot prove (``-1``: none), in one compiled call
+    (:func:`stlverify.sim._scankernel.held_chunk`), where :func:`_compiled_hold` applies;
+    else ``None``."""
+    hold = _compiled_hold(traj, cond)
+    if hold is None:
         return None
     from ._scankernel import held_chunk
 
-    cut = float(traj.cuts[0])
+    data, cut, box = hold
     return lambda t, h, stop: held_chunk(float(t), float(h), float(stop), _CHUNK, cut, *data, *box)
 
 
@@ -669,18 +677,14 @@ def _compiled_scan(law: PhaseLaw, traj: _Trajectory, cond: Any
                    ) -> Callable[[float, float, float], tuple[int, float, float, float, float]] | None:
     """``(t0, stop, h0) -> (status, end, t, h, watched)``: :func:`_locate`'s whole scan of a
     certified threshold hold in one compiled call
-    (:func:`stlverify.sim._scankernel.locate_held`), where the hold has one span of a
-    compiled flow and a box look-ahead (as for :func:`_compiled_chunk`) and the law a
-    compiled rho; else ``None``."""
-    box = getattr(cond, "look_ahead_box", None)
-    if box is None or not isinstance(traj, _Held) or len(traj.flows) != 1:
-        return None
-    data = getattr(traj.flows[0], "data", None)
-    static = _scan_arguments(law) if data is not None else None
+    (:func:`stlverify.sim._scankernel.locate_held`), where :func:`_compiled_hold` applies
+    and the law has a compiled rho; else ``None``."""
+    hold = _compiled_hold(traj, cond)
+    static = _scan_arguments(law) if hold is not None else None
     if static is None:
         return None
+    data, cut, box = hold  # type: ignore[misc]
     kernel, funnel, packed, eta = static
-    cut = float(traj.cuts[0])
     return lambda t0, stop, h0: kernel.locate_held(float(t0), float(stop), float(h0), _CHUNK, float(_SHRINK),
                                                    LOCATE_ULPS, _REFINE_REL, cut, *data, *box, funnel, *packed, eta,
                                                    WATCH_BAND)

@@ -190,11 +190,6 @@ def event_slack(triggers: Array, tau: Array, resolution: Array | None = None) ->
     return 4.0 * np.spacing(scale) + np.maximum(np.maximum(EVENT_TIME_RTOL * np.abs(tau[:-1]), floor), res)
 
 
-def _sample_segment(seg: Any, dt: float) -> tuple[Array, Array]:
-    ts = _sample_times([seg], dt)[0]
-    return ts, seg.states(ts)
-
-
 def _sample_times(segments: list[Any], dt: float) -> list[Array]:
     """Each segment's sample times: ``linspace(t0, t1, max(8, ceil((t1 - t0) / dt) + 1))``
     to the bit (:func:`~stlverify.core.spacing.linspace`'s floats, for all segments in one
