@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
+from numba import njit
 
 from stlverify.certificate import _kernel, threshold
 from stlverify.core.errors import CertificationError
@@ -20,6 +21,31 @@ def test_the_compiled_row_sum_is_numpys(k, m, seed):
     w = rng.random(k)
     got = _kernel._weighted_load(x, -x, w, _gamma(k - 1), float(np.finfo(float).smallest_subnormal))
     assert got == row_sum_max_up(x * w)
+
+
+@njit
+def _rounded(xs):
+    out = np.empty((2, xs.size))
+    for i in range(xs.size):
+        out[0, i], out[1, i] = _kernel._dn(xs[i]), _kernel._up(xs[i])
+    return out
+
+
+def test_the_kernels_outward_rounding_is_nextafter_to_the_bit():
+    """``_dn`` and ``_up`` (bit casts, inlined) against numpy's ``nextafter`` on every class
+    of float: zeros of both signs, subnormals, the normal range's ends, infinities, NaN and
+    random magnitudes over the whole exponent range."""
+    tiny, big, least = 5e-324, float(np.finfo(float).max), float(np.finfo(float).tiny)
+    rng = np.random.default_rng(7)
+    special = [0.0, -0.0, tiny, -tiny, 2 * tiny, least, -least, np.nextafter(least, 0), big, -big, 1.0, -1.0,
+               np.inf, -np.inf, np.nan]
+    xs = np.concatenate([special, rng.standard_normal(20000) * 10.0 ** rng.integers(-330, 308, 20000)])
+    got = _rounded(xs)
+    for row, direction in ((0, -np.inf), (1, np.inf)):
+        with np.errstate(over="ignore"):  # the largest float steps to infinity
+            want = np.nextafter(xs, direction)
+        assert np.array_equal(got[row].view(np.int64)[~np.isnan(want)], want.view(np.int64)[~np.isnan(want)])
+        assert np.array_equal(np.isnan(got[row]), np.isnan(want))
 
 
 def _python_search(monkeypatch, u_hat=None):

@@ -31,7 +31,8 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 
 from ..control.law import PhaseLaw
 from ..core.intervals import TRANSCENDENTAL_ULPS, Interval, point_matmul
@@ -77,14 +78,46 @@ _EPS = float(np.finfo(float).eps)
 _INF = math.inf
 
 
+@intrinsic
+def _as_bits(typingctx: Any, x: Any) -> Any:
+    """The float64 ``x``'s 64 bits as an int64 (a bit cast, no conversion)."""
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        return builder.bitcast(args[0], context.get_value_type(types.int64))
+    return types.int64(types.float64), codegen
+
+
+@intrinsic
+def _from_bits(typingctx: Any, i: Any) -> Any:
+    """The float64 whose 64 bits are the int64 ``i``."""
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        return builder.bitcast(args[0], context.get_value_type(types.float64))
+    return types.float64(types.int64), codegen
+
+
+# ``np.nextafter`` towards -inf and +inf, to the bit, inline: numba's ``np.nextafter`` is a
+# call into the C library that cannot be inlined (12 ns against 2 measured here), and the
+# kernel rounds every operation outward with one.  For a finite nonzero x the neighbour is
+# the next integer of its bits, away from or towards zero by its sign; 0 and -0 step to the
+# smallest subnormal; NaN stays NaN and an infinity towards itself stays (tests/test_kernel.py
+# compares both with numpy's on every class of float).
 @njit(cache=True, inline="always")
 def _dn(x: float) -> float:
-    return np.nextafter(x, -_INF)
+    if x != x or x == -_INF:
+        return x
+    if x == 0.0:
+        return -5e-324
+    i = _as_bits(x)
+    return _from_bits(i - 1 if x > 0.0 else i + 1)
 
 
 @njit(cache=True, inline="always")
 def _up(x: float) -> float:
-    return np.nextafter(x, _INF)
+    if x != x or x == _INF:
+        return x
+    if x == 0.0:
+        return 5e-324
+    i = _as_bits(x)
+    return _from_bits(i + 1 if x > 0.0 else i - 1)
 
 
 @njit(cache=True)
