@@ -119,13 +119,15 @@ def test_the_compiled_scan_ends_every_hold_where_the_numpy_scan_does():
     the runs are the same to the bit.  A band of 0.3 or 2 (wider than the funnel's half
     width of 0.5) hands chunks, or every chunk, back to the numpy scan mid-hold, which must
     give the same run too.  The draws must mostly reach the compiled scan, and some of them
-    hand chunks back, or the comparison would hold by running neither."""
+    hand chunks back, or the comparison would hold by running neither.  Where the compiled
+    scan also gives the state at the hold's end (``Segment.x1``, which the loop continues
+    from), it is the trajectory's state there to the bit."""
     import pytest
 
     from stlverify.sim import _scankernel
     from stlverify.sim.rules import Threshold
 
-    scanned, handed = [], []
+    scanned, handed, ends = [], [], []
 
     @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
     @given(case=law_cases(max_dim=3), band=st.sampled_from([None, 1e-12, 0.3, 2.0]))
@@ -167,10 +169,14 @@ def test_the_compiled_scan_ends_every_hold_where_the_numpy_scan_does():
         for a, b in zip(fast.segments, ref.segments):
             assert (a.t0, a.t1, a.cause) == (b.t0, b.t1, b.cause)
             assert a.state(a.t1).tobytes() == b.state(b.t1).tobytes()
+            # the end state the compiled scan hands the loop is the trajectory's own there
+            assert a.x1 is None or a.x1.tobytes() == a.state(a.t1).tobytes()
+        ends.append(sum(s.x1 is not None for s in fast.segments))
 
     compare()
     assert sum(scanned) >= 0.6 * len(scanned), scanned
     assert any(handed), "no draw handed a chunk back to the numpy scan"
+    assert sum(ends) > 0, "no compiled scan handed the loop its end state"
 
 
 def test_the_loop_reads_the_compiled_scans_statuses_as_the_kernel_numbers_them():

@@ -34,7 +34,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["eigen_flow", "team_flow", "held_states", "CompiledFlow", "INTEGRATOR", "EIGEN", "TEAM"]
+__all__ = ["eigen_flow", "team_flow", "held_state", "held_states", "CompiledFlow", "INTEGRATOR", "EIGEN", "TEAM"]
 
 
 @njit(cache=True, inline="always")
@@ -43,30 +43,54 @@ def _expm1(z: complex) -> complex:
     return complex(math.expm1(z.real) * math.cos(z.imag) - 2.0 * a * a, math.exp(z.real) * math.sin(z.imag))
 
 
+@njit(cache=True, inline="always")
+def _eigen_point(sp: float, lam: np.ndarray, vec: np.ndarray, a: np.ndarray, b: np.ndarray, x0: np.ndarray,
+                 out: np.ndarray, p: int, y: np.ndarray) -> None:
+    """Row ``p`` of :func:`eigen_flow` (elapsed time ``sp``) into ``out``; ``y`` (n,) complex scratch."""
+    n = lam.size
+    if sp == 0.0:
+        for i in range(n):  # an explicit loop: a slice assignment costs numba 2 s to compile
+            out[p, i] = x0[i]
+        return
+    for k in range(n):
+        z = lam[k] * sp
+        phi = _expm1(z) / z if z != 0 else complex(1.0, 0.0)
+        y[k] = cmath.exp(z) * a[k] + phi * sp * b[k]
+    for i in range(n):
+        acc = complex(0.0, 0.0)
+        for k in range(n):
+            acc += y[k] * vec[i, k]
+        out[p, i] = acc.real
+
+
+@njit(cache=True, inline="always")
+def _team_point(sp: float, x0: np.ndarray, v: np.ndarray, w: np.ndarray, out: np.ndarray, p: int) -> None:
+    """Row ``p`` of the robots' stacked flow (elapsed time ``sp``) into ``out`` (N, 3 A): the
+    ``A`` robots' states, body velocities and disturbances are ``x0``, ``v``, ``w`` (3 A,)."""
+    for r in range(x0.size // 3):
+        o = 3 * r
+        rate = v[o + 2] + w[o + 2]
+        half = 0.5 * rate * sp
+        x = half / math.pi  # numpy's sinc(x) = sin(pi x) / (pi x), with x = 0 read as 1e-20
+        y = math.pi * (x if x != 0.0 else 1.0e-20)
+        sc = sp * (math.sin(y) / y)
+        mid = x0[o + 2] + half
+        c, sn = sc * math.cos(mid), sc * math.sin(mid)
+        out[p, o] = x0[o] + c * v[o] - sn * v[o + 1] + w[o] * sp
+        out[p, o + 1] = x0[o + 1] + sn * v[o] + c * v[o + 1] + w[o + 1] * sp
+        out[p, o + 2] = x0[o + 2] + rate * sp
+
+
 @njit(cache=True)
 def eigen_flow(s: np.ndarray, lam: np.ndarray, vec: np.ndarray, a: np.ndarray, b: np.ndarray,
                x0: np.ndarray) -> np.ndarray:
     """The linear plant's held flow at the elapsed times ``s`` (N,): shape (N, n); ``lam``,
     ``vec`` are ``A``'s eigenvalues and eigenvectors, ``a = V^-1 x0``, ``b = V^-1 c``, and
     ``x(0)`` is ``x0`` exactly."""
-    npts, n = s.size, lam.size
-    out = np.empty((npts, n))
-    y = np.empty(n, dtype=np.complex128)
-    for p in range(npts):
-        sp = s[p]
-        if sp == 0.0:
-            for i in range(n):  # an explicit loop: a slice assignment costs numba 2 s to compile
-                out[p, i] = x0[i]
-            continue
-        for k in range(n):
-            z = lam[k] * sp
-            phi = _expm1(z) / z if z != 0 else complex(1.0, 0.0)
-            y[k] = cmath.exp(z) * a[k] + phi * sp * b[k]
-        for i in range(n):
-            acc = complex(0.0, 0.0)
-            for k in range(n):
-                acc += y[k] * vec[i, k]
-            out[p, i] = acc.real
+    out = np.empty((s.size, lam.size))
+    y = np.empty(lam.size, dtype=np.complex128)
+    for p in range(s.size):
+        _eigen_point(s[p], lam, vec, a, b, x0, out, p, y)
     return out
 
 
@@ -75,22 +99,12 @@ def team_flow(s: np.ndarray, x0: np.ndarray, v: np.ndarray, w: np.ndarray) -> np
     """The held flows of ``A`` omnidirectional robots at the elapsed times ``s`` (N,): shape
     (N, A, 3); ``x0`` (A, 3) the states, ``v`` (A, 3) the body velocities ``M u``, ``w``
     (A, 3) the disturbances."""
-    npts, agents = s.size, x0.shape[0]
-    out = np.empty((npts, agents, 3))
-    for p in range(npts):
-        sp = s[p]
-        for r in range(agents):
-            rate = v[r, 2] + w[r, 2]
-            half = 0.5 * rate * sp
-            x = half / math.pi  # numpy's sinc(x) = sin(pi x) / (pi x), with x = 0 read as 1e-20
-            y = math.pi * (x if x != 0.0 else 1.0e-20)
-            sc = sp * (math.sin(y) / y)
-            mid = x0[r, 2] + half
-            c, sn = sc * math.cos(mid), sc * math.sin(mid)
-            out[p, r, 0] = x0[r, 0] + c * v[r, 0] - sn * v[r, 1] + w[r, 0] * sp
-            out[p, r, 1] = x0[r, 1] + sn * v[r, 0] + c * v[r, 1] + w[r, 1] * sp
-            out[p, r, 2] = x0[r, 2] + rate * sp
-    return out
+    agents = x0.shape[0]
+    out = np.empty((s.size, 3 * agents))
+    fx0, fv, fw = x0.copy().reshape(3 * agents), v.copy().reshape(3 * agents), w.copy().reshape(3 * agents)
+    for p in range(s.size):
+        _team_point(s[p], fx0, fv, fw, out, p)
+    return out.reshape((s.size, agents, 3))
 
 
 #: :class:`CompiledFlow` kinds
@@ -99,21 +113,30 @@ _NO_COMPLEX1 = np.zeros(0, dtype=np.complex128)
 _NO_COMPLEX2 = np.zeros((0, 0), dtype=np.complex128)
 
 
+@njit(cache=True, inline="always")
+def held_state(sp: float, kind: int, x0: np.ndarray, v: np.ndarray, w: np.ndarray, lam: np.ndarray,
+               vec: np.ndarray, a: np.ndarray, b: np.ndarray, out: np.ndarray, p: int, y: np.ndarray) -> None:
+    """Row ``p`` of :func:`held_states` (the elapsed time ``sp``) into ``out`` (N, n); ``y``
+    (n,) complex scratch for the linear flow.  One point's floats, whichever caller asks
+    (the scan's look-ahead evaluates point by point, the trace and the chunks by array)."""
+    if kind == EIGEN:
+        _eigen_point(sp, lam, vec, a, b, x0, out, p, y)
+    elif kind == TEAM:
+        _team_point(sp, x0, v, w, out, p)
+    else:
+        for i in range(x0.size):  # x0 + s v, v = u + w: the single integrator
+            out[p, i] = x0[i] + sp * v[i]
+
+
 @njit(cache=True)
 def held_states(s: np.ndarray, kind: int, x0: np.ndarray, v: np.ndarray, w: np.ndarray, lam: np.ndarray,
                 vec: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The held flow of kind ``kind`` (:class:`CompiledFlow`) at the elapsed times ``s``
     (N,): shape (N, n)."""
-    if kind == EIGEN:
-        return eigen_flow(s, lam, vec, a, b, x0)
-    n = x0.size
-    if kind == TEAM:
-        team = team_flow(s, x0.reshape((n // 3, 3)), v.reshape((n // 3, 3)), w.reshape((n // 3, 3)))
-        return team.reshape((s.size, n))
-    out = np.empty((s.size, n))
-    for p in range(s.size):  # x0 + s v, v = u + w: the single integrator
-        for i in range(n):
-            out[p, i] = x0[i] + s[p] * v[i]
+    out = np.empty((s.size, x0.size))
+    y = np.empty(lam.size, dtype=np.complex128)
+    for p in range(s.size):
+        held_state(s[p], kind, x0, v, w, lam, vec, a, b, out, p, y)
     return out
 
 

@@ -39,7 +39,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..control._flows import held_states
+from ..control._flows import held_state, held_states
 from ..logic._softmin import first_within
 
 __all__ = ["first_unsafe_box", "held_chunk", "locate_held", "STATE_END", "TIME_END", "HANDED_OVER"]
@@ -60,13 +60,9 @@ def first_unsafe_box(ts: np.ndarray, xs: np.ndarray, x0: np.ndarray, delta_x: np
 
 
 @njit(cache=True)
-def held_chunk(t: float, h: float, stop: float, steps: int, cut: float, kind: int, fx0: np.ndarray, v: np.ndarray,
-               w: np.ndarray, lam: np.ndarray, vec: np.ndarray, a: np.ndarray, b: np.ndarray, x0: np.ndarray,
-               delta_x: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-    """One chunk of the scan of a threshold hold: the grid ``min(t + h k, stop)`` for
-    ``k = 0 .. steps`` without repeated points, the states there under the held flow
-    (``kind, fx0 .. b``, a :class:`~stlverify.control._flows.CompiledFlow`'s data, at the
-    elapsed times ``ts - cut``), and :func:`first_unsafe_box` of them (``-1`` if none)."""
+def _chunk_grid(t: float, h: float, stop: float, steps: int) -> np.ndarray:
+    """:func:`stlverify.sim.loop._grid`: ``min(t + h k, stop)`` for ``k = 0 .. steps``,
+    without repeated points."""
     ts = np.empty(steps + 1)
     count, last = 0, 0.0
     for k in range(steps + 1):
@@ -76,9 +72,49 @@ def held_chunk(t: float, h: float, stop: float, steps: int, cut: float, kind: in
             ts[count] = y
             count += 1
         last = y
-    ts = ts[:count]
+    return ts[:count]
+
+
+@njit(cache=True)
+def held_chunk(t: float, h: float, stop: float, steps: int, cut: float, kind: int, fx0: np.ndarray, v: np.ndarray,
+               w: np.ndarray, lam: np.ndarray, vec: np.ndarray, a: np.ndarray, b: np.ndarray, x0: np.ndarray,
+               delta_x: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """One chunk of the scan of a threshold hold: the grid ``min(t + h k, stop)`` for
+    ``k = 0 .. steps`` without repeated points, the states there under the held flow
+    (``kind, fx0 .. b``, a :class:`~stlverify.control._flows.CompiledFlow`'s data, at the
+    elapsed times ``ts - cut``), and :func:`first_unsafe_box` of them (``-1`` if none)."""
+    ts = _chunk_grid(t, h, stop, steps)
     xs = held_states(ts - cut, kind, fx0, v, w, lam, vec, a, b)
     return ts, xs, first_unsafe_box(ts, xs, x0, delta_x, speed)
+
+
+@njit(cache=True)
+def _first_unsafe_held(ts: np.ndarray, cut: float, kind: int, fx0: np.ndarray, v: np.ndarray, w: np.ndarray,
+                       lam: np.ndarray, vec: np.ndarray, a: np.ndarray, b: np.ndarray, x0: np.ndarray,
+                       delta_x: np.ndarray, speed: np.ndarray) -> int:
+    """:func:`first_unsafe_box` of the held states on the grid ``ts``, each state computed
+    only when its step is asked about (:func:`~stlverify.control._flows.held_state`, the
+    same floats as :func:`held_chunk`'s): a refinement chunk stops at its first unsafe step,
+    about a tenth of the way in, and needs no state after it."""
+    n = x0.size
+    row = np.empty((1, n))
+    y = np.empty(lam.size, dtype=np.complex128)
+    for j in range(ts.size - 1):
+        held_state(ts[j] - cut, kind, fx0, v, w, lam, vec, a, b, row, 0, y)
+        h = ts[j + 1] - ts[j]
+        for c in range(n):
+            if not (abs(row[0, c] - x0[c]) + speed[c] * h <= delta_x[c]):
+                return j
+    return -1
+
+
+@njit(cache=True)
+def _state_at(sp: float, kind: int, fx0: np.ndarray, v: np.ndarray, w: np.ndarray, lam: np.ndarray,
+              vec: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The held flow's state (n,) at the elapsed time ``sp``."""
+    out = np.empty((1, fx0.size))
+    held_state(sp, kind, fx0, v, w, lam, vec, a, b, out, 0, np.empty(lam.size, dtype=np.complex128))
+    return out[0]
 
 
 #: :func:`locate_held`'s status: the hold ends by its condition, at its horizon, or the
@@ -102,36 +138,42 @@ def locate_held(t0: float, stop: float, h0: float, steps: int, shrink: float, lo
                 lam: np.ndarray, vec: np.ndarray, a: np.ndarray, b: np.ndarray, x0: np.ndarray,
                 delta_x: np.ndarray, speed: np.ndarray, funnel: tuple, kinds: np.ndarray, dims: np.ndarray,
                 mats: np.ndarray, shifts: np.ndarray, params: np.ndarray, eta: float,
-                band: float) -> tuple[int, float, float, float, float]:
+                band: float) -> tuple[int, float, float, float, float, np.ndarray]:
     """:func:`stlverify.sim.loop._locate` for a certified threshold hold under a compiled
     held flow: chunks of :func:`held_chunk`, the march refined where the look-ahead fails,
     the funnel watched on each chunk's new part.  ``funnel = (gamma0, gamma_inf, decay,
-    start, rho_max)``.  Returns ``(status, end, t, h, watched)``: :data:`STATE_END` at
+    start, rho_max)``.  Returns ``(status, end, t, h, watched, x_end)``: :data:`STATE_END` at
     ``end``, :data:`TIME_END` at ``stop``, or :data:`HANDED_OVER` where the margin comes
-    within ``band`` of an edge, with the scan's state there."""
+    within ``band`` of an edge, with the scan's state there; ``x_end`` is the state at
+    ``end`` (the flow's floats at ``end - cut``, as the segment's ``state(end)`` gives
+    them; NaN when handed over)."""
     gamma0, gamma_inf, decay, start, rho_max = funnel
     t = t0
     tol = _tolerance(t, t, locate_ulps, refine_rel)
     h = tol if tol > h0 else h0
     watched = t
     while t < stop:
-        ts, xs, j = held_chunk(t, h, stop, steps, cut, kind, fx0, v, w, lam, vec, a, b, x0, delta_x, speed)
-        if ts[-1] > watched:
+        ts = _chunk_grid(t, h, stop, steps)
+        if not ts[-1] > watched:  # a refinement: no new time to watch, only the first unsafe step
+            j = _first_unsafe_held(ts, cut, kind, fx0, v, w, lam, vec, a, b, x0, delta_x, speed)
+        else:
+            xs = held_states(ts - cut, kind, fx0, v, w, lam, vec, a, b)
+            j = first_unsafe_box(ts, xs, x0, delta_x, speed)
             k = np.searchsorted(ts, watched) - 1
             k = k if k > 0 else 0
             gam = np.empty(ts.size - k)
             for i in range(gam.size):
                 gam[i] = (gamma0 - gamma_inf) * math.exp(-decay * (ts[k + i] - start)) + gamma_inf
             if first_within(xs[k:], gam, rho_max, kinds, dims, mats, shifts, params, eta, band) >= 0:
-                return HANDED_OVER, math.nan, t, h, watched
+                return HANDED_OVER, math.nan, t, h, watched, np.full(x0.size, math.nan)
             watched = ts[-1]
         if j >= 0:
             step = ts[j + 1] - ts[j]
             if step <= _tolerance(ts[j + 1], t0, locate_ulps, refine_rel):
-                return STATE_END, ts[j], t, h, watched
+                return STATE_END, ts[j], t, h, watched, _state_at(ts[j] - cut, kind, fx0, v, w, lam, vec, a, b)
             t = ts[j]
             h = step / (steps if j == 0 else shrink)
             continue
         t = ts[-1]
         h *= 2.0
-    return TIME_END, stop, t, h, watched
+    return TIME_END, stop, t, h, watched, _state_at(stop - cut, kind, fx0, v, w, lam, vec, a, b)

@@ -211,6 +211,8 @@ class Segment:
     claim: Any = field(repr=False, default=None)
     certificate: Any = field(repr=False, default=None)
     resolution: float = 0.0  # how much earlier than tau rounding alone can end the hold
+    #: the state at ``t1`` where the scan computed it (the trajectory's floats there), else None
+    x1: Array | None = field(repr=False, default=None)
 
     def states(self, ts: ArrayLike) -> Array:
         """The state at each time of ``ts`` (N,) in the segment, shape (N, n); NaN where
@@ -571,7 +573,8 @@ def _grid(t: float, h: float, stop: float) -> Array:
     return ts if keep.all() else ts[np.concatenate(([True], keep))]
 
 
-def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float) -> tuple[float, HoldEnd]:
+def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
+            ) -> tuple[float, HoldEnd, Array | None]:
     """Scan the hold from ``t0`` to ``stop`` for the first funnel exit or firing of its
     condition (continuously watched).
 
@@ -579,7 +582,10 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
     taken only if ``safe`` proves the condition cannot fire in it; at the first step that
     cannot be proven, the march restarts there with steps ``h / _SHRINK``, until a step within
     tolerance cannot be proven: the hold ends there, and every time before it was proven
-    safe.  An uncertified condition and the funnel are sampled on the same grid."""
+    safe.  An uncertified condition and the funnel are sampled on the same grid.
+
+    Returns the end, why, and the state there where the compiled scan computed it (else
+    ``None``: the segment's ``state`` gives it)."""
     cond = hold.condition
     safe = getattr(cond, "safe", None) if cond is not None else None
     t = hold.t0
@@ -587,11 +593,11 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
     watched = t  # the funnel has been watched up to here (a refinement re-scans no new time)
     scan = _compiled_scan(law, traj, cond) if safe is not None else None
     if scan is not None:  # the whole scan compiled, unless the state comes near an edge
-        status, end, t, h, watched = scan(t, stop, h0)
+        status, end, t, h, watched, x_end = scan(t, stop, h0)
         if status == _STATE_END:
-            return end, HoldEnd.STATE
+            return end, HoldEnd.STATE, x_end
         if status == _TIME_END:
-            return stop, HoldEnd.TIME
+            return stop, HoldEnd.TIME, x_end
     chunk = _compiled_chunk(traj, cond) if safe is not None else None
     while t < stop:
         if chunk is not None:
@@ -603,7 +609,7 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
             ok = ts <= traj.t_max
             ts, xs = ts[ok], xs[ok]
             if ts.size < 2:
-                return traj.t_max, HoldEnd.FAILURE
+                return traj.t_max, HoldEnd.FAILURE, None
         ends: list[tuple[float, HoldEnd]] = []
         exit_at: _Exit | None = None  # where the funnel's margin first fails in the new part of this chunk
         if ts[-1] > watched:
@@ -622,9 +628,9 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
                 step = float(ts[j + 1] - ts[j])
                 # the exit is located only if it can come first: it lies at or after its bracket's start
                 if exit_at is not None and exit_at.earliest <= ts[j] and exit_at.time() <= ts[j]:
-                    return exit_at.time(), HoldEnd.FUNNEL
+                    return exit_at.time(), HoldEnd.FUNNEL, None
                 if step <= _tolerance(float(ts[j + 1]), hold.t0):
-                    return float(ts[j]), HoldEnd.STATE
+                    return float(ts[j]), HoldEnd.STATE, None
                 # a failure at the first step is the condition close by: refine it at once;
                 # a later one may be the look-ahead's conservatism over a long step
                 t, h = float(ts[j]), step / (_CHUNK if j == 0 else _SHRINK)
@@ -632,12 +638,12 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
         if exit_at is not None and safe is not None:
             ends.append((exit_at.time(), HoldEnd.FUNNEL))
         if ends:
-            return min(ends, key=lambda e: e[0])
+            return (*min(ends, key=lambda e: e[0]), None)
         if traj.failed is not None and traj.t_max <= ts[-1]:
-            return traj.t_max, HoldEnd.FAILURE
+            return traj.t_max, HoldEnd.FAILURE, None
         t = float(ts[-1])
         h *= 2.0
-    return stop, HoldEnd.TIME
+    return stop, HoldEnd.TIME, None
 
 
 def _compiled_hold(traj: _Trajectory, cond: Any) -> tuple[tuple[Any, ...], float, tuple[Array, ...]] | None:
@@ -674,8 +680,8 @@ WATCH_BAND = 1e-12
 
 
 def _compiled_scan(law: PhaseLaw, traj: _Trajectory, cond: Any
-                   ) -> Callable[[float, float, float], tuple[int, float, float, float, float]] | None:
-    """``(t0, stop, h0) -> (status, end, t, h, watched)``: :func:`_locate`'s whole scan of a
+                   ) -> Callable[[float, float, float], tuple[int, float, float, float, float, Array]] | None:
+    """``(t0, stop, h0) -> (status, end, t, h, watched, x_end)``: :func:`_locate`'s whole scan of a
     certified threshold hold in one compiled call
     (:func:`stlverify.sim._scankernel.locate_held`), where :func:`_compiled_hold` applies
     and the law has a compiled rho; else ``None``."""
@@ -893,12 +899,13 @@ def _held_segment(law: PhaseLaw, hold: Hold, noise: Noise, t_end: float, rtol: f
     traj = _hold_trajectory(law, hold, noise, span, rtol, atol, flow)
     if hold.period is not None:
         t1, cause = _locate_at_samples(law, hold, traj, t_end)
+        x1 = None
     else:
-        t1, cause = _locate(law, hold, traj, stop, h0)
+        t1, cause, x1 = _locate(law, hold, traj, stop, h0)
     if cause is HoldEnd.TIME and t1 >= t_end:
         cause = HoldEnd.END
     return Segment(hold.t0, float(t1), hold.x0, hold.u_hat, hold.delta_x, hold.delta_t, hold.tau, cause, traj,
-                   hold.claim, hold.certificate, hold.resolution)
+                   hold.claim, hold.certificate, hold.resolution, x1)
 
 
 #: how a hold is integrated: in closed form where the plant has one, or always by ``solve_ivp``
@@ -1004,7 +1011,7 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
         if seg.cause is HoldEnd.END:
             break
         previous_length = seg.t1 - seg.t0
-        x, t = seg.state(seg.t1).copy(), seg.t1
+        x, t = (seg.x1 if seg.x1 is not None else seg.state(seg.t1)).copy(), seg.t1
         previous = hold
     return end(RunStatus.COMPLETED, "reached the end of the phase")
 
