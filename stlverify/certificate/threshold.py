@@ -293,6 +293,22 @@ def _compiled(law: PhaseLaw) -> Any:
     return compile_law(law)
 
 
+_KERNEL: Any = None
+
+
+def _kernel_module() -> Any:
+    """:mod:`stlverify.certificate._kernel`, imported and compiled (or loaded from numba's
+    cache) on first use, so numba stays out of start-up; a module attribute afterwards (an
+    import statement costs about 1.4 us, several times an update)."""
+    global _KERNEL
+    if _KERNEL is None:
+        from . import _kernel
+
+        _kernel.ensure_compiled()
+        _KERNEL = _kernel
+    return _KERNEL
+
+
 def _row_magnitudes(r: Any) -> Array | None:
     """``|J|`` (m, n + 1) from the kernel's result ``r`` (``Interval.mag`` of its Jacobian), or
     ``None`` where a magnitude is not finite (the enclosure is unbounded)."""
@@ -675,10 +691,9 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     CertificationError
         Outside the funnel, or where no positive box can be certified.
     """
-    if engine != "numpy" and not tangent and _compiled(law) is not None:
-        from ._kernel import ensure_compiled
-
-        ensure_compiled()  # JIT compilation is start-up, not certification time
+    law_kernel = _compiled(law) if engine != "numpy" and not tangent else None
+    if law_kernel is not None:
+        _kernel_module()  # JIT compilation is start-up, not certification time
     check_count("max_evals", max_evals)
     started = time.perf_counter()
     xa = np.asarray(x, dtype=float)
@@ -705,12 +720,10 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
                            design_state=np.asarray(design_state if design_state is not None else xa, dtype=float),
                            _enclosure=enclosure, row_mag=mag, splits=splits, tangent=tangent, aniso=aniso)
 
-    compiled = _compiled(law) if engine != "numpy" and not tangent and splits <= 0 else None
+    compiled = law_kernel if splits <= 0 else None
     if compiled is not None:
-        from . import _kernel
-
-        fused = _kernel.certify_point(law, compiled, xa, float(t), delta_u, noise_bound, aniso, scale_hint, max_evals,
-                                      rel_tol, _THRESHOLD_MARGIN)
+        fused = _kernel_module().certify_point(law, compiled, xa, float(t), delta_u, noise_bound, aniso, scale_hint,
+                                               max_evals, rel_tol, _THRESHOLD_MARGIN)
         if fused is not None:  # the whole certificate in one compiled call; the report's enclosure on demand
             w = fused.weights
             if not fused.found:

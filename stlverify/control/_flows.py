@@ -34,7 +34,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["eigen_flow", "team_flow", "held_state", "held_states", "CompiledFlow", "INTEGRATOR", "EIGEN", "TEAM"]
+__all__ = ["eigen_flow", "team_flow", "held_state", "held_states", "body_velocities", "CompiledFlow", "INTEGRATOR", "EIGEN", "TEAM"]
 
 
 @njit(cache=True, inline="always")
@@ -107,6 +107,20 @@ def team_flow(s: np.ndarray, x0: np.ndarray, v: np.ndarray, w: np.ndarray) -> np
     return out.reshape((s.size, agents, 3))
 
 
+@njit(cache=True)
+def body_velocities(bases: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """The robots' body velocities ``v = M u`` (3 A,) from their bases ``M`` (A, 3, 3) and
+    stacked inputs ``u`` (3 A,), each row summed in order."""
+    v = np.empty(u.size)
+    for r in range(bases.shape[0]):
+        for i in range(3):
+            acc = 0.0
+            for j in range(3):
+                acc += bases[r, i, j] * u[3 * r + j]
+            v[3 * r + i] = acc
+    return v
+
+
 #: :class:`CompiledFlow` kinds
 INTEGRATOR, EIGEN, TEAM = 0, 1, 2
 _NO_COMPLEX1 = np.zeros(0, dtype=np.complex128)
@@ -160,9 +174,10 @@ class CompiledFlow:
 
     def __init__(self, kind: int, x0: np.ndarray, v: np.ndarray, w: np.ndarray, lam: np.ndarray = _NO_COMPLEX1,
                  vec: np.ndarray = _NO_COMPLEX2, a: np.ndarray = _NO_COMPLEX1, b: np.ndarray = _NO_COMPLEX1) -> None:
-        f = _floats
-        c = _complexes
-        self.data = (int(kind), f(x0), f(v), f(w), c(lam), c(vec), c(a), c(b))
+        f, c, none = _floats, _complexes, _NO_COMPLEX1
+        self.data = (int(kind), f(x0), f(v), f(w), none if lam is none else c(lam),
+                     _NO_COMPLEX2 if vec is _NO_COMPLEX2 else c(vec), none if a is none else c(a),
+                     none if b is none else c(b))
 
     def __call__(self, s: np.ndarray) -> np.ndarray:
         return held_states(np.ascontiguousarray(s, dtype=float), *self.data)

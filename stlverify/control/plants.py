@@ -12,6 +12,7 @@ paper's three-wheeled robot), :class:`Unicycle` (for contrast: it fails Assumpti
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, ClassVar, Sequence
@@ -157,9 +158,8 @@ class SingleIntegrator(Plant):
 
     def held(self, x0: Array, u: Array, w: Array, *, compiled: bool = False) -> Callable[[Array], Array]:
         if compiled:
-            from ._flows import INTEGRATOR, CompiledFlow
-
-            return CompiledFlow(INTEGRATOR, x0, u + w, w)
+            flows = _flows()
+            return flows.CompiledFlow(flows.INTEGRATOR, x0, u + w, w)
         start, v = x0[None, :], (u + w)[None, :]
         return lambda s: start + s[:, None] * v
 
@@ -236,9 +236,8 @@ class LinearDrift(Plant):
         lam, vec, inv = eig
         a, b = inv @ x0.astype(complex), inv @ c.astype(complex)
         if compiled:
-            from ._flows import EIGEN, CompiledFlow
-
-            return CompiledFlow(EIGEN, x0, c, w, lam, vec, a, b)
+            flows = _flows()
+            return flows.CompiledFlow(flows.EIGEN, x0, c, w, lam, vec, a, b)
         start = x0[None, :]
 
         def flow(s: Array) -> Array:
@@ -335,6 +334,21 @@ class _SeriesFlow:
 SERIES_TERMS = 18
 
 
+_FLOWS: Any = None
+
+
+def _flows() -> Any:
+    """:mod:`stlverify.control._flows` (numba), imported on first use so that it stays out of
+    start-up; a module attribute afterwards (an import statement costs about 1.4 us, once
+    an update)."""
+    global _FLOWS
+    if _FLOWS is None:
+        from . import _flows as module
+
+        _FLOWS = module
+    return _FLOWS
+
+
 def _rotation(theta: float) -> Array:
     c, s = math.cos(theta), math.sin(theta)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -344,12 +358,13 @@ def _team_flow(bases: Array, x0: Array, u: Array, w: Array, compiled: bool = Fal
     """The held flows of ``A`` omnidirectional robots at once, as a function of the elapsed
     times ``s`` (N,) -> (N, A, 3): bases (A, 3, 3), states, inputs and disturbances (A, 3);
     ``compiled``: by :func:`stlverify.control._flows.team_flow`, as a
-    :class:`~stlverify.control._flows.CompiledFlow` whose states are (N, 3 A)."""
-    v = np.einsum("aij,aj->ai", bases, u)
+    :class:`~stlverify.control._flows.CompiledFlow` whose states are (N, 3 A), with the body
+    velocities ``M u`` from :func:`~stlverify.control._flows.body_velocities` (summed in
+    order; ``einsum``'s SIMD sums can differ by an ulp)."""
     if compiled:  # (N, n) rather than (N, A, 3): the callers reshape it to that anyway
-        from ._flows import TEAM, CompiledFlow
-
-        return CompiledFlow(TEAM, x0, v, w)
+        flows = _flows()
+        return flows.CompiledFlow(flows.TEAM, x0, flows.body_velocities(bases, u.ravel()), w)
+    v = np.einsum("aij,aj->ai", bases, u)
     rate = (v[:, 2] + w[:, 2])[None, :]
     p1, p2, th = x0[None, :, 0], x0[None, :, 1], x0[None, :, 2]
     v1, v2, w1, w2 = v[None, :, 0], v[None, :, 1], w[None, :, 0], w[None, :, 1]
@@ -534,6 +549,16 @@ class Unicycle(Plant):
                 "for the position only")
 
 
+@functools.lru_cache(maxsize=64)
+def _robot_bases(stack: "Stack") -> Array | None:
+    """:meth:`Stack._robots`, once per plant."""
+    if all(isinstance(a, Omnidirectional) for a in stack.agents):
+        bases = np.stack([a.base for a in stack.agents])  # type: ignore[attr-defined]
+        bases.flags.writeable = False
+        return bases
+    return None
+
+
 @dataclass(frozen=True, slots=True)
 class Stack(Plant):
     """Agents side by side: block-diagonal ``f`` and ``g`` (paper section V)."""
@@ -605,10 +630,9 @@ class Stack(Plant):
 
     def _robots(self) -> Array | None:
         """The robots' bases (A, 3, 3) if every agent is an omnidirectional robot: their
-        flows and velocities are then computed for the whole team at once."""
-        if all(isinstance(a, Omnidirectional) for a in self.agents):
-            return np.stack([a.base for a in self.agents])  # type: ignore[attr-defined]
-        return None
+        flows and velocities are then computed for the whole team at once (stacked once per
+        plant, read-only)."""
+        return _robot_bases(self)
 
     def enclose_velocity(self, box: Interval, u: Array) -> Interval:
         bases = self._robots()

@@ -479,9 +479,12 @@ SLIVER_ULPS = 8
 
 def _spans(noise: Noise, t0: float, t1: float) -> list[tuple[float, float]]:
     """Integration spans of ``[t0, t1]`` cut at the noise's jumps, without slivers."""
+    knots = noise.breakpoints(t0, t1)
+    if not knots.size:  # no jump (the noise-free runs): one span
+        return [(t0, t1)] if t1 > t0 else []
     tol = SLIVER_ULPS * math.ulp(max(abs(t0), abs(t1), 1.0))  # np.spacing of a finite positive float
     cuts = [t0]
-    for c in noise.breakpoints(t0, t1).tolist():
+    for c in knots.tolist():
         if c - cuts[-1] > tol and t1 - c > tol:
             cuts.append(c)
     if t1 > t0:
