@@ -293,6 +293,12 @@ def _compiled(law: PhaseLaw) -> Any:
     return compile_law(law)
 
 
+@functools.lru_cache(maxsize=64)
+def _funnel_json(law: PhaseLaw) -> dict[str, float]:
+    """``law.funnel_json()``, once per law (each certificate stores its own copy)."""
+    return law.funnel_json()
+
+
 _KERNEL: Any = None
 
 
@@ -692,8 +698,7 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
         Outside the funnel, or where no positive box can be certified.
     """
     law_kernel = _compiled(law) if engine != "numpy" and not tangent else None
-    if law_kernel is not None:
-        _kernel_module()  # JIT compilation is start-up, not certification time
+    kernel = _kernel_module() if law_kernel is not None else None  # JIT compilation is start-up, not certification
     check_count("max_evals", max_evals)
     started = time.perf_counter()
     xa = np.asarray(x, dtype=float)
@@ -712,18 +717,18 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     def certificate(u_hat: Array, scale: float, box_scale: float, weights: Array, thresholds: Array,
                     box: tuple[Array, Array], mag: Array, speed: Array, lipschitz: float, tau: float,
                     enclosure: "LawEnclosure | Callable[[], LawEnclosure]") -> Certificate:
-        return Certificate(spec_sha256=spec_sha256, phase=phase, x=xa.copy(), t=float(t), box_lo=box[0],
-                           box_hi=box[1], t_hi=float(t + box_scale * weights[n]), u_hat=u_hat, lipschitz=lipschitz,
-                           delta=float(thresholds.min()) if aniso else float(scale), delta_x=thresholds[:n].copy(),
-                           delta_t=float(thresholds[n]), speed=speed, tau=tau, noise_bound=float(noise_bound),
-                           seconds=time.perf_counter() - started, funnel=law.funnel_json(),
-                           design_state=np.asarray(design_state if design_state is not None else xa, dtype=float),
-                           _enclosure=enclosure, row_mag=mag, splits=splits, tangent=tangent, aniso=aniso)
+        # positionally, in the fields' order (keywords cost 2 us more, at every update of a closed loop)
+        return Certificate(spec_sha256, phase, xa.copy(), float(t), box[0], box[1], float(t + box_scale * weights[n]),
+                           u_hat, lipschitz, float(thresholds.min()) if aniso else float(scale),
+                           thresholds[:n].copy(), float(thresholds[n]), speed, tau, float(noise_bound),
+                           time.perf_counter() - started, dict(_funnel_json(law)),
+                           np.asarray(design_state if design_state is not None else xa, dtype=float), enclosure, mag,
+                           splits, tangent, aniso)
 
     compiled = law_kernel if splits <= 0 else None
     if compiled is not None:
-        fused = _kernel_module().certify_point(law, compiled, xa, float(t), delta_u, noise_bound, aniso, scale_hint,
-                                               max_evals, rel_tol, _THRESHOLD_MARGIN)
+        fused = kernel.certify_point(law, compiled, xa, float(t), delta_u, noise_bound, aniso, scale_hint, max_evals,
+                                     rel_tol, _THRESHOLD_MARGIN)
         if fused is not None:  # the whole certificate in one compiled call; the report's enclosure on demand
             w = fused.weights
             if not fused.found:

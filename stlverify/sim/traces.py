@@ -211,7 +211,14 @@ def _sample_times(segments: list[Any], dt: float) -> list[Array]:
                      k * np.repeat(step, num))
     y += np.repeat(t0, num)
     y[ends - 1] = np.where(num > 1, t1, t0)
-    return np.split(y, ends[:-1])
+    bounds = ends.tolist()
+    return [y[i:j] for i, j in zip([0] + bounds[:-1], bounds)]  # np.split's views, without its 4 us each
+
+
+def _integrated_eps(seg: Any, ts: Array) -> Array:
+    """The continuous law's eps at ``ts``, which its run integrated beside x (NaN if not)."""
+    aux = seg.trajectory.aux(ts) if seg.t1 > seg.t0 else np.zeros((ts.size, 0))
+    return aux[:, 0] if aux.shape[1] == 1 else np.full(ts.size, np.nan)
 
 
 def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> PhaseTrace:
@@ -219,24 +226,16 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
     n, m = law.plant.n, law.plant.m
     segs = [s for s in run.segments if s.t1 > s.t0 or s.cause is HoldEnd.FAILURE]
     grids = _sample_times(segs, dt)
-    ts_l, xs_l, held, eps_l = [], [], [], []
-    trig, delta, delta_t, tau, causes, res = [], [], [], [], [], []
-    for seg, ts in zip(segs, grids):
-        ts_l.append(ts)
-        xs_l.append(seg.states(ts) if seg.t1 > seg.t0 else seg.x0[None, :].copy())
-        held.append(seg)
-        if seg.u_hat is None:  # the continuous law, whose run integrated eps beside x
-            aux = seg.trajectory.aux(ts) if seg.t1 > seg.t0 else np.zeros((ts.size, 0))
-            eps_l.append(aux[:, 0] if aux.shape[1] == 1 else np.full(ts.size, np.nan))
-        else:
-            eps_l.append(None)
-        causes.append(seg.cause)
-        if seg.u_hat is not None:
-            trig.append(seg.t0)
-            delta.append(min(seg.delta_x.tolist()) if seg.delta_x is not None else math.nan)
-            delta_t.append(seg.delta_t if seg.delta_t is not None else math.nan)
-            tau.append(seg.tau if seg.tau is not None else math.nan)
-            res.append(seg.resolution)
+    ts_l, held = grids, segs
+    xs_l = [seg.states(ts) if seg.t1 > seg.t0 else seg.x0[None, :].copy() for seg, ts in zip(segs, grids)]
+    eps_l = [None if seg.u_hat is not None else _integrated_eps(seg, ts) for seg, ts in zip(segs, grids)]
+    causes = [seg.cause for seg in segs]
+    holds = [seg for seg in segs if seg.u_hat is not None]
+    trig = [seg.t0 for seg in holds]
+    delta = [min(seg.delta_x.tolist()) if seg.delta_x is not None else math.nan for seg in holds]
+    delta_t = [seg.delta_t if seg.delta_t is not None else math.nan for seg in holds]
+    tau = [seg.tau if seg.tau is not None else math.nan for seg in holds]
+    res = [seg.resolution for seg in holds]
     if ts_l:
         t, x = np.concatenate(ts_l), np.concatenate(xs_l)
         counts = np.array([a.size for a in ts_l])
