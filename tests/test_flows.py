@@ -81,3 +81,28 @@ def test_the_compiled_integrator_flow_is_numpys_to_the_bit(n, seed):
     s = np.concatenate([[0.0], np.sort(rng.uniform(0, 10, 40))])
     plant = SingleIntegrator(n)
     assert plant.held(x0, u, w, compiled=True)(s).tobytes() == plant.held(x0, u, w)(s).tobytes()
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 3), st.integers(0, 2**16))
+def test_the_traces_batch_of_holds_is_each_holds_own_flow_to_the_bit(agents, seed):
+    """:func:`held_states_of_segments` (the trace's one call for every hold of a run) gives
+    each hold's :class:`CompiledFlow` states, whichever kinds it mixes."""
+    from stlverify.control._flows import held_states_of_segments
+
+    rng = np.random.default_rng(seed)
+    n = 3 * agents
+    robots = Omnidirectional() if agents == 1 else Stack(tuple(Omnidirectional() for _ in range(agents)))
+    plants = (SingleIntegrator(n), robots)
+    flows, grids, cuts = [], [], []
+    for _ in range(int(rng.integers(1, 6))):
+        x0, u, w = rng.uniform(-5, 5, n), rng.uniform(-3, 3, n), rng.uniform(-0.5, 0.5, n)
+        cut = float(rng.uniform(0, 10))
+        flows.append(plants[int(rng.integers(0, 2))].held(x0, u, w, compiled=True))
+        grids.append(cut + np.sort(rng.uniform(0, 2, int(rng.integers(1, 20)))))
+        cuts.append(cut)
+    got = held_states_of_segments(np.concatenate(grids), np.array([g.size for g in grids]), np.array(cuts),
+                                  np.array([f.data[0] for f in flows]),
+                                  *(np.array([f.data[k] for f in flows]) for k in (1, 2, 3)))
+    want = np.concatenate([f(g - c) for f, g, c in zip(flows, grids, cuts)])
+    assert got.tobytes() == want.tobytes()

@@ -34,7 +34,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["eigen_flow", "team_flow", "held_state", "held_states", "body_velocities", "CompiledFlow", "INTEGRATOR", "EIGEN", "TEAM"]
+__all__ = ["eigen_flow", "team_flow", "held_state", "held_states", "held_states_of_segments", "body_velocities", "CompiledFlow", "INTEGRATOR", "EIGEN", "TEAM"]
 
 
 @njit(cache=True, inline="always")
@@ -151,6 +151,26 @@ def held_states(s: np.ndarray, kind: int, x0: np.ndarray, v: np.ndarray, w: np.n
     y = np.empty(lam.size, dtype=np.complex128)
     for p in range(s.size):
         held_state(s[p], kind, x0, v, w, lam, vec, a, b, out, p, y)
+    return out
+
+
+@njit(cache=True)
+def held_states_of_segments(ts: np.ndarray, counts: np.ndarray, cuts: np.ndarray, kinds: np.ndarray, x0: np.ndarray,
+                            v: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """The states (N, n) of several holds at once, none of them linear (no complex data):
+    hold ``s`` has ``counts[s]`` consecutive times of ``ts``, its flow is of kind
+    ``kinds[s]`` with the rows ``x0[s], v[s], w[s]`` as data, and its times are elapsed
+    from ``cuts[s]``.  Each row is :func:`held_state`'s, so the same floats as each hold's
+    own :func:`held_states` (the trace samples every hold of a run in this one call)."""
+    out = np.empty((ts.size, x0.shape[1]))
+    lam, vec = np.empty(0, dtype=np.complex128), np.empty((0, 0), dtype=np.complex128)
+    y = np.empty(0, dtype=np.complex128)
+    row = 0
+    for h in range(counts.size):
+        xh, vh, wh, kind, cut = x0[h], v[h], w[h], kinds[h], cuts[h]
+        for _ in range(counts[h]):
+            held_state(ts[row] - cut, kind, xh, vh, wh, lam, vec, lam, lam, out, row, y)
+            row += 1
     return out
 
 

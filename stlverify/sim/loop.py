@@ -655,10 +655,18 @@ def _compiled_hold(traj: _Trajectory, cond: Any) -> tuple[tuple[Any, ...], float
     compiled flow (:class:`~stlverify.control._flows.CompiledFlow`, which exposes its
     ``data``) and the condition a box look-ahead (the threshold rule's); else ``None``."""
     box = getattr(cond, "look_ahead_box", None)
-    if box is None or not isinstance(traj, _Held) or len(traj.flows) != 1:
+    flow = single_compiled_flow(traj) if box is not None else None
+    return None if flow is None else (*flow, box)
+
+
+def single_compiled_flow(traj: Any) -> tuple[tuple[Any, ...], float] | None:
+    """``(data, cut)`` where ``traj`` is a hold's closed-form flow of one span, compiled
+    (:class:`~stlverify.control._flows.CompiledFlow`, whose ``data`` compiled code reads,
+    its times elapsed from ``cut``); else ``None``."""
+    if not isinstance(traj, _Held) or len(traj.flows) != 1:
         return None
     data = getattr(traj.flows[0], "data", None)
-    return None if data is None else (data, float(traj.cuts[0]), box)
+    return None if data is None else (data, float(traj.cuts[0]))
 
 
 def _compiled_chunk(traj: _Trajectory, cond: Any) -> Callable[[float, float, float], tuple[Array, Array, int]] | None:

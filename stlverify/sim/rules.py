@@ -241,10 +241,11 @@ class BoxClaim:
         ``(ts[p], xs[p])``, NaN outside its box.  The sum over ``j`` is numpy's sum of the
         products ``M_kj |z_j - z_ij|`` along the last axis, so each row's floats are the same
         whichever batch it is in (a matrix product's would depend on BLAS)."""
-        # np.array of the list, not np.stack: the same array, without stack's Python work per
-        # element (2 us a claim)
-        mag = np.array([c.mag for c in claims])[which]  # (N, m, n + 1)
-        lo, hi, x0 = (np.array([getattr(c, a) for c in claims])[which] for a in ("lo", "hi", "x0"))
+        # concatenated and reshaped, not np.stack: the same arrays, without stack's Python work
+        # per element (2 us a claim) or np.array's sequence walk (1.3 us)
+        k = len(claims)
+        mag = np.concatenate([c.mag for c in claims]).reshape(k, *claims[0].mag.shape)[which]  # (N, m, n + 1)
+        lo, hi, x0 = (np.concatenate([getattr(c, a) for c in claims]).reshape(k, -1)[which] for a in ("lo", "hi", "x0"))
         t0 = np.array([c.t0 for c in claims])[which]
         t_hi = np.array([c.t_hi for c in claims])[which]
         inside = ((xs >= lo) & (xs <= hi)).all(axis=1) & (ts >= t0) & (ts <= t_hi)

@@ -198,8 +198,8 @@ def _sample_times(segments: list[Any], dt: float) -> list[Array]:
         return []
     t0 = np.array([s.t0 for s in segments])
     t1 = np.array([s.t1 for s in segments])
-    num = np.array([max(8, int(math.ceil((b - a) / dt)) + 1) if b > a else 1
-                    for a, b in zip(t0.tolist(), t1.tolist())])
+    with np.errstate(invalid="ignore", over="ignore"):  # (a segment of no length has 1 sample)
+        num = np.where(t1 > t0, np.maximum(8, np.ceil((t1 - t0) / dt) + 1), 1).astype(np.int64)
     ends = np.cumsum(num)
     first = np.repeat(ends - num, num)
     k = np.arange(int(ends[-1]), dtype=float) - first  # 0 .. num - 1 in each segment, exact
@@ -215,6 +215,36 @@ def _sample_times(segments: list[Any], dt: float) -> list[Array]:
     return [y[i:j] for i, j in zip([0] + bounds[:-1], bounds)]  # np.split's views, without its 4 us each
 
 
+def _segment_states(segs: list[Any], grids: list[Array]) -> list[Array]:
+    """Each segment's states at its sample times: the holds under a compiled integrator or
+    team flow of one span all in one compiled call
+    (:func:`~stlverify.control._flows.held_states_of_segments`, the same floats as each
+    segment's ``states``), any other segment by its own ``states``."""
+    from ..control._flows import EIGEN
+    from .loop import single_compiled_flow
+
+    out: list[Any] = [None] * len(segs)
+    batch, flows = [], []
+    for i, (seg, ts) in enumerate(zip(segs, grids)):
+        flow = single_compiled_flow(seg.trajectory) if seg.t1 > seg.t0 else None
+        if flow is not None and flow[0][0] != EIGEN:
+            batch.append(i)
+            flows.append(flow)
+        else:
+            out[i] = seg.states(ts) if seg.t1 > seg.t0 else seg.x0[None, :].copy()
+    if batch:
+        from ..control._flows import held_states_of_segments
+
+        counts = np.array([grids[i].size for i in batch])
+        xs = held_states_of_segments(np.concatenate([grids[i] for i in batch]), counts,
+                                     np.array([cut for _, cut in flows]), np.array([d[0] for d, _ in flows]),
+                                     *(np.concatenate([d[k] for d, _ in flows]).reshape(len(flows), -1) for k in (1, 2, 3)))
+        ends = np.cumsum(counts).tolist()
+        for i, a, b in zip(batch, [0] + ends[:-1], ends):
+            out[i] = xs[a:b]
+    return out
+
+
 def _integrated_eps(seg: Any, ts: Array) -> Array:
     """The continuous law's eps at ``ts``, which its run integrated beside x (NaN if not)."""
     aux = seg.trajectory.aux(ts) if seg.t1 > seg.t0 else np.zeros((ts.size, 0))
@@ -227,7 +257,7 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
     segs = [s for s in run.segments if s.t1 > s.t0 or s.cause is HoldEnd.FAILURE]
     grids = _sample_times(segs, dt)
     ts_l, held = grids, segs
-    xs_l = [seg.states(ts) if seg.t1 > seg.t0 else seg.x0[None, :].copy() for seg, ts in zip(segs, grids)]
+    xs_l = _segment_states(segs, grids)
     eps_l = [None if seg.u_hat is not None else _integrated_eps(seg, ts) for seg, ts in zip(segs, grids)]
     causes = [seg.cause for seg in segs]
     holds = [seg for seg in segs if seg.u_hat is not None]
@@ -240,7 +270,10 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
         t, x = np.concatenate(ts_l), np.concatenate(xs_l)
         counts = np.array([a.size for a in ts_l])
         u_hat = np.repeat(np.array([np.full(m, np.nan) if s.u_hat is None else s.u_hat for s in held]), counts, axis=0)
-        eps_l = [np.full(c, np.nan) if e is None else e for e, c in zip(eps_l, counts.tolist())]
+        eps = np.full(t.size, np.nan)
+        for e, i, j in zip(eps_l, (np.cumsum(counts) - counts).tolist(), np.cumsum(counts).tolist()):
+            if e is not None:
+                eps[i:j] = e
         bound = _claim_bounds(held, t, x, counts, m)
     else:
         t, x, u_hat = np.zeros(0), np.zeros((0, n)), np.zeros((0, m))
@@ -253,7 +286,8 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
     margin = f.margin(rho, tau_f)
     u = law.u_many(x, t) if t.size else np.zeros((0, m))
     near = np.minimum(1.0 + xi, -xi)  # the normalised distance to the nearer edge
-    eps = np.concatenate(eps_l) if eps_l else np.zeros(0)
+    if not ts_l:
+        eps = np.zeros(0)
     known = np.isfinite(eps)
     if np.any(known):
         # the continuous law, integrated in eps coordinates (simulate._continuous_segment):
