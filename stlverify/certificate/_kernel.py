@@ -1091,3 +1091,12 @@ def ensure_compiled() -> None:
     _certify(np.zeros(1), 0.0, 1.0, 0.0, True, -1.0, 1, 0.05, 0.0, 0.0, 0.0, leaves, funnel, blocks, velocity,
              point_map)
     _READY = True
+
+
+#: The package's own certificate functions, under names no fault plant or test spy replaces
+#: (``properties/kernel_mutants.py`` swaps ``_certify`` and the stages it calls): the closed
+#: loop's compiled update (:mod:`stlverify.sim._updatekernel`) is compiled from ``CERTIFY``,
+#: and runs only while ``_certify`` and ``certify_point`` are still these
+#: (:func:`stlverify.sim.loop._general_path_intact`).
+CERTIFY = _certify
+CERTIFY_POINT = certify_point

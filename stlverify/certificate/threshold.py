@@ -717,13 +717,8 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     def certificate(u_hat: Array, scale: float, box_scale: float, weights: Array, thresholds: Array,
                     box: tuple[Array, Array], mag: Array, speed: Array, lipschitz: float, tau: float,
                     enclosure: "LawEnclosure | Callable[[], LawEnclosure]") -> Certificate:
-        # positionally, in the fields' order (keywords cost 2 us more, at every update of a closed loop)
-        return Certificate(spec_sha256, phase, xa.copy(), float(t), box[0], box[1], float(t + box_scale * weights[n]),
-                           u_hat, lipschitz, float(thresholds.min()) if aniso else float(scale),
-                           thresholds[:n].copy(), float(thresholds[n]), speed, tau, float(noise_bound),
-                           time.perf_counter() - started, dict(_funnel_json(law)),
-                           np.asarray(design_state if design_state is not None else xa, dtype=float), enclosure, mag,
-                           splits, tangent, aniso)
+        return _certificate(law, xa, t, spec_sha256, phase, design_state, noise_bound, splits, tangent, aniso, started,
+                            u_hat, scale, box_scale, weights, thresholds, box, mag, speed, lipschitz, tau, enclosure)
 
     compiled = law_kernel if splits <= 0 else None
     if compiled is not None:
@@ -754,6 +749,46 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     box = _box(xa, (box_scale * weights)[:n])
     return certificate(u_hat, scale, box_scale, weights, thresholds, (box.lo, box.hi), mag, speed,
                        row_sum_max_up(mag), zeno_bound(thresholds[:n], float(thresholds[n]), speed), enc)
+
+
+def _certificate(law: PhaseLaw, xa: Array, t: float, spec_sha256: str, phase: int, design_state: ArrayLike | None,
+                 noise_bound: float, splits: int, tangent: bool, aniso: bool, started: float, u_hat: Array,
+                 scale: float, box_scale: float, weights: Array, thresholds: Array, box: tuple[Array, Array],
+                 mag: Array, speed: Array, lipschitz: float, tau: float,
+                 enclosure: "LawEnclosure | Callable[[], LawEnclosure]") -> Certificate:
+    """The :class:`Certificate` of a search's result at ``(xa, t)``, ``started`` being when
+    its certification started (``time.perf_counter``)."""
+    n = xa.size
+    # positionally, in the fields' order (keywords cost 2 us more, at every update of a closed loop)
+    return Certificate(spec_sha256, phase, xa.copy(), float(t), box[0], box[1], float(t + box_scale * weights[n]),
+                       u_hat, lipschitz, float(thresholds.min()) if aniso else float(scale), thresholds[:n].copy(),
+                       float(thresholds[n]), speed, tau, float(noise_bound), time.perf_counter() - started,
+                       dict(_funnel_json(law)), np.asarray(design_state if design_state is not None else xa, dtype=float),
+                       enclosure, mag, splits, tangent, aniso)
+
+
+def _fused_certificate(law: PhaseLaw, x: Array, t: float, fused: Any, noise_bound: float, aniso: bool,
+                      started: float) -> Certificate:
+    """The certificate :func:`certify` makes from the compiled call's result ``fused`` (a
+    :class:`~stlverify.certificate._kernel.FusedCertificate` that found a box), with the
+    closed loop's defaults (no spec digest, phase 1, no bisections); for the closed loop's
+    compiled update (:func:`stlverify.sim.loop._fused_update`), which certifies and scans in
+    one call.  Its ``seconds`` include that call's scan."""
+    w = fused.weights
+    enclosure = functools.partial(_enclose_again, law, x, float(t), fused.box_scale, w)
+    return _certificate(law, x, t, "", 1, None, noise_bound, 0, False, aniso, started, fused.u_hat, fused.scale,
+                        fused.box_scale, w, fused.thresholds, (fused.box_lo, fused.box_hi), fused.row_mag, fused.speed,
+                        fused.lipschitz, fused.tau, enclosure)
+
+
+def _enclose_again(law: PhaseLaw, x: Array, t: float, c: float, weights: Array) -> LawEnclosure:
+    """The enclosure of the box ``x +- c w[:n]`` x ``[t, t + c w[n]]`` that the compiled
+    certificate certified (as :func:`certify`'s ``evaluate`` encloses it)."""
+    n = x.size
+    d = c * weights
+    box = _box(x, d[:n])
+    return _enclosed(enclose_refined(law, box.lo, box.hi, t, t + d[n], splits=0, weights=weights, tangent=False,
+                                     engine="auto"))
 
 
 def _enclosed(got: "tuple[LawEnclosure, Array] | NoBox") -> LawEnclosure:

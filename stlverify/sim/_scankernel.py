@@ -177,3 +177,9 @@ def locate_held(t0: float, stop: float, h0: float, steps: int, shrink: float, lo
         t = ts[-1]
         h *= 2.0
     return TIME_END, stop, t, h, watched, _state_at(stop - cut, kind, fx0, v, w, lam, vec, a, b)
+
+
+#: The package's own scan, under a name no test spy replaces: the closed loop's compiled update
+#: (:mod:`stlverify.sim._updatekernel`) is compiled from it and runs only while ``locate_held``
+#: is still it (:func:`stlverify.sim.loop._general_path_intact`).
+LOCATE_HELD = locate_held

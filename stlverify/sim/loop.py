@@ -35,6 +35,7 @@ from ..core.validation import check_choice, number_problem
 from ..control.law import PhaseLaw
 from ..control.funnel import EPS_RESOLVABLE, Funnel
 from .noise import Noise, ZeroNoise
+from . import rules as _rules
 from .rules import CONTROLLERS, Hold, Refused, TriggerRule, controller_named
 
 __all__ = ["HoldEnd", "RunStatus", "Segment", "PhaseRun", "TaskRun", "run_phase", "run_task", "CONTROLLERS",
@@ -601,6 +602,15 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
             return end, HoldEnd.STATE, x_end
         if status == _TIME_END:
             return stop, HoldEnd.TIME, x_end
+    return _march(law, hold, traj, stop, t, h, watched)
+
+
+def _march(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, t: float, h: float, watched: float
+           ) -> tuple[float, HoldEnd, None]:
+    """:func:`_locate`'s scan in numpy, from ``t`` with the step ``h``, the funnel watched up
+    to ``watched`` (where the compiled scan handed over, or from the hold's start)."""
+    cond = hold.condition
+    safe = getattr(cond, "safe", None) if cond is not None else None
     chunk = _compiled_chunk(traj, cond) if safe is not None else None
     while t < stop:
         if chunk is not None:
@@ -655,11 +665,11 @@ def _compiled_hold(traj: _Trajectory, cond: Any) -> tuple[tuple[Any, ...], float
     compiled flow (:class:`~stlverify.control._flows.CompiledFlow`, which exposes its
     ``data``) and the condition a box look-ahead (the threshold rule's); else ``None``."""
     box = getattr(cond, "look_ahead_box", None)
-    flow = single_compiled_flow(traj) if box is not None else None
+    flow = _single_compiled_flow(traj) if box is not None else None
     return None if flow is None else (*flow, box)
 
 
-def single_compiled_flow(traj: Any) -> tuple[tuple[Any, ...], float] | None:
+def _single_compiled_flow(traj: Any) -> tuple[tuple[Any, ...], float] | None:
     """``(data, cut)`` where ``traj`` is a hold's closed-form flow of one span, compiled
     (:class:`~stlverify.control._flows.CompiledFlow`, whose ``data`` compiled code reads,
     its times elapsed from ``cut``); else ``None``."""
@@ -919,6 +929,11 @@ def _held_segment(law: PhaseLaw, hold: Hold, noise: Noise, t_end: float, rtol: f
                    hold.claim, hold.certificate, hold.resolution, x1)
 
 
+#: whether the certified threshold rule's updates run as one compiled call where they can
+#: (:func:`_fused_update`; the same holds and segments as the general path, which a test
+#: compares by turning this off)
+FUSED_UPDATES = True
+
 #: how a hold is integrated: in closed form where the plant has one, or always by ``solve_ivp``
 FLOWS = ("closed", "ode")
 
@@ -938,6 +953,111 @@ def _first_step(hold: Hold, t_end: float, previous_length: float | None) -> floa
     if hold.tau is not None and math.isfinite(hold.tau):
         h = max(h, hold.tau / _CHUNK)
     return max(min(h, span / _CHUNK), _tolerance(hold.t0, hold.t0))
+
+
+@functools.lru_cache(maxsize=64)
+def _fused_arguments(law: PhaseLaw) -> tuple[Any, ...] | None:
+    """What :func:`_fused_update` passes for the law, once per law: the certificate's
+    arguments (:func:`stlverify.certificate._kernel._fused_arguments`), the flow's kind and
+    the robots' bases, the scan's (:func:`_scan_arguments`); ``None`` where the law's update
+    is not compiled whole: no compiled rho or kernel, or a plant other than the single
+    integrator and the omnidirectional robots (alone or stacked)."""
+    if not law.compiled:  # (and numba stays unloaded)
+        return None
+    from ..certificate import _kernel
+    from ..certificate.threshold import _compiled
+    from ..control import _flows
+    from ..control.plants import Omnidirectional, SingleIntegrator, Stack
+
+    plant = law.plant
+    if type(plant) is SingleIntegrator:
+        kind, bases = _flows.INTEGRATOR, np.zeros((0, 3, 3))
+    elif type(plant) is Omnidirectional:
+        kind, bases = _flows.TEAM, plant.base[None]
+    elif type(plant) is Stack and plant._robots() is not None:
+        kind, bases = _flows.TEAM, plant._robots()
+    else:
+        return None
+    compiled = _compiled(law)
+    certificate = _kernel._fused_arguments(law, compiled) if compiled is not None else None
+    scan = _scan_arguments(law)
+    if certificate is None or scan is None:
+        return None
+    _, funnel, packed, eta = scan
+    return compiled, certificate, kind, np.ascontiguousarray(bases, dtype=float), funnel, packed, eta
+
+
+def _fusable(law: PhaseLaw, controller: TriggerRule, noise: Noise, flow: str) -> tuple[Any, ...] | None:
+    """:func:`_fused_arguments` where the run's updates can be compiled whole: the certified
+    threshold rule itself (not a subclass) without bisections, closed-form flows and no
+    noise; else ``None``."""
+    from .rules import Threshold
+
+    if type(controller) is not Threshold or controller.splits > 0 or flow != "closed" or type(noise) is not ZeroNoise:
+        return None
+    static = _fused_arguments(law)
+    return static if static is not None and _general_path_intact() else None
+
+
+def _general_path_intact() -> bool:
+    """Whether every function a fused update stands for is still the package's own: a fault
+    planted in one (the mutation suites) or a test's spy must see the updates, so the loop
+    then takes the general path, which calls them."""
+    from ..certificate import _kernel
+    from . import _scankernel
+
+    return (_rules.certify is _GENERAL_PATH["certify"] and _rules.Threshold.hold is _GENERAL_PATH["hold"]
+            and _rules.Threshold.certificate is _GENERAL_PATH["certificate"]
+            and _kernel.certify_point is _kernel.CERTIFY_POINT and _kernel._certify is _kernel.CERTIFY
+            and _scankernel.locate_held is _scankernel.LOCATE_HELD
+            and all(globals()[name] is f for name, f in _GENERAL_PATH.items() if name.startswith("_")))
+
+
+def _fused_update(law: PhaseLaw, controller: Any, static: tuple[Any, ...], x: Array, t: float, t_end: float,
+                  delta_u: float, noise: Noise, previous: Hold | None, previous_length: float | None
+                  ) -> tuple[Hold, Segment] | None:
+    """The threshold rule's hold at ``(x, t)`` and its segment, certified, flowed and
+    scanned in one compiled call (:func:`stlverify.sim._updatekernel.threshold_update`):
+    the same hold and segment as ``controller.hold`` then :func:`_held_segment`, to the bit,
+    or ``None`` where the certificate cannot be made there (the general path then says why).
+    ``static``: :func:`_fusable`'s."""
+    import time
+
+    from ..certificate.threshold import _THRESHOLD_MARGIN, Certificate, _fused_certificate
+    from ..certificate._kernel import FusedCertificate
+    from ..control._flows import CompiledFlow
+    from . import _updatekernel
+    from .rules import _threshold_hold
+
+    compiled, certificate, kind, bases, funnel, packed, eta = static
+    started = time.perf_counter()
+    hint = previous.certificate.delta_t if previous is not None and isinstance(previous.certificate, Certificate) \
+        else -1.0
+    w = np.zeros(x.size)
+    cert, v, stop, scan = _updatekernel.threshold_update(
+        x, float(t), float(t_end), float(delta_u), float(noise.bound), bool(controller.aniso), float(hint), 24, 0.05,
+        _THRESHOLD_MARGIN, *certificate, kind, bases, w, previous_length if previous_length is not None else -1.0,
+        _CHUNK, float(_SHRINK), LOCATE_ULPS, _REFINE_REL, funnel, *packed, eta, WATCH_BAND, _NO_LAMBDA, _NO_VECTORS)
+    if scan[0] < 0:
+        return None
+    hold = _threshold_hold(_fused_certificate(law, x, t, FusedCertificate(*cert[1:]), noise.bound, controller.aniso,
+                                            started), x, t)
+    traj = _Held([CompiledFlow(kind, hold.x0, v, w)], np.array([t]), t, hold.x0, stop)
+    status, end, ts, h, watched, x_end = scan
+    if status == _STATE_END:
+        t1, cause, x1 = end, HoldEnd.STATE, x_end
+    elif status == _TIME_END:
+        t1, cause, x1 = stop, HoldEnd.TIME, x_end
+    else:  # near a funnel edge: the numpy scan decides from where the compiled one stopped
+        t1, cause, x1 = _march(law, hold, traj, stop, ts, h, watched)
+    if cause is HoldEnd.TIME and t1 >= t_end:
+        cause = HoldEnd.END
+    return hold, Segment(hold.t0, float(t1), hold.x0, hold.u_hat, hold.delta_x, hold.delta_t, hold.tau, cause, traj,
+                         hold.claim, hold.certificate, hold.resolution, x1)
+
+
+_NO_LAMBDA = np.zeros(0, dtype=complex)
+_NO_VECTORS = np.zeros((0, 0), dtype=complex)
 
 
 def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller: TriggerRule, delta_u: float,
@@ -991,13 +1111,19 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
             gap: float | None = None) -> PhaseRun:
         return PhaseRun(law, controller.name, tuple(segments), status, message, refusal, gap)
 
+    fusable = _fusable(law, controller, w, flow) if FUSED_UPDATES else None
     while t < t1:
         if progress is not None:
             progress(t, len(segments))
         if len(segments) >= max_triggers:
             return end(RunStatus.TRIGGER_BUDGET, f"more than {max_triggers} triggers before t = {t:.6g}: "
                        f"{_cap_diagnosis(law, x, t, w.bound, rtol, atol)}", gap=edge_gap(law, x, t, w.bound))
-        hold = controller.hold(law, x, t, t1, delta_u=delta_u, noise_bound=w.bound, previous=previous)
+        fused = _fused_update(law, controller, fusable, x, t, t1, delta_u, w, previous, previous_length) \
+            if fusable is not None else None
+        if fused is not None:
+            hold, seg = fused
+        else:
+            hold = controller.hold(law, x, t, t1, delta_u=delta_u, noise_bound=w.bound, previous=previous)
         if isinstance(hold, Refused):
             if hold.reason is RefusalReason.OUTSIDE_FUNNEL:
                 return end(RunStatus.LEFT_FUNNEL, hold.message)
@@ -1005,7 +1131,8 @@ def run_phase(law: PhaseLaw, x0: ArrayLike, t0: float, t1: float, *, controller:
         if hold.u_hat is None:
             seg, rhs = _continuous_segment(law, hold, w, t1, rtol, atol)
         else:
-            seg = _held_segment(law, hold, w, t1, rtol, atol, _first_step(hold, t1, previous_length), flow)
+            if fused is None:
+                seg = _held_segment(law, hold, w, t1, rtol, atol, _first_step(hold, t1, previous_length), flow)
             u_hat = hold.u_hat
 
             def rhs(s: float, z: Array, u_hat: Array = u_hat) -> Array:
@@ -1159,3 +1286,9 @@ def simulate(spec: Any, controller: TriggerRule, *, dt: float = 0.005, rtol: flo
                    max_triggers=max_triggers, flow=flow)
     seconds = time.perf_counter() - started
     return trace(run, a, dt=dt, seconds=seconds)
+
+
+#: The general path's functions as this package defines them (:func:`_general_path_intact`).
+_GENERAL_PATH: dict[str, Any] = {"_held_segment": _held_segment, "_locate": _locate, "_compiled_scan": _compiled_scan,
+                                 "_march": _march, "_hold_trajectory": _hold_trajectory, "certify": _rules.certify,
+                                 "hold": _rules.Threshold.hold, "certificate": _rules.Threshold.certificate}

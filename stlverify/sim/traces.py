@@ -220,14 +220,16 @@ def _segment_states(segs: list[Any], grids: list[Array]) -> list[Array]:
     team flow of one span all in one compiled call
     (:func:`~stlverify.control._flows.held_states_of_segments`, the same floats as each
     segment's ``states``), any other segment by its own ``states``."""
-    from ..control._flows import EIGEN
-    from .loop import single_compiled_flow
+    from .loop import _single_compiled_flow
 
     out: list[Any] = [None] * len(segs)
     batch, flows = [], []
+    linear = -1  # _flows.EIGEN once a compiled flow is seen (_flows is loaded then, and numba)
     for i, (seg, ts) in enumerate(zip(segs, grids)):
-        flow = single_compiled_flow(seg.trajectory) if seg.t1 > seg.t0 else None
-        if flow is not None and flow[0][0] != EIGEN:
+        flow = _single_compiled_flow(seg.trajectory) if seg.t1 > seg.t0 else None
+        if flow is not None and linear < 0:
+            from ..control._flows import EIGEN as linear
+        if flow is not None and flow[0][0] != linear:
             batch.append(i)
             flows.append(flow)
         else:

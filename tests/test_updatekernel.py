@@ -1,0 +1,113 @@
+"""The threshold rule's update in one compiled call (:func:`stlverify.sim.loop._fused_update`)
+makes the general path's holds and segments to the bit."""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+
+from stlverify.control.spec import load_spec
+from stlverify.logic.semantics import SoftMin
+from stlverify.sim import loop
+from stlverify.sim.rules import Threshold
+from stlverify.testing.strategies import law_cases
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _same_runs(fast, ref):
+    assert (fast.status, fast.message, len(fast.segments)) == (ref.status, ref.message, len(ref.segments))
+    for a, b in zip(fast.segments, ref.segments):
+        assert (a.t0, a.t1, a.cause, a.tau, a.delta_t, a.resolution) == (b.t0, b.t1, b.cause, b.tau, b.delta_t,
+                                                                         b.resolution)
+        for name in ("x0", "u_hat", "delta_x"):
+            assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name
+        assert a.state(a.t1).tobytes() == b.state(b.t1).tobytes()
+        for name in ("box_lo", "box_hi", "row_mag", "speed", "u_hat", "x"):
+            assert getattr(a.certificate, name).tobytes() == getattr(b.certificate, name).tobytes(), name
+        assert (a.certificate.t_hi, a.certificate.lipschitz, a.certificate.delta) == \
+            (b.certificate.t_hi, b.certificate.lipschitz, b.certificate.delta)
+        ts = np.linspace(a.t0, a.t1, 9)
+        assert a.states(ts).tobytes() == b.states(ts).tobytes()
+        assert a.claim.bound(ts, a.states(ts)).tobytes() == b.claim.bound(ts, b.states(ts)).tobytes()
+
+
+def _both(run, fused_calls):
+    """``run()`` with the fused update, then without: the fused run must have used it."""
+    original = loop._fused_update
+
+    def spy(*args):
+        got = original(*args)
+        fused_calls.append(got is not None)
+        return got
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(loop, "_fused_update", spy)
+        fast = run()
+        mp.setattr(loop, "FUSED_UPDATES", False)
+        ref = run()
+    return fast, ref
+
+
+def test_the_fused_update_makes_the_general_paths_runs():
+    """Random laws (single integrators, linear plants, the omnidirectional robot), both
+    threshold rules: the same run to the bit, and most draws' updates fused."""
+    fused = []
+
+    @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(case=law_cases(max_dim=3))
+    def compare(case):
+        law = dataclasses.replace(case.law, rho=SoftMin(case.law.rho.psi, case.law.rho.eta, compiled=True))
+        for rule in (Threshold(), Threshold(aniso=True)):
+            fast, ref = _both(lambda: loop.run_phase(law, case.x, case.t, case.t + 1.0, controller=rule,
+                                                     delta_u=case.delta_u, max_triggers=200), fused)
+            _same_runs(fast, ref)
+
+    compare()
+    assert sum(fused) >= 0.3 * len(fused) and any(fused), "too few updates took the fused path"
+
+
+def test_the_fused_update_of_a_team_of_robots_is_the_general_paths():
+    """The paper's three robots (a stack of omnidirectional robots) under the threshold rule,
+    for its first 150 updates."""
+    spec = load_spec(ROOT / "examples" / "paper_three_robots.toml")
+    fused = []
+    fast, ref = _both(lambda: loop.simulate(spec, Threshold(), max_triggers=150), fused)
+    assert all(fused) and len(fused) >= 150
+    for a, b in zip(fast.phases, ref.phases):
+        for name in ("t", "x", "u", "u_hat", "triggers", "delta", "tau", "claim_excess"):
+            assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name
+    assert (fast.status, fast.message) == (ref.status, ref.message)
+
+
+def test_a_run_the_fused_update_cannot_take_keeps_the_general_path():
+    """Noise, bisections, a numerical flow or another rule keep the general path (decided
+    before the law is looked at)."""
+    from stlverify.sim.noise import PiecewiseConstant, ZeroNoise
+    from stlverify.sim.rules import FixedThreshold
+
+    noise = PiecewiseConstant(np.array([0.5]), np.zeros((1, 9)), 0.0)
+    for rule, w, flow in ((Threshold(splits=1), ZeroNoise(9), "closed"), (Threshold(), noise, "closed"),
+                          (Threshold(), ZeroNoise(9), "ode"), (FixedThreshold(0.1), ZeroNoise(9), "closed")):
+        assert loop._fusable(None, rule, w, flow) is None
+
+
+def test_a_planted_fault_or_a_spy_on_the_general_path_turns_the_fused_update_off(monkeypatch):
+    """The fused update stands for the general path's functions: replacing any of them (as
+    the mutation suites plant faults: ``properties/kernel_mutants.py`` swaps ``_kernel._certify``
+    and its stages, ``properties/mutants.py`` the rule's ``certify``; or as a test spies) must
+    route the updates through it."""
+    from stlverify.certificate import _kernel
+    from stlverify.sim import _scankernel, rules
+
+    assert loop._general_path_intact()
+    for module, name in ((rules, "certify"), (_kernel, "certify_point"), (_kernel, "_certify"),
+                         (_scankernel, "locate_held"), (loop, "_held_segment"), (loop, "_compiled_scan"),
+                         (rules.Threshold, "certificate")):
+        with monkeypatch.context() as mp:
+            original = getattr(module, name)
+            mp.setattr(module, name, lambda *a, _f=original, **k: _f(*a, **k))
+            assert not loop._general_path_intact(), (module, name)
+    assert loop._general_path_intact()
