@@ -111,3 +111,24 @@ def test_a_planted_fault_or_a_spy_on_the_general_path_turns_the_fused_update_off
             mp.setattr(module, name, lambda *a, _f=original, **k: _f(*a, **k))
             assert not loop._general_path_intact(), (module, name)
     assert loop._general_path_intact()
+
+
+def test_the_compiled_resolution_is_the_rules_to_the_bit():
+    """The compiled update's hold resolution against :func:`rules._resolution`'s Python
+    floats, over magnitudes where a state's ulp is small and large against its threshold,
+    with still components (speed 0) among them."""
+    from types import SimpleNamespace
+
+    from stlverify.sim import _updatekernel, rules
+
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        n = int(rng.integers(1, 7))
+        x = rng.standard_normal(n) * 10.0 ** rng.uniform(-3, 16, n)
+        thresholds = 10.0 ** rng.uniform(-12, 0, n + 1)
+        speed = np.where(rng.random(n) < 0.2, 0.0, 10.0 ** rng.uniform(-6, 3, n))
+        tau = float(np.min(thresholds[:n] / np.where(speed > 0, speed, np.inf), initial=thresholds[n]))
+        cert = SimpleNamespace(delta_x=thresholds[:n], speed=speed, tau=tau, delta_t=float(thresholds[n]))
+        want = rules._resolution(cert, x)
+        got = _updatekernel._resolution(thresholds, speed, x, tau, rules.STATE_ULPS)
+        assert got == want or (got != got and want != want), (got, want)

@@ -52,24 +52,26 @@ _NO_COMPLEX2 = np.zeros((0, 0), dtype=np.complex128)
 @njit(cache=True)
 def threshold_update(x, t, t_end, delta_u, noise_bound, aniso, hint, max_evals, rel_tol, margin, gamma, tiny, leaves,
                      funnel, blocks, velocity, point_map, kind, bases, w, previous_length, steps, shrink, locate_ulps,
-                     refine_rel, scan_funnel, kinds, dims, mats, shifts, params, eta, band, lam, vec):
+                     refine_rel, scan_funnel, kinds, dims, mats, shifts, params, eta, band, lam, vec, state_ulps):
     """One update at ``(x, t)`` of a phase ending at ``t_end``: the certificate
     (``_certify``'s arguments ``x .. point_map``), the flow of the held input (``kind``:
     ``TEAM`` with the robots' ``bases``, else the single integrator; ``w`` the noise, all
     zeros), the scan's first step (:func:`stlverify.sim.loop._first_step`, ``previous_length``
     negative for the first hold) and the scan (``locate_held``'s arguments ``steps .. band``;
-    ``lam``, ``vec``: empty complex arrays, the flow's unused modal data).
+    ``lam``, ``vec``: empty complex arrays, the flow's unused modal data) and the hold's
+    resolution (:func:`_resolution`, with ``state_ulps``).
 
-    Returns ``(certificate, v, stop, scan)``: ``_certify``'s tuple; the flow's velocity
-    data ``v`` (``M u_hat`` for the robots, ``u_hat + w`` for the integrator); the hold's end
-    ``min(t + delta_t, t_end)``; ``locate_held``'s tuple.  When the certificate's status is
-    not 0 or it found no box, ``v`` is empty and the scan's status is -1."""
+    Returns ``(certificate, v, stop, scan, resolution)``: ``_certify``'s tuple; the flow's
+    velocity data ``v`` (``M u_hat`` for the robots, ``u_hat + w`` for the integrator); the
+    hold's end ``min(t + delta_t, t_end)``; ``locate_held``'s tuple; the hold's resolution.
+    When the certificate's status is not 0 or it found no box, ``v`` is empty and the
+    scan's status is -1."""
     cert = _certify(x, t, delta_u, noise_bound, aniso, hint, max_evals, rel_tol, margin, gamma, tiny, leaves, funnel,
                     blocks, velocity, point_map)
     n = x.size
     none = np.empty(0)
     if cert[0] != 0 or not cert[1]:
-        return cert, none, math.nan, (-1, math.nan, math.nan, math.nan, math.nan, none)
+        return cert, none, math.nan, (-1, math.nan, math.nan, math.nan, math.nan, none), 0.0
     thresholds, speed, tau, u_hat = cert[6], cert[8], cert[12], cert[13]
     horizon = t + thresholds[n]
     stop = horizon if horizon <= t_end else t_end  # min(hold.horizon, t_end)
@@ -89,4 +91,26 @@ def threshold_update(x, t, t_end, delta_u, noise_bound, aniso, hint, max_evals, 
     h0 = h if h >= q else q
     scan = locate_held(t, stop, h0, steps, shrink, locate_ulps, refine_rel, t, kind, x, v, w, lam, vec, lam, lam, x,
                        thresholds[:n].copy(), speed, scan_funnel, kinds, dims, mats, shifts, params, eta, band)
-    return cert, v, stop, scan
+    return cert, v, stop, scan, _resolution(thresholds, speed, x, tau, state_ulps)
+
+
+@njit(cache=True)
+def _resolution(thresholds, speed, x, tau, state_ulps):
+    """:func:`stlverify.sim.rules._resolution` with its Python floats' operations: ``math.ulp``
+    of a positive finite float is its distance to the next one up (and infinite for an
+    infinity), and ``min`` and ``max`` keep their first argument unless the other is
+    strictly smaller or larger."""
+    n = x.size
+    earliest = math.inf
+    for j in range(n):
+        d, v = thresholds[j], speed[j]
+        if v > 0:
+            a = abs(x[j]) + d
+            ulp = np.nextafter(a, math.inf) - a if math.isfinite(a) else math.inf
+            r = (d - state_ulps * ulp) / v
+            if r < earliest:
+                earliest = r
+    delta_t = thresholds[n]
+    low = delta_t if delta_t < earliest else earliest
+    y = tau - low
+    return y if y > 0.0 else 0.0

@@ -24,6 +24,7 @@ from __future__ import annotations
 import enum
 import functools
 import math
+import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -1021,27 +1022,22 @@ def _fused_update(law: PhaseLaw, controller: Any, static: tuple[Any, ...], x: Ar
     the same hold and segment as ``controller.hold`` then :func:`_held_segment`, to the bit,
     or ``None`` where the certificate cannot be made there (the general path then says why).
     ``static``: :func:`_fusable`'s."""
-    import time
-
-    from ..certificate.threshold import _THRESHOLD_MARGIN, Certificate, _fused_certificate
-    from ..certificate._kernel import FusedCertificate
-    from ..control._flows import CompiledFlow
-    from . import _updatekernel
-    from .rules import _threshold_hold
-
     compiled, certificate, kind, bases, funnel, packed, eta = static
+    threshold_update, Certificate, FusedCertificate, _fused_certificate, CompiledFlow, _THRESHOLD_MARGIN = \
+        _fused_functions()
     started = time.perf_counter()
     hint = previous.certificate.delta_t if previous is not None and isinstance(previous.certificate, Certificate) \
         else -1.0
     w = np.zeros(x.size)
-    cert, v, stop, scan = _updatekernel.threshold_update(
+    cert, v, stop, scan, resolution = threshold_update(
         x, float(t), float(t_end), float(delta_u), float(noise.bound), bool(controller.aniso), float(hint), 24, 0.05,
         _THRESHOLD_MARGIN, *certificate, kind, bases, w, previous_length if previous_length is not None else -1.0,
-        _CHUNK, float(_SHRINK), LOCATE_ULPS, _REFINE_REL, funnel, *packed, eta, WATCH_BAND, _NO_LAMBDA, _NO_VECTORS)
+        _CHUNK, float(_SHRINK), LOCATE_ULPS, _REFINE_REL, funnel, *packed, eta, WATCH_BAND, _NO_LAMBDA, _NO_VECTORS,
+        _rules.STATE_ULPS)
     if scan[0] < 0:
         return None
-    hold = _threshold_hold(_fused_certificate(law, x, t, FusedCertificate(*cert[1:]), noise.bound, controller.aniso,
-                                            started), x, t)
+    hold = _rules._threshold_hold(_fused_certificate(law, x, t, FusedCertificate(*cert[1:]), noise.bound,
+                                                     controller.aniso, started), x, t, resolution)
     traj = _Held([CompiledFlow(kind, hold.x0, v, w)], np.array([t]), t, hold.x0, stop)
     status, end, ts, h, watched, x_end = scan
     if status == _STATE_END:
@@ -1054,6 +1050,18 @@ def _fused_update(law: PhaseLaw, controller: Any, static: tuple[Any, ...], x: Ar
         cause = HoldEnd.END
     return hold, Segment(hold.t0, float(t1), hold.x0, hold.u_hat, hold.delta_x, hold.delta_t, hold.tau, cause, traj,
                          hold.claim, hold.certificate, hold.resolution, x1)
+
+
+@functools.lru_cache(maxsize=1)
+def _fused_functions() -> tuple[Any, ...]:
+    """What :func:`_fused_update` calls, imported once (numba's modules load on first use; an
+    import statement costs 1.4 us, and there are five)."""
+    from ..certificate._kernel import FusedCertificate
+    from ..certificate.threshold import _THRESHOLD_MARGIN, Certificate, _fused_certificate
+    from ..control._flows import CompiledFlow
+    from ._updatekernel import threshold_update
+
+    return threshold_update, Certificate, FusedCertificate, _fused_certificate, CompiledFlow, _THRESHOLD_MARGIN
 
 
 _NO_LAMBDA = np.zeros(0, dtype=complex)
@@ -1267,8 +1275,6 @@ def simulate(spec: Any, controller: TriggerRule, *, dt: float = 0.005, rtol: flo
     if number_problem(dt, positive=True) is not None:
         raise ParameterError("dt", dt, "expected a grid step > 0 in seconds")
     _check_flow(flow)
-    import time
-
     from ..control.assessment import assess
     from .noise import noise_from_spec
     from .traces import trace

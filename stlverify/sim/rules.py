@@ -283,12 +283,14 @@ class Threshold(TriggerRule):
         return _threshold_hold(cert, x, t)
 
 
-def _threshold_hold(cert: Certificate, x: Array, t: float) -> Hold:
-    """The threshold rule's hold from its certificate at ``(x, t)``."""
+def _threshold_hold(cert: Certificate, x: Array, t: float, resolution: float | None = None) -> Hold:
+    """The threshold rule's hold from its certificate at ``(x, t)``; ``resolution``: its
+    :func:`_resolution` where already computed (by the compiled update)."""
     x0 = cert.x  # the certificate's own copy of the state, shared read-only by the hold and its condition
     claim = BoxClaim(cert.row_mag, cert.box_lo, cert.box_hi, cert.t, cert.t_hi, x0)
-    return Hold(t, x0, cert.u_hat, t + cert.delta_t, _ThresholdCondition(x0, cert.delta_x, cert.speed),
-                cert.tau, cert.delta_x, cert.delta_t, claim, cert, resolution=_resolution(cert, x))
+    return Hold(t, x0, cert.u_hat, t + cert.delta_t, _ThresholdCondition(x0, cert.delta_x, cert.speed), cert.tau,
+                cert.delta_x, cert.delta_t, claim, cert,
+                resolution=_resolution(cert, x) if resolution is None else resolution)
 
 
 #: ulps of a state coordinate within which a threshold crossing is located
