@@ -645,12 +645,15 @@ def _box(x: Array, d: Array) -> Interval:
 
 DEFAULT_SPLITS = 0
 _THRESHOLD_MARGIN = 64 * np.finfo(float).eps
+#: :func:`certify`'s default search settings (``max_evals``, ``rel_tol``), which the closed
+#: loop's compiled update (:func:`stlverify.sim.loop._fused_update`) uses too
+_MAX_EVALS, _REL_TOL = 24, 0.05
 
 
 def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: bool = False,
             noise_bound: float = 0.0, spec_sha256: str = "", phase: int = 1,
-            design_state: ArrayLike | None = None, splits: int = DEFAULT_SPLITS, max_evals: int = 24,
-            rel_tol: float = 0.05, scale_hint: float | None = None, tangent: bool = False,
+            design_state: ArrayLike | None = None, splits: int = DEFAULT_SPLITS, max_evals: int = _MAX_EVALS,
+            rel_tol: float = _REL_TOL, scale_hint: float | None = None, tangent: bool = False,
             engine: str = "auto") -> Certificate:
     """The largest certified threshold at ``(x, t)`` that the box search finds.
 

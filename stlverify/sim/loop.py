@@ -985,7 +985,7 @@ def _fused_arguments(law: PhaseLaw) -> tuple[Any, ...] | None:
     if certificate is None or scan is None:
         return None
     _, funnel, packed, eta = scan
-    return compiled, certificate, kind, np.ascontiguousarray(bases, dtype=float), funnel, packed, eta
+    return certificate, kind, np.ascontiguousarray(bases, dtype=float), funnel, packed, eta
 
 
 def _fusable(law: PhaseLaw, controller: TriggerRule, noise: Noise, flow: str) -> tuple[Any, ...] | None:
@@ -1022,16 +1022,15 @@ def _fused_update(law: PhaseLaw, controller: Any, static: tuple[Any, ...], x: Ar
     the same hold and segment as ``controller.hold`` then :func:`_held_segment`, to the bit,
     or ``None`` where the certificate cannot be made there (the general path then says why).
     ``static``: :func:`_fusable`'s."""
-    compiled, certificate, kind, bases, funnel, packed, eta = static
-    threshold_update, Certificate, FusedCertificate, _fused_certificate, CompiledFlow, _THRESHOLD_MARGIN = \
-        _fused_functions()
+    certificate, kind, bases, funnel, packed, eta = static
+    threshold_update, Certificate, FusedCertificate, _fused_certificate, CompiledFlow, search = _fused_functions()
     started = time.perf_counter()
     hint = previous.certificate.delta_t if previous is not None and isinstance(previous.certificate, Certificate) \
         else -1.0
     w = np.zeros(x.size)
     cert, v, stop, scan, resolution = threshold_update(
-        x, float(t), float(t_end), float(delta_u), float(noise.bound), bool(controller.aniso), float(hint), 24, 0.05,
-        _THRESHOLD_MARGIN, *certificate, kind, bases, w, previous_length if previous_length is not None else -1.0,
+        x, float(t), float(t_end), float(delta_u), float(noise.bound), bool(controller.aniso), float(hint), *search,
+        *certificate, kind, bases, w, previous_length if previous_length is not None else -1.0,
         _CHUNK, float(_SHRINK), LOCATE_ULPS, _REFINE_REL, funnel, *packed, eta, WATCH_BAND, _NO_LAMBDA, _NO_VECTORS,
         _rules.STATE_ULPS)
     if scan[0] < 0:
@@ -1055,13 +1054,17 @@ def _fused_update(law: PhaseLaw, controller: Any, static: tuple[Any, ...], x: Ar
 @functools.lru_cache(maxsize=1)
 def _fused_functions() -> tuple[Any, ...]:
     """What :func:`_fused_update` calls, imported once (numba's modules load on first use; an
-    import statement costs 1.4 us, and there are five)."""
+    import statement costs 1.4 us, and there are five), and the search's settings as
+    :func:`~stlverify.certificate.threshold.certify` uses them by default (``max_evals``,
+    ``rel_tol``, the margin)."""
     from ..certificate._kernel import FusedCertificate
-    from ..certificate.threshold import _THRESHOLD_MARGIN, Certificate, _fused_certificate
+    from ..certificate.threshold import (_MAX_EVALS, _REL_TOL, _THRESHOLD_MARGIN, Certificate,
+                                         _fused_certificate)
     from ..control._flows import CompiledFlow
     from ._updatekernel import threshold_update
 
-    return threshold_update, Certificate, FusedCertificate, _fused_certificate, CompiledFlow, _THRESHOLD_MARGIN
+    return (threshold_update, Certificate, FusedCertificate, _fused_certificate, CompiledFlow,
+            (_MAX_EVALS, _REL_TOL, _THRESHOLD_MARGIN))
 
 
 _NO_LAMBDA = np.zeros(0, dtype=complex)

@@ -224,12 +224,12 @@ def _segment_states(segs: list[Any], grids: list[Array]) -> list[Array]:
 
     out: list[Any] = [None] * len(segs)
     batch, flows = [], []
-    linear = -1  # _flows.EIGEN once a compiled flow is seen (_flows is loaded then, and numba)
+    eigen = None  # _flows.EIGEN, imported at the first compiled flow: an uncompiled run loads no numba
     for i, (seg, ts) in enumerate(zip(segs, grids)):
         flow = _single_compiled_flow(seg.trajectory) if seg.t1 > seg.t0 else None
-        if flow is not None and linear < 0:
-            from ..control._flows import EIGEN as linear
-        if flow is not None and flow[0][0] != linear:
+        if flow is not None and eigen is None:
+            from ..control._flows import EIGEN as eigen
+        if flow is not None and flow[0][0] != eigen:
             batch.append(i)
             flows.append(flow)
         else:
