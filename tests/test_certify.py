@@ -243,3 +243,14 @@ def test_zeno_bound_is_the_papers_lemma_2_form_for_one_threshold():
     tau = zeno_bound(np.full(3, 0.1), 0.1, speed)
     assert tau <= 0.1 * min(1.0, 1.0 / speed.max()) and tau == pytest.approx(0.025, rel=1e-15)
     assert zeno_bound(np.full(3, 0.1), 0.1, np.zeros(3)) <= 0.1  # no motion: the time rule binds
+
+
+def test_the_certificate_is_built_in_the_order_of_its_fields():
+    """``threshold._certificate`` passes the fields positionally (at every update of a closed
+    loop), in the order ``_CERTIFICATE_FIELDS`` names: that must be the class's own order, or
+    a field added or moved would take another's value."""
+    import dataclasses
+
+    from stlverify.certificate import threshold
+
+    assert tuple(f.name for f in dataclasses.fields(threshold.Certificate)) == threshold._CERTIFICATE_FIELDS

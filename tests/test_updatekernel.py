@@ -32,6 +32,13 @@ def _same_runs(fast, ref):
         ts = np.linspace(a.t0, a.t1, 9)
         assert a.states(ts).tobytes() == b.states(ts).tobytes()
         assert a.claim.bound(ts, a.states(ts)).tobytes() == b.claim.bound(ts, b.states(ts)).tobytes()
+        assert (a.x1 is None) == (b.x1 is None) and (a.x1 is None or a.x1.tobytes() == b.x1.tobytes())
+    # the whole certificate as stored (the enclosure included, computed on demand), but for
+    # the seconds it took, of a few holds
+    for a, b in list(zip(fast.segments, ref.segments))[:: max(1, len(fast.segments) // 3)]:
+        ja, jb = a.certificate.to_json(), b.certificate.to_json()
+        ja.pop("seconds"), jb.pop("seconds")
+        assert ja == jb
 
 
 def _both(run, fused_calls):
@@ -105,7 +112,8 @@ def test_a_planted_fault_or_a_spy_on_the_general_path_turns_the_fused_update_off
     assert loop._general_path_intact()
     for module, name in ((rules, "certify"), (_kernel, "certify_point"), (_kernel, "_certify"),
                          (_scankernel, "locate_held"), (loop, "_held_segment"), (loop, "_compiled_scan"),
-                         (rules.Threshold, "certificate")):
+                         (loop, "_locate"), (loop, "_march"), (loop, "_hold_trajectory"),
+                         (rules.Threshold, "certificate"), (rules.Threshold, "hold")):
         with monkeypatch.context() as mp:
             original = getattr(module, name)
             mp.setattr(module, name, lambda *a, _f=original, **k: _f(*a, **k))

@@ -762,12 +762,19 @@ def _certificate(law: PhaseLaw, xa: Array, t: float, spec_sha256: str, phase: in
     """The :class:`Certificate` of a search's result at ``(xa, t)``, ``started`` being when
     its certification started (``time.perf_counter``)."""
     n = xa.size
-    # positionally, in the fields' order (keywords cost 2 us more, at every update of a closed loop)
+    # positionally, in the order of _CERTIFICATE_FIELDS (keywords cost 2 us more, at every update
+    # of a closed loop; tests/test_certify.py holds that tuple to the class's fields)
     return Certificate(spec_sha256, phase, xa.copy(), float(t), box[0], box[1], float(t + box_scale * weights[n]),
                        u_hat, lipschitz, float(thresholds.min()) if aniso else float(scale), thresholds[:n].copy(),
                        float(thresholds[n]), speed, tau, float(noise_bound), time.perf_counter() - started,
                        dict(_funnel_json(law)), np.asarray(design_state if design_state is not None else xa, dtype=float),
                        enclosure, mag, splits, tangent, aniso)
+
+
+#: :class:`Certificate`'s fields in the order :func:`_certificate` passes them
+_CERTIFICATE_FIELDS = ("spec_sha256", "phase", "x", "t", "box_lo", "box_hi", "t_hi", "u_hat", "lipschitz", "delta",
+                       "delta_x", "delta_t", "speed", "tau", "noise_bound", "seconds", "funnel", "design_state",
+                       "_enclosure", "row_mag", "splits", "tangent", "aniso")
 
 
 def _fused_certificate(law: PhaseLaw, x: Array, t: float, fused: Any, noise_bound: float, aniso: bool,

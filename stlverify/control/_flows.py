@@ -7,18 +7,21 @@ The scan, the trace and the first-order certificate's predictor evaluate a hold'
 eigenvectors, in complex arithmetic) and of the omnidirectional robots' team flow spend
 about 40 microseconds per call on array overhead; these are the same formulas, time by time:
 
-* :func:`eigen_flow`: ``x(s) = Re V (e^(lam s) a + phi(lam s) s b)`` with ``a = V^-1 x0``,
-  ``b = V^-1 c``, ``phi(z) = expm1(z) / z`` (``phi(0) = 1``) and ``expm1`` of a complex
-  number in the form without cancellation, ``expm1(x) cos y - 2 sin^2(y / 2) + i e^x sin y``;
-* :func:`team_flow`: the heading turns at the constant rate ``Omega``; the position moves by
-  ``s [[C, -S], [S, C]] v + w s`` with ``C + i S = exp(i (th0 + Omega s / 2))
-  sinc(Omega s / 2)``, ``sinc`` as numpy computes it.
+* the linear plant's (:func:`_eigen_point`): ``x(s) = Re V (e^(lam s) a + phi(lam s) s b)``
+  with ``a = V^-1 x0``, ``b = V^-1 c``, ``phi(z) = expm1(z) / z`` (``phi(0) = 1``) and
+  ``expm1`` of a complex number in the form without cancellation,
+  ``expm1(x) cos y - 2 sin^2(y / 2) + i e^x sin y``;
+* the robots' team flow (:func:`_team_point`): the heading turns at the constant rate
+  ``Omega``; the position moves by ``s [[C, -S], [S, C]] v + w s`` with
+  ``C + i S = exp(i (th0 + Omega s / 2)) sinc(Omega s / 2)``, ``sinc`` as numpy computes it.
 
 :class:`CompiledFlow` holds a hold's flow as data (its kind and arrays), and
 :func:`held_states` evaluates any of them: the single integrator's ``x0 + s (u + w)`` (numpy's
-floats), the linear plant's :func:`eigen_flow` and the robots' :func:`team_flow`.  Compiled code
+floats), the linear plant's flow and the robots' team flow, each one point at a time by
+:func:`held_state`, so a point's floats are the same whichever caller asks.  Compiled code
 that scans a hold (:func:`stlverify.sim._scankernel.held_chunk`) takes the data and
-evaluates the flow itself.
+evaluates the flow itself; :func:`held_states_of_segments` evaluates many holds at once (the
+trace); :func:`body_velocities` gives the robots' ``v = M u``.
 
 The linear and robot flows are not numpy's to the bit (numpy's complex ``exp``, ``sin`` and ``cos`` and its BLAS
 products round differently); ``tests/test_flows.py`` holds them to numpy's closures and to
@@ -34,7 +37,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["eigen_flow", "team_flow", "held_state", "held_states", "held_states_of_segments", "body_velocities", "CompiledFlow", "INTEGRATOR", "EIGEN", "TEAM"]
+__all__ = ["held_state", "held_states", "held_states_of_segments", "body_velocities", "CompiledFlow", "INTEGRATOR", "EIGEN", "TEAM"]
 
 
 @njit(cache=True, inline="always")
@@ -46,7 +49,9 @@ def _expm1(z: complex) -> complex:
 @njit(cache=True, inline="always")
 def _eigen_point(sp: float, lam: np.ndarray, vec: np.ndarray, a: np.ndarray, b: np.ndarray, x0: np.ndarray,
                  out: np.ndarray, p: int, y: np.ndarray) -> None:
-    """Row ``p`` of :func:`eigen_flow` (elapsed time ``sp``) into ``out``; ``y`` (n,) complex scratch."""
+    """Row ``p`` of the linear plant's held flow (elapsed time ``sp``) into ``out``: ``lam``,
+    ``vec`` are ``A``'s eigenvalues and eigenvectors, ``a = V^-1 x0``, ``b = V^-1 c``, and
+    ``x(0)`` is ``x0`` exactly; ``y`` (n,) complex scratch."""
     n = lam.size
     if sp == 0.0:
         for i in range(n):  # an explicit loop: a slice assignment costs numba 2 s to compile
@@ -79,32 +84,6 @@ def _team_point(sp: float, x0: np.ndarray, v: np.ndarray, w: np.ndarray, out: np
         out[p, o] = x0[o] + c * v[o] - sn * v[o + 1] + w[o] * sp
         out[p, o + 1] = x0[o + 1] + sn * v[o] + c * v[o + 1] + w[o + 1] * sp
         out[p, o + 2] = x0[o + 2] + rate * sp
-
-
-@njit(cache=True)
-def eigen_flow(s: np.ndarray, lam: np.ndarray, vec: np.ndarray, a: np.ndarray, b: np.ndarray,
-               x0: np.ndarray) -> np.ndarray:
-    """The linear plant's held flow at the elapsed times ``s`` (N,): shape (N, n); ``lam``,
-    ``vec`` are ``A``'s eigenvalues and eigenvectors, ``a = V^-1 x0``, ``b = V^-1 c``, and
-    ``x(0)`` is ``x0`` exactly."""
-    out = np.empty((s.size, lam.size))
-    y = np.empty(lam.size, dtype=np.complex128)
-    for p in range(s.size):
-        _eigen_point(s[p], lam, vec, a, b, x0, out, p, y)
-    return out
-
-
-@njit(cache=True)
-def team_flow(s: np.ndarray, x0: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """The held flows of ``A`` omnidirectional robots at the elapsed times ``s`` (N,): shape
-    (N, A, 3); ``x0`` (A, 3) the states, ``v`` (A, 3) the body velocities ``M u``, ``w``
-    (A, 3) the disturbances."""
-    agents = x0.shape[0]
-    out = np.empty((s.size, 3 * agents))
-    fx0, fv, fw = x0.copy().reshape(3 * agents), v.copy().reshape(3 * agents), w.copy().reshape(3 * agents)
-    for p in range(s.size):
-        _team_point(s[p], fx0, fv, fw, out, p)
-    return out.reshape((s.size, agents, 3))
 
 
 @njit(cache=True)
@@ -162,6 +141,9 @@ def held_states_of_segments(ts: np.ndarray, counts: np.ndarray, cuts: np.ndarray
     ``kinds[s]`` with the rows ``x0[s], v[s], w[s]`` as data, and its times are elapsed
     from ``cuts[s]``.  Each row is :func:`held_state`'s, so the same floats as each hold's
     own :func:`held_states` (the trace samples every hold of a run in this one call)."""
+    for h in range(counts.size):
+        if kinds[h] == EIGEN:
+            raise ValueError("held_states_of_segments: a linear (EIGEN) flow needs its modal data")
     out = np.empty((ts.size, x0.shape[1]))
     lam, vec = np.empty(0, dtype=np.complex128), np.empty((0, 0), dtype=np.complex128)
     y = np.empty(0, dtype=np.complex128)
@@ -186,7 +168,7 @@ def _complexes(y: np.ndarray) -> np.ndarray:
 
 class CompiledFlow:
     """A held flow as data: ``kind`` (:data:`INTEGRATOR`: ``x0 + s v``; :data:`EIGEN`:
-    :func:`eigen_flow` with ``lam, vec, a, b``; :data:`TEAM`: :func:`team_flow` of the
+    the linear plant's flow with ``lam, vec, a, b``; :data:`TEAM`: the team flow of the
     robots' stacked states ``x0``, body velocities ``v`` and disturbances ``w``), callable
     as ``s (N,) -> (N, n)`` like the plants' other flows."""
 

@@ -224,7 +224,7 @@ class LinearDrift(Plant):
     def held(self, x0: Array, u: Array, w: Array, *, compiled: bool = False) -> Callable[[Array], Array]:
         """``x(s) = e^(A s) x0 + (int_0^s e^(A r) dr) c`` with ``c = B u + w``: through the
         eigenvectors of ``A`` when they are well conditioned (``compiled``: by
-        :func:`stlverify.control._flows.eigen_flow`), otherwise through the exponential of
+        :func:`stlverify.control._flows.held_states`), otherwise through the exponential of
         ``M = [[A, c], [0, 0]]`` (:class:`_SeriesFlow`)."""
         c = self.B @ u + w
         eig = self._eig
@@ -357,7 +357,7 @@ def _rotation(theta: float) -> Array:
 def _team_flow(bases: Array, x0: Array, u: Array, w: Array, compiled: bool = False) -> Callable[[Array], Array]:
     """The held flows of ``A`` omnidirectional robots at once, as a function of the elapsed
     times ``s`` (N,) -> (N, A, 3): bases (A, 3, 3), states, inputs and disturbances (A, 3);
-    ``compiled``: by :func:`stlverify.control._flows.team_flow`, as a
+    ``compiled``: by :func:`stlverify.control._flows.held_states`, as a
     :class:`~stlverify.control._flows.CompiledFlow` whose states are (N, 3 A), with the body
     velocities ``M u`` from :func:`~stlverify.control._flows.body_velocities` (summed in
     order; ``einsum``'s SIMD sums can differ by an ulp)."""

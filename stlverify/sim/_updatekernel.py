@@ -26,7 +26,8 @@ test's spy runs the general path, which calls it
 (:func:`stlverify.sim.loop._general_path_intact`).  It is compiled from the kernels'
 ``CERTIFY`` and ``LOCATE_HELD``, names nothing replaces.
 
-It calls compiled functions of three other files, so after an edit of one of them numba's
+It calls compiled functions of four other files (``certificate/_kernel.py``,
+``sim/_scankernel.py``, ``control/_flows.py``, ``logic/_softmin.py``), so after an edit of one of them numba's
 cache of this file can be stale (numba checks only the caller's own file): clear the
 ``__pycache__`` folders, or set ``NUMBA_CACHE_DIR`` to a new folder.
 """
@@ -44,10 +45,6 @@ from ._scankernel import LOCATE_HELD as locate_held
 from ._scankernel import _tolerance
 
 __all__ = ["threshold_update"]
-
-_NO_COMPLEX1 = np.zeros(0, dtype=np.complex128)
-_NO_COMPLEX2 = np.zeros((0, 0), dtype=np.complex128)
-
 
 @njit(cache=True)
 def threshold_update(x, t, t_end, delta_u, noise_bound, aniso, hint, max_evals, rel_tol, margin, gamma, tiny, leaves,
@@ -74,7 +71,7 @@ def threshold_update(x, t, t_end, delta_u, noise_bound, aniso, hint, max_evals, 
         return cert, none, math.nan, (-1, math.nan, math.nan, math.nan, math.nan, none), 0.0
     thresholds, speed, tau, u_hat = cert[6], cert[8], cert[12], cert[13]
     horizon = t + thresholds[n]
-    stop = horizon if horizon <= t_end else t_end  # min(hold.horizon, t_end)
+    stop = horizon if horizon <= t_end else t_end  # min(hold.horizon, t_end) for the finite delta_t of a box found
     if kind == TEAM:
         v = body_velocities(bases, u_hat)
     else:

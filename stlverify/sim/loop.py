@@ -994,16 +994,21 @@ def _fusable(law: PhaseLaw, controller: TriggerRule, noise: Noise, flow: str) ->
     noise; else ``None``."""
     from .rules import Threshold
 
-    if type(controller) is not Threshold or controller.splits > 0 or flow != "closed" or type(noise) is not ZeroNoise:
+    if type(controller) is not Threshold or controller.splits != 0 or flow != "closed" or type(noise) is not ZeroNoise:
         return None
     static = _fused_arguments(law)
     return static if static is not None and _general_path_intact() else None
 
 
 def _general_path_intact() -> bool:
-    """Whether every function a fused update stands for is still the package's own: a fault
-    planted in one (the mutation suites) or a test's spy must see the updates, so the loop
-    then takes the general path, which calls them."""
+    """Whether the general path's functions that faults are planted in or tests spy on are
+    still the package's own: the rule's ``certify``, ``Threshold.hold`` and ``certificate``,
+    the kernel's ``certify_point`` and ``_certify`` (whose stages the kernel mutants swap
+    with it), the scan kernel's ``locate_held`` and the loop's ``_held_segment``, ``_locate``,
+    ``_march``, ``_compiled_scan`` and ``_hold_trajectory``.  A replaced one must see the
+    updates, so the loop then takes the general path, which calls it.  Not checked: the
+    helpers below these (the first step, the resolution, the plants' flows), which nothing
+    replaces, and what :func:`_fused_arguments` and :func:`_fused_functions` read once."""
     from ..certificate import _kernel
     from . import _scankernel
 
@@ -1027,7 +1032,9 @@ def _fused_update(law: PhaseLaw, controller: Any, static: tuple[Any, ...], x: Ar
     started = time.perf_counter()
     hint = previous.certificate.delta_t if previous is not None and isinstance(previous.certificate, Certificate) \
         else -1.0
-    w = np.zeros(x.size)
+    w = noise(t, x)  # zeros (the general path's noise on the hold's one span)
+    if w.shape != x.shape:  # a noise of another dimension: the general path says so
+        return None
     cert, v, stop, scan, resolution = threshold_update(
         x, float(t), float(t_end), float(delta_u), float(noise.bound), bool(controller.aniso), float(hint), *search,
         *certificate, kind, bases, w, previous_length if previous_length is not None else -1.0,
