@@ -35,8 +35,10 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from ..control.law import PhaseLaw
+from ..core._numba_cache import depend_on
 from ..core.intervals import TRANSCENDENTAL_ULPS, Interval, point_matmul
 from ..control.plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack
+from ..logic import _softmin as _softmin_module
 from ..logic._softmin import AFFINE, BALL, BAND, SQUARED_BALL, pack
 from ..logic._softmin import evaluate as _rho_at
 from ..logic.predicates import Affine, Ball, Band, SquaredBall
@@ -1100,3 +1102,7 @@ def ensure_compiled() -> None:
 #: (:func:`stlverify.sim.loop._general_path_intact`).
 CERTIFY = _certify
 CERTIFY_POINT = certify_point
+
+
+# numba's cache of this module's compiled functions also depends on the files they call into
+depend_on(globals(), _softmin_module.__file__)

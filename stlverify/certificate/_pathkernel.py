@@ -20,6 +20,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..core._numba_cache import depend_on
+from ..logic import _softmin as _softmin_module
+from . import _kernel as _kernel_module
 from ._kernel import _numpy_sum
 
 __all__ = ["reach_safe"]
@@ -120,3 +123,7 @@ def reach_safe(ts: np.ndarray, xs: np.ndarray, hs: np.ndarray, s0: np.ndarray, s
                 break
         out[q] = good
     return out
+
+
+# numba's cache of this module's compiled functions also depends on the files they call into
+depend_on(globals(), _kernel_module.__file__, _softmin_module.__file__)

@@ -17,9 +17,9 @@ order, element by element, so the answers are numpy's to the bit:
 flow (:class:`~stlverify.control._flows.CompiledFlow`) together with the two steps before
 it, in one call: the chunk's grid (:func:`stlverify.sim.loop._grid`'s floats) and the states
 there (:func:`~stlverify.control._flows.held_states`).  It calls ``held_states`` in another
-file, so after an edit of ``control/_flows.py`` numba's cache of this file can be stale
-(numba checks only the caller's own file): clear the ``__pycache__`` folders, or set
-``NUMBA_CACHE_DIR`` to a new folder.
+file, which numba compiles into this file's cache entries: they are keyed by the sources of
+``control/_flows.py`` and ``logic/_softmin.py`` too
+(:func:`stlverify.core._numba_cache.depend_on`).
 
 :func:`locate_held` runs the whole scan of a threshold hold that way (the march, its
 refinement, the funnel watch), as :func:`stlverify.sim.loop._locate` does, as long as the
@@ -39,7 +39,10 @@ import math
 import numpy as np
 from numba import njit
 
+from ..control import _flows as _flows_module
 from ..control._flows import held_state, held_states
+from ..core._numba_cache import depend_on
+from ..logic import _softmin as _softmin_module
 from ..logic._softmin import first_within
 
 __all__ = ["first_unsafe_box", "held_chunk", "locate_held", "STATE_END", "TIME_END", "HANDED_OVER"]
@@ -183,3 +186,7 @@ def locate_held(t0: float, stop: float, h0: float, steps: int, shrink: float, lo
 #: (:mod:`stlverify.sim._updatekernel`) is compiled from it and runs only while ``locate_held``
 #: is still it (:func:`stlverify.sim.loop._general_path_intact`).
 LOCATE_HELD = locate_held
+
+
+# numba's cache of this module's compiled functions also depends on the files they call into
+depend_on(globals(), _flows_module.__file__, _softmin_module.__file__)

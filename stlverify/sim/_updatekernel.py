@@ -27,9 +27,9 @@ test's spy runs the general path, which calls it
 ``CERTIFY`` and ``LOCATE_HELD``, names nothing replaces.
 
 It calls compiled functions of four other files (``certificate/_kernel.py``,
-``sim/_scankernel.py``, ``control/_flows.py``, ``logic/_softmin.py``), so after an edit of one of them numba's
-cache of this file can be stale (numba checks only the caller's own file): clear the
-``__pycache__`` folders, or set ``NUMBA_CACHE_DIR`` to a new folder.
+``sim/_scankernel.py``, ``control/_flows.py``, ``logic/_softmin.py``), which numba compiles
+into this file's cache entries: :func:`stlverify.core._numba_cache.depend_on` keys them by
+those files' sources too, so an edit of one of them recompiles them.
 """
 
 from __future__ import annotations
@@ -39,8 +39,13 @@ import math
 import numpy as np
 from numba import njit
 
+from ..certificate import _kernel as _kernel_module
 from ..certificate._kernel import CERTIFY as _certify
+from ..control import _flows as _flows_module
 from ..control._flows import TEAM, body_velocities
+from ..core._numba_cache import depend_on
+from ..logic import _softmin as _softmin_module
+from . import _scankernel as _scankernel_module
 from ._scankernel import LOCATE_HELD as locate_held
 from ._scankernel import _tolerance
 
@@ -111,3 +116,7 @@ def _resolution(thresholds, speed, x, tau, state_ulps):
     low = delta_t if delta_t < earliest else earliest
     y = tau - low
     return y if y > 0.0 else 0.0
+
+
+# numba's cache of this module's compiled functions also depends on the files they call into
+depend_on(globals(), _kernel_module.__file__, _scankernel_module.__file__, _flows_module.__file__, _softmin_module.__file__)

@@ -1,0 +1,48 @@
+"""numba's on-disk cache of a module whose compiled functions call those of other files.
+
+numba keys the cache of a compiled function by its own file's source alone, but it compiles
+the compiled functions it calls from other files into the caller's entry.  After an edit of
+such a callee, the caller's cache is not noticed as stale: it keeps running the old callee
+(found here twice: the compiled scan crashed with ``NRT_adapt_ndarray_to_python 'descr' is
+NULL`` after an edit of ``control/_flows.py``, and the closed loop's fused update would
+have kept an old certificate after an edit of ``certificate/_kernel.py``).
+
+:func:`depend_on` makes the cache of every compiled function a module defines depend on
+the sources of the files it calls into as well: their digest, with the module's own, is the
+stamp numba checks before it loads a cached entry.  It sets numba's private
+``_cache_file._source_stamp``; where a numba version lacks it, numba's own stamp stays (and
+with it the old behaviour).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any
+
+__all__ = ["depend_on"]
+
+
+def depend_on(namespace: dict[str, Any], *files: str | Path) -> None:
+    """Key numba's cache of the compiled functions defined in the module whose globals are
+    ``namespace`` by its own source and the sources of ``files`` (paths, or modules'
+    ``__file__``).  Call it at the end of the module, before anything is compiled.
+
+    Parameters
+    ----------
+    namespace : dict
+        The module's ``globals()``.
+    *files : str or Path
+        The source files whose compiled functions the module's call.
+    """
+    digest = hashlib.sha256()
+    for path in (namespace["__file__"], *files):
+        digest.update(Path(path).read_bytes())
+    stamp = digest.digest()
+    for obj in list(namespace.values()):
+        cache_file = getattr(getattr(obj, "_cache", None), "_cache_file", None)
+        py_func = getattr(obj, "py_func", None)
+        if cache_file is None or py_func is None or py_func.__module__ != namespace["__name__"]:
+            continue
+        if hasattr(cache_file, "_source_stamp"):
+            cache_file._source_stamp = stamp
