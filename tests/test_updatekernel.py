@@ -112,7 +112,7 @@ def test_a_planted_fault_or_a_spy_on_the_general_path_turns_the_fused_update_off
     assert loop._general_path_intact()
     for module, name in ((rules, "certify"), (_kernel, "certify_point"), (_kernel, "_certify"),
                          (_scankernel, "locate_held"), (loop, "_held_segment"), (loop, "_compiled_scan"),
-                         (loop, "_locate"), (loop, "_march"), (loop, "_hold_trajectory"),
+                         (loop, "_locate"), (loop, "_hold_trajectory"),
                          (rules.Threshold, "certificate"), (rules.Threshold, "hold")):
         with monkeypatch.context() as mp:
             original = getattr(module, name)

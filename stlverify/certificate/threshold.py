@@ -299,20 +299,15 @@ def _funnel_json(law: PhaseLaw) -> dict[str, float]:
     return law.funnel_json()
 
 
-_KERNEL: Any = None
-
-
+@functools.lru_cache(maxsize=1)
 def _kernel_module() -> Any:
     """:mod:`stlverify.certificate._kernel`, imported and compiled (or loaded from numba's
-    cache) on first use, so numba stays out of start-up; a module attribute afterwards (an
-    import statement costs about 1.4 us, several times an update)."""
-    global _KERNEL
-    if _KERNEL is None:
-        from . import _kernel
+    cache) on first use, so numba stays out of start-up; cached afterwards (an import
+    statement costs about 1.4 us, several times an update)."""
+    from . import _kernel
 
-        _kernel.ensure_compiled()
-        _KERNEL = _kernel
-    return _KERNEL
+    _kernel.ensure_compiled()
+    return _kernel
 
 
 def _row_magnitudes(r: Any) -> Array | None:
@@ -707,11 +702,7 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     xa = np.asarray(x, dtype=float)
     n = xa.size
 
-    def evaluate(c: float, weights: Array) -> tuple[LawEnclosure, Array] | NoBox:
-        d = c * weights
-        box_c = _box(xa, d[:n])
-        return enclose_refined(law, box_c.lo, box_c.hi, t, t + d[n], splits=splits, weights=weights, tangent=tangent,
-                               engine=engine)
+    evaluate = functools.partial(_enclose_box, law, xa, t, splits, tangent, engine)
 
     def refused(reason: NoBox | None) -> CertificationError:
         return CertificationError(f"no box around the state at t = {t:g} can be certified: {reason}",
@@ -728,12 +719,10 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
         fused = kernel.certify_point(law, compiled, xa, float(t), delta_u, noise_bound, aniso, scale_hint, max_evals,
                                      rel_tol, _THRESHOLD_MARGIN)
         if fused is not None:  # the whole certificate in one compiled call; the report's enclosure on demand
-            w = fused.weights
             if not fused.found:
-                raise refused(evaluate(fused.failed_at, w))  # type: ignore[arg-type]
-            return certificate(fused.u_hat, fused.scale, fused.box_scale, w, fused.thresholds,
-                               (fused.box_lo, fused.box_hi), fused.row_mag, fused.speed, fused.lipschitz, fused.tau,
-                               lambda: _enclosed(evaluate(fused.box_scale, w)))
+                raise refused(evaluate(fused.failed_at, fused.weights))  # type: ignore[arg-type]
+            return _from_fused(law, xa, t, fused, spec_sha256, phase, design_state, noise_bound, splits, tangent,
+                               aniso, engine, started)
     u_hat = _u_at_the_point(law, xa, float(t))
     j0 = _point_magnitudes(law, xa, float(t), "numpy" if tangent else engine)
     if not np.all(np.isfinite(j0)):
@@ -777,28 +766,43 @@ _CERTIFICATE_FIELDS = ("spec_sha256", "phase", "x", "t", "box_lo", "box_hi", "t_
                        "_enclosure", "row_mag", "splits", "tangent", "aniso")
 
 
-def _fused_certificate(law: PhaseLaw, x: Array, t: float, fused: Any, noise_bound: float, aniso: bool,
-                      started: float) -> Certificate:
-    """The certificate :func:`certify` makes from the compiled call's result ``fused`` (a
-    :class:`~stlverify.certificate._kernel.FusedCertificate` that found a box), with the
-    closed loop's defaults (no spec digest, phase 1, no bisections); for the closed loop's
-    compiled update (:func:`stlverify.sim.loop._fused_update`), which certifies and scans in
-    one call.  Its ``seconds`` include that call's scan."""
+def _from_fused(law: PhaseLaw, xa: Array, t: float, fused: Any, spec_sha256: str, phase: int,
+                design_state: ArrayLike | None, noise_bound: float, splits: int, tangent: bool, aniso: bool,
+                engine: str, started: float) -> Certificate:
+    """The certificate from the compiled call's result ``fused`` (a
+    :class:`~stlverify.certificate._kernel.FusedCertificate` that found a box); its report's
+    enclosure is computed on first use."""
     w = fused.weights
-    enclosure = functools.partial(_enclose_again, law, x, float(t), fused.box_scale, w)
-    return _certificate(law, x, t, "", 1, None, noise_bound, 0, False, aniso, started, fused.u_hat, fused.scale,
-                        fused.box_scale, w, fused.thresholds, (fused.box_lo, fused.box_hi), fused.row_mag, fused.speed,
-                        fused.lipschitz, fused.tau, enclosure)
+    enclosure = functools.partial(_enclosure_at, law, xa, t, splits, tangent, engine, fused.box_scale, w)
+    return _certificate(law, xa, t, spec_sha256, phase, design_state, noise_bound, splits, tangent, aniso, started,
+                        fused.u_hat, fused.scale, fused.box_scale, w, fused.thresholds, (fused.box_lo, fused.box_hi),
+                        fused.row_mag, fused.speed, fused.lipschitz, fused.tau, enclosure)
 
 
-def _enclose_again(law: PhaseLaw, x: Array, t: float, c: float, weights: Array) -> LawEnclosure:
-    """The enclosure of the box ``x +- c w[:n]`` x ``[t, t + c w[n]]`` that the compiled
-    certificate certified (as :func:`certify`'s ``evaluate`` encloses it)."""
-    n = x.size
+def _fused_certificate(law: PhaseLaw, x: Array, t: float, fused: Any, noise_bound: float, aniso: bool,
+                       started: float) -> Certificate:
+    """:func:`certify`'s certificate from the compiled call's result ``fused``, with the
+    closed loop's arguments (no spec digest, phase 1, no bisections, the default engine);
+    for the closed loop's compiled update (:func:`stlverify.sim.loop._fused_update`), which
+    certifies and scans in one call.  Its ``seconds`` include that call's scan."""
+    return _from_fused(law, x, t, fused, "", 1, None, noise_bound, 0, False, aniso, "auto", started)
+
+
+def _enclose_box(law: PhaseLaw, xa: Array, t: float, splits: int, tangent: bool, engine: str, c: float,
+                 weights: Array) -> "tuple[LawEnclosure, Array] | NoBox":
+    """The enclosure of the box ``xa +- c w[:n]`` x ``[t, t + c w[n]]`` (:func:`certify`'s
+    search evaluates its scales with it)."""
+    n = xa.size
     d = c * weights
-    box = _box(x, d[:n])
-    return _enclosed(enclose_refined(law, box.lo, box.hi, t, t + d[n], splits=0, weights=weights, tangent=False,
-                                     engine="auto"))
+    box = _box(xa, d[:n])
+    return enclose_refined(law, box.lo, box.hi, t, t + d[n], splits=splits, weights=weights, tangent=tangent,
+                           engine=engine)
+
+
+def _enclosure_at(law: PhaseLaw, xa: Array, t: float, splits: int, tangent: bool, engine: str, c: float,
+                  weights: Array) -> LawEnclosure:
+    """The enclosure of the box of scale ``c`` that a compiled certificate certified."""
+    return _enclosed(_enclose_box(law, xa, t, splits, tangent, engine, c, weights))
 
 
 def _enclosed(got: "tuple[LawEnclosure, Array] | NoBox") -> LawEnclosure:

@@ -334,19 +334,13 @@ class _SeriesFlow:
 SERIES_TERMS = 18
 
 
-_FLOWS: Any = None
-
-
+@functools.lru_cache(maxsize=1)
 def _flows() -> Any:
     """:mod:`stlverify.control._flows` (numba), imported on first use so that it stays out of
-    start-up; a module attribute afterwards (an import statement costs about 1.4 us, once
-    an update)."""
-    global _FLOWS
-    if _FLOWS is None:
-        from . import _flows as module
+    start-up; cached afterwards (an import statement costs about 1.4 us, once an update)."""
+    from . import _flows as module
 
-        _FLOWS = module
-    return _FLOWS
+    return module
 
 
 def _rotation(theta: float) -> Array:

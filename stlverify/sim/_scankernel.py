@@ -48,17 +48,24 @@ from ..logic._softmin import first_within
 __all__ = ["first_unsafe_box", "held_chunk", "locate_held", "STATE_END", "TIME_END", "HANDED_OVER"]
 
 
+@njit(cache=True, inline="always")
+def _unsafe(xs: np.ndarray, j: int, h: float, x0: np.ndarray, delta_x: np.ndarray, speed: np.ndarray) -> bool:
+    """Whether the look-ahead cannot prove the step of length ``h`` from the state ``xs[j]``:
+    ``|x - x0| + speed h <= delta_x`` fails in some component."""
+    for c in range(x0.size):
+        if not (abs(xs[j, c] - x0[c]) + speed[c] * h <= delta_x[c]):
+            return True
+    return False
+
+
 @njit(cache=True)
 def first_unsafe_box(ts: np.ndarray, xs: np.ndarray, x0: np.ndarray, delta_x: np.ndarray,
                      speed: np.ndarray) -> int:
     """The first step ``[ts[j], ts[j + 1]]`` from ``xs[j]`` where ``|x - x0| + speed h <=
     delta_x`` fails in some component (``h = ts[j + 1] - ts[j]``), ``-1`` if none."""
-    n = x0.size
     for j in range(ts.size - 1):
-        h = ts[j + 1] - ts[j]
-        for c in range(n):
-            if not (abs(xs[j, c] - x0[c]) + speed[c] * h <= delta_x[c]):
-                return j
+        if _unsafe(xs, j, ts[j + 1] - ts[j], x0, delta_x, speed):
+            return j
     return -1
 
 
@@ -99,15 +106,12 @@ def _first_unsafe_held(ts: np.ndarray, cut: float, kind: int, fx0: np.ndarray, v
     only when its step is asked about (:func:`~stlverify.control._flows.held_state`, the
     same floats as :func:`held_chunk`'s): a refinement chunk stops at its first unsafe step,
     about a tenth of the way in, and needs no state after it."""
-    n = x0.size
-    row = np.empty((1, n))
+    row = np.empty((1, x0.size))
     y = np.empty(lam.size, dtype=np.complex128)
     for j in range(ts.size - 1):
         held_state(ts[j] - cut, kind, fx0, v, w, lam, vec, a, b, row, 0, y)
-        h = ts[j + 1] - ts[j]
-        for c in range(n):
-            if not (abs(row[0, c] - x0[c]) + speed[c] * h <= delta_x[c]):
-                return j
+        if _unsafe(row, 0, ts[j + 1] - ts[j], x0, delta_x, speed):
+            return j
     return -1
 
 

@@ -598,11 +598,20 @@ def _locate(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, h0: float
     watched = t  # the funnel has been watched up to here (a refinement re-scans no new time)
     scan = _compiled_scan(law, traj, cond) if safe is not None else None
     if scan is not None:  # the whole scan compiled, unless the state comes near an edge
-        status, end, t, h, watched, x_end = scan(t, stop, h0)
-        if status == _STATE_END:
-            return end, HoldEnd.STATE, x_end
-        if status == _TIME_END:
-            return stop, HoldEnd.TIME, x_end
+        return _scanned(law, hold, traj, stop, scan(t, stop, h0))
+    return _march(law, hold, traj, stop, t, h, watched)
+
+
+def _scanned(law: PhaseLaw, hold: Hold, traj: _Trajectory, stop: float, scan: tuple[Any, ...]
+             ) -> tuple[float, HoldEnd, Array | None]:
+    """The hold's end from the compiled scan's result ``(status, end, t, h, watched, x_end)``
+    (:func:`stlverify.sim._scankernel.locate_held`): where it ended the hold, or, where it
+    handed over near a funnel edge, where :func:`_march` ends it from there."""
+    status, end, t, h, watched, x_end = scan
+    if status == _STATE_END:
+        return end, HoldEnd.STATE, x_end
+    if status == _TIME_END:
+        return stop, HoldEnd.TIME, x_end
     return _march(law, hold, traj, stop, t, h, watched)
 
 
@@ -924,6 +933,12 @@ def _held_segment(law: PhaseLaw, hold: Hold, noise: Noise, t_end: float, rtol: f
         x1 = None
     else:
         t1, cause, x1 = _locate(law, hold, traj, stop, h0)
+    return _segment(hold, traj, t1, cause, x1, t_end)
+
+
+def _segment(hold: Hold, traj: _Trajectory, t1: float, cause: HoldEnd, x1: Array | None, t_end: float) -> Segment:
+    """The hold's segment, ending at ``t1`` for ``cause`` (its horizon at the phase's end
+    ``t_end`` is the phase's end)."""
     if cause is HoldEnd.TIME and t1 >= t_end:
         cause = HoldEnd.END
     return Segment(hold.t0, float(t1), hold.x0, hold.u_hat, hold.delta_x, hold.delta_t, hold.tau, cause, traj,
@@ -957,7 +972,7 @@ def _first_step(hold: Hold, t_end: float, previous_length: float | None) -> floa
 
 
 @functools.lru_cache(maxsize=64)
-def _fused_arguments(law: PhaseLaw) -> tuple[Any, ...] | None:
+def _update_arguments(law: PhaseLaw) -> tuple[Any, ...] | None:
     """What :func:`_fused_update` passes for the law, once per law: the certificate's
     arguments (:func:`stlverify.certificate._kernel._fused_arguments`), the flow's kind and
     the robots' bases, the scan's (:func:`_scan_arguments`); ``None`` where the law's update
@@ -989,14 +1004,14 @@ def _fused_arguments(law: PhaseLaw) -> tuple[Any, ...] | None:
 
 
 def _fusable(law: PhaseLaw, controller: TriggerRule, noise: Noise, flow: str) -> tuple[Any, ...] | None:
-    """:func:`_fused_arguments` where the run's updates can be compiled whole: the certified
+    """:func:`_update_arguments` where the run's updates can be compiled whole: the certified
     threshold rule itself (not a subclass) without bisections, closed-form flows and no
     noise; else ``None``."""
     from .rules import Threshold
 
     if type(controller) is not Threshold or controller.splits != 0 or flow != "closed" or type(noise) is not ZeroNoise:
         return None
-    static = _fused_arguments(law)
+    static = _update_arguments(law)
     return static if static is not None and _general_path_intact() else None
 
 
@@ -1005,10 +1020,11 @@ def _general_path_intact() -> bool:
     still the package's own: the rule's ``certify``, ``Threshold.hold`` and ``certificate``,
     the kernel's ``certify_point`` and ``_certify`` (whose stages the kernel mutants swap
     with it), the scan kernel's ``locate_held`` and the loop's ``_held_segment``, ``_locate``,
-    ``_march``, ``_compiled_scan`` and ``_hold_trajectory``.  A replaced one must see the
-    updates, so the loop then takes the general path, which calls it.  Not checked: the
-    helpers below these (the first step, the resolution, the plants' flows), which nothing
-    replaces, and what :func:`_fused_arguments` and :func:`_fused_functions` read once."""
+    ``_compiled_scan`` and ``_hold_trajectory``.  A replaced one must see the updates, so the
+    loop then takes the general path, which calls it.  (``_scanned``, ``_march`` and
+    ``_segment`` need no check: the fused update calls them too.)  Not checked: the helpers
+    below these (the first step, the resolution, the plants' flows), which nothing
+    replaces, and what :func:`_update_arguments` and :func:`_fused_functions` read once."""
     from ..certificate import _kernel
     from . import _scankernel
 
@@ -1045,17 +1061,7 @@ def _fused_update(law: PhaseLaw, controller: Any, static: tuple[Any, ...], x: Ar
     hold = _rules._threshold_hold(_fused_certificate(law, x, t, FusedCertificate(*cert[1:]), noise.bound,
                                                      controller.aniso, started), x, t, resolution)
     traj = _Held([CompiledFlow(kind, hold.x0, v, w)], np.array([t]), t, hold.x0, stop)
-    status, end, ts, h, watched, x_end = scan
-    if status == _STATE_END:
-        t1, cause, x1 = end, HoldEnd.STATE, x_end
-    elif status == _TIME_END:
-        t1, cause, x1 = stop, HoldEnd.TIME, x_end
-    else:  # near a funnel edge: the numpy scan decides from where the compiled one stopped
-        t1, cause, x1 = _march(law, hold, traj, stop, ts, h, watched)
-    if cause is HoldEnd.TIME and t1 >= t_end:
-        cause = HoldEnd.END
-    return hold, Segment(hold.t0, float(t1), hold.x0, hold.u_hat, hold.delta_x, hold.delta_t, hold.tau, cause, traj,
-                         hold.claim, hold.certificate, hold.resolution, x1)
+    return hold, _segment(hold, traj, *_scanned(law, hold, traj, stop, scan), t_end)
 
 
 @functools.lru_cache(maxsize=1)
@@ -1306,5 +1312,5 @@ def simulate(spec: Any, controller: TriggerRule, *, dt: float = 0.005, rtol: flo
 
 #: The general path's functions as this package defines them (:func:`_general_path_intact`).
 _GENERAL_PATH: dict[str, Any] = {"_held_segment": _held_segment, "_locate": _locate, "_compiled_scan": _compiled_scan,
-                                 "_march": _march, "_hold_trajectory": _hold_trajectory, "certify": _rules.certify,
+                                 "_hold_trajectory": _hold_trajectory, "certify": _rules.certify,
                                  "hold": _rules.Threshold.hold, "certificate": _rules.Threshold.certificate}
