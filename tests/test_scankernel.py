@@ -83,34 +83,49 @@ def test_first_outside_on_a_chunk_with_exits_and_nan():
     assert loop._first_outside(law, ts[:1], xs[:1]) is None
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(case=law_cases(max_dim=3), seed=st.integers(0, 2**16), stop_at=st.sampled_from([0.1, 0.5, 1.0, 3.0]))
-def test_a_compiled_chunk_is_the_grid_the_states_and_the_look_ahead_of_the_numpy_scan(case, seed, stop_at):
+def test_a_compiled_chunk_is_the_grid_the_states_and_the_look_ahead_of_the_numpy_scan():
     """``held_chunk`` (through :func:`loop._compiled_chunk`) gives :func:`loop._grid`'s
-    points, the hold's states there and ``first_unsafe``'s step, all to the bit, on the
-    plants' compiled flows (the grid cut at ``stop``, with its repeated points removed)."""
-    law = _compiled(case.law)
-    try:
-        cert = certify(law, case.x, case.t, delta_u=case.delta_u, noise_bound=case.noise_bound)
-    except CertificationError:
-        assume(False)
-    cond = _ThresholdCondition(case.x.copy(), cert.delta_x, cert.speed)
-    rng = np.random.default_rng(seed)
-    w = rng.uniform(-1, 1, case.x.size) * case.noise_bound
-    flow = law.plant.held(case.x, cert.u_hat, w, compiled=True)
-    assume(flow is not None and getattr(flow, "data", None) is not None)
-    traj = loop._Held([flow], np.array([case.t]), case.t, case.x, case.t + 10.0)
-    chunk = loop._compiled_chunk(traj, cond)
-    assert chunk is not None
-    h = float(cert.delta_t) * rng.uniform(0.01, 0.2)
-    t0 = case.t + float(cert.delta_t) * rng.uniform(0.0, 0.5)
-    stop = t0 + stop_at * loop._CHUNK * h
-    ts, xs, j = chunk(t0, h, stop)
-    want_ts = loop._grid(t0, h, stop)
-    assert ts.tobytes() == want_ts.tobytes()
-    assert xs.tobytes() == traj(want_ts).tobytes()
-    want = cond.first_unsafe(want_ts, traj(want_ts))
-    assert (None if j < 0 else j) == want
+    points, the hold's states there and the first step the numpy look-ahead
+    (``_ThresholdCondition.safe``) cannot prove, all to the bit, on the plants' compiled
+    flows (the grid cut at ``stop``, with its repeated points removed).  Most draws must
+    reach the comparison, and both answers (a step found, none) must occur."""
+    reached, found = [], []
+
+    @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(case=law_cases(max_dim=3), seed=st.integers(0, 2**16), stop_at=st.sampled_from([0.1, 0.5, 1.0, 3.0]))
+    def compare(case, seed, stop_at):
+        law = _compiled(case.law)
+        try:
+            cert = certify(law, case.x, case.t, delta_u=case.delta_u, noise_bound=case.noise_bound)
+        except CertificationError:
+            reached.append(False)
+            return
+        cond = _ThresholdCondition(case.x.copy(), cert.delta_x, cert.speed)
+        rng = np.random.default_rng(seed)
+        w = rng.uniform(-1, 1, case.x.size) * case.noise_bound
+        flow = law.plant.held(case.x, cert.u_hat, w, compiled=True)
+        if flow is None or getattr(flow, "data", None) is None:  # the series flow: no compiled chunk
+            reached.append(False)
+            return
+        traj = loop._Held([flow], np.array([case.t]), case.t, case.x, case.t + 10.0)
+        chunk = loop._compiled_chunk(traj, cond)
+        assert chunk is not None
+        h = float(cert.delta_t) * rng.uniform(0.01, 0.2)
+        t0 = case.t + float(cert.delta_t) * rng.uniform(0.0, 0.5)
+        stop = t0 + stop_at * loop._CHUNK * h
+        ts, xs, j = chunk(t0, h, stop)
+        want_ts = loop._grid(t0, h, stop)
+        want_xs = traj(want_ts)
+        assert ts.tobytes() == want_ts.tobytes()
+        assert xs.tobytes() == want_xs.tobytes()
+        want = _first(~cond.safe(want_ts[:-1], want_xs[:-1], np.diff(want_ts)))
+        assert (None if j < 0 else j) == want
+        reached.append(True)
+        found.append(want is not None)
+
+    compare()
+    assert sum(reached) >= 0.5 * len(reached), reached
+    assert any(found) and not all(found), found
 
 
 def test_the_compiled_scan_ends_every_hold_where_the_numpy_scan_does():

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 
 from stlverify.control.spec import load_spec
 from stlverify.logic.semantics import SoftMin
@@ -60,20 +60,32 @@ def _both(run, fused_calls):
 
 def test_the_fused_update_makes_the_general_paths_runs():
     """Random laws (single integrators, linear plants, the omnidirectional robot), both
-    threshold rules: the same run to the bit, and most draws' updates fused."""
-    fused = []
+    threshold rules: the same run to the bit.  Every update of an integrator's or a robot's
+    run is fused (but one the certificate refuses, which ends the run), and none of a linear
+    plant's, so the comparison cannot hold by running the general path twice."""
+    kinds = []
 
     @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
     @given(case=law_cases(max_dim=3))
     def compare(case):
         law = dataclasses.replace(case.law, rho=SoftMin(case.law.rho.psi, case.law.rho.eta, compiled=True))
+        fusable = type(law.plant).__name__ in ("SingleIntegrator", "Omnidirectional")
+        kinds.append(fusable)
         for rule in (Threshold(), Threshold(aniso=True)):
+            calls = []
             fast, ref = _both(lambda: loop.run_phase(law, case.x, case.t, case.t + 1.0, controller=rule,
-                                                     delta_u=case.delta_u, max_triggers=200), fused)
+                                                     delta_u=case.delta_u, max_triggers=200), calls)
             _same_runs(fast, ref)
+            if not fusable:
+                assert calls == []
+                continue
+            held = len(fast.segments)
+            assert calls[:held] == [True] * held, calls
+            # past the last segment: nothing, the budget's check, or the refused update
+            assert len(calls) == held or (len(calls) == held + 1 and (fast.refusal is not None or not calls[-1]))
 
     compare()
-    assert sum(fused) >= 0.3 * len(fused) and any(fused), "too few updates took the fused path"
+    assert any(kinds) and not all(kinds), "the draws must include fusable and linear plants"
 
 
 def test_the_fused_update_of_a_team_of_robots_is_the_general_paths():
