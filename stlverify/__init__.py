@@ -4,6 +4,8 @@ The public surface is re-exported here; the subpackages hold the implementation,
 each, every layer importing only from the layers before it:
 
 * :mod:`stlverify.core`: the error tree and interval arithmetic;
+* :mod:`stlverify.symbolic`: a user's expressions as exact trees, their derivatives, and the
+  compiled point and interval code generated from them;
 * :mod:`stlverify.logic`: formulas, predicates, the parser, robust semantics, tasks;
 * :mod:`stlverify.control`: plants, gains, funnels, convex programs, specs, the law;
 * :mod:`stlverify.certificate`: certified Lipschitz bounds, ``delta_i`` and the Zeno bound;
@@ -24,7 +26,7 @@ from .control.law import PhaseLaw, phase_law
 from .control.plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle, check_assumption1
 from .control.spec import Spec, load_spec, loads_spec
 from .core.errors import (
-    AssumptionError, CaseError, CertificationError, FragmentError, FunnelError, OutsideFunnelError, ParameterError,
+    AssumptionError, CaseError, CertificationError, DomainError, FragmentError, FunnelError, OutsideFunnelError, ParameterError,
     ParseError, PlantError, PropertyFailure, RefusalReason, ScenarioError, SpecError, StlVerifyError, TraceError,
 )
 from .core.intervals import Interval
@@ -43,7 +45,7 @@ from .testing.verdicts import judge
 
 __all__ = [
     "Affine", "AffineExpr", "Always", "And", "Assessment", "AssumptionError", "Ball", "Band", "Bounds",
-    "CaseError", "CertificationError", "Component", "Eventually", "Formula", "FragmentError", "Funnel",
+    "CaseError", "CertificationError", "Component", "DomainError", "Eventually", "Formula", "FragmentError", "Funnel",
     "FunnelChoices", "FunnelError", "Interval", "LinearDrift", "Not", "Omnidirectional", "Or",
     "OutsideFunnelError", "ParameterError", "ParseError", "Phase", "PhaseLaw", "Plant", "PlantError",
     "Predicate", "PropertyFailure", "RefusalReason", "ScenarioError", "Signal", "SingleIntegrator", "SoftMin",

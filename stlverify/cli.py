@@ -52,6 +52,26 @@ def _fmt(x: float | None, digits: int = 6) -> str:
     return "n/a" if x is None else f"{x:.{digits}g}"
 
 
+def _concavity_lines(a: Assessment) -> list[str]:
+    """Assumption 4.1's lines: how each expression predicate's concavity was proven, or the
+    branch and bound's interval for rho_opt where one is not."""
+    proofs = [c for p in a.phases for c in p.concavity]
+    if all(c.proven for c in proofs):
+        out = ["  4.1  every psi concave                                      holds"]
+        out += [f"       {c.predicate}: {c.proof.value}" for c in proofs]
+        return out
+    out = ["  4.1  not every psi proven concave: rho_opt by branch and bound  WARNING"]
+    for c in proofs:
+        out.append(f"       {c.predicate}: {c.proof.value}" + (f" ({c.detail})" if c.detail else ""))
+    for p in a.phases:
+        if p.bound is not None:
+            out.append(f"       phase {p.index}: rho_opt in [{p.bound.lower:.6g}, {p.bound.upper:.6g}] "
+                       f"({p.bound.boxes} boxes; the funnel is designed below the lower end, a value rho attains)")
+    out.append("       certificates stay sound; the law's funnel invariance is not guaranteed (a local maximum of rho")
+    out.append("       below rho_max can hold the state): every run's funnel is checked (docs/expressions.md)")
+    return out
+
+
 def _render_spec(a: Assessment) -> str:
     s = a.spec
     lines = [
@@ -67,8 +87,9 @@ def _render_spec(a: Assessment) -> str:
         f"  1    lambda_min(g g^T) = {a.lambda_min:.4g} > 0                      holds",
         f"  2    smooth conjunctions, eta = {format_number(s.eta)} > 0                        holds",
         "  3    rho_opt > 0: " + ", ".join(_fmt(p.rho_opt, 4) for p in a.phases).ljust(38) + "holds",
-        "  4.1  every psi concave                                      holds",
-        "  4.2  {rho >= 0} bounded (its recession cone is {0})         holds",
+        *_concavity_lines(a),
+        ("  4.2  {rho >= 0} bounded (its recession cone is {0})         holds" if not any(p.concavity for p in a.phases)
+         else "  4.2  {rho >= 0} bounded (cone, conic programs, domain)     holds"),
     ]
     flagged = [w for p in a.phases for w in p.nonsmooth]
     if flagged:

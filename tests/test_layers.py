@@ -1,7 +1,8 @@
 """The package's layers: each subpackage imports only from the layers before it.
 
-The folder list reads as the pipeline (DESIGN's levels): ``core`` (errors, intervals) ->
-``logic`` (formulas, semantics) -> ``control`` (plants, funnels, the law) ->
+The folder list reads as the pipeline: ``core`` (errors, intervals) -> ``symbolic`` (a user's
+expressions, their derivatives and generated code) -> ``logic`` (formulas, semantics) ->
+``control`` (plants, funnels, the law) ->
 ``certificate`` (certified bounds) -> ``sim`` (rules, the closed loop, traces) ->
 ``testing`` (verdicts, scenarios, the store), with the command line at the top.  Every
 ``import`` counts, at module level or inside a function: a lazy import that runs upward is
@@ -18,7 +19,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "stlverify"
 
 #: the layers, lowest first; a module may import from its own layer and the ones before it
-LAYERS = ("core", "logic", "control", "certificate", "sim", "testing")
+LAYERS = ("core", "symbolic", "logic", "control", "certificate", "sim", "testing")
 #: the top: the command line and what only it uses, free to import any layer
 TOP = ("__init__", "__main__", "cli", "live", "plots")
 

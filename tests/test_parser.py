@@ -76,8 +76,10 @@ def test_affine_terms_are_merged_and_printed_canonically():
     ("p1 > 0", "line 1, column 4: dimension mismatch: 2 and 1 components on either side of '>'; compare one "
      "coordinate such as p[0], or norm(...)\n    p1 > 0\n       ^"),
     ("p1[2] > 0", "line 1, column 4: index 2 out of range: p1 has 2 coordinate(s), 0 to 1\n    p1[2] > 0\n       ^"),
-    ("th1 * th1 > 0", "line 1, column 5: product of two non-constant expressions is not affine; predicates must be "
-     "affine, norm, squared-norm or abs forms\n    th1 * th1 > 0\n        ^"),
+    ("norm(p1) * th1 > 0", "line 1, column 10: norm(...) may only stand alone against a constant (a ball); inside an "
+     "expression write the sum of squares, e.g. sqrt((x - 1)^2 + (y - 2)^2)\n    norm(p1) * th1 > 0\n             ^"),
+    ("p1 * th1 > 0", "line 1, column 4: a 2-vector inside an expression: expressions are scalar; index the component, "
+     "e.g. p[0], or compare norm(...) of the vector\n    p1 * th1 > 0\n       ^"),
     ("th1 >= 0 &\n  F[0,1] (th1 >= 1", "line 2, column 19: expected ')' closing the parenthesis, found end of text\n"
      "      F[0,1] (th1 >= 1\n                      ^"),
     ("", "line 1, column 1: empty formula: write a formula such as F[0,10](x >= 1)\n    \n    ^"),

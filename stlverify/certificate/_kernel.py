@@ -31,17 +31,20 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit, types
-from numba.extending import intrinsic
+from numba import njit
 
 from ..control.law import PhaseLaw
+from ..core import _rounding as _rounding_module
 from ..core._numba_cache import depend_on
+from ..core._rounding import _dn, _exp, _log_pt, _mul, _pmul, _recip, _sqr, _trig, _up
 from ..core.intervals import TRANSCENDENTAL_ULPS, Interval, point_matmul
-from ..control.plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack
+from ..control.plants import (ExpressionPlant, LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack,
+                              _expression_block_arrays)
 from ..logic import _softmin as _softmin_module
-from ..logic._softmin import AFFINE, BALL, BAND, SQUARED_BALL, pack
+from ..logic._softmin import AFFINE, BALL, BAND, EXPRESSION, SQUARED_BALL, pack
 from ..logic._softmin import evaluate as _rho_at
-from ..logic.predicates import Affine, Ball, Band, SquaredBall
+from ..logic.predicates import Affine, Ball, Band, ExprPredicate, SquaredBall
+from ..symbolic._calls import call_interval, call_point
 
 __all__ = ["CompiledLaw", "compile_law", "enclose", "search", "certify_point", "FusedCertificate", "ensure_compiled",
            "KernelStatus", "KernelResult"]
@@ -55,6 +58,8 @@ class KernelStatus(enum.IntEnum):
     XI_MAY_REACH_MINUS_ONE = 2  # xi can reach -1 on the box
     KINK = 3  # a predicate's kink lies in the box: hess rho unbounded
     GAMMA_NOT_POSITIVE = 4
+    DOMAIN = 5  # an expression (a predicate's or the plant's) is not defined on the box
+    OUTSIDE_DOMAIN = 6  # the box leaves the plant's declared domain
 
 
 class KernelResult(NamedTuple):
@@ -80,132 +85,6 @@ _EPS = float(np.finfo(float).eps)
 _INF = math.inf
 
 
-@intrinsic
-def _as_bits(typingctx: Any, x: Any) -> Any:
-    """The float64 ``x``'s 64 bits as an int64 (a bit cast, no conversion)."""
-    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-        return builder.bitcast(args[0], context.get_value_type(types.int64))
-    return types.int64(types.float64), codegen
-
-
-@intrinsic
-def _from_bits(typingctx: Any, i: Any) -> Any:
-    """The float64 whose 64 bits are the int64 ``i``."""
-    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-        return builder.bitcast(args[0], context.get_value_type(types.float64))
-    return types.float64(types.int64), codegen
-
-
-# ``np.nextafter`` towards -inf and +inf, to the bit, inline: numba's ``np.nextafter`` is a
-# call into the C library that cannot be inlined (12 ns against 2 measured here), and the
-# kernel rounds every operation outward with one.  For a finite nonzero x the neighbour is
-# the next integer of its bits, away from or towards zero by its sign; 0 and -0 step to the
-# smallest subnormal; NaN stays NaN and an infinity towards itself stays (tests/test_kernel.py
-# compares both with numpy's on every class of float).
-@njit(cache=True, inline="always")
-def _dn(x: float) -> float:
-    if x != x or x == -_INF:
-        return x
-    if x == 0.0:
-        return -5e-324
-    i = _as_bits(x)
-    return _from_bits(i - 1 if x > 0.0 else i + 1)
-
-
-@njit(cache=True, inline="always")
-def _up(x: float) -> float:
-    if x != x or x == _INF:
-        return x
-    if x == 0.0:
-        return 5e-324
-    i = _as_bits(x)
-    return _from_bits(i + 1 if x > 0.0 else i - 1)
-
-
-@njit(cache=True)
-def _mul(alo: float, ahi: float, blo: float, bhi: float) -> tuple[float, float]:
-    p1, p2, p3, p4 = alo * blo, alo * bhi, ahi * blo, ahi * bhi
-    if p1 != p1:
-        p1 = 0.0
-    if p2 != p2:
-        p2 = 0.0
-    if p3 != p3:
-        p3 = 0.0
-    if p4 != p4:
-        p4 = 0.0
-    return _dn(min(min(p1, p2), min(p3, p4))), _up(max(max(p1, p2), max(p3, p4)))
-
-
-@njit(cache=True)
-def _pmul(a: float, blo: float, bhi: float) -> tuple[float, float]:
-    """Point times interval."""
-    if a >= 0.0:
-        lo, hi = a * blo, a * bhi
-    else:
-        lo, hi = a * bhi, a * blo
-    if lo != lo:
-        lo = 0.0
-    if hi != hi:
-        hi = 0.0
-    return _dn(lo), _up(hi)
-
-
-@njit(cache=True)
-def _sqr(alo: float, ahi: float) -> tuple[float, float]:
-    a, b = alo * alo, ahi * ahi
-    if alo <= 0.0 <= ahi:
-        return 0.0, _up(max(a, b))
-    return max(_dn(min(a, b)), 0.0), _up(max(a, b))
-
-
-@njit(cache=True)
-def _recip(alo: float, ahi: float) -> tuple[float, float]:
-    if alo <= 0.0 <= ahi:
-        return -_INF, _INF
-    return _dn(1.0 / ahi), _up(1.0 / alo)
-
-
-@njit(cache=True)
-def _exp(alo: float, ahi: float) -> tuple[float, float]:
-    lo, hi = math.exp(alo), math.exp(ahi)
-    lo = max(_dn(lo - _K * _EPS * lo), 0.0)
-    hi = _up(hi + _K * _EPS * hi)
-    return lo, hi
-
-
-@njit(cache=True)
-def _log_pt(x: float, down: bool) -> float:
-    if x <= 0.0:
-        return -_INF
-    v = math.log(x)
-    m = _K * _EPS * abs(v) + 1e-300
-    return _dn(v - m) if down else _up(v + m)
-
-
-@njit(cache=True)
-def _trig(lo: float, hi: float, peak: float) -> tuple[float, float]:
-    """cos (peak 0) or sin (peak pi/2) over [lo, hi], as intervals._periodic."""
-    two_pi = 2.0 * math.pi
-    pad = 4.0 * _EPS * max(abs(lo), abs(hi)) + 1e-300
-    plo, phi = lo - pad, hi + pad
-    if phi - plo >= two_pi:
-        return -1.0, 1.0
-    if peak == 0.0:
-        a, b = math.cos(lo), math.cos(hi)
-    else:
-        a, b = math.sin(lo), math.sin(hi)
-    vlo, vhi = min(a, b), max(a, b)
-    vlo = max(_dn(vlo - _K * _EPS * max(abs(vlo), 1e-300) - 1e-300), -1.0)
-    vhi = min(_up(vhi + _K * _EPS * max(abs(vhi), 1e-300) + 1e-300), 1.0)
-    k_max = math.ceil((plo - peak) / two_pi)
-    if peak + k_max * two_pi <= phi:
-        vhi = 1.0
-    k_min = math.ceil((plo - peak - math.pi) / two_pi)
-    if peak + math.pi + k_min * two_pi <= phi:
-        vlo = -1.0
-    return vlo, vhi
-
-
 @njit(cache=True)
 def _softmin_bound(h: np.ndarray, eta: float, upper: bool) -> float:
     m = h.min()
@@ -221,8 +100,9 @@ def _softmin_bound(h: np.ndarray, eta: float, upper: bool) -> float:
 
 
 @njit(cache=True)
-def _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params):
-    """Each leaf predicate's value, gradient and Hessian over the box [blo, bhi]."""
+def _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params, ex):
+    """Each leaf predicate's value, gradient and Hessian over the box [blo, bhi]; the status
+    is 0, or :attr:`KernelStatus.DOMAIN` where an expression leaf is not defined on the box."""
     n = blo.size
     nl = kinds.size
     h_lo = np.empty(nl)
@@ -237,6 +117,8 @@ def _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params):
     dyhi = np.empty(mats.shape[1])
     d2lo = np.zeros((mats.shape[1], mats.shape[1]))
     d2hi = np.zeros((mats.shape[1], mats.shape[1]))
+    width = 1 + mats.shape[1] + mats.shape[1] * (mats.shape[1] + 1) // 2
+    elo, ehi = np.empty(width), np.empty(width)  # an expression leaf's h, dh/dy and upper d2h/dy2
     for k in range(nl):
         d = dims[k]
         for r in range(d):
@@ -252,7 +134,23 @@ def _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params):
                 d2lo[r, s] = 0.0
                 d2hi[r, s] = 0.0
         kind = kinds[k]
-        if kind == 0:  # affine
+        if kind == 4:  # an expression of its coordinates y (one-hot rows: y is the box itself)
+            for r in range(d):
+                for j in range(n):
+                    if mats[k, r, j] != 0.0:
+                        ylo[r], yhi[r] = blo[j], bhi[j]
+            status = call_interval(ex[0][k, 2], ylo[:d], yhi[:d], ex[2][k], ex[3][k], elo, ehi)
+            if status != 0:
+                return 5, h_lo, h_hi, g_lo, g_hi, H_lo, H_hi
+            h_lo[k], h_hi[k] = elo[0], ehi[0]
+            q = 1 + d
+            for r in range(d):
+                dylo[r], dyhi[r] = elo[1 + r], ehi[1 + r]
+                for c in range(r, d):
+                    d2lo[r, c], d2hi[r, c] = elo[q], ehi[q]
+                    d2lo[c, r], d2hi[c, r] = elo[q], ehi[q]
+                    q += 1
+        elif kind == 0:  # affine
             h_lo[k], h_hi[k] = ylo[0], yhi[0]
             dylo[0], dyhi[0] = 1.0, 1.0
         elif kind == 2:  # squared ball
@@ -324,7 +222,7 @@ def _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params):
                             plo, phi = _mul(_dn(ab), _up(ab), d2lo[r, s], d2hi[r, s])
                             lo, hi = _dn(lo + plo), _up(hi + phi)
                     H_lo[k, i, j], H_hi[k, i, j] = lo, hi
-    return h_lo, h_hi, g_lo, g_hi, H_lo, H_hi
+    return 0, h_lo, h_hi, g_lo, g_hi, H_lo, H_hi
 
 
 @njit(cache=True)
@@ -440,17 +338,34 @@ def _funnel_factors(rho_lo, rho_hi, t_lo, t_hi, funnel):
 
 @njit(cache=True)
 def _input_map(blo, bhi, blocks):
-    """g K (n, m) and its derivative d(g K)/dx (n, m, n) over the box, block by block."""
-    bkind, boff, uoff, bn, bm, bmat_lo, bmat_hi, m_total = blocks
+    """g K (n, m) and its derivative d(g K)/dx (n, m, n) over the box, block by block; the
+    status is 0, or :attr:`KernelStatus.DOMAIN` where an expression block is not defined there."""
+    bkind, boff, uoff, bn, bm, bmat_lo, bmat_hi, m_total, bex = (blocks[0], blocks[1], blocks[2], blocks[3],
+                                                                  blocks[4], blocks[5], blocks[6], blocks[7],
+                                                                  blocks[8])
     n = blo.size
     m = m_total
     G_lo = np.zeros((n, m))
     G_hi = np.zeros((n, m))
     D_lo = np.zeros((n, m, n))
     D_hi = np.zeros((n, m, n))
+    elo, ehi = np.empty(max(bex[4].max(), 1)), np.empty(max(bex[4].max(), 1))
+    kcol = np.empty(m)
     for bi in range(bkind.size):
         o, u, nb, mb = boff[bi], uoff[bi], bn[bi], bm[bi]
-        if bkind[bi] == 0:
+        if bkind[bi] == 2:  # an expression agent: column c of g K is g times column c of K (:func:`_gu`)
+            for c in range(mb):
+                for j in range(mb):
+                    kcol[j] = bex[5][bi, j, c]
+                status = _gu(bex[0][bi, 3], bex[2][bi], bex[3][bi], blo[o:o + nb], bhi[o:o + nb], kcol[:mb], elo, ehi)
+                if status != 0:
+                    return 5, G_lo, G_hi, D_lo, D_hi
+                for r in range(nb):
+                    G_lo[o + r, u + c], G_hi[o + r, u + c] = elo[nb + r], ehi[nb + r]
+                    for q in range(nb):
+                        e = 2 * nb + nb * nb + r * nb + q
+                        D_lo[o + r, u + c, o + q], D_hi[o + r, u + c, o + q] = elo[e], ehi[e]
+        elif bkind[bi] == 0:
             for r in range(nb):
                 for c in range(mb):
                     G_lo[o + r, u + c] = bmat_lo[bi, r, c]
@@ -476,7 +391,7 @@ def _input_map(blo, bhi, blocks):
                 p1lo, p1hi = _mul(b0l, b0h, clo, chi)
                 p2lo, p2hi = _mul(-b1h, -b1l, slo, shi)
                 D_lo[o + 1, u + c, o + 2], D_hi[o + 1, u + c, o + 2] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
-    return G_lo, G_hi, D_lo, D_hi
+    return 0, G_lo, G_hi, D_lo, D_hi
 
 
 @njit(cache=True)
@@ -522,12 +437,23 @@ def _kernel(blo, bhi, t_lo, t_hi, leaves, funnel, blocks):
     gamma_inf, decay, start)``, ``blocks = (bkind, boff, uoff, bn, bm, bmat_lo, bmat_hi,
     m_total)`` (:class:`CompiledLaw`).  Returns the status code and the factors, as
     :class:`KernelResult` names them."""
-    kinds, dims, mats, shifts, params = leaves
+    kinds, dims, mats, shifts, params, ex = leaves
     eta = funnel[0]
     n = blo.size
-    h_lo, h_hi, g_lo, g_hi, H_lo, H_hi = _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params)
-    rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi = _softmin(h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, kinds, eta)
     none2, none3 = np.zeros((1, 1)), np.zeros((1, 1, 1))
+    dom_lo, dom_hi = blocks[9]
+    outside = False
+    for i in range(n):  # nothing is certified outside the plant's domain (where its assumptions were checked)
+        if not (blo[i] >= dom_lo[i] and bhi[i] <= dom_hi[i]):
+            outside = True
+    if outside:
+        z = np.zeros(n)
+        return 6, 0.0, 0.0, z, z, none2, none2, none2, none2, np.zeros(12), none2, none2, none3, none3
+    status, h_lo, h_hi, g_lo, g_hi, H_lo, H_hi = _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params, ex)
+    if status != 0:
+        z = np.zeros(n)
+        return status, 0.0, 0.0, z, z, none2, none2, none2, none2, np.zeros(12), none2, none2, none3, none3
+    rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi = _softmin(h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, kinds, eta)
     for a in range(n):
         for b in range(n):
             if not (math.isfinite(hs_lo[a, b]) and math.isfinite(hs_hi[a, b])):
@@ -535,7 +461,9 @@ def _kernel(blo, bhi, t_lo, t_hi, leaves, funnel, blocks):
     status, scal = _funnel_factors(rho_lo, rho_hi, t_lo, t_hi, funnel)
     if status != 0:
         return status, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, none2, none2, scal, none2, none2, none3, none3
-    G_lo, G_hi, D_lo, D_hi = _input_map(blo, bhi, blocks)
+    status, G_lo, G_hi, D_lo, D_hi = _input_map(blo, bhi, blocks)
+    if status != 0:
+        return status, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, none2, none2, scal, none2, none2, none3, none3
     J_lo, J_hi = _jacobian(gr_lo, gr_hi, hs_lo, hs_hi, G_lo, G_hi, D_lo, D_hi, scal)
     return 0, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, J_lo, J_hi, scal, G_lo, G_hi, D_lo, D_hi
 
@@ -662,16 +590,67 @@ def _point_sum(mat: np.ndarray, b: int, r: int, u: np.ndarray, uo: int, mb: int)
 
 
 @njit(cache=True)
-def _velocity(blo, bhi, u, noise, kind, xoff, uoff, nb, mb, drift, inmap):
+def _gu(addr, consts_lo, consts_hi, blo, bhi, u, out_lo, out_hi):
+    """An expression agent's generated ``gu`` over the box ``[blo, bhi]`` (k,) with the point
+    ``u`` (m,): ``f``, ``g u`` (grouped by the functions of the state it multiplies,
+    :func:`stlverify.symbolic.codegen._grouped_product`), ``df/dx`` and ``d(g u)/dx``; its status."""
+    k, m = blo.size, u.size
+    zlo, zhi = np.empty(k + m), np.empty(k + m)
+    for i in range(k):
+        zlo[i], zhi[i] = blo[i], bhi[i]
+    for j in range(m):
+        zlo[k + j], zhi[k + j] = u[j], u[j]
+    return call_interval(addr, zlo, zhi, consts_lo, consts_hi, out_lo, out_hi)
+
+
+@njit(cache=True)
+def _expression_velocity(blo, bhi, u, vex, b, k, m, elo, ehi, mlo, mhi, cen, rad, lo, hi, o):
+    """``f + g u`` of expression agent ``b`` over its box ``[blo, bhi]`` (k,) into
+    ``lo[o:o + k], hi[o:o + k]``, from its generated ``gu`` (:func:`_gu`): the tighter, per
+    coordinate, of ``f(B) + (g u)(B)`` and the mean-value form ``v(c) + J_v(B) (B - c)`` with
+    ``c`` the box's centre and ``J_v = df/dx + d(g u)/dx``; the whole line where the agent's
+    expressions are not defined on the box."""
+    if _gu(vex[0][b, 3], vex[2][b], vex[3][b], blo, bhi, u, elo, ehi) != 0:
+        for r in range(k):
+            lo[o + r], hi[o + r] = -_INF, _INF
+        return
+    for i in range(k):
+        cen[i] = 0.5 * blo[i] + 0.5 * bhi[i]  # a point of the box (rounding only moves it inside)
+        if not (blo[i] <= cen[i] <= bhi[i]):
+            cen[i] = blo[i]
+        rad[i] = max(_up(bhi[i] - cen[i]), _up(cen[i] - blo[i]))
+    centred = _gu(vex[0][b, 3], vex[2][b], vex[3][b], cen[:k], cen[:k], u, mlo, mhi) == 0
+    for r in range(k):
+        vlo, vhi = _dn(elo[r] + elo[k + r]), _up(ehi[r] + ehi[k + r])
+        if centred:
+            wlo, whi = _dn(mlo[r] + mlo[k + r]), _up(mhi[r] + mhi[k + r])  # v(c) + J_v(B) (B - c)
+            for q in range(k):
+                jlo = _dn(elo[2 * k + r * k + q] + elo[2 * k + k * k + r * k + q])
+                jhi = _up(ehi[2 * k + r * k + q] + ehi[2 * k + k * k + r * k + q])
+                plo, phi = _mul(jlo, jhi, -rad[q], rad[q])
+                wlo, whi = _dn(wlo + plo), _up(whi + phi)
+            vlo, vhi = max(vlo, wlo), min(vhi, whi)
+        lo[o + r], hi[o + r] = vlo, vhi
+
+
+@njit(cache=True)
+def _velocity(blo, bhi, u, noise, kind, xoff, uoff, nb, mb, drift, inmap, vex):
     """Enclosure ``(lo, hi)`` (n,) of ``f(x) + g(x) u + w`` over the box ``[blo, bhi]``
     and ``|w_i| <= noise`` (:mod:`stlverify.certificate._velocity` documents it and
-    flattens the plant into its arguments)."""
+    flattens the plant into its arguments); an expression agent that is not defined on
+    the box gets the whole line, which nothing can be certified with."""
     n = blo.size
     lo = np.zeros(n)
     hi = np.zeros(n)
+    width = max(vex[4].max(), 1)
+    elo, ehi, mlo, mhi = np.empty(width), np.empty(width), np.empty(width), np.empty(width)
+    cen, rad = np.empty(blo.size), np.empty(blo.size)
     for b in range(kind.size):
         o, uo, k, m = xoff[b], uoff[b], nb[b], mb[b]
-        if kind[b] == 0:
+        if kind[b] == 2:  # an expression agent: its generated enclosures, in mean-value form
+            _expression_velocity(blo[o:o + k], bhi[o:o + k], u[uo:uo + m], vex, b, k, m, elo, ehi, mlo, mhi,
+                                 cen, rad, lo, hi, o)
+        elif kind[b] == 0:
             for r in range(k):
                 vlo, vhi = _point_sum(inmap, b, r, u, uo, m)
                 for j in range(k):
@@ -711,12 +690,12 @@ def _nan_max(a: float, b: float) -> float:
 def _speed(x, d, u_hat, noise_bound, velocity):
     """:func:`stlverify.certificate.threshold.speed_bound` over the box ``x +- d``:
     ``|x'|`` enclosed without the noise, plus ``noise_bound``, rounded up."""
-    kind, xoff, uoff, nb, mb, drift, inmap = velocity
+    kind, xoff, uoff, nb, mb, drift, inmap, vex = velocity
     n = x.size
     blo, bhi = np.empty(n), np.empty(n)
     for i in range(n):
         blo[i], bhi[i] = _dn(x[i] - d[i]), _up(x[i] + d[i])
-    vlo, vhi = _velocity(blo, bhi, u_hat, 0.0, kind, xoff, uoff, nb, mb, drift, inmap)
+    vlo, vhi = _velocity(blo, bhi, u_hat, 0.0, kind, xoff, uoff, nb, mb, drift, inmap, vex)
     out = np.empty(n)
     for i in range(n):
         out[i] = _up(max(abs(vlo[i]), abs(vhi[i])) + noise_bound)
@@ -807,22 +786,28 @@ def _point_law(x, t, leaves, funnel, blocks, point_map):
     and small products round otherwise (``tests/test_kernel_search.py`` holds it to the law's
     ``u`` within the rounding the trace's certificate check allows for two evaluations).
     Returns ``(status, u)``: status 1 where ``xi`` is not in (-1, 0) or ``u`` is not finite."""
-    kinds, dims, mats, shifts, params = leaves
+    kinds, dims, mats, shifts, params, ex = leaves
     eta, rho_max, gamma0, gamma_inf, decay, start = funnel
-    bkind, boff, uoff, bn, bm = blocks[0], blocks[1], blocks[2], blocks[3], blocks[4]
+    bkind, boff, uoff, bn, bm, bex = blocks[0], blocks[1], blocks[2], blocks[3], blocks[4], blocks[8]
     pbase, pgain = point_map
     n = x.size
     u = np.zeros(blocks[7])
-    rho, grad = _rho_at(x.reshape((1, n)), kinds, dims, mats, shifts, params, eta, True)
+    rho, grad = _rho_at(x.reshape((1, n)), kinds, dims, mats, shifts, params, ex, eta, True)
     gam = (gamma0 - gamma_inf) * math.exp(-decay * (t - start)) + gamma_inf
     xi = (rho[0] - rho_max) / gam
     if not (-1.0 < xi < 0.0):
         return 1, u
     eps = math.log1p(xi) - math.log(-xi)
     g = np.empty((pbase.shape[1], pbase.shape[2]))  # a robot's block is 3 x 3, so the blocks are at least that
+    out = np.empty(max(bex[4].max(), 1))
     for b in range(bkind.size):
         o, uo, k, mb = boff[b], uoff[b], bn[b], bm[b]
-        if bkind[b] == 1:  # the robot: Rot(x3) base
+        if bkind[b] == 2:  # an expression agent: its generated f and g at the point
+            call_point(bex[0][b, 0], x[o:o + k], bex[1][b], out)
+            for r in range(k):
+                for j in range(mb):
+                    g[r, j] = out[k + r * mb + j]
+        elif bkind[b] == 1:  # the robot: Rot(x3) base
             c, sn = math.cos(x[o + 2]), math.sin(x[o + 2])
             for j in range(3):
                 g[0, j] = c * pbase[b, 0, j] + (-sn) * pbase[b, 1, j]
@@ -865,16 +850,20 @@ class CompiledLaw:
     m: int
     pbase: np.ndarray  # each block's constant factor (B, the robot's base, I) and its block of K, as
     pgain: np.ndarray  # points: the law's u(x, t) at the update (:func:`_point_law`)
+    ex: tuple  # the expression leaves' addresses and numbers (stlverify.logic._softmin.expression_arrays)
+    bex: tuple  # the expression agents' (_expression_block_arrays), then the blocks of K (pgain)
+    domain: tuple[np.ndarray, np.ndarray]  # the plant's domain (lo, hi), every coordinate
 
     @property
-    def leaves(self) -> tuple[np.ndarray, ...]:
+    def leaves(self) -> tuple[Any, ...]:
         """The predicates, as the kernel takes them."""
-        return self.kinds, self.dims, self.mats, self.shifts, self.params
+        return self.kinds, self.dims, self.mats, self.shifts, self.params, self.ex
 
     @property
     def blocks(self) -> tuple[Any, ...]:
-        """The plant's input map g K, block by block, as the kernel takes it."""
-        return self.bkind, self.boff, self.uoff, self.bn, self.bm, self.bmat_lo, self.bmat_hi, int(self.m)
+        """The plant's input map g K, block by block, as the kernel takes it, and its domain."""
+        return (self.bkind, self.boff, self.uoff, self.bn, self.bm, self.bmat_lo, self.bmat_hi, int(self.m), self.bex,
+                self.domain)
 
     @property
     def point_map(self) -> tuple[np.ndarray, np.ndarray]:
@@ -882,7 +871,8 @@ class CompiledLaw:
         return self.pbase, self.pgain
 
 
-_KIND = {Affine: AFFINE, Ball: BALL, SquaredBall: SQUARED_BALL, Band: BAND}  # 0, 1, 2, 3: what _leaf_bounds tests
+_KIND = {Affine: AFFINE, Ball: BALL, SquaredBall: SQUARED_BALL, Band: BAND,
+         ExprPredicate: EXPRESSION}  # 0 to 4: what _leaf_bounds tests
 
 
 def _blocks(plant: Plant) -> list[tuple[int, int, int, int, int, np.ndarray]] | None:
@@ -896,6 +886,8 @@ def _blocks(plant: Plant) -> list[tuple[int, int, int, int, int, np.ndarray]] | 
             out.append((0, o, u, a.n, a.m, a.B))
         elif isinstance(a, Omnidirectional):
             out.append((1, o, u, 3, 3, a.base))
+        elif isinstance(a, ExpressionPlant):
+            out.append((2, o, u, a.n, a.m, np.zeros((a.n, a.m))))
         else:
             return None
         o, u = o + a.n, u + a.m
@@ -921,7 +913,7 @@ def compile_law(law: PhaseLaw) -> CompiledLaw | None:
         inside[b[2]:b[2] + b[4], b[2]:b[2] + b[4]] = True
     if np.any(kmat[~inside] != 0.0):
         return None
-    kinds, dims, mats, shifts, params = pack(law.rho.leaves)  # the soft-min's arrays, numbered as _KIND
+    kinds, dims, mats, shifts, params, ex = pack(law.rho.leaves)  # the soft-min's arrays, numbered as _KIND
     bsize = max(max(b[3], b[4]) for b in blocks)
     bmat_lo, bmat_hi = np.zeros((len(blocks), bsize, bsize)), np.zeros((len(blocks), bsize, bsize))
     pbase, pgain = np.zeros((len(blocks), bsize, bsize)), np.zeros((len(blocks), bsize, bsize))
@@ -932,10 +924,15 @@ def compile_law(law: PhaseLaw) -> CompiledLaw | None:
         prod = point_matmul(kb.T, Interval.point(b[5].T))  # (base K)^T = K^T base^T, outward rounded
         bmat_lo[i, : b[5].shape[0], : b[5].shape[1]] = prod.lo.T
         bmat_hi[i, : b[5].shape[0], : b[5].shape[1]] = prod.hi.T
+    agents = law.plant.agents if isinstance(law.plant, Stack) else (law.plant,)
+    bex = (*_expression_block_arrays(agents), pgain)
+    n = law.plant.n
+    domain = law.plant.domain or (np.full(n, -np.inf), np.full(n, np.inf))
     return CompiledLaw(kinds, dims, mats, shifts, params,
                        np.array([b[0] for b in blocks], dtype=np.int64), np.array([b[1] for b in blocks], dtype=np.int64),
                        np.array([b[2] for b in blocks], dtype=np.int64), np.array([b[3] for b in blocks], dtype=np.int64),
-                       np.array([b[4] for b in blocks], dtype=np.int64), bmat_lo, bmat_hi, law.plant.m, pbase, pgain)
+                       np.array([b[4] for b in blocks], dtype=np.int64), bmat_lo, bmat_hi, law.plant.m, pbase, pgain,
+                       ex, bex, (np.ascontiguousarray(domain[0], dtype=float), np.ascontiguousarray(domain[1], dtype=float)))
 
 
 def enclose(law: PhaseLaw, c: CompiledLaw, lo: np.ndarray, hi: np.ndarray, t_lo: float,
@@ -1082,13 +1079,17 @@ def ensure_compiled() -> None:
     global _READY
     if _READY:
         return
+    from ..logic._softmin import NO_EXPRESSIONS
+
     i1, o1 = np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64)
-    leaves = (i1, o1, np.ones((1, 1, 1)), np.zeros((1, 1)), np.zeros(1))
-    blocks = (i1, i1, i1, o1, o1, np.ones((1, 1, 1)), np.ones((1, 1, 1)), 1)
+    leaves = (i1, o1, np.ones((1, 1, 1)), np.zeros((1, 1)), np.zeros(1), NO_EXPRESSIONS)
+    bex = _expression_block_arrays((SingleIntegrator(1),))
+    blocks = (i1, i1, i1, o1, o1, np.ones((1, 1, 1)), np.ones((1, 1, 1)), 1, (*bex, np.ones((1, 1, 1))),
+              (np.full(1, -np.inf), np.full(1, np.inf)))
     funnel = (1.0, 1.0, 2.0, 1.0, 0.0, 0.0)
     _kernel(np.zeros(1), np.ones(1), 0.0, 0.0, leaves, funnel, blocks)
     _search(np.zeros(1), 0.0, np.ones(2), 1.0, 1.0, -1.0, 1, 0.05, 0.0, 0.0, 0.0, leaves, funnel, blocks)
-    velocity = (i1, i1, i1, o1, o1, np.zeros((1, 1, 1)), np.ones((1, 1, 1)))
+    velocity = (i1, i1, i1, o1, o1, np.zeros((1, 1, 1)), np.ones((1, 1, 1)), bex)
     point_map = (np.ones((1, 1, 1)), np.ones((1, 1, 1)))
     _certify(np.zeros(1), 0.0, 1.0, 0.0, True, -1.0, 1, 0.05, 0.0, 0.0, 0.0, leaves, funnel, blocks, velocity,
              point_map)
@@ -1105,4 +1106,4 @@ CERTIFY_POINT = certify_point
 
 
 # numba's cache of this module's compiled functions also depends on the files they call into
-depend_on(globals(), _softmin_module.__file__)
+depend_on(globals(), _softmin_module, _rounding_module)

@@ -126,4 +126,4 @@ def reach_safe(ts: np.ndarray, xs: np.ndarray, hs: np.ndarray, s0: np.ndarray, s
 
 
 # numba's cache of this module's compiled functions also depends on the files they call into
-depend_on(globals(), _kernel_module.__file__, _softmin_module.__file__)
+depend_on(globals(), _kernel_module, _softmin_module)

@@ -21,11 +21,13 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ._kernel import _velocity
-from ..control.plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack
+from ..control.plants import (ExpressionPlant, LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack,
+                              _expression_block_arrays)
 
 __all__ = ["VelocityBlocks", "velocity_blocks", "enclose_velocity"]
 
@@ -33,7 +35,8 @@ __all__ = ["VelocityBlocks", "velocity_blocks", "enclose_velocity"]
 @dataclass(frozen=True, slots=True, eq=False)
 class VelocityBlocks:
     """A plant flattened into the arrays :func:`_velocity` reads: one block per agent, with
-    its kind (0: ``A x + B u``, 1: the robot's ``Rot(x3) (M u)``), its offsets in ``x`` and
+    its kind (0: ``A x + B u``, 1: the robot's ``Rot(x3) (M u)``, 2: an expression agent's
+    generated ``f + g u``), its offsets in ``x`` and
     ``u``, its sizes, its drift ``A`` (zero where there is none) and its input matrix (``B``,
     or the robot's ``M``)."""
 
@@ -44,11 +47,12 @@ class VelocityBlocks:
     mb: np.ndarray
     drift: np.ndarray  # (blocks, size, size)
     inmap: np.ndarray  # (blocks, size, size)
+    expressions: tuple  # the expression agents' (stlverify.control.plants._expression_block_arrays)
 
     @property
-    def arrays(self) -> tuple[np.ndarray, ...]:
+    def arrays(self) -> tuple[Any, ...]:
         """The blocks as ``_velocity`` takes them, after the box, the input and the noise."""
-        return self.kind, self.xoff, self.uoff, self.nb, self.mb, self.drift, self.inmap
+        return self.kind, self.xoff, self.uoff, self.nb, self.mb, self.drift, self.inmap, self.expressions
 
 
 def _agent_block(a: Plant) -> tuple[int, np.ndarray, np.ndarray] | None:
@@ -58,6 +62,8 @@ def _agent_block(a: Plant) -> tuple[int, np.ndarray, np.ndarray] | None:
         return 0, a.A, a.B
     if isinstance(a, Omnidirectional):
         return 1, np.zeros((3, 3)), a.base
+    if isinstance(a, ExpressionPlant):
+        return 2, np.zeros((a.n, a.n)), np.zeros((a.n, a.m))
     return None
 
 
@@ -86,7 +92,7 @@ def velocity_blocks(plant: Plant) -> VelocityBlocks | None:
         drift[i, : r[3], : r[3]] = r[5]
         inmap[i, : r[6].shape[0], : r[6].shape[1]] = r[6]
     col = lambda j: np.array([r[j] for r in rows], dtype=np.int64)  # noqa: E731
-    return VelocityBlocks(col(0), col(1), col(2), col(3), col(4), drift, inmap)
+    return VelocityBlocks(col(0), col(1), col(2), col(3), col(4), drift, inmap, _expression_block_arrays(agents))
 
 
 def enclose_velocity(plant: Plant, lo: np.ndarray, hi: np.ndarray, u: np.ndarray,

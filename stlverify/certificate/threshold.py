@@ -42,7 +42,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..control.law import PhaseLaw
-from ..core.errors import CertificationError, OutsideFunnelError, RefusalReason, StlVerifyError
+from ..core.errors import CertificationError, DomainError, OutsideFunnelError, RefusalReason, StlVerifyError
 from ..core.validation import check_count
 from ..core.intervals import (Interval, point_matmul, row_sum_max_up, scalar_add, scalar_div, scalar_down, scalar_exp,
                              scalar_log, scalar_mul, scalar_up)
@@ -68,6 +68,8 @@ class BoxFailure(enum.Enum):
     UNBOUNDED = "an enclosure is unbounded on the box"
     OVERFLOW = "the predicted motion overflows a double"
     REMAINDER = "the first-order remainder exceeds its share of delta_u"
+    DOMAIN = "an expression of the plant or a predicate is not defined on the box"
+    OUTSIDE_DOMAIN = "the box leaves the plant's declared domain"
 
 
 @dataclass(frozen=True, slots=True)
@@ -329,6 +331,11 @@ def _kernel_enclosure(law: PhaseLaw, compiled: Any, box: Interval, t_lo: float, 
         return _KINK
     if r.status is KernelStatus.GAMMA_NOT_POSITIVE:
         return _GAMMA
+    if r.status is KernelStatus.OUTSIDE_DOMAIN:
+        return _outside_domain(law, box)
+    if r.status is KernelStatus.DOMAIN:  # the numpy path names the expression and the operation
+        with np.errstate(all="ignore"):
+            return _enclose_law(law, box, t_lo, t_hi, False)
     mag = _row_magnitudes(r)
     if mag is None:
         return _UNBOUNDED
@@ -389,7 +396,29 @@ def enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, *,
         return _enclose_law(law, box, t_lo, t_hi, tangent)
 
 
+def _outside_domain(law: PhaseLaw, box: Interval) -> NoBox:
+    from ..symbolic.model import box_text
+
+    lo, hi = law.plant.domain  # type: ignore[misc]
+    out = np.flatnonzero(~((box.lo >= lo) & (box.hi <= hi)))
+    labels = [f"x[{j}]" for j in range(box.shape[0])]
+    return NoBox(BoxFailure.OUTSIDE_DOMAIN,
+                 "the box leaves the plant's domain, where its assumptions were checked ("
+                 + box_text(tuple(labels[j] for j in out), box.lo[out], box.hi[out]) + "; the domain has "
+                 + box_text(tuple(labels[j] for j in out), lo[out], hi[out]) + "): widen the domain")
+
+
 def _enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, tangent: bool) -> LawEnclosure | NoBox:
+    domain = law.plant.domain
+    if domain is not None and not (np.all(box.lo >= domain[0]) and np.all(box.hi <= domain[1])):
+        return _outside_domain(law, box)
+    try:
+        return _enclose_law_in(law, box, t_lo, t_hi, tangent)
+    except DomainError as e:
+        return NoBox(BoxFailure.DOMAIN, str(e))
+
+
+def _enclose_law_in(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, tangent: bool) -> LawEnclosure | NoBox:
     rho, grad, hess = _rho_enclosures(law, box)
     if tangent:
         rho = _rho_range(law, box, rho, grad)

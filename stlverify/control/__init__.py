@@ -4,21 +4,26 @@ Assumption 4.2, spec files, their assessment, and the funnel law ``u = -eps K g^
 
 from __future__ import annotations
 
-from .assessment import Assessment, PhaseReport, assess, control_formula, control_psi, smooth_equivalent
+from .assessment import Assessment, PhaseReport, assess, check_domains, control_formula, control_psi, smooth_equivalent
+from .concavity import (BRANCH_BOXES, HESSIAN_BOXES, Bound, Concavity, Proof, dcp_form, hessian_nsd, prove_concave,
+    rho_bound)
 from .convex import MUS, Optimum, rho_opt, superlevel_bounds, superlevel_unbounded
 from .funnel import AUTO, Design, Funnel, FunnelChoices, design
 from .gain import Balanced, balanced_gain, gain_json, gain_matrix, gain_text
 from .law import PhaseLaw, phase_law
-from .plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle, check_assumption1
+from .plants import (ExpressionPlant, LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle,
+    check_assumption1)
 from .spec import ControllerSpec, NoiseSpec, Spec, load_spec, loads_spec
 from ..core.surface import check_exports
 
 __all__ = [
-    "AUTO", "Assessment", "Balanced", "ControllerSpec", "Design", "Funnel", "FunnelChoices", "LinearDrift",
-    "MUS", "NoiseSpec", "Omnidirectional", "Optimum", "PhaseLaw", "PhaseReport", "Plant", "SingleIntegrator",
-    "Spec", "Stack", "Unicycle", "assess", "balanced_gain", "check_assumption1", "control_formula",
-    "control_psi", "design", "gain_json", "gain_matrix", "gain_text", "load_spec", "loads_spec", "phase_law",
-    "rho_opt", "smooth_equivalent", "superlevel_bounds", "superlevel_unbounded",
+    "AUTO", "Assessment", "BRANCH_BOXES", "Balanced", "Bound", "Concavity", "ControllerSpec", "Design", "ExpressionPlant",
+    "Funnel", "FunnelChoices", "HESSIAN_BOXES", "LinearDrift",
+    "MUS", "NoiseSpec", "Omnidirectional", "Optimum", "PhaseLaw", "PhaseReport", "Plant", "Proof", "SingleIntegrator",
+    "Spec", "Stack", "Unicycle", "assess", "balanced_gain", "check_assumption1", "check_domains", "control_formula",
+    "control_psi", "dcp_form", "design", "gain_json", "gain_matrix", "gain_text", "hessian_nsd", "load_spec",
+    "loads_spec", "phase_law", "prove_concave", "rho_bound", "rho_opt", "smooth_equivalent", "superlevel_bounds",
+    "superlevel_unbounded",
 ]
 
-check_exports(__name__, __all__, ('assessment', 'convex', 'funnel', 'gain', 'law', 'plants', 'spec'))
+check_exports(__name__, __all__, ('assessment', 'concavity', 'convex', 'funnel', 'gain', 'law', 'plants', 'spec'))

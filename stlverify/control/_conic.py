@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from .convex import Optimum
 from ..core.errors import AssumptionError
-from ..logic.predicates import Affine, Ball, Band, Predicate, SquaredBall
+from ..logic.predicates import Affine, Ball, Band, ExprPredicate, Predicate, SquaredBall
 from ..logic.semantics import SoftMin
 
 __all__ = ["rho_opt_conic", "superlevel_bounds"]
@@ -52,6 +52,16 @@ def _(pred: SquaredBall, x: cp.Variable) -> cp.Expression:
 @_cvx.register
 def _(pred: Band, x: cp.Variable) -> cp.Expression:
     return pred.radius - cp.abs(pred.expr.matrix[0] @ x + pred.expr.shift[0])
+
+
+@_cvx.register
+def _(pred: ExprPredicate, x: cp.Variable) -> cp.Expression:
+    from .concavity import dcp_form
+
+    form = dcp_form(pred.h, x)  # ValueError where the expression has no DCP form
+    if not form.is_concave():
+        raise ValueError(f"{pred}: its DCP form is not concave")
+    return form
 
 
 def _rho_expr(rho: SoftMin, x: cp.Variable) -> cp.Expression:

@@ -17,18 +17,19 @@ from typing import Any
 
 import numpy as np
 
+from .concavity import Bound, Concavity, prove_concave, rho_bound
 from .convex import rho_opt, superlevel_bounds, superlevel_unbounded
-from ..core.errors import AssumptionError
+from ..core.errors import AssumptionError, DomainError
 from ..logic.formula import And, Formula, Not, Or, Temporal, Until
 from .funnel import Design, design
 from .gain import gain_json
-from .plants import check_assumption1
-from ..logic.predicates import Band, Predicate
+from .plants import ExpressionPlant, Plant, Stack, check_assumption1
+from ..logic.predicates import Band, ExprPredicate, Predicate
 from ..logic.semantics import SoftMin, leaves
 from .spec import Spec
 from ..logic.task import Phase
 
-__all__ = ["Assessment", "PhaseReport", "assess", "control_psi", "control_formula", "smooth_equivalent"]
+__all__ = ["Assessment", "PhaseReport", "assess", "check_domains", "control_psi", "control_formula", "smooth_equivalent"]
 
 
 def smooth_equivalent(psi: Formula, *, bands_only: bool = False) -> Formula:
@@ -129,6 +130,10 @@ class PhaseReport:
     rho0: float | None
     design: Design
     rho_opt_written: float = math.nan  # rho_opt of psi as written (equal to rho_opt unless replaced)
+    #: each expression predicate's concavity, and how it was proven (built-in predicates: by their kind)
+    concavity: tuple[Concavity, ...] = ()
+    #: rho_opt by branch and bound, where a predicate is not proven concave
+    bound: Bound | None = None
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -150,7 +155,12 @@ class Assessment:
                 "1": {"holds": True, "lambda_min_ggT": self.lambda_min},
                 "2": {"holds": True, "eta": s.eta},
                 "3": {"holds": True, "rho_opt": [p.rho_opt for p in self.phases]},
-                "4.1": {"holds": True},
+                "4.1": {"holds": all(c.proven for p in self.phases for c in p.concavity),
+                        "expression_predicates": [{"predicate": str(c.predicate), "proof": c.proof.name.lower(),
+                                                   "detail": c.detail} for p in self.phases for c in p.concavity],
+                        "rho_opt_bounds": [None if p.bound is None else
+                                           {"lower": p.bound.lower, "upper": p.bound.upper, "boxes": p.bound.boxes}
+                                           for p in self.phases]},
                 "4.2": {"holds": True},
                 "predicates_C1": {"holds": not any(p.nonsmooth for p in self.phases),
                                   "not_C1": [w for p in self.phases for w in p.nonsmooth]},
@@ -164,7 +174,10 @@ def _phase_json(p: PhaseReport, eta: float) -> dict[str, Any]:
     f = p.design.funnel
     # the box is reported, not needed (Assumption 4.2 is decided by the recession cone), and
     # costs 2n conic programs, so only the JSON report computes it
-    box = superlevel_bounds(SoftMin(p.psi, eta))
+    try:
+        box = superlevel_bounds(SoftMin(p.psi, eta))
+    except (TypeError, ValueError, AssumptionError):  # an expression predicate with no (concave) DCP form
+        box = None
     return {
         "index": p.index,
         "operator": str(p.phase),
@@ -209,7 +222,10 @@ def assess(spec: Spec) -> Assessment:
     FunnelError
         If a funnel condition (6) to (11) fails (:func:`~stlverify.control.funnel.design`).
     """
+    check_domains(spec)
     lam = check_assumption1(spec.plant)
+    domain = spec.plant.domain
+    lo, hi = domain if domain is not None else (np.full(spec.space.dim, -np.inf), np.full(spec.space.dim, np.inf))
     reports: list[PhaseReport] = []
     previous_t_star = 0.0
     start = 0.0
@@ -217,26 +233,110 @@ def assess(spec: Spec) -> Assessment:
         where = f"{spec.source}: phase {k} ({phase})"
         psi = control_psi(phase, spec.controller.predicates)
         rho = SoftMin(psi, spec.eta)
-        opt = rho_opt(rho)
+        proofs = tuple(prove_concave(p, lo, hi) for p in rho.leaves if isinstance(p, ExprPredicate))
+        bound = _bound_if_not_concave(rho, proofs, lo, hi, where)
+        opt = rho_opt(rho, bounds=(lo, hi))
+        if opt.status == "undecided" and bound is None:
+            raise AssumptionError(f"{where}: no predicate of psi caps rho^psi and the plant's domain does not bound the "
+                                  "coordinates it reads, so rho_opt may be infinite (Assumption 4.2): declare a "
+                                  "bounded domain for them or add a predicate that confines them")
+        if bound is not None:  # the best point the branch and bound found, if better: a value rho attains
+            if bound.lower > opt.value:
+                opt = type(opt)(bound.lower, bound.argmax, bound.lower, "branch and bound")
         if not math.isfinite(opt.value):
             raise AssumptionError(f"{where}: rho^psi is unbounded above, so its superlevel sets are unbounded "
                                   "(Assumption 4.2): add predicates that confine every state component")
         if not opt.value > 0:
             raise AssumptionError(f"{where}: rho_opt = {opt.value:.6g} <= 0 (Assumption 3): psi cannot be satisfied "
                                   f"robustly with eta = {spec.eta:g}; relax the predicates or raise eta")
-        unbounded = [lab for lab, below, above in zip(spec.space.labels(), *superlevel_unbounded(rho)) if below or above]
+        below, above = superlevel_unbounded(rho)
+        # with expression predicates the plant's domain, outside which nothing is certified, bounds the rest
+        unbounded = [lab for lab, b, a, dl, dh in zip(spec.space.labels(), below, above, lo, hi)
+                     if (b and not math.isfinite(dl)) or (a and not math.isfinite(dh))]
         if unbounded:
             raise AssumptionError(f"{where}: the set rho^psi(x) >= 0 is unbounded in {', '.join(unbounded)} "
-                                  "(Assumption 4.2): add predicates that confine these components")
+                                  "(Assumption 4.2): add predicates that confine these components"
+                                  + (" or declare a bounded domain for them" if domain is not None else ""))
         nonsmooth = tuple(f"{p}: not C^1 {p.nonsmooth}" for p in leaves(psi) if p.nonsmooth)
-        rho_s = rho_opt(SoftMin(smooth_equivalent(psi), spec.eta)).value if nonsmooth else None
-        rho_w = opt.value if psi is phase.psi else rho_opt(SoftMin(phase.psi, spec.eta)).value
+        rho_s = rho_opt(SoftMin(smooth_equivalent(psi), spec.eta), bounds=(lo, hi)).value if nonsmooth else None
+        rho_w = opt.value if psi is phase.psi else rho_opt(SoftMin(phase.psi, spec.eta), bounds=(lo, hi)).value
         a, b = phase.window(previous_t_star)
         rho0 = float(rho.value(spec.x0)) if k == 1 else None
         d = design(phase.op, a, b, start=start, rho0=rho0, rho_opt=opt.value, choices=choices, where=where)
         t_star_abs = d.t_star
         end = t_star_abs if phase.op == "F" else b
         reports.append(PhaseReport(k, phase, psi, (a, b), start, end, opt.value, opt.argmax, nonsmooth, rho_s,
-                                   rho0, d, rho_w))
+                                   rho0, d, rho_w, proofs, bound))
         previous_t_star, start = t_star_abs, end
     return Assessment(spec, lam, tuple(reports))
+
+
+def _bound_if_not_concave(rho: SoftMin, proofs: tuple[Concavity, ...], lo: np.ndarray, hi: np.ndarray,
+                          where: str) -> Bound | None:
+    """``rho_opt`` by branch and bound where a predicate is not proven concave (None where
+    all are); refused, with the reason, where the domain does not bound what rho reads."""
+    failed = [c for c in proofs if not c.proven]
+    if not failed:
+        return None
+    try:
+        return rho_bound(rho, lo, hi)
+    except ValueError:
+        reasons = "; ".join(f"{c.predicate}: {c.detail}" for c in failed)
+        raise AssumptionError(f"{where}: not every predicate of psi is proven concave (Assumption 4.1): {reasons}. "
+                              "The law can still be certified with rho_opt bounded by branch and bound, which needs "
+                              "a bounded domain for the coordinates rho^psi reads: declare one in the plant's "
+                              "domain = { ... }, or rewrite the predicate") from None
+
+
+def _agents(plant: Plant) -> tuple[Plant, ...]:
+    return plant.agents if isinstance(plant, Stack) else (plant,)
+
+
+def check_domains(spec: Spec) -> None:
+    """Refuse a spec whose expressions are not defined on the plant's domain: every
+    expression plant's ``f``, ``g`` and derivatives, and every expression predicate of the
+    task, enclosed over the domain (unbounded where it declares nothing) must stay inside
+    each operation's domain (no divisor that may be 0, no ``sqrt`` or ``log`` of a possibly
+    negative argument, no pole of ``tan``).
+
+    Parameters
+    ----------
+    spec : Spec
+        The spec; its plant's ``domain`` is the box.
+
+    Raises
+    ------
+    DomainError
+        Naming the expression, the operation, its argument and the box.
+    """
+    from ..core.intervals import Interval
+
+    for agent in _agents(spec.plant):
+        if isinstance(agent, ExpressionPlant):
+            dlo, dhi = agent.domain
+            agent.model.enclose(dlo, dhi, what=f"{agent.where}: f or g, or a derivative")
+    domain = spec.plant.domain
+    lo, hi = domain if domain is not None else (np.full(spec.space.dim, -np.inf), np.full(spec.space.dim, np.inf))
+    seen: set[ExprPredicate] = set()
+    for phase in spec.task.phases:
+        for p in _leaves_of(control_psi(phase, spec.controller.predicates)):
+            if isinstance(p, ExprPredicate) and p not in seen:
+                seen.add(p)
+                p.enclose(Interval(np.where(p.expr.matrix.any(axis=0), lo, 0.0),
+                                   np.where(p.expr.matrix.any(axis=0), hi, 0.0)))
+
+
+def _leaves_of(psi: Formula) -> tuple[Predicate, ...]:
+    """The predicates of ``psi``, negated ones included (as :func:`~stlverify.logic.semantics.leaves`
+    flattens them for the law); a formula outside the fragment has none here.
+
+    Parameters
+    ----------
+    psi : Formula
+        A non-temporal formula.
+    """
+    try:
+        return leaves(psi)
+    except (TypeError, ValueError):
+        return ()
+

@@ -44,8 +44,9 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from ..core.errors import AssumptionError
 from ..logic.formula import AffineExpr, And, format_number
-from ..logic.predicates import Affine, Ball, Band, Predicate, SquaredBall
+from ..logic.predicates import Affine, Ball, Band, ExprPredicate, Predicate, SquaredBall
 from ..logic.semantics import SoftMin
 
 __all__ = ["MUS", "Optimum", "rho_opt", "superlevel_bounds", "superlevel_unbounded"]
@@ -117,18 +118,28 @@ _SOLVED: dict[bytes, Optimum] = {}
 _SOLVED_MAX = 4096
 
 
-def rho_opt(rho: SoftMin) -> Optimum:
+def rho_opt(rho: SoftMin, *, bounds: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None) -> Optimum:
     """``sup_x rho(x)``, from below: ``rho`` at the maximiser of its rounding (module doc).
 
     A soft-min solved before in this process is not solved again: the strategies solve the
     drawn task's, and the assessment of the same scenario solves it again.  The key is the
-    pickled predicates and ``eta``, so only an identical problem (bit for bit) shares it.
+    pickled predicates, ``eta`` and the bounds, so only an identical problem (bit for bit)
+    shares it.
+
+    With expression predicates (:class:`~stlverify.logic.predicates.ExprPredicate`), whose
+    concavity the assessment proves first (:mod:`stlverify.control.concavity`), ``rho`` is
+    maximised over the plant's domain ``bounds`` by L-BFGS-B with its analytic gradient; a
+    concave ``rho`` has no other local maximum on the convex box, and the value returned is
+    again attained.
 
     Parameters
     ----------
     rho : SoftMin
         The smooth robustness of a non-temporal formula psi over the state ``x``, shape (n,)
         (``n`` the dimension of its predicates).
+    bounds : (ndarray, ndarray), optional
+        A box ``(lo, hi)`` (n,) to maximise over (infinite entries where unbounded): the
+        plant's domain; used where ``rho`` has expression predicates.
 
     Returns
     -------
@@ -140,10 +151,13 @@ def rho_opt(rho: SoftMin) -> Optimum:
     """
     import pickle
 
-    key = pickle.dumps((rho.leaves, float(rho.eta)), protocol=pickle.HIGHEST_PROTOCOL)
+    expressions = any(isinstance(p, ExprPredicate) for p in rho.leaves)
+    box = None if bounds is None or not expressions else (tuple(np.asarray(bounds[0], dtype=float).tolist()),
+                                                           tuple(np.asarray(bounds[1], dtype=float).tolist()))
+    key = pickle.dumps((rho.leaves, float(rho.eta), box), protocol=pickle.HIGHEST_PROTOCOL)
     got = _SOLVED.get(key)
     if got is None:
-        got = _solve_rho_opt(rho)
+        got = _solve_with_expressions(rho, box) if expressions else _solve_rho_opt(rho)
         if len(_SOLVED) >= _SOLVED_MAX:
             _SOLVED.pop(next(iter(_SOLVED)))
         _SOLVED[key] = got
@@ -179,6 +193,60 @@ def _solve_rho_opt(rho: SoftMin) -> Optimum:
         if not res.success and res.status != 2:  # 2: no step improves any more, i.e. stalled at rounding
             status = str(res.message)
     x = origin + q @ z
+    return Optimum(float(rho.value(x)), x, smooth_value, status)
+
+
+def _solve_with_expressions(rho: SoftMin, box: tuple[tuple[float, ...], tuple[float, ...]] | None) -> Optimum:
+    """``rho_opt`` of a soft-min with expression predicates over the box (module doc of
+    :func:`rho_opt`): L-BFGS-B on the kinks' roundings (``MUS``), from the box's centre
+    moved to the least-squares point of the built-in predicates' centres."""
+    from scipy.optimize import minimize
+
+    n = rho.leaves[0].expr.n
+    lo = np.full(n, -np.inf) if box is None else np.array(box[0])
+    hi = np.full(n, np.inf) if box is None else np.array(box[1])
+    capped = any(isinstance(p, (Ball, SquaredBall, Band)) for p in rho.leaves)
+    reads = np.zeros(n, dtype=bool)
+    for p in rho.leaves:
+        reads |= np.any(p.expr.matrix != 0.0, axis=0)
+    with np.errstate(invalid="ignore"):
+        start = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi),
+                         np.where(np.isfinite(lo), lo, np.where(np.isfinite(hi), hi, 0.0)))
+    status = "optimal"
+    if not capped and not (np.all(np.isfinite(lo[reads])) and np.all(np.isfinite(hi[reads]))):
+        # no built-in predicate caps rho and the domain does not bound it: the conic program
+        # decides where every expression predicate has a concave DCP form
+        from ._conic import rho_opt_conic
+
+        try:
+            conic = rho_opt_conic(rho)
+        except (TypeError, ValueError, AssumptionError):
+            conic = None
+        if conic is None:
+            status = "undecided"
+        elif not math.isfinite(conic.value):
+            return conic
+        elif conic.argmax is not None:
+            start = np.clip(conic.argmax, lo, hi)
+    builtin = [p for p in rho.leaves if isinstance(p, (Ball, SquaredBall, Band))]
+    if builtin:
+        m = np.vstack([p.expr.matrix for p in builtin])
+        centre = np.linalg.lstsq(m, -np.concatenate([p.expr.shift for p in builtin]), rcond=None)[0]
+        moved = np.any(m != 0.0, axis=0)
+        start = np.where(moved, np.clip(centre, lo, hi), start)
+    limits = [(None if not np.isfinite(a) else float(a), None if not np.isfinite(b) else float(b)) for a, b in zip(lo, hi)]
+    x = start
+    kinked = any(isinstance(p, (Ball, Band)) for p in rho.leaves)
+    smooth_value = -math.inf
+    for mu in MUS if kinked else (0.0,):
+        r = _rounded(rho, mu) if kinked else rho
+        res = minimize(lambda v: -float(r.value(v)), x, jac=lambda v: -r.gradient(v), method="L-BFGS-B",
+                       bounds=limits, options={"maxiter": 5000, "ftol": 1e-15, "gtol": 1e-11})
+        if np.all(np.isfinite(res.x)):
+            x = np.asarray(res.x, dtype=float)
+        smooth_value = float(r.value(x))
+        if not res.success and status == "optimal" and res.status != 2:
+            status = str(res.message)
     return Optimum(float(rho.value(x)), x, smooth_value, status)
 
 
@@ -261,6 +329,8 @@ def superlevel_unbounded(rho: SoftMin) -> tuple[NDArray[np.bool_], NDArray[np.bo
         (some recession direction has ``d_j > 0``); ``below[j]`` likewise for ``d_j < 0``.
         All false is Assumption 4.2.
     """
+    if any(isinstance(p, ExprPredicate) for p in rho.leaves):
+        return _unbounded_with_expressions(rho)
     basis, c = _cone(rho)
     n, k = basis.shape
     if k == 0:
@@ -270,6 +340,30 @@ def superlevel_unbounded(rho: SoftMin) -> tuple[NDArray[np.bool_], NDArray[np.bo
         return free, free.copy()
     above = np.array([_lp_max(basis[j], c) > _LP_POSITIVE for j in range(n)])
     below = np.array([_lp_max(-basis[j], c) > _LP_POSITIVE for j in range(n)])
+    return below, above
+
+
+def _unbounded_with_expressions(rho: SoftMin) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """Assumption 4.2 with expression predicates, as far as it can be decided without the
+    plant's domain: a soft-min over more leaves is smaller, so its superlevel sets lie in
+    those of the built-in leaves alone, whose recession cone bounds some coordinates
+    (:func:`superlevel_unbounded`); where every expression predicate has a DCP form, the 2n
+    conic programs of :func:`superlevel_bounds` decide the rest.  A coordinate neither bounds
+    is reported unbounded: the assessment then asks the plant's domain to bound it."""
+    n = rho.leaves[0].expr.n
+    below, above = np.ones(n, dtype=bool), np.ones(n, dtype=bool)
+    builtin = [p for p in rho.leaves if not isinstance(p, ExprPredicate)]
+    if builtin:
+        b, a = superlevel_unbounded(SoftMin(builtin[0] if len(builtin) == 1 else And(tuple(builtin)), rho.eta))
+        below, above = below & b, above & a
+    if (below | above).any():
+        try:
+            box = superlevel_bounds(rho)
+        except (TypeError, ValueError, AssumptionError):  # no DCP form, or the solver failed: the domain decides
+            return below, above
+        if box is not None:
+            below &= ~np.isfinite(box[0])
+            above &= ~np.isfinite(box[1])
     return below, above
 
 

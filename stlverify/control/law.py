@@ -100,15 +100,9 @@ class PhaseLaw:
         return np.abs(self.plant.g_many(np.asarray(xs, dtype=float))) @ np.abs(self.gain)
 
     def enclose_input_map(self, box: Interval) -> tuple[Interval, Interval]:
-        """Enclosures of ``g~ = g K`` (n, m) and ``dg~/dx`` (n, m, n) over ``box``."""
-        g, dg = self.plant.enclose_g_dg(box)
-        n, m = g.shape
-        gk = point_matmul(self.gain.T, Interval(g.lo.T, g.hi.T))  # (K^T g^T) = (g K)^T
-        dlo = np.moveaxis(dg.lo, 1, 0).reshape(m, n * n)  # (m, n*n): column (i, j)
-        dhi = np.moveaxis(dg.hi, 1, 0).reshape(m, n * n)
-        dk = point_matmul(self.gain.T, Interval(dlo, dhi))
-        return (Interval(gk.lo.T, gk.hi.T),
-                Interval(np.moveaxis(dk.lo.reshape(m, n, n), 0, 1), np.moveaxis(dk.hi.reshape(m, n, n), 0, 1)))
+        """Enclosures of ``g~ = g K`` (n, m) and ``dg~/dx`` (n, m, n) over ``box``
+        (:meth:`~stlverify.control.plants.Plant.enclose_input_map`)."""
+        return self.plant.enclose_input_map(box, self.gain)
 
     def funnel_json(self) -> dict[str, float]:
         """The funnel's parameters and the phase's start, as a certificate records them."""

@@ -12,6 +12,8 @@ import hashlib
 import math
 import tomllib
 from dataclasses import dataclass, field
+from decimal import Decimal
+from fractions import Fraction
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -23,8 +25,8 @@ from ..core.validation import number_problem
 from ..logic.formula import Formula, StateSpace
 from .funnel import AUTO, SIDES, FunnelChoices
 from .gain import Balanced, gain_matrix
-from ..logic.parser import parse
-from .plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle
+from ..logic.parser import parse, parse_expression
+from .plants import ExpressionPlant, LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle
 from ..logic.task import Task, classify
 
 __all__ = ["Spec", "ControllerSpec", "NoiseSpec", "load_spec", "loads_spec"]
@@ -173,8 +175,102 @@ def _matrix(sec: _Section, key: str) -> NDArray[np.float64]:
 
 
 # -- sections -----------------------------------------------------------------------------
-def _plant(sec: _Section) -> tuple[list[tuple[str, int]], Plant]:
-    model = sec.text("model", choices=("single_integrator", "linear", "omnidirectional", "unicycle"))
+MODELS = ("single_integrator", "linear", "omnidirectional", "unicycle", "expression")
+
+
+def _exact_number(v: object) -> Fraction | None:
+    """A TOML number read exactly (the spec is also read with decimals kept as written)."""
+    if isinstance(v, bool):
+        return None
+    if isinstance(v, int):
+        return Fraction(v)
+    if isinstance(v, Decimal) and v.is_finite():
+        return Fraction(v)
+    return None
+
+
+def _expression_text(v: object, where: str) -> str:
+    """An expression entry: text, or a number written as one."""
+    if isinstance(v, str):
+        return v
+    if _exact_number(v) is not None:
+        return str(v)
+    raise SpecError(f"{where}: expected an expression as text (e.g. \"0.5*cos(th)\") or a number, got {v!r}")
+
+
+def _params(sec: _Section, exact: dict[str, Any]) -> dict[str, Fraction]:
+    raw = sec.raw("params", required=False, default={})
+    if not isinstance(raw, dict):
+        raise SpecError(f"{sec.where('params')}: expected a table of name = number, e.g. {{ R = 0.02 }}, got {raw!r}")
+    out: dict[str, Fraction] = {}
+    for name in raw:
+        value = _exact_number((exact.get("params") or {}).get(name))
+        if not isinstance(name, str) or not name.isidentifier():
+            raise SpecError(f"{sec.where('params')}: parameter name {name!r} is not an identifier")
+        from ..logic.formula import RESERVED
+
+        if name in RESERVED:
+            raise SpecError(f"{sec.where('params')}: parameter name {name!r} is a reserved word of the syntax; rename it")
+        if value is None:
+            raise SpecError(f"{sec.where('params')}.{name}: expected a finite number, got {raw[name]!r}")
+        out[name] = value
+    return out
+
+
+def _domain(sec: _Section, space: StateSpace) -> tuple[tuple[float, float], ...]:
+    raw = sec.raw("domain", required=False, default={})
+    where = sec.where("domain")
+    if not isinstance(raw, dict):
+        raise SpecError(f"{where}: expected a table of component = [lo, hi], e.g. {{ th1 = [-10, 10] }}, got {raw!r}")
+    bounds = [(-math.inf, math.inf)] * space.dim
+    for name, v in raw.items():
+        if name not in space:
+            raise SpecError(f"{where}.{name}: not a component of this plant; its components are "
+                            f"{', '.join(space.names)}")
+        comp = space[name]
+        pairs = v if (isinstance(v, list) and v and all(isinstance(e, list) for e in v)) else [v] * comp.dim
+        if len(pairs) != comp.dim:
+            raise SpecError(f"{where}.{name}: expected [lo, hi] or {comp.dim} such pairs (one per coordinate), got {v!r}")
+        for k, pair in enumerate(pairs):
+            ok = isinstance(pair, list) and len(pair) == 2 and all(
+                isinstance(e, (int, float)) and not isinstance(e, bool) for e in pair)
+            if not ok or not (float(pair[0]) < float(pair[1])) or any(math.isnan(float(e)) for e in pair):
+                raise SpecError(f"{where}.{name}: expected an interval [lo, hi] with lo < hi, got {pair!r}")
+            bounds[comp.start + k] = (float(pair[0]), float(pair[1]))
+    return tuple(bounds)
+
+
+def _expression_plant(sec: _Section, exact: dict[str, Any], comps: list[tuple[str, int]]) -> Plant:
+    """``model = "expression"``: ``inputs``, ``f`` (optional), ``g``, ``params``, ``domain``."""
+    space = StateSpace.from_dims(comps, where=sec.where("components"))
+    n = space.dim
+    m = sec.raw("inputs")
+    if isinstance(m, bool) or not isinstance(m, int) or m < 1:
+        raise SpecError(f"{sec.where('inputs')}: expected the number of inputs, a positive integer, got {m!r}")
+    params = _params(sec, exact)
+    ex_g, ex_f = exact.get("g"), exact.get("f")
+    f_raw = sec.raw("f", required=False, default=None)
+    g_raw = sec.raw("g")
+    if not (isinstance(g_raw, list) and len(g_raw) == n and all(isinstance(r, list) and len(r) == m for r in g_raw)):
+        raise SpecError(f"{sec.where('g')}: expected {n} rows (one per state coordinate: "
+                        f"{', '.join(space.labels())}) of {m} expressions (one per input), got {g_raw!r}")
+    if f_raw is not None and not (isinstance(f_raw, list) and len(f_raw) == n):
+        raise SpecError(f"{sec.where('f')}: expected {n} expressions (one per state coordinate: "
+                        f"{', '.join(space.labels())}), got {f_raw!r}")
+
+    def tree(v: object, exact_v: object, where: str) -> Any:
+        return parse_expression(_expression_text(exact_v if _exact_number(exact_v) is not None else v, where),
+                                space, params=params, where=where)
+
+    f = tuple(tree(f_raw[i], ex_f[i], f"{sec.where('f')}[{i}]") for i in range(n)) if f_raw is not None else \
+        tuple(parse_expression("0", space) for _ in range(n))
+    g = tuple(tuple(tree(g_raw[i][j], ex_g[i][j], f"{sec.where('g')}[{i}][{j}]") for j in range(m))
+              for i in range(n))
+    return ExpressionPlant(space, m, f, g, _domain(sec, space), sec.where("model").rsplit(".", 1)[0])
+
+
+def _plant(sec: _Section, exact: dict[str, Any] | None = None) -> tuple[list[tuple[str, int]], Plant]:
+    model = sec.text("model", choices=MODELS)
     comps_raw = sec.raw("components")
     if not isinstance(comps_raw, dict) or not comps_raw:
         raise SpecError(f"{sec.where('components')}: expected a table of name = dimension, e.g. {{ p = 2, th = 1 }}, "
@@ -200,6 +296,8 @@ def _plant(sec: _Section) -> tuple[list[tuple[str, int]], Plant]:
             raise SpecError(f"{sec.where('components')}: the omnidirectional robot has 3 states (position 2, heading 1), "
                             f"the components give {n}")
         plant = Omnidirectional(L=sec.number("L", default=0.2, positive=True), R=sec.number("R", default=0.02, positive=True))
+    elif model == "expression":
+        plant = _expression_plant(sec, exact or {}, comps)
     else:
         if n != 3:
             raise SpecError(f"{sec.where('components')}: the unicycle has 3 states, the components give {n}")
@@ -208,13 +306,14 @@ def _plant(sec: _Section) -> tuple[list[tuple[str, int]], Plant]:
     return comps, plant
 
 
-def _system(top: _Section) -> tuple[StateSpace, Plant]:
+def _system(top: _Section, exact: dict[str, Any]) -> tuple[StateSpace, Plant]:
     sys = top.sub("system")
     assert sys is not None
     comps: list[tuple[str, int]] = []
     agents: list[Plant] = []
-    for psec in sys.tables("plant"):
-        c, p = _plant(psec)
+    exact_tables = (exact.get("system") or {}).get("plant") or []
+    for i, psec in enumerate(sys.tables("plant")):
+        c, p = _plant(psec, exact_tables[i] if i < len(exact_tables) and isinstance(exact_tables[i], dict) else {})
         comps.extend(c)
         agents.append(p)
     sys.done()
@@ -352,7 +451,8 @@ def loads_spec(text: str, *, source: str = "<spec>") -> Spec:
     except tomllib.TOMLDecodeError as e:
         raise SpecError(f"{source}: not valid TOML: {e}") from None
     top = _Section(source, "", data)
-    space, plant = _system(top)
+    exact = tomllib.loads(text, parse_float=Decimal)  # an expression plant's numbers, as written
+    space, plant = _system(top, exact)
     formula, eta, task = _task(top, space)
     controller = _controller(top, len(task.phases), plant.m)
     init = top.sub("initial")

@@ -4,7 +4,7 @@ the check that keeps each package's ``__all__`` in step with its modules.
 
 from __future__ import annotations
 
-from .errors import (AssumptionError, CaseError, CertificationError, FragmentError, FunnelError, OutsideFunnelError,
+from .errors import (AssumptionError, CaseError, CertificationError, DomainError, FragmentError, FunnelError, OutsideFunnelError,
     ParameterError, ParseError, PlantError, PropertyFailure, RefusalReason, ScenarioError, SpecError, StlVerifyError,
     TraceError)
 from .intervals import (Interval, TRANSCENDENTAL_ULPS, point_matmul, row_sum_max_up, scalar_add, scalar_div,
@@ -15,7 +15,7 @@ from .validation import check_choice, check_count, number_problem
 from .version import __version__
 
 __all__ = [
-    "AssumptionError", "CaseError", "CertificationError", "FragmentError", "FunnelError", "Interval",
+    "AssumptionError", "CaseError", "CertificationError", "DomainError", "FragmentError", "FunnelError", "Interval",
     "OutsideFunnelError", "ParameterError", "ParseError", "PlantError", "PropertyFailure", "RefusalReason",
     "ScenarioError", "SpecError", "StlVerifyError", "TRANSCENDENTAL_ULPS", "TraceError", "__version__",
     "check_choice", "check_count", "check_exports", "geomspace", "linspace", "number_problem", "point_matmul",

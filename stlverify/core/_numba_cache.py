@@ -18,26 +18,40 @@ from __future__ import annotations
 
 import hashlib
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 __all__ = ["depend_on"]
 
 
-def depend_on(namespace: dict[str, Any], *files: str | Path) -> None:
+def depend_on(namespace: dict[str, Any], *files: str | Path | ModuleType) -> None:
     """Key numba's cache of the compiled functions defined in the module whose globals are
-    ``namespace`` by its own source and the sources of ``files`` (paths, or modules'
-    ``__file__``).  Call it at the end of the module, before anything is compiled.
+    ``namespace`` by its own source and the sources of ``files``.  Call it at the end of the
+    module, before anything is compiled.
+
+    A module given (rather than a path) counts with the files it depends on itself (the
+    ``_NUMBA_DEPENDS`` this function records in every module it is called for), so a caller
+    names only the modules it calls into and still follows an edit two calls down.
 
     Parameters
     ----------
     namespace : dict
         The module's ``globals()``.
-    *files : str or Path
-        The source files whose compiled functions the module's call.
+    *files : str, Path or module
+        The source files (or modules) whose compiled functions the module's call.
     """
+    paths: list[Path] = []
+    for f in files:
+        if isinstance(f, ModuleType):
+            paths.append(Path(f.__file__ or ""))
+            paths.extend(getattr(f, "_NUMBA_DEPENDS", ()))
+        else:
+            paths.append(Path(f))
+    unique = tuple(sorted({p.resolve() for p in paths}))
+    namespace["_NUMBA_DEPENDS"] = unique
     digest = hashlib.sha256()
-    for path in (namespace["__file__"], *files):
-        digest.update(Path(path).read_bytes())
+    for path in (Path(namespace["__file__"]), *unique):
+        digest.update(path.read_bytes())
     stamp = digest.digest()
     for obj in list(namespace.values()):
         cache_file = getattr(getattr(obj, "_cache", None), "_cache_file", None)

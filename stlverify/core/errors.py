@@ -24,6 +24,7 @@ __all__ = [
     "AssumptionError",
     "FunnelError",
     "PlantError",
+    "DomainError",
     "TraceError",
     "OutsideFunnelError",
     "RefusalReason",
@@ -121,6 +122,29 @@ class PlantError(SpecError):
     """A plant model that is malformed or violates Assumption 1."""
 
 
+class DomainError(SpecError):
+    """An expression that is not defined on a box where it must be enclosed: a divisor, a
+    ``sqrt`` or ``log`` argument, a real power's base or a ``tan`` argument whose enclosure
+    leaves that operation's domain.
+
+    Parameters
+    ----------
+    message : str
+        The operation, its argument, the box and the likely fix, in words.
+    operation : str
+        ``"division"``, ``"sqrt"``, ``"log"``, ``"tan"`` or ``"power"``.
+    argument : str
+        The argument's text, in the expression's own names.
+    """
+
+    def __init__(self, message: str, *, operation: str = "", argument: str = "") -> None:
+        super().__init__(message)
+        self.operation, self.argument = operation, argument
+
+    def __reduce__(self) -> tuple[Any, ...]:  # picklable across processes, fields and all
+        return _domain_error, (str(self), self.operation, self.argument)
+
+
 class TraceError(StlVerifyError, ValueError):
     """A trace (CSV or array) that cannot be monitored."""
 
@@ -207,3 +231,8 @@ class PropertyFailure(StlVerifyError, AssertionError):
 
 def _outside_funnel(message: str, xi: float, t: float) -> OutsideFunnelError:
     return OutsideFunnelError(message, xi=xi, t=t)
+
+
+def _domain_error(message: str, operation: str, argument: str) -> DomainError:
+    return DomainError(message, operation=operation, argument=argument)
+

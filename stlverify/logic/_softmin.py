@@ -21,9 +21,11 @@ forms.  Special values follow numpy: a NaN anywhere in a point's leaves gives Na
 (it is here, beside :func:`evaluate`, because numba's cache notices a change to a called
 function only in the caller's own file).
 
-Supported: the four predicate kinds of :mod:`stlverify.logic.predicates` (the fragment's
-leaves); a formula with any other leaf is evaluated by numpy.  Imported on first use, so a
-command that never evaluates a soft-min never loads numba.
+Supported: the five predicate kinds of :mod:`stlverify.logic.predicates` (the fragment's
+leaves); an expression predicate's profile is its generated point function, called by its
+address (:mod:`stlverify.symbolic._calls`) on the coordinates it reads.  A formula with
+any other leaf is evaluated by numpy.  Imported on first use, so a command that never
+evaluates a soft-min never loads numba.
 """
 
 from __future__ import annotations
@@ -33,25 +35,65 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["evaluate", "pack", "first_outside", "first_within"]
+from ..core._numba_cache import depend_on
+from ..symbolic import _calls as _calls_module
+from ..symbolic._calls import call_point
+
+__all__ = ["evaluate", "pack", "first_outside", "first_within", "expression_arrays", "NO_EXPRESSIONS"]
 
 #: the leaf kinds, as :func:`evaluate` numbers them
-AFFINE, BALL, SQUARED_BALL, BAND = 0, 1, 2, 3
+AFFINE, BALL, SQUARED_BALL, BAND, EXPRESSION = 0, 1, 2, 3, 4
+#: the columns of an expression leaf's addresses: its value and gradient at a point, the
+#: same with its Hessian, and its enclosures over a box (:class:`~stlverify.symbolic.codegen.Bundle`)
+POINT_VG, POINT_FULL, INTERVAL = 0, 1, 2
 
 
-def pack(leaves: tuple) -> tuple[np.ndarray, ...] | None:
-    """The leaves as arrays ``(kinds, dims, mats, shifts, params)``: kind numbers, each
-    leaf's ``dim``, its matrix and shift padded to the largest ``dim``, and its radius (or
-    squared radius); ``None`` if a leaf is of another kind.
+def expression_arrays(leaves: tuple) -> tuple[np.ndarray, ...]:
+    """The expression leaves' compiled side, one row per leaf (zeros for the others):
+    ``(addresses (N, 3) int64, numbers (N, K), their lower and upper enclosures (N, K),
+    output width (N,) int64)``.  The addresses are of this process's generated functions
+    (compiled here if need be): never store or send them elsewhere.
+
+    Parameters
+    ----------
+    leaves : tuple of Predicate
+        The soft-min's leaves, in order.
+    """
+    from .predicates import ExprPredicate
+
+    models = [p.model if isinstance(p, ExprPredicate) else None for p in leaves]
+    k = max([m.slots.size for m in models if m is not None] + [1])
+    addr = np.zeros((len(leaves), 3), dtype=np.int64)
+    c, clo, chi = np.zeros((len(leaves), k)), np.zeros((len(leaves), k)), np.zeros((len(leaves), k))
+    width = np.zeros(len(leaves), dtype=np.int64)
+    for i, m in enumerate(models):
+        if m is None:
+            continue
+        addr[i] = [m.address("point_vg"), m.address("point_full"), m.address("interval")]
+        c[i, : m.slots.size], clo[i, : m.slots.size], chi[i, : m.slots.size] = m.slots, m.slots_lo, m.slots_hi
+        width[i] = m.functions().widths["interval"]
+    return addr, c, clo, chi, width
+
+
+#: the expression arrays of a soft-min without expression leaves (no function is called)
+NO_EXPRESSIONS = (np.zeros((1, 3), dtype=np.int64), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)),
+                  np.zeros(1, dtype=np.int64))
+
+
+def pack(leaves: tuple) -> tuple | None:
+    """The leaves as arrays ``(kinds, dims, mats, shifts, params, expressions)``: kind
+    numbers, each leaf's ``dim``, its matrix and shift padded to the largest ``dim``, its
+    radius (or squared radius), and the expression leaves' compiled side
+    (:func:`expression_arrays`); ``None`` if a leaf is of another kind.
 
     Parameters
     ----------
     leaves : tuple of Predicate
         The soft-min's leaves (:func:`~stlverify.logic.semantics.leaves`), in order.
     """
-    from .predicates import Affine, Ball, Band, SquaredBall
+    from .predicates import Affine, Ball, Band, ExprPredicate, SquaredBall
 
-    kind = {Affine: AFFINE, Ball: BALL, SquaredBall: SQUARED_BALL, Band: BAND}
+    kind = {Affine: AFFINE, Ball: BALL, SquaredBall: SQUARED_BALL, Band: BAND, ExprPredicate: EXPRESSION}
     if any(type(p) not in kind for p in leaves):
         return None
     n = leaves[0].expr.n
@@ -61,14 +103,17 @@ def pack(leaves: tuple) -> tuple[np.ndarray, ...] | None:
         mats[k, : p.expr.dim] = p.expr.matrix
         shifts[k, : p.expr.dim] = p.expr.shift
         params[k] = getattr(p, "radius", getattr(p, "radius_sq", 0.0))
+    expressions = expression_arrays(leaves) if any(type(p) is ExprPredicate for p in leaves) else NO_EXPRESSIONS
     return (np.array([kind[type(p)] for p in leaves], dtype=np.int64),
-            np.array([p.expr.dim for p in leaves], dtype=np.int64), mats, shifts, params)
+            np.array([p.expr.dim for p in leaves], dtype=np.int64), mats, shifts, params, expressions)
 
 
 @njit(cache=True)
 def _leaf(x: np.ndarray, p: int, i: int, kinds: np.ndarray, dims: np.ndarray, mats: np.ndarray,
-          shifts: np.ndarray, params: np.ndarray, y: np.ndarray, dh: np.ndarray, want_grad: bool) -> float:
-    """Leaf ``i``'s ``h`` at row ``p`` of ``x``; its gradient into ``dh[i]`` if asked."""
+          shifts: np.ndarray, params: np.ndarray, ex: tuple, y: np.ndarray, dh: np.ndarray, want_grad: bool,
+          eout: np.ndarray) -> float:
+    """Leaf ``i``'s ``h`` at row ``p`` of ``x``; its gradient into ``dh[i]`` if asked
+    (``eout``: scratch for an expression leaf's outputs)."""
     n = x.shape[1]
     d = dims[i]
     for k in range(d):  # y = M x + c
@@ -78,7 +123,10 @@ def _leaf(x: np.ndarray, p: int, i: int, kinds: np.ndarray, dims: np.ndarray, ma
         y[k] = acc + shifts[i, k]
     kind = kinds[i]
     nrm = 0.0
-    if kind == AFFINE:
+    if kind == EXPRESSION:  # the generated function: h and dh/dy
+        call_point(ex[0][i, POINT_VG], y[:d], ex[1][i], eout)
+        h = eout[0]
+    elif kind == AFFINE:
         h = y[0]
     elif kind == BAND:
         h = params[i] - abs(y[0])
@@ -97,6 +145,8 @@ def _leaf(x: np.ndarray, p: int, i: int, kinds: np.ndarray, dims: np.ndarray, ma
             for k in range(d):
                 if kind == AFFINE:
                     c = 1.0
+                elif kind == EXPRESSION:
+                    c = eout[1 + k]
                 elif kind == BALL:
                     c = -y[k] / nrm if nrm > 0 else (0.0 if nrm == 0 else math.nan)
                 elif kind == SQUARED_BALL:
@@ -110,7 +160,7 @@ def _leaf(x: np.ndarray, p: int, i: int, kinds: np.ndarray, dims: np.ndarray, ma
 
 @njit(cache=True)
 def evaluate(x: np.ndarray, kinds: np.ndarray, dims: np.ndarray, mats: np.ndarray, shifts: np.ndarray,
-             params: np.ndarray, eta: float, want_grad: bool) -> tuple[np.ndarray, np.ndarray]:
+             params: np.ndarray, ex: tuple, eta: float, want_grad: bool) -> tuple[np.ndarray, np.ndarray]:
     """``rho`` (N,) and, if ``want_grad``, ``grad rho`` (N, n) at the rows of ``x`` (N, n):
     ``rho = min h - ln(sum_i exp(-eta (h_i - min h))) / eta`` and
     ``grad rho = sum_i w_i grad h_i`` with ``w_i = exp(-eta (h_i - min h)) / sum``."""
@@ -121,10 +171,11 @@ def evaluate(x: np.ndarray, kinds: np.ndarray, dims: np.ndarray, mats: np.ndarra
     h, e = np.empty(nl), np.empty(nl)
     dh = np.zeros((nl, n))
     y = np.empty(mats.shape[1])
+    eout = np.empty(mats.shape[1] + 1)  # an expression leaf's h and dh/dy (its dim is at most the padding)
     for p in range(npts):
         hmin, nan = math.inf, False
         for i in range(nl):
-            h[i] = _leaf(x, p, i, kinds, dims, mats, shifts, params, y, dh, want_grad)
+            h[i] = _leaf(x, p, i, kinds, dims, mats, shifts, params, ex, y, dh, want_grad, eout)
             if math.isnan(h[i]):
                 nan = True  # numpy's min propagates NaN
             elif h[i] < hmin:
@@ -151,7 +202,7 @@ def evaluate(x: np.ndarray, kinds: np.ndarray, dims: np.ndarray, mats: np.ndarra
 
 @njit(cache=True)
 def first_outside(xs: np.ndarray, gamma: np.ndarray, rho_max: float, kinds: np.ndarray, dims: np.ndarray,
-                  mats: np.ndarray, shifts: np.ndarray, params: np.ndarray, eta: float) -> int:
+                  mats: np.ndarray, shifts: np.ndarray, params: np.ndarray, ex: tuple, eta: float) -> int:
     """The first row of ``xs`` (N, n) whose funnel margin ``min(1 + xi, -xi)`` is not a
     positive finite number, ``-1`` if none: the closed loop's scan
     (:func:`stlverify.sim.loop._first_outside`).  ``xi = (rho - rho_max) / gamma`` with
@@ -159,15 +210,15 @@ def first_outside(xs: np.ndarray, gamma: np.ndarray, rho_max: float, kinds: np.n
     funnel's own numpy :meth:`~stlverify.control.funnel.Funnel.gamma`, and ``rho`` from
     :func:`evaluate`, so the decisions are numpy's ``_funnel_margin``'s to the bit for the
     same rho."""
-    return first_within(xs, gamma, rho_max, kinds, dims, mats, shifts, params, eta, 0.0)
+    return first_within(xs, gamma, rho_max, kinds, dims, mats, shifts, params, ex, eta, 0.0)
 
 
 @njit(cache=True)
 def first_within(xs: np.ndarray, gamma: np.ndarray, rho_max: float, kinds: np.ndarray, dims: np.ndarray,
-                 mats: np.ndarray, shifts: np.ndarray, params: np.ndarray, eta: float, band: float) -> int:
+                 mats: np.ndarray, shifts: np.ndarray, params: np.ndarray, ex: tuple, eta: float, band: float) -> int:
     """:func:`first_outside` with a band: the first row whose margin is not a finite number
     above ``band`` (``band = 0``: not positive), ``-1`` if none."""
-    rho, _ = evaluate(xs, kinds, dims, mats, shifts, params, eta, False)
+    rho, _ = evaluate(xs, kinds, dims, mats, shifts, params, ex, eta, False)
     for i in range(rho.size):
         xi = (rho[i] - rho_max) / gamma[i]
         a, b = 1.0 + xi, -xi
@@ -175,3 +226,7 @@ def first_within(xs: np.ndarray, gamma: np.ndarray, rho_max: float, kinds: np.nd
         if not (math.isfinite(m) and m > band):
             return i
     return -1
+
+
+# numba's cache of this module's compiled functions also depends on the files they call into
+depend_on(globals(), _calls_module)

@@ -13,22 +13,30 @@ Grammar (whitespace and ``# comments`` are ignored; keywords in quotes)::
     atom       := "true" | NAME_OF_DEFINITION | "(" formula ")" | comparison
     interval   := "[" number "," number "]"            # 0 <= a <= b; b may be "inf"
     comparison := expr ("<" | "<=" | ">" | ">=") expr
-    expr       := ["-"] term (("+" | "-") term)*
-    term       := factor (("*" | "/") factor)*         # one side of * must be constant
-    factor     := "-" factor | primary ["^" "2"]        # ^2 only after norm(...)
-    primary    := number ["deg"] | NAME ["[" int "]"] | "[" number ("," number)* "]"
+    expr       := term (("+" | "-") term)*
+    term       := factor (("*" | "/") factor)*
+    factor     := "-" factor | power
+    power      := primary [("^" | "**") factor]       # right-associative
+    primary    := number ["deg"] | NAME ["[" int "]"] | "pi" | "[" number ("," number)* "]"
                 | "norm" "(" expr ")" | "abs" "(" expr ")" | "deg" "(" expr ")"
-                | "(" expr ")"
+                | FUNCTION "(" expr ")" | "(" expr ")"
+    FUNCTION   := "sin" | "cos" | "tan" | "exp" | "log" | "sqrt" | "tanh" | "atan"
 
 Comparisons become predicates:
 
 * affine ``L >= R`` (or ``<``, ``<=``, ``>``) with scalar sides: ``h = L - R`` (or ``R - L``);
 * ``norm(v) < r``: ball (``h = r - ||v||``); ``norm(v - w) < r`` with two components is a
   distance predicate; ``norm(v)^2 < r2``: squared ball; ``abs(s) < r``: band;
-* ``norm(v) > r`` and ``abs(s) > r`` are the negations ``!(norm(v) < r)``, ``!(abs(s) < r)``.
+* ``norm(v) > r`` and ``abs(s) > r`` are the negations ``!(norm(v) < r)``, ``!(abs(s) < r)``;
+* any other comparison of two scalar expressions (products of the state, powers, the
+  functions above, ``abs`` inside a sum) is an expression predicate
+  (:class:`~stlverify.logic.predicates.ExprPredicate`): ``3 - exp(-x) - y > 0``,
+  ``(x - 2)^2 + (y - 1)^2 < 1``.  Its numbers are exact (``0.1`` is one tenth) until
+  compiled code encloses them between two floats.
 
 Strict and non-strict comparisons have the same robustness and print as ``<`` / ``>=``.
-``45deg`` is ``45 * pi / 180`` and ``deg(e)`` is ``e * 180 / pi``.
+``45deg`` is ``45 * pi / 180`` and ``deg(e)`` is ``e * 180 / pi``.  Nothing is evaluated as
+Python: the text is read by this grammar alone.
 """
 
 from __future__ import annotations
@@ -36,6 +44,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Callable, Mapping
 
 from ..core.errors import ParseError
@@ -43,22 +52,23 @@ from .formula import (
     AffineExpr, Always, And, Bounds, Component, Eventually, Formula, Not, Or, StateSpace,
     Term, TrueFormula, Until,
 )
-from .predicates import Affine, Ball, Band, SquaredBall
+from .predicates import Affine, Ball, Band, ExprPredicate, SquaredBall
+from ..symbolic import tree as ex
 
-__all__ = ["parse"]
+__all__ = ["parse", "parse_expression"]
 
 _TOKEN = re.compile(
     r"""
     (?P<ws>\s+|\#[^\n]*)
   | (?P<num>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?(?:deg(?![A-Za-z0-9_]))?)
   | (?P<name>[A-Za-z_][A-Za-z0-9_]*)
-  | (?P<op><=|>=|&&|\|\||[()\[\],&|!<>+\-*/^])
+  | (?P<op><=|>=|&&|\|\||\*\*|[()\[\],&|!<>+\-*/^])
     """,
     re.VERBOSE,
 )
 
 _WORD_OPS = {"and": "&", "or": "|", "not": "!", "eventually": "F", "always": "G", "until": "U",
-             "&&": "&", "||": "|"}
+             "&&": "&", "||": "|", "**": "^"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,10 +102,13 @@ def _tokenize(text: str) -> list[_Tok]:
 # -- expression values during parsing ---------------------------------------------------
 @dataclass(frozen=True, slots=True)
 class _Lin:
-    """A vector affine expression: {(component, index): coef} and an offset."""
+    """A vector affine expression: {(component, index): coef} and an offset; ``tree`` is
+    the same expression as an exact scalar tree (:mod:`stlverify.symbolic.tree`) when it has
+    one coordinate, ``None`` for a vector."""
 
     coefs: tuple[tuple[tuple[Component, int | None], float], ...]
     offset: tuple[float, ...]
+    tree: ex.Node | None = None
 
     @property
     def dim(self) -> int:
@@ -105,14 +118,29 @@ class _Lin:
     def constant(self) -> bool:
         return all(c == 0.0 for _, c in self.coefs)
 
-    def scaled(self, k: float) -> "_Lin":
-        return _Lin(tuple((key, c * k) for key, c in self.coefs), tuple(o * k for o in self.offset))
+    def scaled(self, k: float, k_tree: ex.Node | None) -> "_Lin":
+        """``k`` times this expression; ``k_tree`` the exact number ``k`` stands for."""
+        tree = ex.mul(k_tree, self.tree) if self.tree is not None and k_tree is not None else None
+        return _Lin(tuple((key, c * k) for key, c in self.coefs), tuple(o * k for o in self.offset), tree)
 
-    def plus(self, other: "_Lin") -> "_Lin":
+    def plus(self, other: "_Lin", sign: float = 1.0) -> "_Lin":
         merged: dict[tuple[Component, int | None], float] = dict(self.coefs)
         for key, c in other.coefs:
-            merged[key] = merged.get(key, 0.0) + c
-        return _Lin(tuple(merged.items()), tuple(a + b for a, b in zip(self.offset, other.offset)))
+            merged[key] = merged.get(key, 0.0) + sign * c
+        tree = None
+        if self.tree is not None and other.tree is not None:
+            tree = ex.add(self.tree, other.tree) if sign > 0 else ex.sub(self.tree, other.tree)
+        return _Lin(tuple(merged.items()), tuple(a + sign * b for a, b in zip(self.offset, other.offset)), tree)
+
+    def negated(self) -> "_Lin":
+        return _Lin(tuple((key, -c) for key, c in self.coefs), tuple(-o for o in self.offset),
+                    ex.neg(self.tree) if self.tree is not None else None)
+
+    def degrees(self) -> "_Lin":
+        """``deg(self)``: this expression (in radians) times ``180 / pi``."""
+        k = 180.0 / math.pi
+        tree = ex.div(ex.mul(self.tree, ex.number(180)), ex.Pi()) if self.tree is not None else None
+        return _Lin(tuple((key, c * k) for key, c in self.coefs), tuple(o * k for o in self.offset), tree)
 
     def to_expr(self, n: int) -> AffineExpr:
         terms = tuple(Term(c, comp, idx) for (comp, idx), c in self.coefs if c != 0.0)
@@ -130,14 +158,28 @@ class _Abs:
     inner: _Lin
 
 
-_Val = _Lin | _Norm | _Abs
+@dataclass(frozen=True, slots=True)
+class _Tree:
+    """A scalar expression that is not of the affine, norm or abs forms: an exact tree."""
+
+    node: ex.Node
+
+
+_Val = _Lin | _Norm | _Abs | _Tree
+
+#: the functions of the expression syntax besides ``abs`` (which is also the band's form)
+_CALLS = tuple(f for f in ex.FUNCTIONS if f != "abs")
+#: the names that denote the constant pi
+_PI = "pi"
 
 
 class _Parser:
-    def __init__(self, text: str, space: StateSpace, definitions: Mapping[str, Formula]) -> None:
+    def __init__(self, text: str, space: StateSpace, definitions: Mapping[str, Formula],
+                 params: Mapping[str, Fraction] | None = None) -> None:
         self.text = text
         self.space = space
         self.defs = definitions
+        self.params = params or {}
         self.toks = _tokenize(text)
         self.i = 0
 
@@ -283,20 +325,22 @@ class _Parser:
             if left.dim != right.dim:
                 raise self.error(f"dimension mismatch: {left.dim} and {right.dim} components on either side of "
                                  f"{rel.text!r}; compare one coordinate such as p[0], or norm(...)", rel)
-            diff = left.plus(right.scaled(-1.0)) if greater else right.plus(left.scaled(-1.0))
+            diff = left.plus(right, -1.0) if greater else right.plus(left, -1.0)
             if diff.dim != 1:
                 raise self.error(
                     f"comparison of {diff.dim}-vectors: compare norm(...) of a vector or one coordinate such as p[0]", rel)
             if diff.constant:
                 raise self.error("comparison of constants only: a predicate must depend on the state", start)
             return Affine(diff.to_expr(n))
+        if isinstance(left, _Tree) or isinstance(right, _Tree) or self._abs_against_state(left, right):
+            return self.expression_predicate(left, rel, right, start)
         # norm / abs on one side, a constant on the other
         if isinstance(left, _Lin):
             left, right, greater = right, left, not greater
         assert isinstance(left, (_Norm, _Abs))  # the other side is known non-linear here
         if not (isinstance(right, _Lin) and right.constant and right.dim == 1):
             raise self.error(
-                "norm(...) and abs(...) must stand alone on one side of a comparison, "
+                "norm(...) must stand alone on one side of a comparison, "
                 "against a constant, e.g. norm(p - [1,2]) < 3", rel)
         bound = right.offset[0]
         if bound <= 0:
@@ -310,6 +354,43 @@ class _Parser:
             pred = Band(left.inner.to_expr(n), bound)
         return Not(pred) if greater else pred
 
+    @staticmethod
+    def _abs_against_state(left: _Val, right: _Val) -> bool:
+        """``abs(s) REL e`` with a state-dependent scalar ``e`` (either way round): not a band,
+        an expression predicate."""
+        for a, b in ((left, right), (right, left)):
+            if isinstance(a, _Abs) and a.inner.dim == 1 and isinstance(b, _Lin) and b.dim == 1 and not b.constant:
+                return True
+        return False
+
+    def expression_predicate(self, left: _Val, rel: _Tok, right: _Val, start: _Tok) -> Formula:
+        """``L REL R`` of two scalar expressions, one of them not affine."""
+        lt, rt = self.tree_of(left, rel), self.tree_of(right, rel)
+        if lt.constant and rt.constant:
+            raise self.error("comparison of constants only: a predicate must depend on the state", start)
+        return ExprPredicate(lt, rt, rel.text in (">", ">="), self.space.dim)
+
+    def tree_of(self, v: _Val, at: _Tok) -> ex.Node:
+        """The exact scalar tree of a value, or a located error saying why it has none."""
+        if isinstance(v, _Tree):
+            return v.node
+        if isinstance(v, _Abs):
+            return ex.call("abs", self.tree_of(v.inner, at))
+        if isinstance(v, _Norm):
+            raise self.error("norm(...) may only stand alone against a constant (a ball); inside an expression "
+                             "write the sum of squares, e.g. sqrt((x - 1)^2 + (y - 2)^2)", at)
+        if v.tree is None:
+            raise self.error(f"a {v.dim}-vector inside an expression: expressions are scalar; index the component, "
+                             "e.g. p[0], or compare norm(...) of the vector", at)
+        return v.tree
+
+    def scalar(self, v: _Val, at: _Tok) -> _Lin | _Tree:
+        """``v`` where an operation needs a scalar that may become an expression: a scalar
+        affine value as it is, anything else as its tree."""
+        if isinstance(v, _Lin) and v.tree is not None:
+            return v
+        return _Tree(self.tree_of(v, at))
+
     # -- expressions ----------------------------------------------------------------------
     def expr(self) -> _Val:
         v = self.term()
@@ -320,13 +401,13 @@ class _Parser:
             v = self.add(v, w, op, -1.0 if op.text == "-" else 1.0)
         return v
 
-    def add(self, v: _Val, w: _Val, op: _Tok, sign: float) -> _Lin:
-        if not (isinstance(v, _Lin) and isinstance(w, _Lin)):
-            raise self.error("norm(...) and abs(...) cannot be added to other terms: "
-                             "put them alone on one side of the comparison", op)
-        if v.dim != w.dim:
-            raise self.error(f"dimension mismatch: {v.dim} and {w.dim} components on either side of {op.text!r}", op)
-        return v.plus(w.scaled(sign))
+    def add(self, v: _Val, w: _Val, op: _Tok, sign: float) -> _Val:
+        if isinstance(v, _Lin) and isinstance(w, _Lin):
+            if v.dim != w.dim:
+                raise self.error(f"dimension mismatch: {v.dim} and {w.dim} components on either side of {op.text!r}", op)
+            return v.plus(w, sign)
+        a, b = self.tree_of(v, op), self.tree_of(w, op)
+        return _Tree(ex.add(a, b) if sign > 0 else ex.sub(a, b))
 
     def term(self) -> _Val:
         v = self.factor()
@@ -334,54 +415,77 @@ class _Parser:
             op = self.tok
             self.i += 1
             w = self.factor()
-            if not (isinstance(v, _Lin) and isinstance(w, _Lin)):
-                raise self.error("norm(...) and abs(...) cannot be scaled; scale the radius instead", op)
-            if op.text == "/":
-                if not (w.constant and w.dim == 1):
-                    raise self.error("division by a state-dependent expression is not affine", op)
-                if w.offset[0] == 0.0:
-                    raise self.error("division by zero", op)
-                v = v.scaled(1.0 / w.offset[0])
-            elif v.constant and v.dim == 1:
-                v = w.scaled(v.offset[0])
-            elif w.constant and w.dim == 1:
-                v = v.scaled(w.offset[0])
-            else:
-                raise self.error("product of two non-constant expressions is not affine; "
-                                 "predicates must be affine, norm, squared-norm or abs forms", op)
+            v = self.product(v, w, op)
         return v
+
+    def product(self, v: _Val, w: _Val, op: _Tok) -> _Val:
+        """``v * w`` or ``v / w``: affine while one side is a scalar constant (a division by
+        a constant), an expression otherwise."""
+        if isinstance(v, (_Norm, _Abs)) and isinstance(w, _Lin) and w.constant or \
+                isinstance(w, (_Norm, _Abs)) and isinstance(v, _Lin) and v.constant:
+            if isinstance(v, _Norm) or isinstance(w, _Norm):
+                raise self.error("norm(...) cannot be scaled; scale the radius instead", op)
+        if isinstance(v, _Lin) and isinstance(w, _Lin):
+            if op.text == "/":
+                if w.constant and w.dim == 1:
+                    if w.offset[0] == 0.0:
+                        raise self.error("division by zero", op)
+                    inverse = ex.div(ex.number(1), w.tree) if w.tree is not None else None
+                    return v.scaled(1.0 / w.offset[0], inverse)
+            elif v.constant and v.dim == 1:
+                return w.scaled(v.offset[0], v.tree)
+            elif w.constant and w.dim == 1:
+                return v.scaled(w.offset[0], w.tree)
+        a, b = self.tree_of(self.scalar(v, op), op), self.tree_of(self.scalar(w, op), op)
+        if op.text == "/" and isinstance(b, ex.Num) and b.value == 0:
+            raise self.error("division by zero", op)
+        return _Tree(ex.mul(a, b) if op.text == "*" else ex.div(a, b))
 
     def factor(self) -> _Val:
         if self.accept("-"):
+            minus = self.toks[self.i - 1]
             v = self.factor()
-            if not isinstance(v, _Lin):
-                raise self.error("-norm(...) or -abs(...) is not supported: move it to the other side")
-            return v.scaled(-1.0)
+            if isinstance(v, _Lin):
+                return v.negated()
+            if isinstance(v, _Norm):
+                raise self.error("-norm(...) is not supported: move it to the other side", minus)
+            return _Tree(ex.neg(self.tree_of(v, minus)))
+        return self.power()
+
+    def power(self) -> _Val:
         v = self.primary()
-        if self.tok.kind == "op" and self.tok.text == "^":
-            op = self.tok
-            self.i += 1
-            p = self.tok
-            if not (p.kind == "num" and p.text in ("2", "2.0", "2.")):
-                raise self.error("only the power ^2 is supported, after norm(...)", p)
-            self.i += 1
-            if not (isinstance(v, _Norm) and not v.squared):
-                raise self.error("^2 is only allowed after norm(...): a squared ball norm(v)^2 < r2", op)
-            v = _Norm(v.inner, squared=True)
-        return v
+        if not (self.tok.kind == "op" and self.tok.text == "^"):
+            return v
+        op = self.tok
+        self.i += 1
+        p = self.tok
+        if isinstance(v, _Norm) and not v.squared and p.kind == "num" and p.text in ("2", "2.0", "2."):
+            self.i += 1  # norm(v)^2: the squared ball
+            if self.tok.kind == "op" and self.tok.text == "^":
+                raise self.error("norm(...)^2 cannot be raised again", self.tok)
+            return _Norm(v.inner, squared=True)
+        exponent = self.factor()
+        base = self.tree_of(v, op)
+        return _Tree(ex.power(base, self.tree_of(exponent, op)))
+
+    def exact(self, t: _Tok) -> ex.Node:
+        """The exact tree of a number token (``45deg`` is ``45 * pi / 180``)."""
+        if t.text.endswith("deg"):
+            return ex.div(ex.mul(ex.Num(Fraction(t.text[:-3])), ex.Pi()), ex.number(180))
+        return ex.Num(Fraction(t.text))
 
     def primary(self) -> _Val:
         t = self.tok
         if t.kind == "num":
             self.i += 1
-            return _Lin((), (self.num(t),))
+            return _Lin((), (self.num(t),), self.exact(t))
         if t.kind == "op" and t.text == "[":
             self.i += 1
             vals = [self.number()]
             while self.accept(","):
                 vals.append(self.number())
             self.expect("]", "']' closing the vector")
-            return _Lin((), tuple(vals))
+            return _Lin((), tuple(vals))  # a vector of numbers: no scalar tree, even of one entry
         if t.kind == "op" and t.text == "(":
             self.i += 1
             v = self.expr()
@@ -392,18 +496,40 @@ class _Parser:
             self.expect("(", f"'(' after {t.text}")
             inner = self.expr()
             self.expect(")", f"')' closing {t.text}(...)")
+            if isinstance(inner, _Tree) or (isinstance(inner, _Abs) and t.text != "norm"):
+                if t.text == "norm":
+                    raise self.error("norm(...) must contain an affine expression", t)
+                node = self.tree_of(inner, t)
+                if t.text == "abs":
+                    return _Tree(ex.call("abs", node))
+                return _Tree(ex.div(ex.mul(node, ex.number(180)), ex.Pi()))
             if not isinstance(inner, _Lin):
                 raise self.error(f"{t.text}(...) must contain an affine expression", t)
             if t.text == "norm":
                 return _Norm(inner)
             if t.text == "abs":
                 return _Abs(inner)
-            return inner.scaled(180.0 / math.pi)
+            return inner.degrees()
+        if t.kind == "name" and t.text in _CALLS and self.toks[self.i + 1].kind == "op" and self.toks[self.i + 1].text == "(":
+            self.i += 1
+            self.expect("(", f"'(' after {t.text}")
+            inner = self.expr()
+            self.expect(")", f"')' closing {t.text}(...)")
+            return _Tree(ex.call(t.text, self.tree_of(inner, t)))
+        if t.kind == "name" and t.text == _PI:
+            self.i += 1
+            return _Lin((), (math.pi,), ex.Pi())
+        if t.kind == "name" and t.text in self.params:
+            self.i += 1
+            value = self.params[t.text]
+            return _Lin((), (float(value),), ex.Num(value))
         if t.kind == "name":
             if t.text not in self.space:
                 known = ", ".join(self.space.names)
                 defs = f"; definitions: {', '.join(self.defs)}" if self.defs else ""
-                raise self.error(f"unknown name {t.text!r}; the state has {known}{defs}")
+                params = f"; parameters: {', '.join(self.params)}" if self.params else ""
+                hint = f"; {t.text}(...) is a function: write it with its argument" if t.text in _CALLS else ""
+                raise self.error(f"unknown name {t.text!r}; the state has {known}{defs}{params}{hint}")
             comp = self.space[t.text]
             self.i += 1
             if self.accept("["):
@@ -415,8 +541,9 @@ class _Parser:
                     raise self.error(f"index {idx} out of range: {comp.name} has {comp.dim} coordinate(s), 0 to {comp.dim - 1}", it)
                 self.i += 1
                 self.expect("]", "']' closing the index")
-                return _Lin((((comp, idx), 1.0),), (0.0,))
-            return _Lin((((comp, None), 1.0),), (0.0,) * comp.dim)
+                return _Lin((((comp, idx), 1.0),), (0.0,), ex.Var(comp.start + idx, f"{comp.name}[{idx}]"))
+            tree = ex.Var(comp.start, comp.name) if comp.dim == 1 else None
+            return _Lin((((comp, None), 1.0),), (0.0,) * comp.dim, tree)
         raise self.error(f"expected a number, a state component or norm/abs(...), found {self.found()}")
 
 
@@ -455,3 +582,51 @@ def parse(text: str, space: StateSpace, *, definitions: Mapping[str, Formula] | 
         raise e.located(where) if where else e
     except RecursionError:
         raise ParseError("formula nested too deeply", text, 0, where=where) from None
+
+
+def parse_expression(text: str, space: StateSpace, *, params: Mapping[str, Fraction] | None = None,
+                     where: str = "") -> ex.Node:
+    """Parse one scalar expression (a plant's ``f`` or ``g`` entry) into an exact tree.
+
+    The syntax is the ``expr`` rule of this module's grammar: numbers, the names of
+    ``space``'s components (``p1[0]``, ``th1``), ``pi``, the names of ``params``, ``+ - * /``,
+    ``^`` and ``**``, and the functions ``sin cos tan exp log sqrt tanh atan abs``.  Nothing
+    is evaluated: the text is read by the grammar alone.
+
+    Parameters
+    ----------
+    text : str
+        The expression.
+    space : StateSpace
+        The components the expression may read; a coordinate's ``Var.index`` is its index
+        in this space.
+    params : mapping of str to Fraction, optional
+        Named constants, exact.
+    where : str, optional
+        Where the text came from, prefixed to error messages.
+
+    Raises
+    ------
+    ParseError
+        With line, column and a caret under the offending token.
+    """
+    if not isinstance(text, str):
+        raise ParseError(f"an expression must be text, got {type(text).__name__}", "", 0, where=where)
+    clash = sorted(set(params or {}) & set(space.names))
+    if clash:
+        raise ParseError(f"the parameter name(s) {', '.join(clash)} are also state components; rename them",
+                         text, 0, where=where)
+    try:
+        parser = _Parser(text, space, {}, params)
+        if parser.tok.kind == "end":
+            raise parser.error("empty expression: write a number or an expression such as 0.5*cos(th)")
+        start = parser.tok
+        v = parser.expr()
+        if parser.tok.kind != "end":
+            raise parser.error(f"unexpected {parser.found()} after a complete expression")
+        return parser.tree_of(v, start)
+    except ParseError as e:
+        raise e.located(where) if where else e
+    except RecursionError:
+        raise ParseError("expression nested too deeply", text, 0, where=where) from None
+

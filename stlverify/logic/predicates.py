@@ -12,23 +12,30 @@ affine             ``y``  (dim 1)                          yes        yes
 ball / distance    ``r - ||y||``                           yes        not where ``y = 0``
 squared ball       ``r2 - ||y||^2``                        yes        yes
 band               ``r - |y|`` (dim 1)                     yes        not where ``y = 0``
+expression         ``L - R`` of two scalar expressions     if proven  where abs's argument is not 0
 =================  ======================================  =========  ==================
 
-"distance" is a ball whose ``y`` is the difference of two named sub-vectors.
+"distance" is a ball whose ``y`` is the difference of two named sub-vectors.  An expression
+predicate's ``y`` is the coordinates its expression reads (:class:`Selection`), and its
+profile is compiled from the expression (:mod:`stlverify.symbolic`); whether it is concave
+is decided for a spec, on its plant's domain (:mod:`stlverify.control.concavity`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import ClassVar
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .formula import AffineExpr, And, Formula, format_number
 from ..core.intervals import Interval, point_matmul
+from ..symbolic import tree as ex
+from ..symbolic.codegen import predicate_bundle
+from ..symbolic.model import Model
 
-__all__ = ["Predicate", "Affine", "Ball", "SquaredBall", "Band", "Enclosure"]
+__all__ = ["Predicate", "Affine", "Ball", "SquaredBall", "Band", "ExprPredicate", "Selection", "Enclosure"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -272,3 +279,124 @@ class Band(Predicate):
 
     def _cmp_text(self) -> str:
         return f"abs({self.expr}) < {format_number(self.radius)}"
+
+
+@dataclass(frozen=True, slots=True)
+class Selection:
+    """The coordinates ``x[indices]`` of a state of ``n`` coordinates: the ``y`` of an
+    expression predicate, with the interface of :class:`~stlverify.logic.formula.AffineExpr`
+    (a one-hot ``matrix`` and a zero ``shift``)."""
+
+    indices: tuple[int, ...]
+    n: int
+    matrix: NDArray[np.float64] = field(init=False, repr=False, compare=False, hash=False)
+    shift: NDArray[np.float64] = field(init=False, repr=False, compare=False, hash=False)
+
+    def __post_init__(self) -> None:
+        m = np.zeros((len(self.indices), self.n))
+        m[np.arange(len(self.indices)), list(self.indices)] = 1.0
+        object.__setattr__(self, "matrix", m)
+        object.__setattr__(self, "shift", np.zeros(len(self.indices)))
+
+    @property
+    def dim(self) -> int:
+        return len(self.indices)
+
+    @property
+    def offset(self) -> tuple[float, ...]:
+        return (0.0,) * len(self.indices)
+
+    def __call__(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.asarray(x, dtype=float)[..., list(self.indices)]
+
+
+@dataclass(frozen=True, slots=True)
+class ExprPredicate(Predicate):
+    """``left > right`` (``greater``) or ``left < right`` of two scalar expressions over a
+    state of ``n`` coordinates: ``h = left - right`` or ``right - left``.
+
+    Its value, gradient and Hessian at points and their enclosures over boxes come from
+    code compiled from ``h`` (:class:`~stlverify.symbolic.model.Model`); a box on which
+    ``h`` or a derivative is not defined (a divisor that may be 0, a ``log`` argument that
+    may be negative) raises :class:`~stlverify.core.errors.DomainError` naming it.
+
+    Parameters
+    ----------
+    left, right : Node
+        The two sides, exact trees (:mod:`stlverify.symbolic.tree`) whose coordinates are
+        indices into the state.
+    greater : bool
+        The comparison: ``>`` / ``>=`` (``h = left - right``) or ``<`` / ``<=``.
+    n : int
+        The state's dimension.
+    """
+
+    left: ex.Node
+    right: ex.Node
+    greater: bool
+    n: int
+    expr: Selection = field(init=False, repr=False, compare=False, hash=False)  # type: ignore[assignment]
+    h: ex.Node = field(init=False, repr=False, compare=False, hash=False)
+    model: Model = field(init=False, repr=False, compare=False, hash=False)
+    kind_name: ClassVar[str] = "expression"
+
+    def __post_init__(self) -> None:
+        h = ex.sub(self.left, self.right) if self.greater else ex.sub(self.right, self.left)
+        bundle = predicate_bundle(h)
+        names = {v.index: v.name for v in h.walk() if isinstance(v, ex.Var)}
+        object.__setattr__(self, "h", h)
+        object.__setattr__(self, "expr", Selection(bundle.shape.variables, self.n))
+        object.__setattr__(self, "model", Model(bundle, (h,), tuple(names[i] for i in bundle.shape.variables)))
+
+    def __reduce__(self) -> tuple[Any, ...]:  # only the defining fields: the rest is derived again
+        return ExprPredicate, (self.left, self.right, self.greater, self.n)
+
+    def _rows(self, y: NDArray[np.float64], name: str) -> tuple[NDArray[np.float64], tuple[int, ...]]:
+        ya = np.asarray(y, dtype=float)
+        return self.model.point(name, ya.reshape(-1, self.expr.dim)), ya.shape[:-1]
+
+    def _h(self, y: NDArray[np.float64]) -> NDArray[np.float64]:
+        out, lead = self._rows(y, "point_vg")
+        return out[:, 0].reshape(lead)
+
+    def _dh(self, y: NDArray[np.float64]) -> NDArray[np.float64]:
+        out, lead = self._rows(y, "point_vg")
+        return out[:, 1:].reshape(lead + (self.expr.dim,))
+
+    def _d2h(self, y: NDArray[np.float64]) -> NDArray[np.float64]:
+        out, lead = self._rows(y, "point_full")
+        k = self.expr.dim
+        return _symmetric(out[:, 1 + k:], k).reshape(lead + (k, k))
+
+    def _enclose_y(self, y: Interval) -> tuple[Interval, Interval, Interval]:
+        lo, hi = self.model.enclose(y.lo, y.hi, what=f"the predicate {self}")
+        k = self.expr.dim
+        return (Interval._new(lo[0], hi[0]), Interval._new(lo[1:1 + k], hi[1:1 + k]),
+                Interval._new(_symmetric(lo[None, 1 + k:], k)[0], _symmetric(hi[None, 1 + k:], k)[0]))
+
+    def _slope(self, y: NDArray[np.float64]) -> float:
+        return float(np.linalg.norm(self._dh(y)))
+
+    @property
+    def nonsmooth(self) -> str | None:
+        kinks = sorted({str(n.arg) for n in self.h.walk() if isinstance(n, ex.Call) and n.fn == "abs"})
+        if not kinks:
+            return None
+        return "where " + " or ".join(f"{k} = 0" for k in kinks) + ", where abs has no derivative"
+
+    def negated(self) -> "ExprPredicate":
+        """The opposite comparison: a predicate again, whose concavity is decided where it is used."""
+        return ExprPredicate(self.left, self.right, not self.greater, self.n)
+
+    def _cmp_text(self) -> str:
+        return f"{self.left} {'>=' if self.greater else '<'} {self.right}"
+
+
+def _symmetric(upper: NDArray[np.float64], k: int) -> NDArray[np.float64]:
+    """Rows of the upper triangles (i <= j, row by row) as symmetric matrices (N, k, k)."""
+    iu, ju = np.triu_indices(k)
+    out = np.empty((upper.shape[0], k, k))
+    out[:, iu, ju] = upper
+    out[:, ju, iu] = upper
+    return out
+

@@ -288,7 +288,7 @@ class SoftMin:
     compiled : bool
         Evaluate :meth:`value` and :meth:`gradient` with the compiled twin
         (:mod:`stlverify.logic._softmin`, within an ulp or so of numpy, several times faster on
-        the closed loop's small batches) where every leaf is of the four predicate kinds, and
+        the closed loop's small batches) where every leaf is of the five predicate kinds, and
         with numpy otherwise.  It loads numba (about 0.8 s in a fresh process), so only runs
         that certify, and load the compiled certifier anyway, ask for it; numpy, the
         default, is the reference.
@@ -306,10 +306,14 @@ class SoftMin:
             raise FragmentError(f"'{psi}' has no predicates: there is nothing to control")
         self._packed: tuple | bool | None = None if compiled else False  # the compiled arrays; False: numpy
 
+    def __reduce__(self) -> tuple:
+        # the compiled arrays hold this process's function addresses: another process packs its own
+        return _softmin_of, (self.psi, self.eta, self.compiled)
+
     @property
     def compiled(self) -> bool:
         """Whether :meth:`value` and :meth:`gradient` use the compiled twin (asked for, and no
-        leaf outside the four kinds found so far)."""
+        leaf outside the five kinds found so far)."""
         return self._packed is not False
 
     def compiled_arrays(self) -> tuple | None:
@@ -395,3 +399,8 @@ class SoftMin:
             ww = w[..., iu] * w[..., ju]
             out = out - self.eta * np.einsum("...p,...pj,...pk->...jk", ww, d, d)
         return out
+
+
+def _softmin_of(psi: Formula, eta: float, compiled: bool) -> SoftMin:
+    return SoftMin(psi, eta, compiled=compiled)
+

@@ -144,7 +144,7 @@ def locate_held(t0: float, stop: float, h0: float, steps: int, shrink: float, lo
                 refine_rel: float, cut: float, kind: int, fx0: np.ndarray, v: np.ndarray, w: np.ndarray,
                 lam: np.ndarray, vec: np.ndarray, a: np.ndarray, b: np.ndarray, x0: np.ndarray,
                 delta_x: np.ndarray, speed: np.ndarray, funnel: tuple, kinds: np.ndarray, dims: np.ndarray,
-                mats: np.ndarray, shifts: np.ndarray, params: np.ndarray, eta: float,
+                mats: np.ndarray, shifts: np.ndarray, params: np.ndarray, ex: tuple, eta: float,
                 band: float) -> tuple[int, float, float, float, float, np.ndarray]:
     """:func:`stlverify.sim.loop._locate` for a certified threshold hold under a compiled
     held flow: chunks of :func:`held_chunk`, the march refined where the look-ahead fails,
@@ -171,7 +171,7 @@ def locate_held(t0: float, stop: float, h0: float, steps: int, shrink: float, lo
             gam = np.empty(ts.size - k)
             for i in range(gam.size):
                 gam[i] = (gamma0 - gamma_inf) * math.exp(-decay * (ts[k + i] - start)) + gamma_inf
-            if first_within(xs[k:], gam, rho_max, kinds, dims, mats, shifts, params, eta, band) >= 0:
+            if first_within(xs[k:], gam, rho_max, kinds, dims, mats, shifts, params, ex, eta, band) >= 0:
                 return HANDED_OVER, math.nan, t, h, watched, np.full(x0.size, math.nan)
             watched = ts[-1]
         if j >= 0:
@@ -193,4 +193,4 @@ LOCATE_HELD = locate_held
 
 
 # numba's cache of this module's compiled functions also depends on the files they call into
-depend_on(globals(), _flows_module.__file__, _softmin_module.__file__)
+depend_on(globals(), _flows_module, _softmin_module)

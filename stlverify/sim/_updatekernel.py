@@ -54,7 +54,7 @@ __all__ = ["threshold_update"]
 @njit(cache=True)
 def threshold_update(x, t, t_end, delta_u, noise_bound, aniso, hint, max_evals, rel_tol, margin, gamma, tiny, leaves,
                      funnel, blocks, velocity, point_map, kind, bases, w, previous_length, steps, shrink, locate_ulps,
-                     refine_rel, scan_funnel, kinds, dims, mats, shifts, params, eta, band, lam, vec, state_ulps):
+                     refine_rel, scan_funnel, kinds, dims, mats, shifts, params, ex, eta, band, lam, vec, state_ulps):
     """One update at ``(x, t)`` of a phase ending at ``t_end``: the certificate
     (``_certify``'s arguments ``x .. point_map``), the flow of the held input (``kind``:
     ``TEAM`` with the robots' ``bases``, else the single integrator; ``w`` the noise, all
@@ -92,7 +92,7 @@ def threshold_update(x, t, t_end, delta_u, noise_bound, aniso, hint, max_evals, 
     q = _tolerance(t, t, locate_ulps, refine_rel)
     h0 = h if h >= q else q
     scan = locate_held(t, stop, h0, steps, shrink, locate_ulps, refine_rel, t, kind, x, v, w, lam, vec, lam, lam, x,
-                       thresholds[:n].copy(), speed, scan_funnel, kinds, dims, mats, shifts, params, eta, band)
+                       thresholds[:n].copy(), speed, scan_funnel, kinds, dims, mats, shifts, params, ex, eta, band)
     return cert, v, stop, scan, _resolution(thresholds, speed, x, tau, state_ulps)
 
 
@@ -119,4 +119,4 @@ def _resolution(thresholds, speed, x, tau, state_ulps):
 
 
 # numba's cache of this module's compiled functions also depends on the files they call into
-depend_on(globals(), _kernel_module.__file__, _scankernel_module.__file__, _flows_module.__file__, _softmin_module.__file__)
+depend_on(globals(), _kernel_module, _scankernel_module, _flows_module, _softmin_module)
