@@ -139,7 +139,7 @@ def _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params, ex):
                 for j in range(n):
                     if mats[k, r, j] != 0.0:
                         ylo[r], yhi[r] = blo[j], bhi[j]
-            status = call_interval(ex[0][k, 2], ylo[:d], yhi[:d], ex[2][k], ex[3][k], elo, ehi)
+            status = call_interval(ex[0][k, 1], ylo[:d], yhi[:d], ex[2][k], ex[3][k], elo, ehi)
             if status != 0:
                 return 5, h_lo, h_hi, g_lo, g_hi, H_lo, H_hi
             h_lo[k], h_hi[k] = elo[0], ehi[0]
@@ -357,7 +357,7 @@ def _input_map(blo, bhi, blocks):
             for c in range(mb):
                 for j in range(mb):
                     kcol[j] = bex[5][bi, j, c]
-                status = _gu(bex[0][bi, 3], bex[2][bi], bex[3][bi], blo[o:o + nb], bhi[o:o + nb], kcol[:mb], elo, ehi)
+                status = _gu(bex[0][bi, 1], bex[2][bi], bex[3][bi], blo[o:o + nb], bhi[o:o + nb], kcol[:mb], elo, ehi)
                 if status != 0:
                     return 5, G_lo, G_hi, D_lo, D_hi
                 for r in range(nb):
@@ -610,7 +610,7 @@ def _expression_velocity(blo, bhi, u, vex, b, k, m, elo, ehi, mlo, mhi, cen, rad
     coordinate, of ``f(B) + (g u)(B)`` and the mean-value form ``v(c) + J_v(B) (B - c)`` with
     ``c`` the box's centre and ``J_v = df/dx + d(g u)/dx``; the whole line where the agent's
     expressions are not defined on the box."""
-    if _gu(vex[0][b, 3], vex[2][b], vex[3][b], blo, bhi, u, elo, ehi) != 0:
+    if _gu(vex[0][b, 1], vex[2][b], vex[3][b], blo, bhi, u, elo, ehi) != 0:
         for r in range(k):
             lo[o + r], hi[o + r] = -_INF, _INF
         return
@@ -619,7 +619,7 @@ def _expression_velocity(blo, bhi, u, vex, b, k, m, elo, ehi, mlo, mhi, cen, rad
         if not (blo[i] <= cen[i] <= bhi[i]):
             cen[i] = blo[i]
         rad[i] = max(_up(bhi[i] - cen[i]), _up(cen[i] - blo[i]))
-    centred = _gu(vex[0][b, 3], vex[2][b], vex[3][b], cen[:k], cen[:k], u, mlo, mhi) == 0
+    centred = _gu(vex[0][b, 1], vex[2][b], vex[3][b], cen[:k], cen[:k], u, mlo, mhi) == 0
     for r in range(k):
         vlo, vhi = _dn(elo[r] + elo[k + r]), _up(ehi[r] + ehi[k + r])
         if centred:

@@ -15,8 +15,9 @@ import mpmath
 import numpy as np
 
 from ..control.law import PhaseLaw
-from ..control.plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle
-from ..logic.predicates import Affine, Ball, Band, Predicate, SquaredBall
+from ..control.plants import ExpressionPlant, LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle
+from ..logic.predicates import Affine, Ball, Band, ExprPredicate, Predicate, SquaredBall
+from ..symbolic import tree as ex
 
 __all__ = ["u_exact", "du_exact", "u_exact_mp", "rho_exact", "xi_exact"]
 
@@ -46,6 +47,15 @@ def _h_grad(p: Predicate, x: list[Any]) -> tuple[Any, list[Any]]:
     elif isinstance(p, Band):
         h = mpmath.mpf(p.radius) - abs(y[0])
         dy = [-mpmath.sign(y[0])]
+    elif isinstance(p, ExprPredicate):  # the tree itself; its gradient by mpmath's differentiation at this precision
+        backend = ex.mpmath_backend()
+        idx = p.expr.indices
+
+        def h_of(*ys: Any) -> Any:
+            return ex.evaluate(p.h, dict(zip(idx, ys)), backend)
+
+        h = h_of(*y)
+        dy = [mpmath.diff(h_of, y, tuple(int(k == j) for k in range(len(y)))) for j in range(len(y))]
     else:  # pragma: no cover - every kind is listed above
         raise TypeError(type(p).__name__)
     grad = [mpmath.fsum(mpmath.mpf(float(m[k, j])) * dy[k] for k in range(len(dy))) for j in range(n)]
@@ -80,6 +90,12 @@ def _(plant: Omnidirectional, x: list[Any]) -> Any:
 @_g.register
 def _(plant: Unicycle, x: list[Any]) -> Any:
     return mpmath.matrix([[mpmath.cos(x[2]), 0], [mpmath.sin(x[2]), 0], [0, 1]])
+
+
+@_g.register
+def _(plant: ExpressionPlant, x: list[Any]) -> Any:
+    backend = ex.mpmath_backend()
+    return mpmath.matrix([[ex.evaluate(e, x, backend) for e in row] for row in plant.g_exprs])
 
 
 @_g.register

@@ -314,7 +314,7 @@ def check_domains(spec: Spec) -> None:
     for agent in _agents(spec.plant):
         if isinstance(agent, ExpressionPlant):
             dlo, dhi = agent.domain
-            agent.model.enclose(dlo, dhi, what=f"{agent.where}: f or g, or a derivative")
+            agent.model.enclose(dlo, dhi, what=agent.where)
     domain = spec.plant.domain
     lo, hi = domain if domain is not None else (np.full(spec.space.dim, -np.inf), np.full(spec.space.dim, np.inf))
     seen: set[ExprPredicate] = set()

@@ -93,29 +93,7 @@ def _constant(node: ex.Node) -> float | None:
     """The float of a tree that reads no coordinate (numbers, pi, functions of them)."""
     if not node.constant:
         return None
-    import mpmath
-
-    return float(_mp(node))
-
-
-def _mp(node: ex.Node) -> Any:
-    import mpmath
-
-    match node:
-        case ex.Num(value=v):
-            return mpmath.mpf(v.numerator) / v.denominator
-        case ex.Pi():
-            return mpmath.pi
-        case ex.Neg(arg=a):
-            return -_mp(a)
-        case ex.BinOp(op=op, left=a, right=b):
-            u, w = _mp(a), _mp(b)
-            return {"+": u + w, "-": u - w, "*": u * w}[op] if op != "/" else u / w
-        case ex.Pow(base=a, exponent=b):
-            return _mp(a) ** _mp(b)
-        case ex.Call(fn=fn, arg=a):
-            return {"abs": abs, "sqrt": mpmath.sqrt}.get(fn, getattr(mpmath, fn))(_mp(a))
-    raise ValueError(f"no constant value for {node}")  # pragma: no cover
+    return float(ex.evaluate(node, (), ex.mpmath_backend()))
 
 
 def _cvx(node: ex.Node, x: Any) -> Any:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
+from fractions import Fraction
 from typing import Any, Callable, ClassVar, Sequence
 
 import numpy as np
@@ -630,6 +631,98 @@ class ExpressionPlant(Plant):
     def __reduce__(self) -> tuple[Any, ...]:  # the defining fields: the compiled side is looked up again
         return ExpressionPlant, (self.space, self.inputs, self.f_exprs, self.g_exprs, self.bounds, self.where)
 
+    @classmethod
+    def from_expressions(cls, components: dict[str, int], *, inputs: int, g: Sequence[Sequence[Any]],
+                         f: Sequence[Any] | None = None, params: dict[str, Any] | None = None,
+                         domain: dict[str, Any] | None = None, where: str = "plant") -> "ExpressionPlant":
+        """An expression plant from text or sympy expressions, as a spec's
+        ``model = "expression"`` table gives them.
+
+        Parameters
+        ----------
+        components : dict of str to int
+            The named state components and their dimensions (``{"p": 2, "th": 1}``).
+        inputs : int
+            ``m``.
+        g : sequence of sequences
+            ``n`` rows of ``m`` entries, each expression text (``"0.5*cos(th)"``), a number, or
+            a sympy expression whose symbols are the state's labels (``th``, ``p[0]``) or
+            parameters.
+        f : sequence, optional
+            ``n`` entries as for ``g`` (default: no drift).
+        params : dict of str to number, optional
+            Named constants; text numbers and ``Fraction`` are exact, a float its double's value.
+        domain : dict of str to [lo, hi], optional
+            A box per component (or one ``[lo, hi]`` per coordinate), as the spec's ``domain``.
+        where : str
+            The model's name in messages.
+
+        Raises
+        ------
+        SpecError
+            For a malformed entry, naming it (:class:`ParseError` for text).
+        """
+        from fractions import Fraction
+
+        from ..logic.parser import parse_expression
+
+        space = StateSpace.from_dims(components, where=f"{where}: components")
+        exact = {k: (Fraction(str(v)) if isinstance(v, str) else Fraction(v)) for k, v in (params or {}).items()}
+        labels = space.labels()
+        variables = {lab: (i, lab) for i, lab in enumerate(labels)}
+
+        def tree(v: Any, at: str) -> ex.Node:
+            if isinstance(v, str):
+                return parse_expression(v, space, params=exact, where=at)
+            try:
+                return ex.from_sympy(v, variables, exact)
+            except ValueError as e:
+                raise PlantError(f"{at}: {e}") from None
+
+        n = space.dim
+        if len(g) != n:
+            raise PlantError(f"{where}: g needs {n} rows (one per coordinate: {', '.join(labels)}), got {len(g)}")
+        g_t = tuple(tuple(tree(e, f"{where}: g[{i}][{j}]") for j, e in enumerate(row)) for i, row in enumerate(g))
+        f_t = tuple(tree(e, f"{where}: f[{i}]") for i, e in enumerate(f)) if f is not None else \
+            tuple(ex.number(0) for _ in range(n))
+        bounds = [(-math.inf, math.inf)] * n
+        for name, v in (domain or {}).items():
+            if name not in space:
+                raise PlantError(f"{where}: domain.{name} is not a component ({', '.join(space.names)})")
+            comp = space[name]
+            pairs = v if (len(v) and isinstance(v[0], (list, tuple))) else [v] * comp.dim
+            for k, (lo, hi) in enumerate(pairs):
+                bounds[comp.start + k] = (float(lo), float(hi))
+        return cls(space, inputs, f_t, g_t, tuple(bounds), where)
+
+    @property
+    def params(self) -> dict[str, Fraction]:
+        """The model's named constants and their exact values."""
+        out: dict[str, Any] = {}
+        for t in (*self.f_exprs, *(e for r in self.g_exprs for e in r)):
+            out.update(ex.parameters(t))
+        return out
+
+    def with_params(self, values: dict[str, Any]) -> "ExpressionPlant":
+        """The same model with some named constants given other values (the same shape: no
+        new code is compiled).
+
+        Parameters
+        ----------
+        values : dict of str to number
+            New values by parameter name; each must be one of :attr:`params`.
+        """
+        from fractions import Fraction
+
+        unknown = sorted(set(values) - set(self.params))
+        if unknown:
+            raise PlantError(f"{self.where}: no parameter {', '.join(unknown)}; its parameters are "
+                             f"{', '.join(self.params) or 'none'}")
+        exact = {k: Fraction(v) if not isinstance(v, str) else Fraction(v) for k, v in values.items()}
+        return ExpressionPlant(self.space, self.inputs, tuple(ex.substitute(t, exact) for t in self.f_exprs),
+                               tuple(tuple(ex.substitute(t, exact) for t in r) for r in self.g_exprs), self.bounds,
+                               self.where)
+
     @property
     def n(self) -> int:  # type: ignore[override]
         return self.space.dim
@@ -776,9 +869,9 @@ def _integrated(agents: tuple[tuple["ExpressionPlant", int, int], ...], x0: Arra
 
 def _expression_block_arrays(agents: Sequence[Plant]) -> tuple[Array, ...]:
     """The expression agents' compiled side, one row per agent (zeros for the others), as
-    the kernels take it: ``(addresses (B, 4) int64 [point f and g, point with Jacobians,
-    interval, gu], numbers (B, K), their lower and upper enclosures (B, K), the widest
-    output (B,) int64)``.  The addresses are this process's: never store or send them.
+    the kernels take it: ``(addresses (B, 2) int64 [point f and g, gu], numbers (B, K),
+    their lower and upper enclosures (B, K), the widest output (B,) int64)``: the two
+    functions the kernels call (the others are compiled when the numpy side asks for them).  The addresses are this process's: never store or send them.
 
     Parameters
     ----------
@@ -787,13 +880,13 @@ def _expression_block_arrays(agents: Sequence[Plant]) -> tuple[Array, ...]:
     """
     models = [a.model if isinstance(a, ExpressionPlant) else None for a in agents]
     k = max([mo.slots.size for mo in models if mo is not None] + [1])
-    addr = np.zeros((len(agents), 4), dtype=np.int64)
+    addr = np.zeros((len(agents), 2), dtype=np.int64)
     c, clo, chi = (np.zeros((len(agents), k)) for _ in range(3))
     width = np.zeros(len(agents), dtype=np.int64)
     for i, mo in enumerate(models):
         if mo is None:
             continue
-        addr[i] = [mo.address(name) for name in ("point_fg", "point_full", "interval", "gu")]
+        addr[i] = [mo.address(name) for name in ("point_fg", "gu")]
         c[i, : mo.slots.size], clo[i, : mo.slots.size], chi[i, : mo.slots.size] = mo.slots, mo.slots_lo, mo.slots_hi
         width[i] = max(mo.functions().widths.values())
     return addr, c, clo, chi, width
@@ -810,7 +903,7 @@ def _gram_bound(plant: ExpressionPlant) -> tuple[float, str]:
     off = iu != ju
 
     def bound(lo: Array, hi: Array) -> float:
-        glo, ghi = gram.enclose(lo, hi, what=f"g g^T of the plant {plant.where or plant.describe()}")
+        glo, ghi = gram.enclose(lo, hi, what=plant.where or plant.describe())
         mag = Interval._new(glo, ghi).mag
         rows = np.zeros(n)
         np.add.at(rows, iu[off], mag[off])

@@ -43,16 +43,17 @@ __all__ = ["evaluate", "pack", "first_outside", "first_within", "expression_arra
 
 #: the leaf kinds, as :func:`evaluate` numbers them
 AFFINE, BALL, SQUARED_BALL, BAND, EXPRESSION = 0, 1, 2, 3, 4
-#: the columns of an expression leaf's addresses: its value and gradient at a point, the
-#: same with its Hessian, and its enclosures over a box (:class:`~stlverify.symbolic.codegen.Bundle`)
-POINT_VG, POINT_FULL, INTERVAL = 0, 1, 2
+#: the columns of an expression leaf's addresses: its value and gradient at a point, and its
+#: enclosures over a box (:class:`~stlverify.symbolic.codegen.Bundle`; the point Hessian,
+#: which only the numpy reference asks for, is compiled only when it does)
+POINT_VG, INTERVAL = 0, 1
 
 
 def expression_arrays(leaves: tuple) -> tuple[np.ndarray, ...]:
     """The expression leaves' compiled side, one row per leaf (zeros for the others):
-    ``(addresses (N, 3) int64, numbers (N, K), their lower and upper enclosures (N, K),
-    output width (N,) int64)``.  The addresses are of this process's generated functions
-    (compiled here if need be): never store or send them elsewhere.
+    ``(addresses (N, 2) int64 [POINT_VG, INTERVAL], numbers (N, K), their lower and upper
+    enclosures (N, K), output width (N,) int64)``.  The addresses are of this process's
+    generated functions (compiled here if need be): never store or send them elsewhere.
 
     Parameters
     ----------
@@ -63,20 +64,20 @@ def expression_arrays(leaves: tuple) -> tuple[np.ndarray, ...]:
 
     models = [p.model if isinstance(p, ExprPredicate) else None for p in leaves]
     k = max([m.slots.size for m in models if m is not None] + [1])
-    addr = np.zeros((len(leaves), 3), dtype=np.int64)
+    addr = np.zeros((len(leaves), 2), dtype=np.int64)
     c, clo, chi = np.zeros((len(leaves), k)), np.zeros((len(leaves), k)), np.zeros((len(leaves), k))
     width = np.zeros(len(leaves), dtype=np.int64)
     for i, m in enumerate(models):
         if m is None:
             continue
-        addr[i] = [m.address("point_vg"), m.address("point_full"), m.address("interval")]
+        addr[i] = [m.address("point_vg"), m.address("interval")]
         c[i, : m.slots.size], clo[i, : m.slots.size], chi[i, : m.slots.size] = m.slots, m.slots_lo, m.slots_hi
         width[i] = m.functions().widths["interval"]
     return addr, c, clo, chi, width
 
 
 #: the expression arrays of a soft-min without expression leaves (no function is called)
-NO_EXPRESSIONS = (np.zeros((1, 3), dtype=np.int64), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)),
+NO_EXPRESSIONS = (np.zeros((1, 2), dtype=np.int64), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)),
                   np.zeros(1, dtype=np.int64))
 
 

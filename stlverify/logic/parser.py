@@ -522,7 +522,7 @@ class _Parser:
         if t.kind == "name" and t.text in self.params:
             self.i += 1
             value = self.params[t.text]
-            return _Lin((), (float(value),), ex.Num(value))
+            return _Lin((), (float(value),), ex.Num(value, t.text))
         if t.kind == "name":
             if t.text not in self.space:
                 known = ", ".join(self.space.names)

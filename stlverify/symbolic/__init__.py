@@ -16,14 +16,17 @@ from .codegen import (CODEGEN_VERSION, INTERVAL_FUNCTIONS, Bundle, Generated, Op
 from .compiled import Functions, cache_dir, functions, loaded
 from .model import OPERATION_FIXES, Model, box_text
 from .tree import (FUNCTIONS, BinOp, Call, Neg, Node, Num, Pi, Pow, Shape, Var, add, call, decimal_text, div,
-    enclose_fraction, mul, neg, number, power, shape, sub)
+    enclose_fraction, evaluate, from_sympy, mpmath_backend, mul, neg, number, parameters, power, real_functions, shape,
+    sub, substitute)
 from ..core.surface import check_exports
 
 __all__ = [
     "BinOp", "Bundle", "CODEGEN_VERSION", "Call", "FUNCTIONS", "Functions", "Generated", "INTERVAL_FUNCTIONS", "Model",
     "Neg", "Node", "Num", "OPERATION_FIXES", "Operation", "Pi", "Pow", "Shape", "Var", "add", "box_text", "cache_dir",
-    "call", "decimal_text", "div", "enclose_fraction", "functions", "generate", "gram_bundle", "loaded", "mul", "neg",
-    "number", "operations_of", "plant_bundle", "power", "predicate_bundle", "shape", "sub",
+    "call", "decimal_text", "div", "enclose_fraction", "evaluate", "from_sympy", "functions", "generate", "gram_bundle",
+    "loaded",
+    "mpmath_backend", "mul", "neg", "number", "operations_of", "parameters", "plant_bundle", "power",
+    "predicate_bundle", "real_functions", "shape", "sub", "substitute",
 ]
 
 check_exports(__name__, __all__, ("codegen", "compiled", "model", "tree"))

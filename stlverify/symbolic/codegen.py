@@ -35,7 +35,7 @@ __all__ = ["Bundle", "Generated", "Operation", "predicate_bundle", "plant_bundle
            "CODEGEN_VERSION", "INTERVAL_FUNCTIONS", "operations_of"]
 
 #: bumped whenever the generated source changes for the same trees
-CODEGEN_VERSION = 4
+CODEGEN_VERSION = 6
 #: the functions that take boxes (the rest take points)
 INTERVAL_FUNCTIONS = ("interval", "gu")
 
@@ -90,6 +90,27 @@ class Bundle:
         """How many coordinates function ``name`` takes: the bundle's, and for ``gu`` a
         vector ``u`` of the agent's input size after them (points, as degenerate intervals)."""
         return self.nb + (self.mb if name == "gu" else 0)
+
+    def output(self, name: str, k: int) -> tuple[str, int | None]:
+        """What output ``k`` of function ``name`` is, in words (``"g[0][1]"``, ``"dh/dy1"``),
+        and the index of the tree it comes from (``None`` for a derivative of one)."""
+        n, m = self.nb, self.mb
+        if self.kind == "predicate":
+            if k == 0:
+                return "h", 0
+            if k <= n:
+                return f"the derivative of h in its coordinate {k - 1}", None
+            return "the second derivative of h", None
+        if self.kind == "gram":
+            return "g g^T", None
+        if k < n:
+            return f"f[{k}]", k
+        if name == "interval" and k < n + n * m:
+            i, j = divmod(k - n, m)
+            return f"g[{i}][{j}]", n + i * m + j
+        if name == "gu" and k < 2 * n:
+            return f"row {k - n} of g u", None
+        return "a derivative of f or g", None
 
     @property
     def key(self) -> str:
@@ -239,8 +260,10 @@ def _grouped_product(g: list[Any], ys: list[Any], us: list[Any], n: int, m: int)
 
 
 def _gram_outputs(bundle: Bundle, trees: tuple[Node, ...], ys: list[Any]) -> tuple[list[Any], list[Any], dict[str, list[Any]]]:
-    """``g g^T``'s upper triangle from ``g`` with exact numbers, expanded and simplified
-    (``trigsimp``: the rotations of a robot's ``g`` cancel to constants)."""
+    """``g g^T``'s upper triangle from ``g`` with exact numbers, each entry in the form with
+    the fewest operations of: as multiplied, simplified (``trigsimp``), and expanded then
+    simplified (where the rotations of a robot's ``g`` cancel to constants); expanding
+    ``1/(x - 1)^2`` would lose what its enclosure needs."""
     import sympy
 
     n, m = bundle.nb, bundle.mb
@@ -248,7 +271,12 @@ def _gram_outputs(bundle: Bundle, trees: tuple[Node, ...], ys: list[Any]) -> tup
              for t in trees]
     gm = sympy.Matrix(n, m, exact)
     gg = gm * gm.T
-    return ys, [], {"interval": [sympy.trigsimp(sympy.expand(gg[i, j])) for i in range(n) for j in range(i, n)]}
+
+    def simplest(e: Any) -> Any:  # the form with the fewest operations: usually the tightest to enclose
+        forms = [e, sympy.trigsimp(e), sympy.trigsimp(sympy.expand(e))]
+        return min(forms, key=sympy.count_ops)
+
+    return ys, [], {"interval": [simplest(gg[i, j]) for i in range(n) for j in range(i, n)]}
 
 
 # -- 3: printers ---------------------------------------------------------------------------------
@@ -308,7 +336,8 @@ class _PointPrinter(_Printer):
             return f"({self(b)} ** {self(p)})"
         fn = type(e).__name__
         calls = {"sin": "math.sin", "cos": "math.cos", "tan": "math.tan", "exp": "math.exp", "log": "math.log",
-                 "tanh": "math.tanh", "atan": "math.atan", "Abs": "abs", "sign": "_point_sign"}
+                 "tanh": "math.tanh", "atan": "math.atan", "Abs": "abs", "RealAbs": "abs", "sign": "_point_sign",
+                 "RealSign": "_point_sign"}
         if fn in calls:
             return f"{calls[fn]}({self(e.args[0])})"
         if fn == "DiracDelta":
@@ -326,6 +355,7 @@ class _IntervalPrinter(_Printer):
         self.operations = operations
         self.expand = expand  # sympy expression with shared subexpressions substituted back
         self.count = 0
+        self.deps: dict[Any, frozenset[int]] = {}  # the checked operations each expression's value passes
 
     def fresh(self) -> tuple[str, str]:
         self.count += 1
@@ -356,10 +386,20 @@ class _IntervalPrinter(_Printer):
         return _float(lo), _float(hi)
 
     def __call__(self, e: Any) -> tuple[str, str]:
-        import sympy
-
         if e in self.done:
             return self.done[e]
+        start = len(self.operations)
+        got = self._enclose(e)
+        deps = set(range(start + 1, len(self.operations) + 1))
+        for a in getattr(e, "args", ()):
+            deps |= self.deps.get(a, frozenset())
+        self.deps[e] = frozenset(deps)
+        self.done[e] = got
+        return got
+
+    def _enclose(self, e: Any) -> tuple[str, str]:
+        import sympy
+
         if e in self.ys:
             i = self.ys[e]
             got = (f"lo[{i}]", f"hi[{i}]")
@@ -376,7 +416,6 @@ class _IntervalPrinter(_Printer):
             got = self.power(e)
         else:
             got = self.function(e)
-        self.done[e] = got
         return got
 
     def sum(self, e: Any) -> tuple[str, str]:
@@ -455,7 +494,8 @@ class _IntervalPrinter(_Printer):
         elif fn == "tan":
             self.check(f"not _tan_pole({a[0]}, {a[1]})", "tan", arg, e)
         prims = {"sin": "_sin", "cos": "_cos", "tan": "_tan", "exp": "_exp", "log": "_log", "tanh": "_tanh",
-                 "atan": "_atan", "Abs": "_abs", "sign": "_sign", "DiracDelta": "_delta"}
+                 "atan": "_atan", "Abs": "_abs", "RealAbs": "_abs", "sign": "_sign", "RealSign": "_sign",
+                 "DiracDelta": "_delta"}
         if fn not in prims or (fn == "DiracDelta" and len(e.args) != 1):
             raise TypeError(f"no interval code for the sympy node {fn} in {e}")
         return self.emit(f"{prims[fn]}({a[0]}, {a[1]})")
@@ -483,7 +523,8 @@ def _point_function(name: str, outputs: list[Any], ys: list[Any], cs: list[Any])
     return body
 
 
-def _interval_function(name: str, outputs: list[Any], ys: list[Any], cs: list[Any]) -> tuple[list[str], list[Operation]]:
+def _interval_function(name: str, outputs: list[Any], ys: list[Any], cs: list[Any]
+                       ) -> tuple[list[str], list[Operation], tuple[tuple[int, ...], ...]]:
     shared, reduced = _cse(outputs)
     subs = dict(shared)
 
@@ -499,7 +540,9 @@ def _interval_function(name: str, outputs: list[Any], ys: list[Any], cs: list[An
     pr = _IntervalPrinter(ys, cs, operations, expand)
     for sym, expr in shared:
         pr.done[sym] = pr(expr)
+        pr.deps[sym] = pr.deps[expr]
     results = [pr(expr) for expr in reduced]
+    feeds = tuple(tuple(sorted(pr.deps.get(expr, frozenset()))) for expr in reduced)
     body = [f"def {name}(lop, hip, clop, chip, olop, ohip):"]
     body.append(f"    lo = carray(lop, ({max(len(ys), 1)},))")
     body.append(f"    hi = carray(hip, ({max(len(ys), 1)},))")
@@ -515,7 +558,7 @@ def _interval_function(name: str, outputs: list[Any], ys: list[Any], cs: list[An
         body.append(f"    if out_lo[{k}] != out_lo[{k}] or out_hi[{k}] != out_hi[{k}]:")
         body.append(f"        return {nan}")
     body.append("    return 0")
-    return body, operations
+    return body, operations, feeds
 
 
 _HEADER = '''"""Generated by stlverify (stlverify.symbolic.codegen, version {version}): do not edit.
@@ -553,16 +596,18 @@ def generate(bundle: Bundle, trees: tuple[Node, ...]) -> Generated:
     chunks = [_HEADER.format(version=CODEGEN_VERSION, kind=bundle.kind, nb=bundle.nb, mb=bundle.mb,
                              slots=len(bundle.shape.slots), shape=_wrap(bundle.shape.text))]
     operations: dict[str, tuple[Operation, ...]] = {}
+    feeds: dict[str, tuple[tuple[int, ...], ...]] = {}
     for name in bundle.functions:
         args = ys[: bundle.arguments(name)]
         if name in INTERVAL_FUNCTIONS:
-            lines, ops = _interval_function(name, outputs[name], args, cs)
+            lines, ops, feeds[name] = _interval_function(name, outputs[name], args, cs)
             operations[name] = tuple(ops)
         else:
             lines = _point_function(name, outputs[name], args, cs)
         chunks.append("\n".join(lines) + "\n\n")
     raw = {name: tuple((o.kind, o.argument, o.expression) for o in ops) for name, ops in operations.items()}
     chunks.append(f"OPERATIONS = {raw!r}\n")
+    chunks.append(f"FEEDS = {feeds!r}  # per output, the checked operations its value passes\n")
     reads = sorted({ys.index(y) for e in outputs["interval"] for y in e.free_symbols if y in ys})
     chunks.append(f"READS = {tuple(reads)!r}  # the coordinates the interval function's outputs depend on\n")
     return Generated("\n".join(chunks), operations.get("interval", ()))

@@ -3,8 +3,9 @@
 :func:`functions` returns the :class:`Functions` of a bundle.  The first time a bundle's
 shape is met on a machine its module is derived and written
 (:func:`stlverify.symbolic.codegen.generate`, which needs sympy), and numba compiles it; the
-file is named by the digest of the bundle's key and of the interval primitives' source
-(``core/_rounding.py``, which numba compiles into it), so a later run, in this process or
+file is named by the digest of the bundle's key and of the sources that decide its text and
+its compiled code (the generator, the trees, the interval primitives of ``core/_rounding.py``
+that numba compiles into it), so a later run, in this process or
 another, imports the same file and numba loads its compiled code from its cache instead
 of compiling it again.  ``lambdify`` is not used: its functions have no file for numba to
 cache them by.
@@ -71,6 +72,7 @@ class Functions:
     bundle: Bundle
     widths: dict[str, int]
     operations: dict[str, tuple[Operation, ...]]
+    feeds: dict[str, tuple[tuple[int, ...], ...]]  # per interval function and output, the operations it passes
     module: ModuleType
     path: Path
     compiled: dict[str, Any] = field(default_factory=dict)
@@ -92,9 +94,12 @@ class Functions:
 
 
 def _digest(bundle: Bundle) -> str:
-    rounding = Path(__file__).resolve().parents[1] / "core" / "_rounding.py"
+    """The module's name: the bundle's key and the sources that decide the generated text
+    and the compiled code (the generator, the primitives it calls, the calls into it)."""
+    here = Path(__file__).resolve().parent
     h = hashlib.sha256(bundle.key.encode())
-    h.update(rounding.read_bytes())
+    for source in (here / "codegen.py", here / "tree.py", here.parent / "core" / "_rounding.py"):
+        h.update(source.read_bytes())
     return h.hexdigest()[:32]
 
 
@@ -152,7 +157,7 @@ def functions(bundle: Bundle, trees: tuple[Node, ...]) -> Functions:
             _write_once(path, codegen.generate(bundle, trees).source)
         module = _import(path, f"_stlverify_expr_{digest}")
         names = bundle.functions
-        got = Functions(bundle, dict(names), codegen.operations_of(module.OPERATIONS), module, path)
+        got = Functions(bundle, dict(names), codegen.operations_of(module.OPERATIONS), dict(module.FEEDS), module, path)
         _LOADED[digest] = got
         return got
 

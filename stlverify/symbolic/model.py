@@ -144,7 +144,12 @@ class Model:
         op = ops[status - 1]
         arg = self.render(op.argument)
         problem, fix = OPERATION_FIXES[op.kind]
+        fed = [k for k, used in enumerate(self.functions().feeds.get(name, ())) if status in used]
+        where = ""
+        if fed:
+            label, tree = self.bundle.output(name, fed[0])
+            where = f"{label} = {self.trees[tree]}: " if tree is not None and tree < len(self.trees) else f"{label}: "
         return DomainError(
-            f"{what}: {problem.format(arg=arg)} on the box {box} (in {self.render(op.expression)}); "
+            f"{what}: {where}{problem.format(arg=arg)} on the box {box} (in {self.render(op.expression)}); "
             f"{fix}: declare a domain for the plant's components that does (domain = {{ name = [lo, hi] }}), "
             "or rewrite the expression", operation=op.kind, argument=arg)

@@ -22,7 +22,8 @@ from fractions import Fraction
 from typing import Any, Callable, Iterator
 
 __all__ = ["Node", "Num", "Pi", "Var", "Neg", "BinOp", "Pow", "Call", "FUNCTIONS", "add", "sub", "mul", "div",
-           "neg", "power", "call", "number", "shape", "Shape", "decimal_text", "enclose_fraction"]
+           "neg", "power", "call", "number", "shape", "Shape", "decimal_text", "enclose_fraction", "evaluate",
+           "mpmath_backend", "substitute", "parameters", "from_sympy", "real_functions"]
 
 #: the functions an expression may call
 FUNCTIONS = ("sin", "cos", "tan", "exp", "log", "sqrt", "tanh", "atan", "abs")
@@ -98,11 +99,16 @@ def decimal_text(value: Fraction) -> str | None:
 
 @dataclass(frozen=True, slots=True)
 class Num(Node):
-    """An exact rational number."""
+    """An exact rational number; ``name`` is the parameter it came from (``R``), if any: a
+    named number prints as its name, is never folded into another, and can be given another
+    value (:func:`substitute`)."""
 
     value: Fraction
+    name: str = ""
 
     def _text(self) -> tuple[str, int]:
+        if self.name:
+            return self.name, _ATOM
         text = decimal_text(self.value)
         if text is None:  # prints as a quotient, which folds back to this number
             v = self.value
@@ -174,9 +180,9 @@ class BinOp(Node):
         lt, lp = self.left._text()
         rt, rp = self.right._text()
         left = lt if lp >= prec and not (lp == _UNARY and prec == _PRODUCT) else f"({lt})"
-        # the right operand of - and / binds tighter than a left one: a - (b + c), a / (b * c)
-        right_ok = rp > prec if self.op in "-/" else rp >= prec
-        right = rt if right_ok and rp != _UNARY else f"({rt})"
+        # the grammar is left-associative: a right operand of the same precedence keeps its
+        # parentheses, a + (b + c), a * (b * c), a - (b + c) (in floats none of them is associative)
+        right = rt if rp > prec and rp != _UNARY else f"({rt})"
         sep = f" {self.op} " if prec == _SUM else self.op
         return f"{left}{sep}{right}", prec
 
@@ -213,8 +219,9 @@ class Pow(Node):
         import sympy
 
         base = self.base.to_sympy(var, num)  # the base first: numbers are met in the order shape() numbers them
-        if isinstance(self.exponent, Num) and self.exponent.value.denominator == 1:
-            return base ** sympy.Integer(self.exponent.value.numerator)  # an integer exponent stays literal
+        e = self.exponent
+        if isinstance(e, Num) and not e.name and e.value.denominator == 1:
+            return base ** sympy.Integer(e.value.numerator)  # an integer exponent stays literal
         return base ** self.exponent.to_sympy(var, num)
 
 
@@ -237,8 +244,39 @@ class Call(Node):
 
         a = self.arg.to_sympy(var, num)
         fn = {"sin": sympy.sin, "cos": sympy.cos, "tan": sympy.tan, "exp": sympy.exp, "log": sympy.log,
-              "sqrt": sympy.sqrt, "tanh": sympy.tanh, "atan": sympy.atan, "abs": sympy.Abs}[self.fn]
+              "sqrt": sympy.sqrt, "tanh": sympy.tanh, "atan": sympy.atan, "abs": real_functions()[0]}[self.fn]
         return fn(a)
+
+
+_REAL: tuple[Any, Any] | None = None
+
+
+def real_functions() -> tuple[Any, Any]:
+    """``(RealAbs, RealSign)``: sympy functions of a real argument, whatever sympy can prove
+    of it.  sympy's own ``Abs`` of an argument it cannot prove real (``log(c + x^2)`` with a
+    number slot ``c``, which could be negative) differentiates into complex parts (``re``,
+    ``atan2``, unevaluated derivatives); the expressions here are real wherever they are
+    defined (the generated code refuses the rest), so ``abs`` is ``RealAbs`` with
+    ``d/du RealAbs(u) = RealSign(u)`` and ``d/du RealSign(u) = 2 DiracDelta(u)``."""
+    global _REAL
+    if _REAL is None:
+        import sympy
+
+        class RealAbs(sympy.Function):
+            is_real = True
+            is_extended_nonnegative = True
+
+            def fdiff(self, argindex: int = 1) -> Any:
+                return RealSign(self.args[0])
+
+        class RealSign(sympy.Function):
+            is_real = True
+
+            def fdiff(self, argindex: int = 1) -> Any:
+                return 2 * sympy.DiracDelta(self.args[0])
+
+        _REAL = (RealAbs, RealSign)
+    return _REAL
 
 
 # -- constructors that fold exact numbers -------------------------------------------------------------
@@ -254,7 +292,10 @@ def number(value: Fraction | int) -> Num:
 
 
 def _nums(a: Node, b: Node) -> tuple[Fraction, Fraction] | None:
-    return (a.value, b.value) if isinstance(a, Num) and isinstance(b, Num) else None
+    """Both operands' values where both are unnamed numbers (a parameter stays itself)."""
+    if isinstance(a, Num) and isinstance(b, Num) and not a.name and not b.name:
+        return a.value, b.value
+    return None
 
 
 def add(a: Node, b: Node) -> Node:
@@ -307,14 +348,14 @@ def div(a: Node, b: Node) -> Node:
 
 
 def neg(a: Node) -> Node:
-    """``-a``, folded for a number.
+    """``-a``, folded for an unnamed number.
 
     Parameters
     ----------
     a : Node
         The operand.
     """
-    return Num(-a.value) if isinstance(a, Num) else Neg(a)
+    return Num(-a.value) if isinstance(a, Num) and not a.name else Neg(a)
 
 
 #: an exact power of two numbers is folded only while its result stays this small
@@ -349,7 +390,7 @@ def call(fn: str, a: Node) -> Node:
     """
     if fn not in FUNCTIONS:  # pragma: no cover - the parser only builds known calls
         raise ValueError(f"unknown function {fn!r}")
-    if fn == "abs" and isinstance(a, Num):
+    if fn == "abs" and isinstance(a, Num) and not a.name:
         return Num(abs(a.value))
     return Call(fn, a)
 
@@ -396,7 +437,7 @@ def shape(trees: tuple[Node, ...], variables: tuple[int, ...] | None = None) -> 
                 return f"(-{text(a)})"
             case BinOp(op=op, left=a, right=b):
                 return f"({text(a)}{op}{text(b)})"
-            case Pow(base=a, exponent=Num(value=v)) if v.denominator == 1:
+            case Pow(base=a, exponent=Num(value=v, name="")) if v.denominator == 1:
                 return f"({text(a)}^{v.numerator})"
             case Pow(base=a, exponent=e):
                 return f"({text(a)}^{text(e)})"
@@ -422,3 +463,166 @@ def enclose_fraction(value: Fraction) -> tuple[float, float]:
     if Fraction(nearest) < value:
         return nearest, math.nextafter(nearest, math.inf)
     return math.nextafter(nearest, -math.inf), nearest
+
+
+def evaluate(node: Node, values: Any, backend: dict[str, Callable[..., Any]]) -> Any:
+    """The tree's value in another number system: ``values[i]`` for coordinate ``i``, and
+    ``backend`` for the rest: ``"number"`` (a Fraction to a number), ``"pi"`` (no argument),
+    ``"pow"`` and each name of :data:`FUNCTIONS`.  With mpmath (:func:`mpmath_backend`) it is
+    the high-precision reference of the certificate recheck; with python-flint's arb balls
+    the tests' oracle of the generated enclosures.
+
+    Parameters
+    ----------
+    node : Node
+        The tree.
+    values : indexable
+        The coordinates' values, by index.
+    backend : dict of str to callable
+        The number system's operations.
+    """
+    match node:
+        case Num(value=v):
+            return backend["number"](v)
+        case Pi():
+            return backend["pi"]()
+        case Var(index=i):
+            return values[i]
+        case Neg(arg=a):
+            return -evaluate(a, values, backend)
+        case BinOp(op=op, left=a, right=b):
+            u, w = evaluate(a, values, backend), evaluate(b, values, backend)
+            if op == "+":
+                return u + w
+            if op == "-":
+                return u - w
+            return u * w if op == "*" else u / w
+        case Pow(base=a, exponent=Num(value=v)) if v.denominator == 1:
+            return backend["pow"](evaluate(a, values, backend), int(v.numerator))
+        case Pow(base=a, exponent=b):
+            return backend["pow"](evaluate(a, values, backend), evaluate(b, values, backend))
+        case Call(fn=fn, arg=a):
+            return backend[fn](evaluate(a, values, backend))
+    raise TypeError(f"unknown expression node {type(node).__name__}")  # pragma: no cover
+
+
+def mpmath_backend() -> dict[str, Callable[..., Any]]:
+    """:func:`evaluate`'s operations in mpmath, at its current precision."""
+    import mpmath
+
+    out: dict[str, Callable[..., Any]] = {fn: getattr(mpmath, fn) for fn in FUNCTIONS if fn != "abs"}
+    out.update(number=lambda v: mpmath.mpf(v.numerator) / v.denominator, pi=lambda: +mpmath.pi,
+               abs=abs, pow=lambda a, b: a ** b)
+    return out
+
+
+def parameters(node: Node) -> dict[str, Fraction]:
+    """The named numbers (parameters) of a tree and their values.
+
+    Parameters
+    ----------
+    node : Node
+        The tree.
+    """
+    return {n.name: n.value for n in node.walk() if isinstance(n, Num) and n.name}
+
+
+def substitute(node: Node, values: dict[str, Fraction]) -> Node:
+    """The tree with its parameters named in ``values`` given those values (the rest as they are).
+
+    Parameters
+    ----------
+    node : Node
+        The tree.
+    values : dict of str to Fraction
+        New values by parameter name.
+    """
+    match node:
+        case Num(name=name) if name in values:
+            return Num(Fraction(values[name]), name)
+        case Neg(arg=a):
+            return Neg(substitute(a, values))
+        case BinOp(op=op, left=a, right=b):
+            return BinOp(op, substitute(a, values), substitute(b, values))
+        case Pow(base=a, exponent=b):
+            return Pow(substitute(a, values), substitute(b, values))
+        case Call(fn=fn, arg=a):
+            return Call(fn, substitute(a, values))
+    return node
+
+
+def from_sympy(expr: Any, variables: dict[str, tuple[int, str]], params: dict[str, Fraction] | None = None) -> Node:
+    """A tree from a sympy expression, built node by node (nothing is parsed or evaluated as
+    text): a symbol is the coordinate ``variables[name] = (index, label)`` or the parameter
+    ``params[name]``; Integers and Rationals are exact, a Float is its double's exact value
+    (write ``Rational('0.1')`` for a decimal), ``pi`` is pi; ``+ - * / ^``, ``sqrt`` and the
+    functions of :data:`FUNCTIONS` (``Abs`` for ``abs``).
+
+    Parameters
+    ----------
+    expr : sympy.Expr
+        The expression.
+    variables : dict of str to (int, str)
+        The symbols that are coordinates: their index and the label messages print.
+    params : dict of str to Fraction, optional
+        The symbols that are named constants.
+
+    Raises
+    ------
+    ValueError
+        For a symbol that is neither, or a node with no counterpart here (naming it).
+    """
+    import sympy
+
+    params = params or {}
+
+    def walk(e: Any) -> Node:
+        if isinstance(e, sympy.Symbol):
+            if e.name in variables:
+                i, label = variables[e.name]
+                return Var(i, label)
+            if e.name in params:
+                return Num(Fraction(params[e.name]), e.name)
+            raise ValueError(f"the symbol {e.name!r} is neither a state coordinate ({', '.join(variables)}) "
+                             f"nor a parameter{' (' + ', '.join(params) + ')' if params else ''}")
+        if e is sympy.pi:
+            return Pi()
+        if isinstance(e, sympy.Integer):
+            return number(int(e))
+        if isinstance(e, sympy.Rational):
+            return Num(Fraction(int(e.p), int(e.q)))
+        if isinstance(e, sympy.Float):
+            return Num(Fraction(float(e)))
+        if isinstance(e, sympy.Add):
+            args = [walk(a) for a in e.args]
+            out = args[0]
+            for a in args[1:]:
+                out = add(out, a)
+            return out
+        if isinstance(e, sympy.Mul):
+            args = list(e.args)
+            if args[0] == -1:
+                return neg(walk(sympy.Mul(*args[1:])))
+            out = walk(args[0])
+            for a in args[1:]:
+                out = mul(out, walk(a))
+            return out
+        if isinstance(e, sympy.Pow):
+            base, expo = e.args
+            if expo == sympy.Rational(1, 2):
+                return call("sqrt", walk(base))
+            return power(walk(base), walk(expo))
+        names = {"sin": "sin", "cos": "cos", "tan": "tan", "exp": "exp", "log": "log", "tanh": "tanh",
+                 "atan": "atan", "Abs": "abs", "RealAbs": "abs"}
+        fn = type(e).__name__
+        if fn in names and len(e.args) == 1:
+            return call(names[fn], walk(e.args[0]))
+        raise ValueError(f"{e}: a sympy {fn} has no counterpart in stlverify's expressions (they have + - * / ^, "
+                         f"{', '.join(FUNCTIONS)})")
+
+    if isinstance(expr, bool) or not isinstance(expr, (int, float, sympy.Basic)):
+        raise ValueError(f"expected a sympy expression or a number, got {type(expr).__name__}")
+    if isinstance(expr, (int, float)):
+        expr = sympy.Integer(expr) if isinstance(expr, int) else sympy.Float(expr)
+    return walk(expr)
+

@@ -33,11 +33,10 @@ from ..control.spec import load_spec
 from .store import Case, write_case
 from .verdicts import CHECKS, Verdict, judge
 
-__all__ = ["CHECK_EXAMPLES", "X0_SPREAD", "CheckProgress", "CheckReport", "PropertyTally", "plan_examples", "run_check", "spec_scenarios", "load_spec_text"]
+__all__ = ["CHECK_EXAMPLES", "CheckProgress", "CheckReport", "PropertyTally", "plan_examples", "run_check", "spec_scenarios", "load_spec_text"]
 
 #: examples per profile: each is a full closed-loop run of the spec
 CHECK_EXAMPLES = {"ci": 10, "dev": 25, "thorough": 500}
-X0_SPREAD = 0.02
 
 
 @dataclass
@@ -114,7 +113,8 @@ class CheckProgress:
 def spec_scenarios(text: str, source: str, controller: str, threshold: float | None,
                    period: float = 0.01) -> st.SearchStrategy[Scenario]:
     """The examples of ``stlverify check``: the spec with its initial state moved and, if its
-    ``[noise]`` bound ``W`` is positive, piecewise-constant noise within ``W`` (module docstring).
+    ``[noise]`` bound ``W`` is positive, piecewise-constant noise within ``W`` (module docstring;
+    :func:`stlverify.testing.strategies.scenarios_of`, which a user's own suite calls too).
 
     Parameters
     ----------
@@ -129,28 +129,10 @@ def spec_scenarios(text: str, source: str, controller: str, threshold: float | N
     period : float
         Check period of the periodic rules and of ``sampled``, in seconds.
     """
-    spec = load_spec_text(text, source)
-    n = spec.space.dim
-    x0 = spec.x0
-    horizon = max(p.end for p in _phases(spec))
-    w = float(spec.noise.bound)
-    spread = X0_SPREAD * np.maximum(np.abs(x0), 1.0)
+    from .strategies import scenarios_of
 
-    @st.composite
-    def draw_one(draw: st.DrawFn) -> Scenario:
-        offs = np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=n, max_size=n)))
-        times: tuple[float, ...] = ()
-        values: tuple[tuple[float, ...], ...] = ()
-        if w > 0:
-            k = draw(st.integers(0, 6))
-            cuts = sorted(set(draw(st.lists(st.floats(0.0, 1.0), min_size=k, max_size=k))))
-            times = tuple(float(c * horizon) for c in cuts)
-            values = tuple(tuple(float(v) for v in np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=n, max_size=n))) * w)
-                           for _ in times)
-        return Scenario(text, controller, threshold, w, times, values, source=source,
-                        x0=tuple(float(v) for v in x0 + offs * spread), period=period)
-
-    return draw_one()
+    load_spec_text(text, source)  # bad input is reported before anything is drawn
+    return scenarios_of(text, controller=controller, source=source, threshold=threshold, period=period)
 
 
 def load_spec_text(text: str, source: str) -> Any:

@@ -21,7 +21,7 @@ from ..core.errors import ScenarioError, StlVerifyError
 from ..sim.noise import Noise, PiecewiseConstant, ZeroNoise
 from ..control.spec import Spec, loads_spec
 
-__all__ = ["Scenario", "plant_toml", "spec_text", "gain_toml", "box_spec", "settle_process"]
+__all__ = ["Scenario", "plant_toml", "expression_plant_toml", "spec_text", "gain_toml", "box_spec", "settle_process"]
 
 
 #: triggers per phase after which a scenario's run is ended and judged not Zeno-free
@@ -55,6 +55,8 @@ def plant_toml(plant: Any, component: str = "x") -> str:
         The name of the one state component, of dimension ``plant.n``.
     """
     name = plant.name
+    if name == "expression":
+        return expression_plant_toml(plant)
     head = f'[[system.plant]]\nmodel = "{"linear" if name == "linear" else name}"\ncomponents = {{ {component} = {plant.n} }}\n'
     if name == "linear":
         return head + f"A = {_mat(plant.A)}\nB = {_mat(plant.B)}\n"
@@ -63,6 +65,46 @@ def plant_toml(plant: Any, component: str = "x") -> str:
     if name in ("single_integrator", "unicycle"):
         return head
     raise ScenarioError(f"plant {name!r} cannot be written as a spec table")
+
+
+def _exact_toml(v: Any) -> str:
+    from ..symbolic.tree import decimal_text
+
+    text = decimal_text(v)
+    if text is None:
+        raise ScenarioError(f"the parameter value {v} has no exact decimal form; give it one (a decimal number)")
+    return text
+
+
+def expression_plant_toml(plant: Any) -> str:
+    """The ``[[system.plant]]`` table of an expression plant (its own components, its inputs,
+    its parameters at their exact decimal values, ``f``, ``g`` and its domain), which reads
+    back to the same trees.
+
+    Parameters
+    ----------
+    plant : ExpressionPlant
+        The model.
+    """
+    comps = ", ".join(f"{c.name} = {c.dim}" for c in plant.space.components)
+    lines = ['[[system.plant]]', 'model = "expression"', f"components = {{ {comps} }}", f"inputs = {plant.m}"]
+    if plant.params:
+        lines.append("params = { " + ", ".join(f"{k} = {_exact_toml(v)}" for k, v in sorted(plant.params.items()))
+                     + " }")
+    quoted = lambda t: '"' + str(t) + '"'  # noqa: E731 - the trees print text the grammar reads back
+    lines.append("f = [" + ", ".join(quoted(t) for t in plant.f_exprs) + "]")
+    lines.append("g = [" + ", ".join("[" + ", ".join(quoted(t) for t in row) + "]" for row in plant.g_exprs) + "]")
+    bounded = []
+    for c in plant.space.components:
+        pairs = [plant.bounds[c.start + k] for k in range(c.dim)]
+        if all(math.isinf(a) and math.isinf(b) for a, b in pairs):
+            continue
+        if any(math.isinf(a) or math.isinf(b) for a, b in pairs):
+            raise ScenarioError(f"{plant.where}: a domain bounded on one side only has no spec form; bound it")
+        bounded.append(f"{c.name} = [" + ", ".join(f"[{_num(a)}, {_num(b)}]" for a, b in pairs) + "]")
+    if bounded:
+        lines.append("domain = { " + ", ".join(bounded) + " }")
+    return "\n".join(lines) + "\n"
 
 
 def gain_toml(gain: Any) -> str:
@@ -199,16 +241,35 @@ class Scenario:
     x0: tuple[float, ...] | None = None  # replaces the spec's initial state if given
     meta: dict[str, Any] = field(default_factory=dict, compare=False)
     period: float = 0.01  # check period of the periodic rules and of sampled
+    #: new values of expression plants' parameters, ``(plant number from 1, name, exact decimal text)``
+    params: tuple[tuple[int, str, str], ...] = ()
 
     # -- building -----------------------------------------------------------------------
     def spec(self) -> Spec:
         spec = loads_spec(self.spec_text, source=self.source)
+        if self.params:
+            spec = dataclasses.replace(spec, plant=self._with_params(spec.plant))
         if self.x0 is None:
             return spec
         x0 = np.asarray(self.x0, dtype=float)
         if x0.shape != spec.x0.shape or not np.all(np.isfinite(x0)):
             raise ScenarioError(f"{self.source}: x0 must be {spec.x0.size} finite numbers, got {list(self.x0)}")
         return dataclasses.replace(spec, x0=x0)
+
+    def _with_params(self, plant: Any) -> Any:
+        from fractions import Fraction
+
+        from ..control.plants import ExpressionPlant, Stack
+
+        agents = list(plant.agents) if isinstance(plant, Stack) else [plant]
+        for index, name, value in self.params:
+            if not 1 <= index <= len(agents) or not isinstance(agents[index - 1], ExpressionPlant):
+                raise ScenarioError(f"{self.source}: params: plant {index} is not an expression plant of the spec")
+            try:
+                agents[index - 1] = agents[index - 1].with_params({name: Fraction(value)})
+            except (ValueError, ZeroDivisionError) as e:
+                raise ScenarioError(f"{self.source}: params: {name} = {value!r}: {e}") from None
+        return agents[0] if len(agents) == 1 else Stack(tuple(agents))
 
     def noise(self, n: int) -> Noise:
         if not self.noise_times:
@@ -258,6 +319,8 @@ class Scenario:
             out["x0"] = list(self.x0)
         if self.period != 0.01:  # likewise
             out["period"] = self.period
+        if self.params:  # likewise
+            out["params"] = [{"plant": i, "name": k, "value": v} for i, k, v in self.params]
         return out
 
     @classmethod
@@ -267,7 +330,7 @@ class Scenario:
         if not isinstance(data, dict):
             raise ScenarioError(f"{where}: expected an object, got {type(data).__name__}")
         known = {"spec_text", "controller", "threshold", "noise_bound", "noise_times", "noise_values", "source", "x0",
-                 "period"}
+                 "period", "params"}
         extra = sorted(set(data) - known)
         if extra:
             raise ScenarioError(f"{where}: unknown key(s) {', '.join(extra)}")
@@ -298,9 +361,17 @@ class Scenario:
         period = data.get("period", 0.01)
         if isinstance(period, bool) or not isinstance(period, (int, float)) or not (math.isfinite(period) and period > 0):
             raise ScenarioError(f"{where}.period: expected a check period > 0 in seconds, got {period!r}")
+        params = data.get("params", [])
+        if not (isinstance(params, list) and all(
+                isinstance(e, dict) and set(e) == {"plant", "name", "value"} and isinstance(e["plant"], int)
+                and not isinstance(e["plant"], bool) and isinstance(e["name"], str) and isinstance(e["value"], str)
+                for e in params)):
+            raise ScenarioError(f"{where}.params: expected a list of {{plant, name, value}} objects (value: exact "
+                                "decimal text)")
         return cls(text, ctl, None if thr is None else float(thr), float(bound), tuple(float(t) for t in times),
                    tuple(tuple(float(c) for c in v) for v in values), str(src),
-                   None if x0 is None else tuple(float(c) for c in x0), period=float(period))
+                   None if x0 is None else tuple(float(c) for c in x0), period=float(period),
+                   params=tuple((int(e["plant"]), str(e["name"]), str(e["value"])) for e in params))
 
     def dumps(self) -> str:
         return json.dumps(self.to_json(), indent=2, sort_keys=True)

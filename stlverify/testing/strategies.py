@@ -32,7 +32,9 @@ if TYPE_CHECKING:
     from .scenario import Scenario
 
 __all__ = ["pin_draws", "pinned_draws", "plants", "formulas_around", "gains", "spec_gains", "LawCase", "law_cases", "noise_knots", "scenarios", "KINDS",
-           "any_predicates", "any_formulas", "traces", "scalar_expr", "vector_expr"]
+           "any_predicates", "any_formulas", "traces", "scalar_expr", "vector_expr", "X0_SPREAD", "initial_states",
+           "noise_signals", "perturbed_params", "scenarios_of", "expression_plants", "expression_scenarios",
+           "expression_trees"]
 
 def pin_draws() -> None:
     """Make what Hypothesis draws a function of the test, the strategy and the seed alone.
@@ -552,3 +554,370 @@ def traces(space: StateSpace, *, min_len: int = 1, max_len: int = 40) -> st.Sear
     return st.integers(min_len, max_len).flatmap(
         lambda n: st.lists(st.lists(st.floats(-8, 8, allow_nan=False, width=32), min_size=space.dim, max_size=space.dim),
                            min_size=n, max_size=n)).map(lambda rows: np.asarray(rows, dtype=float))
+
+
+# -- a user's own suite: draws around a spec ---------------------------------------------------------
+#: how far :func:`initial_states` moves each coordinate: this share of its magnitude, at least this much
+X0_SPREAD = 0.02
+
+
+def _spec_of(spec: Any) -> Any:
+    from ..control.spec import Spec, loads_spec
+
+    if isinstance(spec, Spec):
+        return spec
+    if isinstance(spec, str):
+        return loads_spec(spec, source="spec")
+    raise TypeError(f"expected a Spec or the spec's TOML text, got {type(spec).__name__}")
+
+
+def initial_states(spec: Any, *, spread: float = X0_SPREAD) -> st.SearchStrategy[tuple[float, ...]]:
+    """Initial states around the spec's: each coordinate moved by up to ``spread`` of its
+    magnitude (at least ``spread``), shrinking toward the spec's own state.
+
+    Parameters
+    ----------
+    spec : Spec or str
+        The spec (or its TOML text).
+    spread : float
+        The relative move, ``> 0``.
+    """
+    sp = _spec_of(spec)
+    if not (isinstance(spread, (int, float)) and math.isfinite(spread) and spread > 0):
+        raise ValueError(f"initial_states(spread={spread!r}): expected a positive number")
+    x0 = sp.x0
+    scale = spread * np.maximum(np.abs(x0), 1.0)
+    n = x0.size
+    return st.lists(st.floats(-1.0, 1.0), min_size=n, max_size=n).map(
+        lambda offs: tuple(float(v) for v in x0 + np.asarray(offs) * scale))
+
+
+def noise_signals(spec: Any, *, max_knots: int = 6, horizon: float | None = None
+                  ) -> st.SearchStrategy[tuple[tuple[float, ...], tuple[tuple[float, ...], ...]]]:
+    """Piecewise-constant noise within the spec's ``[noise]`` bound ``W``: ``(times, values)``
+    with every value in ``[-W, W]``, shrinking toward no knots and zero values (noise above
+    ``W`` would void the certified ``tau_i``, so none is drawn).  With ``W = 0``: no noise.
+
+    Parameters
+    ----------
+    spec : Spec or str
+        The spec (or its TOML text).
+    max_knots : int
+        The most knots drawn.
+    horizon : float, optional
+        The knots' times lie in ``[0, horizon]`` (default: the task's end).
+    """
+    sp = _spec_of(spec)
+    w = float(sp.noise.bound)
+    n = sp.space.dim
+    if horizon is None:
+        from ..control.assessment import assess
+
+        horizon = max(p.end for p in assess(sp).phases)
+    end = float(horizon)
+
+    @st.composite
+    def draw(d: st.DrawFn) -> tuple[tuple[float, ...], tuple[tuple[float, ...], ...]]:
+        if not w > 0:
+            return (), ()
+        k = d(st.integers(0, max_knots))
+        cuts = sorted(set(d(st.lists(st.floats(0.0, 1.0), min_size=k, max_size=k))))
+        times = tuple(float(c * end) for c in cuts)
+        values = tuple(tuple(float(v) for v in np.array(d(st.lists(st.floats(-1.0, 1.0), min_size=n, max_size=n))) * w)
+                       for _ in times)
+        return times, values
+
+    return draw()
+
+
+def perturbed_params(spec: Any, *, relative: float = 0.05, digits: int = 6
+                     ) -> st.SearchStrategy[tuple[tuple[int, str, str], ...]]:
+    """New values for the parameters of the spec's expression plants, each within
+    ``relative`` of its own and written with ``digits`` decimals (exact decimal text, as a
+    :class:`~stlverify.testing.scenario.Scenario`'s ``params`` takes them), shrinking toward
+    the spec's values.  A model's shape does not change with its parameters: no code is
+    compiled again.
+
+    Parameters
+    ----------
+    spec : Spec or str
+        The spec (or its TOML text).
+    relative : float
+        The largest relative change, in ``[0, 1)``.
+    digits : int
+        Decimal digits of the relative change drawn.
+    """
+    from fractions import Fraction
+
+    from ..control.plants import ExpressionPlant, Stack
+    from ..symbolic.tree import decimal_text
+
+    sp = _spec_of(spec)
+    agents = sp.plant.agents if isinstance(sp.plant, Stack) else (sp.plant,)
+    slots = [(i + 1, name, value) for i, a in enumerate(agents) if isinstance(a, ExpressionPlant)
+             for name, value in sorted(a.params.items())]
+    steps = int(round(relative * 10**digits))
+
+    def text(value: Fraction, k: int) -> str:
+        out = decimal_text(value * (1 + Fraction(k, 10**digits)))
+        assert out is not None  # a terminating decimal times one: terminating
+        return out
+
+    return st.tuples(*(st.integers(-steps, steps) for _ in slots)).map(
+        lambda ks: tuple((i, name, text(v, k)) for (i, name, v), k in zip(slots, ks) if k != 0))
+
+
+def scenarios_of(spec_text: str, *, controller: str = "etc-path", source: str = "spec", threshold: float | None = None,
+                 period: float = 0.01, states: bool = True, noise: bool = True,
+                 params: float = 0.0) -> st.SearchStrategy["Scenario"]:
+    """Scenarios of a user's spec: its initial state moved (:func:`initial_states`), noise
+    within its bound (:func:`noise_signals`) and, with ``params > 0``, its expression plants'
+    parameters perturbed by up to that share (:func:`perturbed_params`).  What
+    ``stlverify check`` draws, with ``params = 0``.
+
+    Parameters
+    ----------
+    spec_text : str
+        The spec as TOML text (a scenario stores it whole).
+    controller : str
+        The trigger rule, one of :data:`stlverify.sim.loop.CONTROLLERS`.
+    source : str
+        The scenarios' name in messages.
+    threshold : float, optional
+        The ``fixed`` rule's threshold.
+    period : float
+        The check period of the periodic rules and of ``sampled``.
+    states, noise : bool
+        Draw the initial state / the noise (else the spec's state / none).
+    params : float
+        The largest relative change of each parameter (0: none).
+    """
+    from ..control.spec import loads_spec
+    from .scenario import Scenario
+
+    sp = loads_spec(spec_text, source=source)
+    w = float(sp.noise.bound)
+    state = initial_states(sp) if states else st.just(None)
+    knots = noise_signals(sp) if noise and w > 0 else st.just(((), ()))
+    perturb = perturbed_params(sp, relative=params) if params > 0 else st.just(())
+
+    @st.composite
+    def draw(d: st.DrawFn) -> Scenario:
+        x0 = d(state)
+        times, values = d(knots)
+        extra = d(perturb)
+        return Scenario(spec_text, controller, threshold, w, times, values, source=source, x0=x0, period=period,
+                        params=extra)
+
+    return draw()
+
+
+
+# -- expression plants and predicates, for the random suites ---------------------------------------
+# Families of fixed shape whose numbers are drawn: a model's code is generated per shape
+# (stlverify.symbolic), so a suite compiles a handful of modules, not one per example.
+def _num_text(v: float) -> str:
+    return repr(round(float(v), 6))
+
+
+@st.composite
+def _scaled_integrator(draw: st.DrawFn, n: int) -> tuple[list[str], list[list[str]], dict[str, list[float]]]:
+    """``x_i' = c_i tanh(x_i) + (a_i + b_i sin(x_i)^2) u_i``: a drift and a state-dependent,
+    diagonal and never singular ``g`` (``a_i >= 0.5``)."""
+    a = draw(st.lists(st.floats(0.5, 2.0), min_size=n, max_size=n))
+    b = draw(st.lists(st.floats(0.0, 1.0), min_size=n, max_size=n))
+    c = draw(st.lists(st.floats(-0.5, 0.5), min_size=n, max_size=n))
+    x = [f"x[{i}]" if n > 1 else "x" for i in range(n)]
+    f = [f"{_num_text(c[i])}*tanh({x[i]})" for i in range(n)]
+    g = [[f"{_num_text(a[i])} + {_num_text(b[i])}*sin({x[i]})^2" if i == j else "0" for j in range(n)] for i in range(n)]
+    return f, g, {}
+
+
+@st.composite
+def _rotated_inputs(draw: st.DrawFn) -> tuple[list[str], list[list[str]], dict[str, list[float]]]:
+    """``x' = r Rot(w x_0 + p) u`` in the plane: the input directions turn with the state."""
+    r, w, p = draw(st.floats(0.5, 2.0)), draw(st.floats(-1.0, 1.0)), draw(st.floats(-3.0, 3.0))
+    arg = f"{_num_text(w)}*x[0] + {_num_text(p)}"
+    rt = _num_text(r)
+    g = [[f"{rt}*cos({arg})", f"-{rt}*sin({arg})"], [f"{rt}*sin({arg})", f"{rt}*cos({arg})"]]
+    return ["0", "0"], g, {}
+
+
+@st.composite
+def _populations(draw: st.DrawFn, n: int) -> tuple[list[str], list[list[str]], dict[str, list[float]]]:
+    """``x_i' = r_i x_i (1 - x_i / K_i) + x_i u_i`` on a domain away from 0: logistic growth
+    and a harvesting (or stocking) rate per species."""
+    r = draw(st.lists(st.floats(0.1, 1.0), min_size=n, max_size=n))
+    k = draw(st.lists(st.floats(2.0, 8.0), min_size=n, max_size=n))
+    x = [f"x[{i}]" if n > 1 else "x" for i in range(n)]
+    f = [f"{_num_text(r[i])}*{x[i]}*(1 - {x[i]}/{_num_text(k[i])})" for i in range(n)]
+    g = [[x[i] if i == j else "0" for j in range(n)] for i in range(n)]
+    return f, g, {"x": [[0.2, 12.0]] * n}
+
+
+def expression_plants(*, max_dim: int = 2) -> st.SearchStrategy[tuple[Any, np.ndarray]]:
+    """``(plant, x_star)``: an expression plant over one component ``x`` from one of three
+    families (a scaled integrator with drift, inputs that turn with the state, populations
+    with harvesting on a domain away from 0) and a point inside its domain where a task can
+    be centred.
+
+    Parameters
+    ----------
+    max_dim : int
+        The largest state dimension, 1 or 2 (the turning inputs are planar).
+    """
+    if max_dim not in (1, 2):
+        raise ValueError(f"expression_plants(max_dim={max_dim!r}): expected 1 or 2")
+    return _expression_plants(max_dim)
+
+
+@functools.lru_cache(maxsize=None)
+def _expression_plants(max_dim: int) -> st.SearchStrategy[tuple[Any, np.ndarray]]:
+    dims = st.integers(1, max_dim)
+    families = [dims.flatmap(lambda n: _scaled_integrator(n)), dims.flatmap(lambda n: _populations(n))]
+    if max_dim >= 2:
+        families.insert(1, _rotated_inputs())
+    return st.one_of(*families).flatmap(_built_plant)
+
+
+def _built_plant(parts: tuple[list[str], list[list[str]], dict[str, list[float]]]) -> st.SearchStrategy[Any]:
+    from ..control.plants import ExpressionPlant
+
+    f, g, domain = parts
+    n = len(f)
+    plant = ExpressionPlant.from_expressions({"x": n}, inputs=len(g[0]), f=f, g=g, domain=domain, where="drawn plant")
+    lo, hi = plant.domain
+    inner_lo = np.where(np.isfinite(lo), lo + 1.5, -3.0)
+    inner_hi = np.where(np.isfinite(hi), np.minimum(hi - 4.0, lo + 5.0), 3.0)
+    return st.lists(st.floats(0.0, 1.0), min_size=n, max_size=n).map(
+        lambda v: (plant, inner_lo + np.asarray(v) * (inner_hi - inner_lo)))
+
+
+@st.composite
+def _expression_predicates_around(draw: st.DrawFn, space: StateSpace, x_star: np.ndarray,
+                                  max_predicates: int) -> Formula:
+    """A conjunction around ``x_star`` (every predicate holds there with margin >= 0.25):
+    a ball first (Assumption 4.2), then expression predicates, each concave by cvxpy's DCP
+    rules: a disc ``(x - c)^2 + ... < R2`` and a wall ``A - exp(k (x_j - c)) > 0``."""
+    from ..logic.parser import parse
+
+    n = space.dim
+    comp = space.components[0]
+    first = draw(_ball(comp, n, x_star, False))
+    names = [f"x[{i}]" if n > 1 else "x" for i in range(n)]
+    texts = []
+    for _ in range(draw(st.integers(1, max(1, max_predicates - 1)))):
+        if draw(st.booleans()):
+            r = draw(st.floats(1.0, 3.0))
+            c = x_star + np.array(draw(st.lists(st.floats(-0.4, 0.4), min_size=n, max_size=n))) * r / np.sqrt(n)
+            texts.append(" + ".join(f"({names[i]} - {_num_text(c[i])})^2" for i in range(n)) + f" < {_num_text(r * r)}")
+        else:
+            j = draw(st.integers(0, n - 1))
+            k = draw(st.sampled_from([-1.0, -0.5, 0.5, 1.0]))
+            margin = draw(st.floats(0.5, 2.0))
+            a = 1.0 + margin  # h(x_star) = a - exp(k (x_star_j - c)) = margin with c = x_star_j
+            texts.append(f"{_num_text(a)} - exp({_num_text(k)}*({names[j]} - {_num_text(x_star[j])})) > 0")
+    rest = tuple(parse(t, space) for t in texts)
+    return And((first, *rest))
+
+
+@st.composite
+def expression_scenarios(draw: st.DrawFn, *, controller: str = "etc-path", max_dim: int = 2, max_predicates: int = 3,
+                         noise: bool = True) -> "Scenario":
+    """A closed-loop scenario of an expression plant (:func:`expression_plants`) and a task of
+    expression predicates around a feasible point (with a ball first), built to satisfy the
+    assumptions as :func:`scenarios` builds its own.
+
+    Parameters
+    ----------
+    controller : str
+        The trigger rule, one of :data:`stlverify.sim.loop.CONTROLLERS`.
+    max_dim : int
+        The largest state dimension (1 or 2).
+    max_predicates : int
+        The most predicates of the task's formula.
+    noise : bool
+        Draw piecewise-constant noise.
+    """
+    from ..control.assessment import smooth_equivalent
+    from .scenario import Scenario, spec_text
+
+    plant, x_star = draw(expression_plants(max_dim=max_dim))
+    n = plant.n
+    space = StateSpace.from_dims({"x": n})
+    psi = draw(_expression_predicates_around(space, x_star, max_predicates))
+    eta = draw(st.sampled_from([1.0, 2.0]))
+    rho = SoftMin(smooth_equivalent(psi), eta)
+    opt = rho_opt(rho, bounds=plant.domain).value
+    direction = np.array(draw(st.lists(st.floats(-1, 1), min_size=n, max_size=n)))
+    norm = float(np.linalg.norm(direction))
+    direction = direction / norm if norm > 1e-6 else np.eye(n)[0]
+    x0 = x_star + direction * draw(st.floats(0.5, 1.5))
+    lo, hi = plant.domain
+    assume(np.all(x0 > lo + 0.5) and np.all(x0 < hi - 0.5))
+    assume(opt > max(0.0, float(rho.value(x0))) + 1e-2)
+    horizon = draw(st.sampled_from([2.0, 4.0, 8.0]))
+    g0 = plant.g(x0)
+    authority = min(1.0, float(np.linalg.eigvalsh(g0 @ g0.T).min()))
+    k = draw(st.sampled_from([1.0, 5.0, 20.0]))
+    gain = k / authority
+    delta_u = draw(st.sampled_from([0.5, 2.0, 10.0])) / math.sqrt(authority)
+    bound, times, values = draw(noise_knots(n, horizon, max_bound=0.2)) if noise else (0.0, (), ())
+    text = spec_text(plant, f"F[0,{horizon:g}] ({psi})", eta=eta, gain=gain, delta_u=delta_u, x0=x0, noise_bound=bound,
+                     rho_max_side="above")
+    return Scenario(text, controller, threshold=None, noise_bound=bound, noise_times=times, noise_values=values,
+                    source="random expression scenario")
+
+
+# -- random expression trees, for the enclosure and derivative suites --------------------------------
+def expression_trees(*, variables: int = 2, max_leaves: int = 8) -> st.SearchStrategy[Any]:
+    """Expression trees over the coordinates ``0 .. variables - 1`` (named ``y0``, ``y1``...)
+    with every operation and function of the syntax, built so that most are defined on most
+    boxes: divisors, ``log`` and ``sqrt`` arguments and real powers' bases are kept positive
+    (``1 + t^2``, ``exp(t)``), ``tan`` sees a squashed argument; the rest may still leave a
+    domain on some boxes, which the generated code must refuse (never answer with a NaN).
+    Numbers are short decimals, exact.  Shrinks toward a single coordinate.
+
+    Parameters
+    ----------
+    variables : int
+        How many coordinates the trees may read, >= 1.
+    max_leaves : int
+        The most leaves (coordinates and numbers) of a tree.
+    """
+    if not (isinstance(variables, int) and variables >= 1):
+        raise ValueError(f"expression_trees(variables={variables!r}): expected a positive integer")
+    return _expression_trees(variables, max_leaves)
+
+
+@functools.lru_cache(maxsize=None)
+def _expression_trees(variables: int, max_leaves: int) -> st.SearchStrategy[Any]:
+    from fractions import Fraction
+
+    from ..symbolic import tree as ex
+
+    var = st.integers(0, variables - 1).map(lambda i: ex.Var(i, f"y{i}"))
+    num = st.integers(-40, 40).map(lambda k: ex.Num(Fraction(k, 8)))
+    leaf = st.one_of(var, num, st.just(ex.Pi()))
+
+    def positive(t: Any) -> Any:
+        return ex.add(ex.number(1), ex.power(t, ex.number(2)))
+
+    def extend(children: st.SearchStrategy[Any]) -> st.SearchStrategy[Any]:
+        pair = st.tuples(children, children)
+        return st.one_of(
+            pair.map(lambda p: ex.add(*p)), pair.map(lambda p: ex.sub(*p)), pair.map(lambda p: ex.mul(*p)),
+            pair.map(lambda p: ex.div(p[0], positive(p[1]))),
+            children.map(ex.neg),
+            st.tuples(children, st.integers(2, 4)).map(lambda p: ex.power(p[0], ex.number(p[1]))),
+            st.tuples(children, st.sampled_from([Fraction(1, 2), Fraction(3, 2), Fraction(-1, 3)])).map(
+                lambda p: ex.power(positive(p[0]), ex.Num(p[1]))),
+            children.map(lambda t: ex.call("sin", t)), children.map(lambda t: ex.call("cos", t)),
+            children.map(lambda t: ex.call("tan", ex.call("atan", t))),
+            children.map(lambda t: ex.call("exp", ex.call("tanh", t))),
+            children.map(lambda t: ex.call("log", positive(t))), children.map(lambda t: ex.call("sqrt", positive(t))),
+            children.map(lambda t: ex.call("tanh", t)), children.map(lambda t: ex.call("atan", t)),
+            children.map(lambda t: ex.call("abs", t)),
+        )
+
+    return st.recursive(leaf, extend, max_leaves=max_leaves).filter(lambda t: not t.constant)
