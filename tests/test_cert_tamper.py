@@ -2,7 +2,8 @@
 edited at a time.  An edit that claims more than the recomputation supports is rejected
 with a reason naming the field; an edit that claims less is accepted.  The same campaign
 runs on the threshold rules' certificates (iso, aniso) and the first-order rule's
-(etc-path)."""
+(etc-path), for the paper's robots as the built-in model and as an expression plant (whose
+enclosures come from generated code)."""
 
 import copy
 import json
@@ -22,6 +23,7 @@ from stlverify.certificate.path import parse_path_certificate, verify_path
 from stlverify.control.spec import load_spec
 
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper_three_robots.toml"
+EXPRESSIONS = PAPER.with_name("paper_three_robots_expressions.toml")
 STATE = "12,11,0.3,31,41,0.2,68,22,0.25"
 RULE_ARGS = {"iso": ["--splits", "2"], "aniso": ["--splits", "2", "--aniso"], "etc-path": ["--rule", "etc-path"]}
 
@@ -65,17 +67,21 @@ class Written:
     data: dict[str, Any]
     claims: list[tuple[tuple[Any, ...], tuple[int, ...], int, str]]  # (path, index, stronger direction, name)
     verdict: Callable[[dict[str, Any]], Any]
+    spec: Path
 
 
-@pytest.fixture(scope="module", params=list(RULE_ARGS))
+@pytest.fixture(scope="module", params=[(m, r) for m in ("built-in", "expressions") for r in RULE_ARGS],
+                ids=lambda p: f"{p[0]}-{p[1]}")
 def written(request, tmp_path_factory):
+    model, rule = request.param
+    spec_path = PAPER if model == "built-in" else EXPRESSIONS
     out = tmp_path_factory.mktemp("cert") / "c.json"
-    assert main(["certify", str(PAPER), "--state", STATE, "--time", "2", "--out", str(out),
-                 *RULE_ARGS[request.param]]) == 0
+    assert main(["certify", str(spec_path), "--state", STATE, "--time", "2", "--out", str(out),
+                 *RULE_ARGS[rule]]) == 0
     data = json.loads(out.read_text())
-    spec = load_spec(str(PAPER))
+    spec = load_spec(str(spec_path))
     law = phase_law(assess(spec), data["phase"], np.array(data["design_state"]))
-    first_order = request.param == "etc-path"
+    first_order = rule == "etc-path"
 
     def verdict(d):
         check = dict(delta_u=spec.controller.delta_u, spec_sha256=spec.digest, noise_bound=spec.noise.bound)
@@ -83,7 +89,7 @@ def written(request, tmp_path_factory):
             return verify_path(parse_path_certificate(d, spec.space.dim, spec.plant.m), law, **check)
         return verify(parse_certificate(d, spec.space.dim), law, **check)
 
-    return Written(data, (_path_claims if first_order else _threshold_claims)(data), verdict)
+    return Written(data, (_path_claims if first_order else _threshold_claims)(data), verdict, spec_path)
 
 
 def _get(data, path, k):
@@ -157,12 +163,12 @@ def test_verify_cert_names_an_edited_field_and_exits_1(written, tmp_path, capsys
     f = tmp_path / "edited.json"
     f.write_text(json.dumps(_edited(written.data, path, k, old + grow * (0.1 * abs(old) + 1e-3))))
     capsys.readouterr()
-    assert main(["verify-cert", str(f), "--spec", str(PAPER)]) == 1
+    assert main(["verify-cert", str(f), "--spec", str(written.spec)]) == 1
     assert name in capsys.readouterr().out
 
 
 def test_a_certificate_for_less_noise_than_the_spec_has_is_rejected(written):
-    spec = load_spec(str(PAPER))
+    spec = load_spec(str(written.spec))
     d = copy.deepcopy(written.data)
     d["noise_bound"] = spec.noise.bound / 2 if spec.noise.bound > 0 else -1.0
     verdict = written.verdict(d)

@@ -71,11 +71,11 @@ def test_the_derivative_of_sqrt_at_zero_is_refused_where_the_value_is_not():
 
 
 def test_models_that_differ_only_in_their_numbers_share_one_module():
-    a, b = parse("(x - 2)^2 + (y - 1)^2 < 1", XY), parse("(x - 0.5)^2 + (y - 7)^2 < 9", XY)
+    a, b = parse("(x - 2)^2 + (y - 3)^2 < 1", XY), parse("(x - 0.5)^2 + (y - 7)^2 < 9", XY)
     assert a.model.bundle.key == b.model.bundle.key
     assert a.model.functions() is b.model.functions()
     assert not np.array_equal(a.model.slots, b.model.slots)
-    c = parse("(x - 2)^3 + (y - 1)^2 < 1", XY)  # an integer exponent is part of the shape
+    c = parse("(x - 2)^3 + (y - 3)^2 < 1", XY)  # an integer exponent is part of the shape
     assert c.model.bundle.key != a.model.bundle.key
 
 

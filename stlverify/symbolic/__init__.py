@@ -17,7 +17,7 @@ from .compiled import Functions, cache_dir, functions, loaded
 from .model import OPERATION_FIXES, Model, box_text
 from .tree import (FUNCTIONS, BinOp, Call, Neg, Node, Num, Pi, Pow, Shape, Var, add, call, decimal_text, div,
     enclose_fraction, evaluate, from_sympy, mpmath_backend, mul, neg, number, parameters, power, real_functions, shape,
-    sub, substitute)
+    slot_key, sub, substitute)
 from ..core.surface import check_exports
 
 __all__ = [
@@ -26,7 +26,7 @@ __all__ = [
     "call", "decimal_text", "div", "enclose_fraction", "evaluate", "from_sympy", "functions", "generate", "gram_bundle",
     "loaded",
     "mpmath_backend", "mul", "neg", "number", "operations_of", "parameters", "plant_bundle", "power",
-    "predicate_bundle", "real_functions", "shape", "sub", "substitute",
+    "predicate_bundle", "real_functions", "shape", "slot_key", "sub", "substitute",
 ]
 
 check_exports(__name__, __all__, ("codegen", "compiled", "model", "tree"))

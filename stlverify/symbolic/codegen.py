@@ -29,13 +29,13 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any, Iterable
 
-from .tree import Node, Shape, enclose_fraction
+from .tree import Node, Shape, enclose_fraction, slot_key
 
 __all__ = ["Bundle", "Generated", "Operation", "predicate_bundle", "plant_bundle", "gram_bundle", "generate",
            "CODEGEN_VERSION", "INTERVAL_FUNCTIONS", "operations_of"]
 
 #: bumped whenever the generated source changes for the same trees
-CODEGEN_VERSION = 6
+CODEGEN_VERSION = 8
 #: the functions that take boxes (the rest take points)
 INTERVAL_FUNCTIONS = ("interval", "gu")
 
@@ -200,10 +200,14 @@ def _sympy_outputs(bundle: Bundle, trees: tuple[Node, ...]) -> tuple[list[Any], 
         return _gram_outputs(bundle, trees, ys)
     cs = list(sympy.symbols(f"c0:{len(bundle.shape.slots)}", real=True)) if bundle.shape.slots else []
     place = {v: k for k, v in enumerate(bundle.shape.variables)}
-    counter = iter(range(len(cs)))
-    exprs = [t.to_sympy(lambda v: ys[place[v.index]], lambda _num: cs[next(counter)]) for t in trees]
-    if next(counter, None) is not None:  # pragma: no cover - the two traversals must agree
-        raise AssertionError("the sympy conversion met fewer numbers than the shape numbered")
+    keys: dict[Any, int] = {}
+
+    def slot(num: Any) -> Any:  # numbered as shape() numbers them: in order of first occurrence, per key
+        return cs[keys.setdefault(slot_key(num), len(keys))]
+
+    exprs = [t.to_sympy(lambda v: ys[place[v.index]], slot) for t in trees]
+    if len(keys) != len(cs):  # pragma: no cover - the two traversals must agree
+        raise AssertionError("the sympy conversion met other numbers than the shape numbered")
     out: dict[str, list[Any]] = {}
     if bundle.kind == "predicate":
         h = exprs[0]
@@ -252,8 +256,8 @@ def _grouped_product(g: list[Any], ys: list[Any], us: list[Any], n: int, m: int)
             for term in sympy.Add.make_args(expanded):
                 coeff, dep = term.as_independent(*ys, as_Add=False)
                 groups[dep] = groups.get(dep, sympy.Integer(0)) + coeff * us[j]
-        if grouped:
-            rows.append(sympy.Add(*(dep * w for dep, w in groups.items())))
+        if grouped:  # and each input sum with its common factors taken out: c (u0 + u1), not c u0 + c u1
+            rows.append(sympy.Add(*(dep * sympy.factor_terms(w) for dep, w in groups.items())))
         else:
             rows.append(sympy.Add(*(g[r * m + j] * us[j] for j in range(m))))
     return rows

@@ -23,7 +23,7 @@ from typing import Any, Callable, Iterator
 
 __all__ = ["Node", "Num", "Pi", "Var", "Neg", "BinOp", "Pow", "Call", "FUNCTIONS", "add", "sub", "mul", "div",
            "neg", "power", "call", "number", "shape", "Shape", "decimal_text", "enclose_fraction", "evaluate",
-           "mpmath_backend", "substitute", "parameters", "from_sympy", "real_functions"]
+           "mpmath_backend", "substitute", "parameters", "from_sympy", "real_functions", "slot_key"]
 
 #: the functions an expression may call
 FUNCTIONS = ("sin", "cos", "tan", "exp", "log", "sqrt", "tanh", "atan", "abs")
@@ -407,10 +407,24 @@ class Shape:
     variables: tuple[int, ...]
 
 
+def slot_key(node: Num) -> tuple[str, Fraction]:
+    """Which slot a number takes: a parameter one per name, any other number one per value,
+    so every occurrence of ``R`` (or of ``3``) is one symbol for sympy, which can then take
+    it out as a common factor (``R/(3 L) (u0 + u1 + u2)``).
+
+    Parameters
+    ----------
+    node : Num
+        The number.
+    """
+    return (node.name, Fraction(0)) if node.name else ("", node.value)
+
+
 def shape(trees: tuple[Node, ...], variables: tuple[int, ...] | None = None) -> Shape:
-    """The common shape of ``trees`` (read in order): every number a slot, but an integer
-    exponent, which stays literal (it decides the algebra); the coordinates numbered by
-    their place in ``variables`` (default: those the trees read, sorted).
+    """The common shape of ``trees`` (read in order): every number a slot (one per parameter
+    name, one per value for the rest, :func:`slot_key`), but an integer exponent, which stays
+    literal (it decides the algebra); the coordinates numbered by their place in
+    ``variables`` (default: those the trees read, sorted).
 
     Parameters
     ----------
@@ -423,12 +437,15 @@ def shape(trees: tuple[Node, ...], variables: tuple[int, ...] | None = None) -> 
         variables = tuple(sorted({i for t in trees for i in t.variables()}))
     place = {v: k for k, v in enumerate(variables)}
     slots: list[Fraction] = []
+    keys: dict[tuple[str, Fraction], int] = {}
 
     def text(node: Node) -> str:
         match node:
-            case Num(value=v):
-                slots.append(v)
-                return f"#{len(slots) - 1}"
+            case Num():
+                k = keys.setdefault(slot_key(node), len(keys))
+                if k == len(slots):
+                    slots.append(node.value)
+                return f"#{k}"
             case Pi():
                 return "pi"
             case Var(index=i):
