@@ -254,12 +254,15 @@ class IntegratedFlow:
 
     def __call__(self, s: Any) -> np.ndarray:
         s = np.asarray(s, dtype=float).reshape(-1)
-        out = np.empty((s.size, self.x0.size))
         if s.size == 0:
-            return out
-        top = float(np.max(s))
+            return np.empty((0, self.x0.size))
+        top = float(s.max())
         if top > self.reach:
             self._extend(top)
+        if len(self.pieces) == 1 and top <= self.reach:  # the usual call: one piece, the times inside it
+            start, ts, ys, ks = self.pieces[0]
+            return dense(ts, ys, ks, s - start if start else s)  # dense() returns x0 itself at s = 0
+        out = np.empty((s.size, self.x0.size))
         at0 = s == 0.0
         if not self.pieces:
             out[:] = np.nan

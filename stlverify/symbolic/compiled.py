@@ -20,6 +20,7 @@ kernels are given stay valid.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import os
@@ -93,13 +94,22 @@ class Functions:
         return int(got.address)
 
 
-def _digest(bundle: Bundle) -> str:
-    """The module's name: the bundle's key and the sources that decide the generated text
-    and the compiled code (the generator, the primitives it calls, the calls into it)."""
+@functools.lru_cache(maxsize=1)
+def _sources() -> bytes:
+    """The digest of the sources that decide a module's text and its compiled code (the
+    generator, the trees, the primitives it calls), read once per process."""
     here = Path(__file__).resolve().parent
-    h = hashlib.sha256(bundle.key.encode())
+    h = hashlib.sha256()
     for source in (here / "codegen.py", here / "tree.py", here.parent / "core" / "_rounding.py"):
         h.update(source.read_bytes())
+    return h.digest()
+
+
+@functools.lru_cache(maxsize=4096)
+def _digest(key: str) -> str:
+    """The module's name: the bundle's key and the sources' digest."""
+    h = hashlib.sha256(key.encode())
+    h.update(_sources())
     return h.hexdigest()[:32]
 
 
@@ -144,7 +154,7 @@ def functions(bundle: Bundle, trees: tuple[Node, ...]) -> Functions:
     trees : tuple of Node
         The trees its shape was taken of: used only when the module must be generated.
     """
-    digest = _digest(bundle)
+    digest = _digest(bundle.key)
     got = _LOADED.get(digest)
     if got is not None:
         return got

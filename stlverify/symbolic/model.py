@@ -71,6 +71,7 @@ class Model:
     slots: Array = field(init=False, repr=False)
     slots_lo: Array = field(init=False, repr=False)
     slots_hi: Array = field(init=False, repr=False)
+    _functions: Any = field(init=False, repr=False, default=None)  # this process's, on first use
 
     def __post_init__(self) -> None:
         values = self.bundle.shape.slots
@@ -85,9 +86,13 @@ class Model:
     def functions(self) -> Any:
         """The compiled functions (:class:`~stlverify.symbolic.compiled.Functions`), loaded
         or generated on first use in this process."""
-        from .compiled import functions
+        got = self._functions
+        if got is None:
+            from .compiled import functions
 
-        return functions(self.bundle, self.trees)
+            got = functions(self.bundle, self.trees)
+            object.__setattr__(self, "_functions", got)
+        return got
 
     def address(self, name: str) -> int:
         return self.functions().address(name)
