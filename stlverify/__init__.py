@@ -27,7 +27,7 @@ from .control.plants import LinearDrift, Omnidirectional, Plant, SingleIntegrato
 from .control.spec import Spec, load_spec, loads_spec
 from .core.errors import (
     AssumptionError, CaseError, CertificationError, DomainError, FragmentError, FunnelError, OutsideFunnelError, ParameterError,
-    ParseError, PlantError, PropertyFailure, RefusalReason, ScenarioError, SpecError, StlVerifyError, TraceError,
+    ParseError, PlantCheckFailure, PlantError, PropertyFailure, RefusalReason, ScenarioError, SpecError, StlVerifyError, TraceError,
 )
 from .core.intervals import Interval
 from .core.version import __version__
@@ -44,13 +44,13 @@ from .sim.traces import Trace
 from .testing.verdicts import judge
 
 __all__ = [
-    "Affine", "AffineExpr", "Always", "And", "Assessment", "AssumptionError", "Ball", "Band", "Bounds",
-    "CaseError", "CertificationError", "Component", "DomainError", "Eventually", "Formula", "FragmentError", "Funnel",
-    "FunnelChoices", "FunnelError", "Interval", "LinearDrift", "Not", "Omnidirectional", "Or",
-    "OutsideFunnelError", "ParameterError", "ParseError", "Phase", "PhaseLaw", "Plant", "PlantError",
-    "Predicate", "PropertyFailure", "RefusalReason", "ScenarioError", "Signal", "SingleIntegrator", "SoftMin",
-    "Spec", "SpecError", "SquaredBall", "Stack", "StateSpace", "StlVerifyError", "Task", "Term", "Trace",
-    "TraceError", "TrueFormula", "Unicycle", "Until", "assess", "certify", "certify_path", "check_assumption1",
-    "classify", "controller_named", "design", "judge", "load_spec", "loads_spec", "parse", "phase_law",
-    "read_csv_trace", "rho_opt", "robustness", "simulate", "superlevel_bounds",
+    "Affine", "AffineExpr", "Always", "And", "Assessment", "AssumptionError", "Ball", "Band", "Bounds", "CaseError",
+    "CertificationError", "Component", "DomainError", "Eventually", "Formula", "FragmentError", "Funnel",
+    "FunnelChoices", "FunnelError", "Interval", "LinearDrift", "Not", "Omnidirectional", "Or", "OutsideFunnelError",
+    "ParameterError", "ParseError", "Phase", "PhaseLaw", "Plant", "PlantCheckFailure", "PlantError", "Predicate",
+    "PropertyFailure", "RefusalReason", "ScenarioError", "Signal", "SingleIntegrator", "SoftMin", "Spec",
+    "SpecError", "SquaredBall", "Stack", "StateSpace", "StlVerifyError", "Task", "Term", "Trace", "TraceError",
+    "TrueFormula", "Unicycle", "Until", "assess", "certify", "certify_path", "check_assumption1", "classify",
+    "controller_named", "design", "judge", "load_spec", "loads_spec", "parse", "phase_law", "read_csv_trace",
+    "rho_opt", "robustness", "simulate", "superlevel_bounds",
 ]

@@ -12,7 +12,8 @@ from stlverify import AssumptionError, Interval, PlantError, SpecError, assess, 
 from stlverify.control._integrator import _A, _B, _C, _E, _P
 from stlverify.control.concavity import Proof, prove_concave
 from stlverify.control.plants import ExpressionPlant, LinearDrift, Omnidirectional, SingleIntegrator, Stack
-from stlverify.testing.plantcheck import PlantCheckFailure, check_plant
+from stlverify.core.errors import PlantCheckFailure
+from stlverify.testing.plantcheck import check_plant
 
 ROBOT_G = [["2*R*sin(th)/3", "2*R*cos(th + pi/6)/3", "-2*R*sin(th + pi/3)/3"],
            ["-2*R*cos(th)/3", "2*R*sin(th + pi/6)/3", "2*R*cos(th + pi/3)/3"],

@@ -15,9 +15,7 @@ import pytest
 from hypothesis import given, strategies as st
 
 from stlverify.core import _rounding as r
-from stlverify.testing.oracles import within
-
-flint.ctx.prec = 200
+from stlverify.testing.oracles import verdict
 
 finite = st.floats(-50, 50, allow_nan=False, allow_infinity=False)
 
@@ -27,8 +25,15 @@ def interval(lo_hi):
     return (a, b) if a <= b else (b, a)
 
 
-def _contains(lo: float, hi: float, ball) -> bool:
-    return within(lo, hi, ball)
+def _contains(lo: float, hi: float, exact, *args) -> bool:
+    """Whether the exact value ``exact(*arbs)`` lies in ``[lo, hi]``, decided at the oracle's
+    precision and refined where its ball straddles an exact bound (cos of a subnormal is
+    1 - 1e-568, next to the bound 1)."""
+    def ball_at(bits):
+        with flint.ctx.workprec(bits):
+            return exact(*(flint.arb(float(a)) for a in args))
+
+    return verdict(lo, hi, ball_at) != "out"
 
 
 def _points(lo: float, hi: float):
@@ -58,7 +63,7 @@ def test_each_unary_primitive_contains_the_exact_values(name, prim, exact, valid
     got_lo, got_hi = prim(lo, hi)
     assert got_lo <= got_hi
     for x in _points(lo, hi):
-        assert _contains(got_lo, got_hi, exact(flint.arb(x))), (name, lo, hi, x, got_lo, got_hi)
+        assert _contains(got_lo, got_hi, exact, x), (name, lo, hi, x, got_lo, got_hi)
 
 
 @pytest.mark.parametrize("op, prim", [("+", r._add), ("-", r._sub), ("*", r._mul), ("/", r._div)])
@@ -68,11 +73,10 @@ def test_each_binary_primitive_contains_the_exact_values(op, prim, a, b):
     if op == "/" and blo <= 0.0 <= bhi:
         return  # generated code refuses such a divisor before it divides (tests/test_codegen.py)
     lo, hi = prim(alo, ahi, blo, bhi)
+    exact = {"+": lambda u, v: u + v, "-": lambda u, v: u - v, "*": lambda u, v: u * v, "/": lambda u, v: u / v}[op]
     for x in _points(alo, ahi):
         for y in _points(blo, bhi):
-            fx, fy = flint.arb(x), flint.arb(y)
-            v = {"+": fx + fy, "-": fx - fy, "*": fx * fy, "/": fx / fy}[op]
-            assert _contains(lo, hi, v), (op, a, b, x, y, lo, hi)
+            assert _contains(lo, hi, exact, x, y), (op, a, b, x, y, lo, hi)
 
 
 @given(bounds=st.tuples(finite, finite), n=st.integers(0, 9))
@@ -80,7 +84,7 @@ def test_integer_powers_contain_the_exact_values_and_are_non_negative_when_even(
     lo, hi = interval(bounds)
     got_lo, got_hi = r._ipow(lo, hi, n)
     for x in _points(lo, hi) + ([0.0] if lo <= 0 <= hi else []):
-        assert _contains(got_lo, got_hi, flint.arb(x) ** n), (lo, hi, n, x)
+        assert _contains(got_lo, got_hi, lambda u: u ** n, x), (lo, hi, n, x)
     if n % 2 == 0:
         assert got_lo >= 0.0
 
@@ -91,8 +95,7 @@ def test_real_powers_contain_the_exact_values_at_the_corners_and_inside(base, ex
     lo, hi = r._rpow(alo, ahi, clo, chi)
     for x in _points(alo, ahi):
         for c in _points(clo, chi):
-            v = flint.arb(x) ** flint.arb(c) if x > 0 else flint.arb(0)
-            assert _contains(lo, hi, v), (base, expo, x, c)
+            assert _contains(lo, hi, lambda u, w: u ** w if u > 0 else flint.arb(0), x, c), (base, expo, x, c)
 
 
 def test_sine_and_cosine_reach_their_crests_inside_a_box_whatever_the_samples():

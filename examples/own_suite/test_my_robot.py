@@ -6,18 +6,21 @@ active as soon as stlverify is installed); ``stlverify inspect FILE`` shows it a
 ``stlverify replay FILE`` reruns it.
 """
 
-from hypothesis import given, strategies as st
+from hypothesis import given
 
 from stlverify.testing.pytest_plugin import stored_property
-from stlverify.testing.scenario import Scenario
+from stlverify.testing.strategies import scenarios_of
 
-# 1. your spec, as TOML text (here: a 2-state linear plant that must enter a box in 6 s)
+# 1. your spec, as TOML text (here: a 2-state plant of your own, written as expressions,
+#    that must enter a box in 6 s against a nonlinear spring)
 SPEC = """
 [[system.plant]]
-model = "linear"
+model = "expression"
 components = { x = 2 }
-A = [[0.0, 1.0], [-0.5, -0.2]]
-B = [[1.0, 0.0], [0.0, 1.0]]
+inputs = 2
+params = { k = 0.5, c = 0.2 }
+f = ["x[1]", "-k*sin(x[0]) - c*x[1]"]
+g = [["1", "0"], ["0", "1 + 0.1*x[0]^2"]]
 
 [task]
 formula = "F[0,6] (x[0] > 0.5 & x[0] < 4.5 & x[1] > -2 & x[1] < 2)"
@@ -36,18 +39,10 @@ bound = 0.05
 """
 
 
-# 2. what may vary: here the initial state and the noise (knots inside the spec's bound)
-@st.composite
-def my_scenarios(draw):
-    x0 = tuple(draw(st.lists(st.floats(-0.5, 0.5), min_size=2, max_size=2)))
-    k = draw(st.integers(0, 3))
-    times = tuple(sorted(set(draw(st.lists(st.floats(0.0, 6.0), min_size=k, max_size=k)))))
-    values = tuple(tuple(draw(st.lists(st.floats(-0.05, 0.05), min_size=2, max_size=2))) for _ in times)
-    return Scenario(SPEC, "etc", None, 0.05, times, values, source="my robot", x0=x0)
-
-
+# 2. what may vary: the initial state around the spec's, noise within its bound and the
+#    model's parameters within 5 % (each drawn so that a failure shrinks toward the spec)
 # 3. the property: the built-in checks, and any assertion of your own on the trace
-@given(my_scenarios())
+@given(scenarios_of(SPEC, controller="etc-path", source="my robot", params=0.05))
 @stored_property("my-robot")
 def test_my_robot_keeps_its_promises(scenario, trace):
     assert trace.triggers.size < 500  # your own requirement (reported by pytest, not stored)

@@ -5,7 +5,7 @@ the check that keeps each package's ``__all__`` in step with its modules.
 from __future__ import annotations
 
 from .errors import (AssumptionError, CaseError, CertificationError, DomainError, FragmentError, FunnelError, OutsideFunnelError,
-    ParameterError, ParseError, PlantError, PropertyFailure, RefusalReason, ScenarioError, SpecError, StlVerifyError,
+    ParameterError, ParseError, PlantCheckFailure, PlantError, PropertyFailure, RefusalReason, ScenarioError, SpecError, StlVerifyError,
     TraceError)
 from .intervals import (Interval, TRANSCENDENTAL_ULPS, point_matmul, row_sum_max_up, scalar_add, scalar_div,
     scalar_down, scalar_exp, scalar_log, scalar_mul, scalar_trig, scalar_up, sum_up)
@@ -16,7 +16,7 @@ from .version import __version__
 
 __all__ = [
     "AssumptionError", "CaseError", "CertificationError", "DomainError", "FragmentError", "FunnelError", "Interval",
-    "OutsideFunnelError", "ParameterError", "ParseError", "PlantError", "PropertyFailure", "RefusalReason",
+    "OutsideFunnelError", "ParameterError", "ParseError", "PlantCheckFailure", "PlantError", "PropertyFailure", "RefusalReason",
     "ScenarioError", "SpecError", "StlVerifyError", "TRANSCENDENTAL_ULPS", "TraceError", "__version__",
     "check_choice", "check_count", "check_exports", "geomspace", "linspace", "number_problem", "point_matmul",
     "row_sum_max_up", "scalar_add", "scalar_div", "scalar_down", "scalar_exp", "scalar_log", "scalar_mul",

@@ -32,6 +32,7 @@ __all__ = [
     "ScenarioError",
     "CaseError",
     "PropertyFailure",
+    "PlantCheckFailure",
 ]
 
 
@@ -227,6 +228,11 @@ class PropertyFailure(StlVerifyError, AssertionError):
     def __init__(self, prop: str, scenario: Any, verdict: Any) -> None:
         super().__init__(f"{prop}: {verdict.check} fails: {verdict.message}")
         self.prop, self.scenario, self.verdict = prop, scenario, verdict
+
+
+class PlantCheckFailure(StlVerifyError, AssertionError):
+    """A plant model's enclosure or derivative that
+    :func:`~stlverify.testing.plantcheck.check_plant` found wrong (what, where, by how much)."""
 
 
 def _outside_funnel(message: str, xi: float, t: float) -> OutsideFunnelError:

@@ -13,7 +13,7 @@ from __future__ import annotations
 from .campaign import (DaskCluster, Engine, InProcess, LocalPool, Outcome, TICK_SECONDS, Tick, default_workers,
     evaluate)
 from .capture import REPLAY_TOLERANCE, Replay, check_scenario, judge_scenario, replay, stored_property
-from .plantcheck import PlantCheckFailure, PlantReport, check_plant
+from .plantcheck import PlantReport, check_plant
 from .rtamt_bridge import rtamt_robustness, rtamt_vars, same_robustness, to_rtamt
 from .scenario import Scenario, box_spec, expression_plant_toml, gain_toml, plant_toml, settle_process, spec_text
 from .store import Case, DEFAULT_ROOT, SCHEMA, atomic_write, case_files, read_case, write_case
@@ -21,7 +21,7 @@ from .verdicts import CHECKS, Verdict, certificate, deviation, funnel, judge, nu
 from ..core.surface import check_exports
 
 __all__ = [
-    "CHECKS", "Case", "DEFAULT_ROOT", "DaskCluster", "Engine", "InProcess", "LocalPool", "Outcome", "PlantCheckFailure",
+    "CHECKS", "Case", "DEFAULT_ROOT", "DaskCluster", "Engine", "InProcess", "LocalPool", "Outcome",
     "PlantReport", "REPLAY_TOLERANCE", "Replay", "SCHEMA", "Scenario", "TICK_SECONDS", "Tick", "Verdict", "atomic_write",
     "box_spec", "case_files", "certificate", "check_plant", "check_scenario", "default_workers", "deviation", "evaluate",
     "expression_plant_toml", "funnel", "gain_toml", "judge", "judge_scenario", "numerics", "plant_toml", "read_case",

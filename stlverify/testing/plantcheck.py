@@ -32,23 +32,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control.plants import ExpressionPlant, Plant, Stack
-from ..core.errors import DomainError, StlVerifyError
+from ..core.errors import DomainError, PlantCheckFailure
 from ..core.intervals import Interval
 from ..core.validation import check_count
 
-__all__ = ["check_plant", "PlantReport", "PlantCheckFailure"]
+__all__ = ["check_plant", "PlantReport"]
 
 Array = NDArray[np.float64]
-
-
-class PlantCheckFailure(StlVerifyError, AssertionError):
-    """A plant's enclosure or derivative that :func:`check_plant` found wrong.
-
-    Parameters
-    ----------
-    message : str
-        What failed, where and by how much.
-    """
 
 
 @dataclass
