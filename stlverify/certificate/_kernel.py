@@ -117,8 +117,6 @@ def _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params, ex):
     dyhi = np.empty(mats.shape[1])
     d2lo = np.zeros((mats.shape[1], mats.shape[1]))
     d2hi = np.zeros((mats.shape[1], mats.shape[1]))
-    width = 1 + mats.shape[1] + mats.shape[1] * (mats.shape[1] + 1) // 2
-    elo, ehi = np.empty(width), np.empty(width)  # an expression leaf's h, dh/dy and upper d2h/dy2
     for k in range(nl):
         d = dims[k]
         for r in range(d):
@@ -139,6 +137,8 @@ def _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params, ex):
                 for j in range(n):
                     if mats[k, r, j] != 0.0:
                         ylo[r], yhi[r] = blo[j], bhi[j]
+            width = 1 + d + d * (d + 1) // 2  # its h, dh/dy and the upper triangle of d2h/dy2
+            elo, ehi = np.empty(width), np.empty(width)
             status = call_interval(ex[0][k, 1], ylo[:d], yhi[:d], ex[2][k], ex[3][k], elo, ehi)
             if status != 0:
                 return 5, h_lo, h_hi, g_lo, g_hi, H_lo, H_hi
@@ -349,15 +349,14 @@ def _input_map(blo, bhi, blocks):
     G_hi = np.zeros((n, m))
     D_lo = np.zeros((n, m, n))
     D_hi = np.zeros((n, m, n))
-    elo, ehi = np.empty(max(bex[4].max(), 1)), np.empty(max(bex[4].max(), 1))
-    kcol = np.empty(m)
     for bi in range(bkind.size):
         o, u, nb, mb = boff[bi], uoff[bi], bn[bi], bm[bi]
         if bkind[bi] == 2:  # an expression agent: column c of g K is g times column c of K (:func:`_gu`)
+            elo, ehi, kcol = np.empty(bex[4][bi]), np.empty(bex[4][bi]), np.empty(mb)
             for c in range(mb):
                 for j in range(mb):
                     kcol[j] = bex[5][bi, j, c]
-                status = _gu(bex[0][bi, 1], bex[2][bi], bex[3][bi], blo[o:o + nb], bhi[o:o + nb], kcol[:mb], elo, ehi)
+                status = _gu(bex[0][bi, 1], bex[2][bi], bex[3][bi], blo[o:o + nb], bhi[o:o + nb], kcol, elo, ehi)
                 if status != 0:
                     return 5, G_lo, G_hi, D_lo, D_hi
                 for r in range(nb):
@@ -642,14 +641,12 @@ def _velocity(blo, bhi, u, noise, kind, xoff, uoff, nb, mb, drift, inmap, vex):
     n = blo.size
     lo = np.zeros(n)
     hi = np.zeros(n)
-    width = max(vex[4].max(), 1)
-    elo, ehi, mlo, mhi = np.empty(width), np.empty(width), np.empty(width), np.empty(width)
-    cen, rad = np.empty(blo.size), np.empty(blo.size)
     for b in range(kind.size):
         o, uo, k, m = xoff[b], uoff[b], nb[b], mb[b]
         if kind[b] == 2:  # an expression agent: its generated enclosures, in mean-value form
-            _expression_velocity(blo[o:o + k], bhi[o:o + k], u[uo:uo + m], vex, b, k, m, elo, ehi, mlo, mhi,
-                                 cen, rad, lo, hi, o)
+            w = vex[4][b]
+            _expression_velocity(blo[o:o + k], bhi[o:o + k], u[uo:uo + m], vex, b, k, m, np.empty(w), np.empty(w),
+                                 np.empty(w), np.empty(w), np.empty(k), np.empty(k), lo, hi, o)
         elif kind[b] == 0:
             for r in range(k):
                 vlo, vhi = _point_sum(inmap, b, r, u, uo, m)
@@ -799,10 +796,10 @@ def _point_law(x, t, leaves, funnel, blocks, point_map):
         return 1, u
     eps = math.log1p(xi) - math.log(-xi)
     g = np.empty((pbase.shape[1], pbase.shape[2]))  # a robot's block is 3 x 3, so the blocks are at least that
-    out = np.empty(max(bex[4].max(), 1))
     for b in range(bkind.size):
         o, uo, k, mb = boff[b], uoff[b], bn[b], bm[b]
         if bkind[b] == 2:  # an expression agent: its generated f and g at the point
+            out = np.empty(bex[4][b])
             call_point(bex[0][b, 0], x[o:o + k], bex[1][b], out)
             for r in range(k):
                 for j in range(mb):

@@ -109,10 +109,10 @@ def pack(leaves: tuple) -> tuple | None:
             np.array([p.expr.dim for p in leaves], dtype=np.int64), mats, shifts, params, expressions)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _leaf(x: np.ndarray, p: int, i: int, kinds: np.ndarray, dims: np.ndarray, mats: np.ndarray,
-          shifts: np.ndarray, params: np.ndarray, ex: tuple, y: np.ndarray, dh: np.ndarray, want_grad: bool,
-          eout: np.ndarray) -> float:
+          shifts: np.ndarray, params: np.ndarray, eaddr: np.ndarray, econst: np.ndarray, y: np.ndarray,
+          dh: np.ndarray, want_grad: bool, eout: np.ndarray) -> float:
     """Leaf ``i``'s ``h`` at row ``p`` of ``x``; its gradient into ``dh[i]`` if asked
     (``eout``: scratch for an expression leaf's outputs)."""
     n = x.shape[1]
@@ -125,7 +125,7 @@ def _leaf(x: np.ndarray, p: int, i: int, kinds: np.ndarray, dims: np.ndarray, ma
     kind = kinds[i]
     nrm = 0.0
     if kind == EXPRESSION:  # the generated function: h and dh/dy
-        call_point(ex[0][i, POINT_VG], y[:d], ex[1][i], eout)
+        call_point(eaddr[i, POINT_VG], y[:d], econst[i], eout)
         h = eout[0]
     elif kind == AFFINE:
         h = y[0]
@@ -173,10 +173,11 @@ def evaluate(x: np.ndarray, kinds: np.ndarray, dims: np.ndarray, mats: np.ndarra
     dh = np.zeros((nl, n))
     y = np.empty(mats.shape[1])
     eout = np.empty(mats.shape[1] + 1)  # an expression leaf's h and dh/dy (its dim is at most the padding)
+    eaddr, econst = ex[0], ex[1]
     for p in range(npts):
         hmin, nan = math.inf, False
         for i in range(nl):
-            h[i] = _leaf(x, p, i, kinds, dims, mats, shifts, params, ex, y, dh, want_grad, eout)
+            h[i] = _leaf(x, p, i, kinds, dims, mats, shifts, params, eaddr, econst, y, dh, want_grad, eout)
             if math.isnan(h[i]):
                 nan = True  # numpy's min propagates NaN
             elif h[i] < hmin:

@@ -384,13 +384,6 @@ class _Parser:
                              "e.g. p[0], or compare norm(...) of the vector", at)
         return v.tree
 
-    def scalar(self, v: _Val, at: _Tok) -> _Lin | _Tree:
-        """``v`` where an operation needs a scalar that may become an expression: a scalar
-        affine value as it is, anything else as its tree."""
-        if isinstance(v, _Lin) and v.tree is not None:
-            return v
-        return _Tree(self.tree_of(v, at))
-
     # -- expressions ----------------------------------------------------------------------
     def expr(self) -> _Val:
         v = self.term()
@@ -421,10 +414,8 @@ class _Parser:
     def product(self, v: _Val, w: _Val, op: _Tok) -> _Val:
         """``v * w`` or ``v / w``: affine while one side is a scalar constant (a division by
         a constant), an expression otherwise."""
-        if isinstance(v, (_Norm, _Abs)) and isinstance(w, _Lin) and w.constant or \
-                isinstance(w, (_Norm, _Abs)) and isinstance(v, _Lin) and v.constant:
-            if isinstance(v, _Norm) or isinstance(w, _Norm):
-                raise self.error("norm(...) cannot be scaled; scale the radius instead", op)
+        if any(isinstance(a, _Norm) and isinstance(b, _Lin) and b.constant for a, b in ((v, w), (w, v))):
+            raise self.error("norm(...) cannot be scaled; scale the radius instead", op)
         if isinstance(v, _Lin) and isinstance(w, _Lin):
             if op.text == "/":
                 if w.constant and w.dim == 1:
@@ -436,7 +427,7 @@ class _Parser:
                 return w.scaled(v.offset[0], v.tree)
             elif w.constant and w.dim == 1:
                 return v.scaled(w.offset[0], w.tree)
-        a, b = self.tree_of(self.scalar(v, op), op), self.tree_of(self.scalar(w, op), op)
+        a, b = self.tree_of(v, op), self.tree_of(w, op)
         if op.text == "/" and isinstance(b, ex.Num) and b.value == 0:
             raise self.error("division by zero", op)
         return _Tree(ex.mul(a, b) if op.text == "*" else ex.div(a, b))
