@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.intervals import Interval
+from ..core.intervals import Interval, sum_up
 from ..logic.predicates import ExprPredicate, Predicate
 from ..logic.semantics import SoftMin
 from ..symbolic import tree as ex
@@ -75,9 +75,16 @@ class Concavity:
         return self.proof is not Proof.NONE
 
 
-def dcp_form(node: ex.Node, x: Any) -> Any:
+def dcp_form(node: ex.Node, x: Any, lo: Array | None = None, hi: Array | None = None) -> Any:
     """The cvxpy expression of a tree over the variable ``x`` (shape (n,)), or
     :class:`ValueError` where a node has no DCP atom.
+
+    cvxpy reads ``power(a, p)`` for an odd ``p >= 3`` on ``a >= 0`` only, and ``power(a, p)``
+    for ``p < 0`` and ``inv_pos(a)`` on ``a > 0`` only, where the real ``a^p`` and ``c / a``
+    are defined (and not concave) on the other side too: ``1 - x^3`` reads as concave.  Such a
+    node is used only where an outward-rounded enclosure of ``a`` over the box ``[lo, hi]``
+    (mpmath's interval arithmetic) lies inside cvxpy's domain, and raises ValueError otherwise
+    or without a box.
 
     Parameters
     ----------
@@ -85,8 +92,10 @@ def dcp_form(node: ex.Node, x: Any) -> Any:
         An expression tree whose coordinates index ``x``.
     x : cvxpy.Variable
         The state.
+    lo, hi : ndarray, shape (n,), optional
+        The box the reading is for (the plant's domain); infinite bounds allowed.
     """
-    return _cvx(node, x)
+    return _cvx(node, x, None if lo is None or hi is None else (np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)))
 
 
 def _constant(node: ex.Node) -> float | None:
@@ -96,7 +105,35 @@ def _constant(node: ex.Node) -> float | None:
     return float(ex.evaluate(node, (), ex.mpmath_backend()))
 
 
-def _cvx(node: ex.Node, x: Any) -> Any:
+def _lowest(node: ex.Node, box: tuple[Array, Array] | None) -> float:
+    """A lower bound of ``node`` over the box (-inf without one, or where mpmath's interval
+    arithmetic lacks a function of it)."""
+    if box is None:
+        return -math.inf
+    import mpmath
+
+    iv = mpmath.iv
+    backend: dict[str, Any] = {fn: getattr(iv, fn) for fn in ("exp", "log", "sqrt", "sin", "cos", "tan")}
+    backend.update(number=lambda v: iv.mpf(v.numerator) / v.denominator, pi=lambda: +iv.pi, abs=abs,
+                   pow=lambda a, b: a ** b)
+    values = [iv.mpf([float(a), float(b)]) for a, b in zip(*box)]
+    try:
+        got = ex.evaluate(node, values, backend)
+        low = float(got.a)
+    except (KeyError, ValueError, ZeroDivisionError, ArithmeticError):
+        return -math.inf
+    return low if math.isfinite(low) or low == math.inf else -math.inf
+
+
+def _on_domain(node: ex.Node, arg: ex.Node, box: tuple[Array, Array] | None, strict: bool) -> None:
+    low = _lowest(arg, box)
+    if not (low > 0.0 or (low >= 0.0 and not strict)):
+        where = "on the domain" if box is not None else "without a domain"
+        raise ValueError(f"{node}: cvxpy reads it for {arg} {'>' if strict else '>='} 0 only, which is not "
+                         f"shown {where}")
+
+
+def _cvx(node: ex.Node, x: Any, box: tuple[Array, Array] | None) -> Any:
     import cvxpy as cp
 
     c = _constant(node)
@@ -106,43 +143,46 @@ def _cvx(node: ex.Node, x: Any) -> Any:
         case ex.Var(index=i):
             return x[i]
         case ex.Neg(arg=a):
-            return -_cvx(a, x)
+            return -_cvx(a, x, box)
         case ex.BinOp(op="+", left=a, right=b):
-            return _cvx(a, x) + _cvx(b, x)
+            return _cvx(a, x, box) + _cvx(b, x, box)
         case ex.BinOp(op="-", left=a, right=b):
-            return _cvx(a, x) - _cvx(b, x)
+            return _cvx(a, x, box) - _cvx(b, x, box)
         case ex.BinOp(op="*", left=a, right=b):
             ca, cb = _constant(a), _constant(b)
             if ca is None and cb is None:
                 raise ValueError(f"{node}: a product of two expressions of the state has no DCP form")
-            return ca * _cvx(b, x) if ca is not None else cb * _cvx(a, x)
+            return ca * _cvx(b, x, box) if ca is not None else cb * _cvx(a, x, box)
         case ex.BinOp(op="/", left=a, right=b):
             cb = _constant(b)
             if cb is not None:
-                return _cvx(a, x) / cb
+                return _cvx(a, x, box) / cb
             ca = _constant(a)
             if ca is None:
                 raise ValueError(f"{node}: a quotient of two expressions of the state has no DCP form")
-            return ca * cp.inv_pos(_cvx(b, x))
+            _on_domain(node, b, box, strict=True)
+            return ca * cp.inv_pos(_cvx(b, x, box))
         case ex.Pow(base=a, exponent=b):
             p = _constant(b)
             if p is None:
                 raise ValueError(f"{node}: a power with a state-dependent exponent has no DCP form")
-            return cp.power(_cvx(a, x), p) if p != 2 else cp.square(_cvx(a, x))
+            if p < 0 or (p > 1 and p == int(p) and int(p) % 2 == 1):
+                _on_domain(node, a, box, strict=p < 0)
+            return cp.power(_cvx(a, x, box), p) if p != 2 else cp.square(_cvx(a, x, box))
         case ex.Call(fn=fn, arg=a):
             atoms = {"exp": cp.exp, "log": cp.log, "sqrt": cp.sqrt, "abs": cp.abs}
             if fn not in atoms:
                 raise ValueError(f"{node}: {fn} of an expression of the state has no DCP form")
-            return atoms[fn](_cvx(a, x))
+            return atoms[fn](_cvx(a, x, box))
     raise ValueError(f"{node}: no DCP form")  # pragma: no cover
 
 
-def _dcp_concave(pred: ExprPredicate) -> tuple[bool, str]:
+def _dcp_concave(pred: ExprPredicate, lo: Array, hi: Array) -> tuple[bool, str]:
     import cvxpy as cp
 
     x = cp.Variable(pred.n)
     try:
-        form = dcp_form(pred.h, x)
+        form = dcp_form(pred.h, x, lo, hi)
     except (ValueError, TypeError, ArithmeticError) as e:  # cvxpy rejects some atoms' arguments (a negative power)
         return False, str(e)
     if form.is_concave():
@@ -173,14 +213,16 @@ def hessian_nsd(pred: ExprPredicate, lo: Array, hi: Array, *, boxes: int = HESSI
         h = e.hessian
         h_lo, h_hi = h.lo[np.ix_(sel, sel)], h.hi[np.ix_(sel, sel)]
         mag = np.maximum(np.abs(h_lo), np.abs(h_hi))
-        off = mag.sum(axis=1) - np.diag(mag)
+        np.fill_diagonal(mag, 0.0)
+        off = sum_up(mag, axis=1)  # rounded up: a sum to nearest could drop a small entry's mass
         rows = [math.nextafter(float(h_hi[i, i]) + float(off[i]), math.inf) for i in range(k)]
         return max(rows) if np.all(np.isfinite(rows)) else math.inf
 
-    queue = [(-worst(lo[sel], hi[sel]), lo[sel].copy(), hi[sel].copy())]
+    # the serial number breaks ties between equal bounds before heapq compares the arrays
+    queue = [(-worst(lo[sel], hi[sel]), 0, lo[sel].copy(), hi[sel].copy())]
     seen = 1
     while queue:
-        w, blo, bhi = heapq.heappop(queue)
+        w, _, blo, bhi = heapq.heappop(queue)
         if -w <= 0.0:
             continue
         widths = np.where(np.isfinite(bhi - blo), bhi - blo, 0.0)
@@ -190,7 +232,7 @@ def hessian_nsd(pred: ExprPredicate, lo: Array, hi: Array, *, boxes: int = HESSI
                            f"{box_text(names, blo, bhi)} (a Gershgorin row reaches {-w:.3g})")
         mid = 0.5 * (blo[j] + bhi[j])
         for a, b in ((blo, np.where(np.arange(k) == j, mid, bhi)), (np.where(np.arange(k) == j, mid, blo), bhi)):
-            heapq.heappush(queue, (-worst(a, b), a, b))
+            heapq.heappush(queue, (-worst(a, b), seen, a, b))
             seen += 1
     return True, ""
 
@@ -216,7 +258,7 @@ def prove_concave(pred: Predicate, lo: Array, hi: Array) -> Concavity:
     """
     if not isinstance(pred, ExprPredicate):
         return Concavity(pred, Proof.KIND)
-    ok, why = _dcp_concave(pred)
+    ok, why = _dcp_concave(pred, np.asarray(lo, dtype=float), np.asarray(hi, dtype=float))
     if ok:
         return Concavity(pred, Proof.DCP)
     ok, where = hessian_nsd(pred, np.asarray(lo, dtype=float), np.asarray(hi, dtype=float))

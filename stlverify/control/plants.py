@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.errors import DomainError, PlantError
-from ..core.intervals import Interval, point_matmul, scalar_trig
+from ..core.intervals import Interval, point_matmul, scalar_trig, sum_up
 from ..logic.formula import StateSpace
 from ..symbolic import tree as ex
 from ..symbolic.codegen import gram_bundle, plant_bundle
@@ -905,11 +905,12 @@ def _gram_bound(plant: ExpressionPlant) -> tuple[float, str]:
     def bound(lo: Array, hi: Array) -> float:
         glo, ghi = gram.enclose(lo, hi, what=plant.where or plant.describe())
         mag = Interval._new(glo, ghi).mag
-        rows = np.zeros(n)
-        np.add.at(rows, iu[off], mag[off])
-        np.add.at(rows, ju[off], mag[off])
+        full = np.zeros((n, n))
+        full[iu[off], ju[off]] = mag[off]
+        full[ju[off], iu[off]] = mag[off]
+        rows = sum_up(full, axis=1)  # each row's off-diagonal mass, rounded up
         diag = glo[iu == ju]
-        return float(min(math.nextafter(float(d) - float(_sum_up(r)), -math.inf) for d, r in zip(diag, rows)))
+        return float(min(math.nextafter(float(d) - float(r), -math.inf) for d, r in zip(diag, rows)))
 
     boxes = [(bound(lo0, hi0), lo0, hi0)]
     done: list[float] = []
@@ -942,12 +943,6 @@ def _gram_bound(plant: ExpressionPlant) -> tuple[float, str]:
         a_hi[j], b_lo[j] = mid, mid
         boxes += [(bound(lo, a_hi), lo, a_hi), (bound(b_lo, hi), b_lo, hi)]
     return min(done), ""
-
-
-def _sum_up(x: Array) -> float:
-    from ..core.intervals import sum_up
-
-    return float(sum_up(np.asarray(x, dtype=float))) if np.size(x) else 0.0
 
 
 @functools.lru_cache(maxsize=64)
