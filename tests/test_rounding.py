@@ -131,6 +131,7 @@ def test_outward_steps_match_numpys_nextafter_on_every_class_of_float():
 
 def test_delta_and_sign_bound_the_derivatives_of_abs():
     assert r._sign(0.5, 2.0) == (1.0, 1.0) and r._sign(-2.0, -0.1) == (-1.0, -1.0)
-    assert r._sign(-1.0, 1.0) == (-1.0, 1.0) and r._sign(0.0, 0.0) == (0.0, 0.0)
+    # at 0 itself, both one-sided derivatives: d2/dy2 |1 - cos y| at 0 is sign * u'' = 1
+    assert r._sign(-1.0, 1.0) == (-1.0, 1.0) and r._sign(0.0, 0.0) == (-1.0, 1.0)
     assert r._delta(0.1, 1.0) == (0.0, 0.0)
     assert r._delta(-1.0, 1.0) == (-math.inf, math.inf)

@@ -36,6 +36,9 @@ __all__: list[str] = []
 _K = float(TRANSCENDENTAL_ULPS)
 _EPS = float(np.finfo(float).eps)
 _INF = math.inf
+#: a lower bound of any value whose evaluation within the ulp bound overflowed to inf: the
+#: true value is at least the largest double over ``1 + _K _EPS``, rounded down generously
+_HUGE = float(np.finfo(float).max) * (1.0 - 4.0 * _K * _EPS)
 #: the floats just below and above pi, and pi/2 rounded up
 PI_LO = math.pi  # math.pi = 3.141592653589793116 < pi
 PI_HI = math.nextafter(math.pi, math.inf)
@@ -86,12 +89,17 @@ def _up(x: float) -> float:
 
 @njit(cache=True, inline="always")
 def _pad_dn(v: float) -> float:
-    """A transcendental function's result ``v`` rounded down by its ulp bound."""
+    """A transcendental function's result ``v`` rounded down by its ulp bound (an overflow
+    to inf only says the value is huge: ``v - K eps v`` would be NaN there)."""
+    if v == _INF:
+        return _HUGE
     return _dn(v - _K * _EPS * abs(v) - 1e-300)
 
 
 @njit(cache=True, inline="always")
 def _pad_up(v: float) -> float:
+    if v == -_INF:
+        return -_HUGE
     return _up(v + _K * _EPS * abs(v) + 1e-300)
 
 
@@ -108,6 +116,10 @@ def _sub(alo: float, ahi: float, blo: float, bhi: float) -> tuple[float, float]:
 @njit(cache=True)
 def _mul(alo: float, ahi: float, blo: float, bhi: float) -> tuple[float, float]:
     p1, p2, p3, p4 = alo * blo, alo * bhi, ahi * blo, ahi * bhi
+    if p1 != p1 or p2 != p2 or p3 != p3 or p4 != p4:
+        if alo != alo or ahi != ahi or blo != blo or bhi != bhi:
+            return -_INF, _INF  # an operand that is not a number encloses nothing: the whole line
+    # a NaN product of numbers is 0 * inf, whose limit over the intervals is 0
     if p1 != p1:
         p1 = 0.0
     if p2 != p2:
@@ -122,6 +134,8 @@ def _mul(alo: float, ahi: float, blo: float, bhi: float) -> tuple[float, float]:
 @njit(cache=True)
 def _pmul(a: float, blo: float, bhi: float) -> tuple[float, float]:
     """Point times interval."""
+    if a != a or blo != blo or bhi != bhi:
+        return -_INF, _INF
     if a >= 0.0:
         lo, hi = a * blo, a * bhi
     else:
@@ -158,7 +172,7 @@ def _div(alo: float, ahi: float, blo: float, bhi: float) -> tuple[float, float]:
 @njit(cache=True)
 def _exp(alo: float, ahi: float) -> tuple[float, float]:
     lo, hi = math.exp(alo), math.exp(ahi)
-    lo = max(_dn(lo - _K * _EPS * lo), 0.0)
+    lo = _HUGE if lo == _INF else max(_dn(lo - _K * _EPS * lo), 0.0)
     hi = _up(hi + _K * _EPS * hi)
     return lo, hi
 
@@ -257,13 +271,14 @@ def _abs(alo: float, ahi: float) -> tuple[float, float]:
 
 @njit(cache=True)
 def _sign(alo: float, ahi: float) -> tuple[float, float]:
-    """``sign`` (the derivative of ``abs``): ``[-1, 1]`` where the interval meets 0."""
+    """``sign`` (the derivative of ``abs``): ``[-1, 1]`` where the interval meets 0, even
+    ``[0, 0]``: at ``u = 0`` it stands for the one-sided derivatives of ``|u|``, and a
+    derivative of ``|u(y)|`` that exists there can need either (``d2/dy2 |1 - cos(y)|`` at
+    ``y = 0`` is ``sign * u'' = 1``, with ``u(0) = u'(0) = 0``)."""
     if alo > 0.0:
         return 1.0, 1.0
     if ahi < 0.0:
         return -1.0, -1.0
-    if alo == 0.0 and ahi == 0.0:
-        return 0.0, 0.0
     return -1.0, 1.0
 
 
@@ -278,11 +293,18 @@ def _delta(alo: float, ahi: float) -> tuple[float, float]:
 
 @njit(cache=True)
 def _point_power(x: float, n: int) -> tuple[float, float]:
-    """An enclosure of ``x^n`` (``n >= 1``) by ``n - 1`` outward-rounded products."""
-    lo, hi = x, x
-    for _ in range(n - 1):
-        lo, hi = _mul(lo, hi, x, x)
-    return lo, hi
+    """An enclosure of ``x^n`` (``n >= 1``) by binary powering: about ``2 log2(n)``
+    outward-rounded interval products and squares (``x^100000000`` costs 40, not 10^8)."""
+    lo, hi = 1.0, 1.0
+    blo, bhi = x, x
+    k = n
+    while True:
+        if k & 1:
+            lo, hi = _mul(lo, hi, blo, bhi)
+        k >>= 1
+        if k == 0:
+            return lo, hi
+        blo, bhi = _sqr(blo, bhi)
 
 
 @njit(cache=True)

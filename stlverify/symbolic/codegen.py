@@ -29,13 +29,13 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any, Iterable
 
-from .tree import Node, Shape, enclose_fraction, slot_key
+from .tree import Node, Shape, enclose_fraction, real_functions, slot_key
 
 __all__ = ["Bundle", "Generated", "Operation", "predicate_bundle", "plant_bundle", "gram_bundle", "generate",
            "CODEGEN_VERSION", "INTERVAL_FUNCTIONS", "operations_of"]
 
 #: bumped whenever the generated source changes for the same trees
-CODEGEN_VERSION = 8
+CODEGEN_VERSION = 13
 #: the functions that take boxes (the rest take points)
 INTERVAL_FUNCTIONS = ("interval", "gu")
 
@@ -208,23 +208,40 @@ def _sympy_outputs(bundle: Bundle, trees: tuple[Node, ...]) -> tuple[list[Any], 
     exprs = [t.to_sympy(lambda v: ys[place[v.index]], slot) for t in trees]
     if len(keys) != len(cs):  # pragma: no cover - the two traversals must agree
         raise AssertionError("the sympy conversion met other numbers than the shape numbered")
-    out: dict[str, list[Any]] = {}
+    out: dict[str, list[Any]] = {"guards": _guards(trees, lambda t: t.to_sympy(lambda v: ys[place[v.index]], slot))}
     if bundle.kind == "predicate":
         h = exprs[0]
         grad = [sympy.diff(h, y) for y in ys]
-        hess = [sympy.diff(grad[i], ys[j]) for i in range(len(ys)) for j in range(i, len(ys))]
+        hess = [_sign_squares(sympy.diff(grad[i], ys[j])) for i in range(len(ys)) for j in range(i, len(ys))]
         out["point_vg"] = [h, *grad]
         out["point_full"] = out["interval"] = [h, *grad, *hess]
     else:
         n, m = bundle.nb, bundle.mb
         f, g = exprs[:n], exprs[n:]
-        dg = [sympy.diff(g[i * m + j], ys[k]) for i in range(n) for j in range(m) for k in range(n)]
-        jf = [sympy.diff(f[i], ys[k]) for i in range(n) for k in range(n)]
+        dg = [_sign_squares(sympy.diff(g[i * m + j], ys[k])) for i in range(n) for j in range(m) for k in range(n)]
+        jf = [_sign_squares(sympy.diff(f[i], ys[k])) for i in range(n) for k in range(n)]
         out["point_fg"] = [*f, *g]
         out["point_full"] = out["interval"] = [*f, *g, *dg, *jf]
         gu = _grouped_product(g, ys[:n], ys[n:], n, m)
-        out["gu"] = [*f, *gu, *jf, *(sympy.diff(gu[i], ys[k]) for i in range(n) for k in range(n))]
+        out["gu"] = [*f, *gu, *jf, *(_sign_squares(sympy.diff(gu[i], ys[k])) for i in range(n) for k in range(n))]
     return ys, cs, out
+
+
+def _sign_squares(e: Any) -> Any:
+    """``e`` with every even power of ``sign(u)`` (abs's derivative) read as 1.
+
+    ``sign(u)^2`` is 1 off ``u = 0`` and tends to 1 there from both sides.  It enters the
+    derivatives of ``F(|u|)`` through the chain rule, ``d2/du2 F(|u|) = F''(|u|) sign(u)^2
+    + 2 F'(|u|) delta(u)``, and where that derivative exists at the kink (``F'(0) = 0``, as
+    for ``cos(|u|)`` or ``|u|^2``) it is ``F''(0)``; reading the square as ``sign(0)^2 = 0``
+    would give 0 (a wrong point value, and an enclosure that misses it on a box ``[0, 0]``).
+    Where ``F'(0) != 0`` the delta term is unbounded on any box that meets the kink, and the
+    kernels read it as a kink in the box whatever the square is."""
+    import sympy
+
+    sign = real_functions()[1]
+    return e.replace(lambda w: w.is_Pow and isinstance(w.base, sign) and w.exp.is_Integer and int(w.exp) % 2 == 0,
+                     lambda w: sympy.Integer(1))
 
 
 #: an entry of g is regrouped for the velocity only while its expansion stays this many
@@ -280,7 +297,34 @@ def _gram_outputs(bundle: Bundle, trees: tuple[Node, ...], ys: list[Any]) -> tup
         forms = [e, sympy.trigsimp(e), sympy.trigsimp(sympy.expand(e))]
         return min(forms, key=sympy.count_ops)
 
-    return ys, [], {"interval": [simplest(gg[i, j]) for i in range(n) for j in range(i, n)]}
+    guards = _guards(trees, lambda t: t.to_sympy(lambda v: ys[v.index], lambda num: sympy.Rational(
+        num.value.numerator, num.value.denominator)))
+    return ys, [], {"interval": [simplest(gg[i, j]) for i in range(n) for j in range(i, n)], "guards": guards}
+
+
+def _guards(trees: tuple[Node, ...], convert: Any) -> list[tuple[int, Any]]:
+    """The operations of the trees that can leave their domain (a division by an expression
+    of the state, ``sqrt``, ``log``, ``tan``, a power that is not a natural number), each as
+    a sympy expression whose enclosure checks its argument.  sympy simplifies as it builds
+    (``sqrt(x)^2`` is ``x``, ``log(x)/log(x)`` is 1), which would drop these checks from the
+    outputs; the interval functions therefore enclose each of them first, from the tree as
+    written, so a box on which the expression is not defined is refused.  Each comes with
+    the index of its tree."""
+    from .tree import BinOp, Call, Num, Pow
+
+    out: list[tuple[int, Any]] = []
+    for k, tree in enumerate(trees):
+        for node in tree.walk():
+            if node.constant:
+                continue
+            match node:
+                case BinOp(op="/", right=b) if not b.constant:
+                    out.append((k, convert(b) ** -1))
+                case Call(fn="sqrt" | "log" | "tan"):
+                    out.append((k, convert(node)))
+                case Pow(exponent=e) if not (isinstance(e, Num) and e.value.denominator == 1 and e.value >= 0):
+                    out.append((k, convert(node)))
+    return list(dict.fromkeys(out))
 
 
 # -- 3: printers ---------------------------------------------------------------------------------
@@ -527,8 +571,11 @@ def _point_function(name: str, outputs: list[Any], ys: list[Any], cs: list[Any])
     return body
 
 
-def _interval_function(name: str, outputs: list[Any], ys: list[Any], cs: list[Any]
-                       ) -> tuple[list[str], list[Operation], tuple[tuple[int, ...], ...]]:
+def _interval_function(name: str, outputs: list[Any], ys: list[Any], cs: list[Any], guards: list[tuple[int, Any]],
+                       tree_of: Any) -> tuple[list[str], list[Operation], tuple[tuple[int, ...], ...]]:
+    """The interval function's source, its checked operations, and per output the numbers
+    of the checks its value depends on (a guard's checks count for the outputs of its tree:
+    ``tree_of(k)`` is output ``k``'s tree, or None)."""
     shared, reduced = _cse(outputs)
     subs = dict(shared)
 
@@ -542,11 +589,17 @@ def _interval_function(name: str, outputs: list[Any], ys: list[Any], cs: list[An
 
     operations: list[Operation] = []
     pr = _IntervalPrinter(ys, cs, operations, expand)
+    guarded: dict[int, set[int]] = {}
+    for k, g in guards:  # the domain of the trees as written (:func:`_guards`); the values are not used
+        start = len(operations)
+        pr(g)
+        guarded.setdefault(k, set()).update(pr.deps.get(g, frozenset()) | set(range(start + 1, len(operations) + 1)))
     for sym, expr in shared:
         pr.done[sym] = pr(expr)
         pr.deps[sym] = pr.deps[expr]
     results = [pr(expr) for expr in reduced]
-    feeds = tuple(tuple(sorted(pr.deps.get(expr, frozenset()))) for expr in reduced)
+    feeds = tuple(tuple(sorted(pr.deps.get(expr, frozenset()) | guarded.get(tree_of(k), set())))
+                  for k, expr in enumerate(reduced))
     body = [f"def {name}(lop, hip, clop, chip, olop, ohip):"]
     body.append(f"    lo = carray(lop, ({max(len(ys), 1)},))")
     body.append(f"    hi = carray(hip, ({max(len(ys), 1)},))")
@@ -604,7 +657,8 @@ def generate(bundle: Bundle, trees: tuple[Node, ...]) -> Generated:
     for name in bundle.functions:
         args = ys[: bundle.arguments(name)]
         if name in INTERVAL_FUNCTIONS:
-            lines, ops, feeds[name] = _interval_function(name, outputs[name], args, cs)
+            lines, ops, feeds[name] = _interval_function(name, outputs[name], args, cs, outputs["guards"],
+                                                         lambda k, name=name: bundle.output(name, k)[1])
             operations[name] = tuple(ops)
         else:
             lines = _point_function(name, outputs[name], args, cs)

@@ -218,8 +218,14 @@ class Pow(Node):
     def to_sympy(self, var: Callable[["Var"], Any], num: Callable[["Num"], Any]) -> Any:
         import sympy
 
-        base = self.base.to_sympy(var, num)  # the base first: numbers are met in the order shape() numbers them
         e = self.exponent
+        even = isinstance(e, Num) and not e.name and e.value.denominator == 1 and e.value.numerator % 2 == 0
+        if even and isinstance(self.base, Call) and self.base.fn == "abs":
+            # |u|^k = u^k for even k, and u^k is smooth where |u| has a kink: through RealSign
+            # the second derivative of |u|^2 would read sign(0)^2 = 0 at u = 0, not 2
+            base = self.base.arg.to_sympy(var, num)
+        else:
+            base = self.base.to_sympy(var, num)  # the base first: numbers are met in the order shape() numbers them
         if isinstance(e, Num) and not e.name and e.value.denominator == 1:
             return base ** sympy.Integer(e.value.numerator)  # an integer exponent stays literal
         return base ** self.exponent.to_sympy(var, num)
@@ -243,6 +249,10 @@ class Call(Node):
         import sympy
 
         a = self.arg.to_sympy(var, num)
+        if self.fn == "abs" and (a.is_nonnegative or a.is_nonpositive):
+            # |u| of a u of one sign (y^2, exp(y)) is u or -u: smooth where sign(u) would read
+            # sign(0) = 0 at u's zeros and lose the curvature there (d2/dy2 |y^2| is 2 at y = 0)
+            return a if a.is_nonnegative else -a
         fn = {"sin": sympy.sin, "cos": sympy.cos, "tan": sympy.tan, "exp": sympy.exp, "log": sympy.log,
               "sqrt": sympy.sqrt, "tanh": sympy.tanh, "atan": sympy.atan, "abs": real_functions()[0]}[self.fn]
         return fn(a)
