@@ -29,7 +29,7 @@ def test_numbers_are_exact_and_fold_before_they_become_floats():
 
 def test_a_parameter_keeps_its_name_and_is_never_folded():
     t = parse_expression("2*R + R/4", XY, params={"R": Fraction(1, 50)})
-    assert str(t) == "2*R + 0.25*R"  # a division by a number is a product by its inverse, exactly
+    assert str(t) == "2*R + R/4"  # as written: printed, it parses back to the same tree
     assert ex.parameters(t) == {"R": Fraction(1, 50)}
     assert ex.parameters(ex.substitute(t, {"R": Fraction(3)})) == {"R": Fraction(3)}
 

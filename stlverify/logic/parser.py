@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Callable, Mapping
@@ -118,9 +119,9 @@ class _Lin:
     def constant(self) -> bool:
         return all(c == 0.0 for _, c in self.coefs)
 
-    def scaled(self, k: float, k_tree: ex.Node | None) -> "_Lin":
-        """``k`` times this expression; ``k_tree`` the exact number ``k`` stands for."""
-        tree = ex.mul(k_tree, self.tree) if self.tree is not None and k_tree is not None else None
+    def scaled(self, k: float, tree: ex.Node | None) -> "_Lin":
+        """This expression times ``k``, whose exact tree (the product or quotient as written,
+        so that printing and parsing it again gives the same tree) is ``tree``."""
         return _Lin(tuple((key, c * k) for key, c in self.coefs), tuple(o * k for o in self.offset), tree)
 
     def plus(self, other: "_Lin", sign: float = 1.0) -> "_Lin":
@@ -145,6 +146,15 @@ class _Lin:
     def to_expr(self, n: int) -> AffineExpr:
         terms = tuple(Term(c, comp, idx) for (comp, idx), c in self.coefs if c != 0.0)
         return AffineExpr(terms, tuple(o + 0.0 for o in self.offset), n)
+
+
+#: the largest finite double, as an exact number
+_LARGEST = Fraction(sys.float_info.max)
+
+
+def _exact(op: Callable[[ex.Node, ex.Node], ex.Node], v: _Lin, w: _Lin) -> ex.Node | None:
+    """``op(v, w)`` on the exact trees, where both have one."""
+    return op(v.tree, w.tree) if v.tree is not None and w.tree is not None else None
 
 
 @dataclass(frozen=True, slots=True)
@@ -331,6 +341,9 @@ class _Parser:
                     f"comparison of {diff.dim}-vectors: compare norm(...) of a vector or one coordinate such as p[0]", rel)
             if diff.constant:
                 raise self.error("comparison of constants only: a predicate must depend on the state", start)
+            if not all(math.isfinite(c) for _, c in diff.coefs) or not all(math.isfinite(o) for o in diff.offset):
+                raise self.error("a coefficient of this affine predicate is beyond the range of a double (as written "
+                                 "or multiplied out); scale the predicate", start)
             return Affine(diff.to_expr(n))
         if isinstance(left, _Tree) or isinstance(right, _Tree) or self._abs_against_state(left, right):
             return self.expression_predicate(left, rel, right, start)
@@ -343,6 +356,9 @@ class _Parser:
                 "norm(...) must stand alone on one side of a comparison, "
                 "against a constant, e.g. norm(p - [1,2]) < 3", rel)
         bound = right.offset[0]
+        if not math.isfinite(bound):
+            raise self.error("the bound of this predicate is beyond the range of a double (as written or "
+                             "multiplied out); write a finite number", rel)
         if bound <= 0:
             raise self.error(f"the radius {bound:g} must be positive: no state satisfies a comparison against it", rel)
         if isinstance(left, _Norm):
@@ -365,10 +381,30 @@ class _Parser:
 
     def expression_predicate(self, left: _Val, rel: _Tok, right: _Val, start: _Tok) -> Formula:
         """``L REL R`` of two scalar expressions, one of them not affine."""
-        lt, rt = self.tree_of(left, rel), self.tree_of(right, rel)
+        lt, rt = self.in_range(self.tree_of(left, rel), start), self.in_range(self.tree_of(right, rel), start)
         if lt.constant and rt.constant:
             raise self.error("comparison of constants only: a predicate must depend on the state", start)
         return ExprPredicate(lt, rt, rel.text in (">", ">="), self.space.dim)
+
+    def in_range(self, node: ex.Node, at: _Tok) -> ex.Node:
+        """``node``, or a located error where a number in it (as written, or folded from the
+        numbers as written) is beyond the range of a double."""
+        for n in node.walk():
+            if isinstance(n, ex.Num) and abs(n.value) > _LARGEST:
+                digits = len(str(abs(n.value.numerator) // n.value.denominator)) - 1
+                raise self.error(f"a number of about 1e{digits} (as written or multiplied out) is beyond the range "
+                                 "of a double; scale the expression", at)
+            if isinstance(n, ex.Pow) and n.constant:  # a power too long to fold, as 10^400
+                import mpmath
+
+                try:
+                    value = abs(ex.evaluate(n, (), ex.mpmath_backend()))
+                except (ArithmeticError, ValueError):  # as 0^(-1): the enclosures refuse it where it is used
+                    continue
+                if mpmath.isfinite(value) and value > float(_LARGEST):
+                    raise self.error(f"the number {n} is about 1e{int(mpmath.floor(mpmath.log10(value)))}, beyond the "
+                                     "range of a double; scale the expression", at)
+        return node
 
     def tree_of(self, v: _Val, at: _Tok) -> ex.Node:
         """The exact scalar tree of a value, or a located error saying why it has none."""
@@ -421,12 +457,11 @@ class _Parser:
                 if w.constant and w.dim == 1:
                     if w.offset[0] == 0.0:
                         raise self.error("division by zero", op)
-                    inverse = ex.div(ex.number(1), w.tree) if w.tree is not None else None
-                    return v.scaled(1.0 / w.offset[0], inverse)
+                    return v.scaled(1.0 / w.offset[0], _exact(ex.div, v, w))
             elif v.constant and v.dim == 1:
-                return w.scaled(v.offset[0], v.tree)
+                return w.scaled(v.offset[0], _exact(ex.mul, v, w))
             elif w.constant and w.dim == 1:
-                return v.scaled(w.offset[0], w.tree)
+                return v.scaled(w.offset[0], _exact(ex.mul, v, w))
         a, b = self.tree_of(v, op), self.tree_of(w, op)
         if op.text == "/" and isinstance(b, ex.Num) and b.value == 0:
             raise self.error("division by zero", op)
@@ -507,8 +542,8 @@ class _Parser:
             inner = self.expr()
             self.expect(")", f"')' closing {t.text}(...)")
             return _Tree(ex.call(t.text, self.tree_of(inner, t)))
-        if t.kind == "name" and t.text == _PI:
-            self.i += 1
+        if t.kind == "name" and t.text == _PI and t.text not in self.params and t.text not in self.space:
+            self.i += 1  # the constant, unless a parameter or a state component has the name
             return _Lin((), (math.pi,), ex.Pi())
         if t.kind == "name" and t.text in self.params:
             self.i += 1
@@ -615,7 +650,7 @@ def parse_expression(text: str, space: StateSpace, *, params: Mapping[str, Fract
         v = parser.expr()
         if parser.tok.kind != "end":
             raise parser.error(f"unexpected {parser.found()} after a complete expression")
-        return parser.tree_of(v, start)
+        return parser.in_range(parser.tree_of(v, start), start)
     except ParseError as e:
         raise e.located(where) if where else e
     except RecursionError:

@@ -379,10 +379,19 @@ class ExprPredicate(Predicate):
 
     @property
     def nonsmooth(self) -> str | None:
-        kinks = sorted({str(n.arg) for n in self.h.walk() if isinstance(n, ex.Call) and n.fn == "abs"})
+        """Where ``h`` may fail to be C^1: where the argument of ``abs`` is 0, and where the
+        argument of ``sqrt`` or the base of a power below 1 that is not an integer is 0 (its
+        derivative is unbounded there)."""
+        kinks: dict[str, str] = {}
+        for n in self.h.walk():
+            if isinstance(n, ex.Call) and n.fn in ("abs", "sqrt") and not n.arg.constant:
+                kinks.setdefault(str(n.arg), n.fn)
+            elif (isinstance(n, ex.Pow) and not n.base.constant and isinstance(n.exponent, ex.Num)
+                  and n.exponent.value.denominator != 1 and 0 < n.exponent.value < 1):
+                kinks.setdefault(str(n.base), "a power below 1")
         if not kinks:
             return None
-        return "where " + " or ".join(f"{k} = 0" for k in kinks) + ", where abs has no derivative"
+        return "where " + " or ".join(f"{k} = 0 ({fn} has no derivative there)" for k, fn in sorted(kinks.items()))
 
     def negated(self) -> "ExprPredicate":
         """The opposite comparison: a predicate again, whose concavity is decided where it is used."""
