@@ -56,10 +56,34 @@ def cache_dir() -> Path:
         probe = folder / f".probe-{os.getpid()}"
         probe.write_text("")
         probe.unlink()
-    except OSError:  # a read-only home: the system's temporary folder instead
-        folder = Path(tempfile.gettempdir()) / f"stlverify-{os.getuid() if hasattr(os, 'getuid') else 0}" / "expressions"
-        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:  # a read-only home: a private folder in the system's temporary folder instead
+        folder = _private_temp() / "expressions"
+        folder.mkdir(exist_ok=True, mode=0o700)
     return folder
+
+
+@functools.lru_cache(maxsize=1)
+def _private_temp() -> Path:
+    """``$TMPDIR/stlverify-<uid>``, if it is a folder of this user's that no one else can
+    write (the modules in it are imported: in a shared temporary folder anyone could have
+    put a file by the predictable name first), else a new private folder for this process."""
+    uid = os.getuid() if hasattr(os, "getuid") else None
+    folder = Path(tempfile.gettempdir()) / f"stlverify-{uid if uid is not None else 0}"
+    try:
+        folder.mkdir(mode=0o700, exist_ok=True)
+        st = os.lstat(folder)
+        import stat
+
+        if stat.S_ISDIR(st.st_mode) and (uid is None or st.st_uid == uid) and not st.st_mode & 0o022:
+            expressions = folder / "expressions"
+            if not expressions.exists():
+                return folder
+            st = os.lstat(expressions)
+            if stat.S_ISDIR(st.st_mode) and (uid is None or st.st_uid == uid) and not st.st_mode & 0o022:
+                return folder
+    except OSError:
+        pass
+    return Path(tempfile.mkdtemp(prefix="stlverify-"))
 
 
 @dataclass(frozen=True, slots=True, eq=False)
