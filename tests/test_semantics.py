@@ -152,6 +152,12 @@ def test_softmin_hessian_pairwise_form_equals_covariance_form():
     gbar = w @ gs
     cov = np.einsum("i,ij,ik->jk", w, gs, gs) - np.outer(gbar, gbar)
     np.testing.assert_allclose(rho.hessian(x), np.einsum("i,ijk->jk", w, hs) - rho.eta * cov, atol=1e-12)
+    pairs = sum(w[i] * w[j] * np.outer(gs[i] - gs[j], gs[i] - gs[j])
+                for i in range(len(w)) for j in range(i + 1, len(w)))
+    np.testing.assert_allclose(rho.hessian(x), np.einsum("i,ijk->jk", w, hs) - rho.eta * pairs, atol=1e-12)
+    # a batch of points gives each point's Hessian
+    xs = np.stack([x, x[::-1], 2.0 * x])
+    np.testing.assert_allclose(rho.hessian(xs), np.stack([rho.hessian(v) for v in xs]), atol=1e-12)
 
 
 def test_smooth_robustness_on_a_trace_uses_softmin_only_for_non_temporal_conjunctions():

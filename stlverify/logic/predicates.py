@@ -185,7 +185,7 @@ class Ball(Predicate):
         nrm = np.linalg.norm(y, axis=-1)[..., None, None]
         eye = np.eye(y.shape[-1])
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            u = y[..., :, None] / nrm[..., 0]  # unit vector first: nrm**3 would underflow near the centre
+            u = y[..., :, None] / nrm  # unit vector first: nrm**3 would underflow near the centre
             h = -(eye - u * np.swapaxes(u, -1, -2)) / nrm
         return np.where(nrm > 0, h, 0.0)
 

@@ -294,7 +294,7 @@ class SoftMin:
         default, is the reference.
     """
 
-    __slots__ = ("psi", "eta", "leaves", "_packed")
+    __slots__ = ("psi", "eta", "leaves", "_packed", "_support")
 
     def __init__(self, psi: Formula, eta: float, *, compiled: bool = False) -> None:
         if not (isinstance(eta, (int, float)) and math.isfinite(eta) and eta > 0):
@@ -305,6 +305,7 @@ class SoftMin:
         if not self.leaves:
             raise FragmentError(f"'{psi}' has no predicates: there is nothing to control")
         self._packed: tuple | bool | None = None if compiled else False  # the compiled arrays; False: numpy
+        self._support: list[tuple[NDArray[np.intp], NDArray[np.float64]]] | None = None
 
     def __reduce__(self) -> tuple:
         # the compiled arrays hold this process's function addresses: another process packs its own
@@ -386,19 +387,34 @@ class SoftMin:
         return self._h(np.asarray(x, dtype=float)).min(axis=-1)
 
     def hessian(self, x: ArrayLike) -> NDArray[np.float64]:
-        """``sum w_i H_i - eta sum_{i<j} w_i w_j (g_i - g_j)(g_i - g_j)^T``, shape ``(..., n, n)``."""
+        """``sum w_i H_i - eta sum_{i<j} w_i w_j (g_i - g_j)(g_i - g_j)^T``, shape ``(..., n, n)``.
+
+        With ``sum w_i = 1`` the pair sum is ``sum w_i g_i g_i^T - gbar gbar^T``, ``gbar = sum
+        w_i g_i`` (expand the square and sum over ordered pairs), and each ``H_i = M_i^T D_i
+        M_i`` and ``g_i g_i^T`` lives on the coordinates ``M_i`` reads.  So the cost is the sum
+        of those blocks plus one ``n x n`` outer product, not ``#predicates^2 n^2``: a team's
+        predicates each read one or two robots.  (A point value for the solvers and the
+        predictor; the certificates' enclosures are the kernels'.)"""
         xa = np.asarray(x, dtype=float)
         w, _ = self._weights(self._h(xa))
-        grads = np.stack([p.gradient(xa) for p in self.leaves], axis=-2)
-        hess = np.stack([p.hessian(xa) for p in self.leaves], axis=-3)
-        out = np.einsum("...i,...ijk->...jk", w, hess)
-        m = len(self.leaves)
-        iu, ju = np.triu_indices(m, k=1)
-        if iu.size:
-            d = grads[..., iu, :] - grads[..., ju, :]
-            ww = w[..., iu] * w[..., ju]
-            out = out - self.eta * np.einsum("...p,...pj,...pk->...jk", ww, d, d)
-        return out
+        n = xa.shape[-1]
+        out = np.zeros(xa.shape[:-1] + (n, n))
+        gbar = np.zeros(xa.shape)
+        for i, (p, (cols, m)) in enumerate(zip(self.leaves, self._supports())):
+            y = p.expr(xa)
+            g = np.einsum("...a,ai->...i", p._dh(y), m)  # the gradient on the support
+            block = np.einsum("ai,...ab,bj->...ij", m, p._d2h(y), m) - self.eta * g[..., :, None] * g[..., None, :]
+            wi = w[..., i]
+            out[..., cols[:, None], cols[None, :]] += wi[..., None, None] * block
+            gbar[..., cols] += wi[..., None] * g
+        return out + self.eta * gbar[..., :, None] * gbar[..., None, :]
+
+    def _supports(self) -> list[tuple[NDArray[np.intp], NDArray[np.float64]]]:
+        """Per leaf, the coordinates its affine map reads and the map's columns there."""
+        if self._support is None:
+            self._support = [(cols, p.expr.matrix[:, cols]) for p in self.leaves
+                             for cols in (np.flatnonzero(np.any(p.expr.matrix != 0.0, axis=0)),)]
+        return self._support
 
 
 def _softmin_of(psi: Formula, eta: float, compiled: bool) -> SoftMin:
