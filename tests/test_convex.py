@@ -143,3 +143,34 @@ def test_rho_opt_at_a_ball_centre_is_exact_although_the_ball_has_no_gradient_the
 def test_a_half_plane_leaves_the_superlevel_set_unbounded_on_one_side_only():
     below, above = superlevel_unbounded(SoftMin(parse("norm(p - [1, 2]) < 3 & a - 1 >= 0", SP), 1.0))
     assert below.tolist() == [False, False, False] and above.tolist() == [False, False, True]
+
+
+@settings(max_examples=60)
+@given(st.data())
+def test_the_cone_split_into_groups_has_the_whole_programs_optimum(data):
+    # the groups of variables that share a row are solved apart (one variable in closed
+    # form); the sum of their optima must be the optimum of the whole program
+    from stlverify.control.convex import _lp_max, _SplitCone
+
+    k = data.draw(st.integers(1, 7))
+    rows = data.draw(st.integers(0, 6))
+    entries = st.sampled_from([0.0, 0.0, 0.0, 1.0, -1.0, 0.5, -2.0])
+    c = np.array(data.draw(st.lists(st.lists(entries, min_size=k, max_size=k), min_size=rows, max_size=rows)),
+                 dtype=float).reshape(rows, k)
+    o = np.array(data.draw(st.lists(entries, min_size=k, max_size=k)))
+    whole = _lp_max(o, c) if rows else float(np.abs(o).sum())
+    assert _SplitCone(c).max(o) == pytest.approx(whole, abs=1e-9)
+
+
+def test_a_teams_cone_splits_by_robot():
+    # headings as split bands are affine, positions in balls: the cone lives on the headings,
+    # each its own group of one variable
+    from stlverify.control.convex import _SplitCone, _cone
+
+    space = StateSpace.from_dims({"p1": 2, "th1": 1, "p2": 2, "th2": 1})
+    rho = SoftMin(parse("norm(p1 - [1, 2]) < 1 & norm(p2 - [3, 2]) < 1 & th1 > 0.5 & th1 < 1 & th2 > 0.5 & "
+                        "th2 < 1 & norm(p1 - p2) < 4", space), 1.0)
+    basis, c = _cone(rho)
+    assert basis.shape == (6, 2) and set(np.flatnonzero(basis.any(axis=1))) == {2, 5}
+    assert len(_SplitCone(c).groups) == 2
+    assert not any(a.any() for a in superlevel_unbounded(rho))

@@ -284,9 +284,18 @@ def _cone(rho: SoftMin) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     rows = [p.expr.matrix for p in rho.leaves if not isinstance(p, Affine)]
     basis = np.eye(n)
     if rows:
+        # the coordinates no non-affine predicate reads are unit vectors of the null space;
+        # the SVD runs on the rest only, so that a team's basis stays a selection of its
+        # robots' coordinates (an SVD of the whole would rotate them into each other, and
+        # the cone's programs would no longer split by robot)
         m = np.vstack(rows)
-        _, s, vt = np.linalg.svd(m)
-        basis = vt[_rank(m, s):].T
+        read = np.flatnonzero(np.any(m != 0.0, axis=0))
+        free = np.flatnonzero(~np.any(m != 0.0, axis=0))
+        _, s, vt = np.linalg.svd(m[:, read])
+        inner = vt[_rank(m[:, read], s):].T
+        basis = np.zeros((n, free.size + inner.shape[1]))
+        basis[free, np.arange(free.size)] = 1.0
+        basis[np.ix_(read, free.size + np.arange(inner.shape[1]))] = inner
     grads = [p.expr.matrix[0] for p in rho.leaves if isinstance(p, Affine)]
     c = np.array(grads).reshape(-1, n) @ basis
     norms = np.linalg.norm(c, axis=1, keepdims=True)
@@ -338,9 +347,54 @@ def superlevel_unbounded(rho: SoftMin) -> tuple[NDArray[np.bool_], NDArray[np.bo
     if c.shape[0] == 0:  # the cone is the null space itself: both ways wherever it reaches
         free = np.linalg.norm(basis, axis=1) > _LP_POSITIVE
         return free, free.copy()
-    above = np.array([_lp_max(basis[j], c) > _LP_POSITIVE for j in range(n)])
-    below = np.array([_lp_max(-basis[j], c) > _LP_POSITIVE for j in range(n)])
+    cone = _SplitCone(c)
+    above = np.array([cone.max(basis[j]) > _LP_POSITIVE for j in range(n)])
+    below = np.array([cone.max(-basis[j]) > _LP_POSITIVE for j in range(n)])
     return below, above
+
+
+class _SplitCone:
+    """``max o . z`` over ``C z >= 0``, ``|z|_inf <= 1``, split into the groups of variables
+    that share a row of ``C``: the box and the rows are separable, so the optimum is the sum
+    of the groups' optima, each over the group's variables and rows (a group of one variable
+    in closed form).  A team's cone splits by robot: 2n programs of one robot's size, not of
+    the team's."""
+
+    def __init__(self, c: NDArray[np.float64]) -> None:
+        k = c.shape[1]
+        parent = list(range(k))
+
+        def root(a: int) -> int:
+            while parent[a] != a:
+                parent[a] = parent[parent[a]]
+                a = parent[a]
+            return a
+
+        for row in c:
+            nz = np.flatnonzero(row)
+            for b in nz[1:]:
+                parent[root(int(b))] = root(int(nz[0]))
+        roots = np.array([root(a) for a in range(k)], dtype=int)
+        self.groups = {int(r): np.flatnonzero(roots == r) for r in np.unique(roots)} if k else {}
+        self.group_of = roots
+        self.c = c
+
+    def max(self, objective: NDArray[np.float64]) -> float:
+        total = 0.0
+        for r in np.unique(self.group_of[np.flatnonzero(objective)]):
+            cols = self.groups[int(r)]
+            sub = self.c[:, cols]
+            sub = sub[np.any(sub != 0.0, axis=1)]
+            o = objective[cols]
+            if sub.shape[0] == 0:  # no row constrains the group: the box alone
+                total += float(np.abs(o).sum())
+            elif cols.size == 1:  # z in [-1, 1] with c_r z >= 0: a sign is allowed if no row forbids it
+                up = np.all(sub[:, 0] >= 0.0)
+                down = np.all(sub[:, 0] <= 0.0)
+                total += max(o[0] if up else 0.0, -o[0] if down else 0.0, 0.0)
+            else:
+                total += _lp_max(o, sub)
+        return total
 
 
 def _unbounded_with_expressions(rho: SoftMin) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
