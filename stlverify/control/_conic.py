@@ -105,11 +105,11 @@ def rho_opt_conic(rho: SoftMin) -> Optimum:
     n = rho.leaves[0].expr.n
     x = cp.Variable(n)
     prob = cp.Problem(cp.Maximize(_rho_expr(rho, x)))
-    _solve(prob, f"rho_opt of '{rho.psi}'")
+    _solve(prob, f"rho_opt of '{rho.psi.brief()}'")
     if prob.status in _UNBOUNDED:
         return Optimum(math.inf, None, math.inf, prob.status)
     if prob.status not in _OK or x.value is None:
-        raise AssumptionError(f"the solver could not compute rho_opt of '{rho.psi}' (status {prob.status})")
+        raise AssumptionError(f"the solver could not compute rho_opt of '{rho.psi.brief()}' (status {prob.status})")
     xs = np.asarray(x.value, dtype=float)
     return Optimum(float(rho.value(xs)), xs, float(prob.value), prob.status)
 
@@ -149,7 +149,7 @@ def superlevel_bounds(rho: SoftMin, level: float = 0.0) -> tuple[NDArray[np.floa
             e = np.zeros(n)
             e[j] = sign
             c.value = e
-            _solve(prob, f"the superlevel set of '{rho.psi}'")
+            _solve(prob, f"the superlevel set of '{rho.psi.brief()}'")
             if prob.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
                 return None
             if prob.status in _UNBOUNDED:
@@ -157,5 +157,5 @@ def superlevel_bounds(rho: SoftMin, level: float = 0.0) -> tuple[NDArray[np.floa
             elif prob.status in _OK:
                 out[j] = sign * float(prob.value)
             else:
-                raise AssumptionError(f"the solver failed on the superlevel set of '{rho.psi}' (status {prob.status})")
+                raise AssumptionError(f"the solver failed on the superlevel set of '{rho.psi.brief()}' (status {prob.status})")
     return lower, upper

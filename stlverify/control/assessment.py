@@ -230,7 +230,7 @@ def assess(spec: Spec) -> Assessment:
     previous_t_star = 0.0
     start = 0.0
     for k, (phase, choices) in enumerate(zip(spec.task.phases, spec.controller.phases), start=1):
-        where = f"{spec.source}: phase {k} ({phase})"
+        where = f"{spec.source}: phase {k} ({phase.brief()})"
         psi = control_psi(phase, spec.controller.predicates)
         rho = SoftMin(psi, spec.eta)
         proofs = tuple(prove_concave(p, lo, hi) for p in rho.leaves if isinstance(p, ExprPredicate))

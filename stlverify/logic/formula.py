@@ -43,6 +43,8 @@ RESERVED = frozenset(
 
 
 _DEG = 180.0 / math.pi
+#: the longest formula text a message quotes whole (:meth:`Formula.brief`)
+BRIEF_LIMIT = 100
 
 
 def format_number(x: float) -> str:
@@ -272,6 +274,17 @@ class Formula:
     # precedence: 1 or, 2 and, 3 until, 4 unary / atoms
     def __str__(self) -> str:
         return self._text(0)
+
+    def brief(self, limit: int = BRIEF_LIMIT) -> str:
+        """The formula's text, or where longer than ``limit`` characters its start, cut at a
+        space, and how many predicates the whole has: for messages, which a team's
+        191-predicate formula would fill."""
+        text = str(self)
+        if len(text) <= limit:
+            return text
+        cut = text.rfind(" ", 0, limit)
+        count = sum(1 for n in self.walk() if not n.children and not isinstance(n, TrueFormula))
+        return f"{text[:cut if cut > 0 else limit]} ... ({count} predicates)"
 
 
 def _wrap(text: str, prec: int, parent_prec: int) -> str:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from ..core.errors import FragmentError
-from .formula import Always, And, Bounds, Eventually, Formula, TrueFormula
+from .formula import BRIEF_LIMIT, Always, And, Bounds, Eventually, Formula, TrueFormula
 from .semantics import leaves
 
 __all__ = ["Phase", "Task", "classify"]
@@ -38,6 +38,13 @@ class Phase:
 
     def __str__(self) -> str:
         return f"{self.op}{self.bounds} {self.psi._text(4)}"
+
+    def brief(self, limit: int = BRIEF_LIMIT) -> str:
+        """As :meth:`Formula.brief`: the phase's text, shortened for messages."""
+        text = str(self)
+        if len(text) <= limit:
+            return text
+        return f"{self.op}{self.bounds} ({self.psi.brief(limit)})"
 
 
 @dataclass(frozen=True, slots=True)

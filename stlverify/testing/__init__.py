@@ -5,7 +5,8 @@ Modules imported by path, not re-exported here (their dependencies are heavy):
 * ``strategies``: Hypothesis strategies (imports hypothesis);
 * ``oracles``: arb balls of expressions (imports python-flint, of the test extra);
 * ``runner``: the suite runner of ``stlverify check`` (imports hypothesis);
-* ``pytest_plugin``: the pytest11 entry point (imports pytest).
+* ``pytest_plugin``: the pytest11 entry point (imports pytest);
+* ``teams``: chain teams of any size, a spec generator (``python -m stlverify.testing.teams N``).
 """
 
 from __future__ import annotations
@@ -21,18 +22,16 @@ from .verdicts import CHECKS, Verdict, certificate, deviation, funnel, judge, nu
 from ..core.surface import check_exports
 
 __all__ = [
-    "CHECKS", "Case", "DEFAULT_ROOT", "DaskCluster", "Engine", "InProcess", "LocalPool", "Outcome",
-    "PlantReport", "REPLAY_TOLERANCE", "Replay", "SCHEMA", "Scenario", "TICK_SECONDS", "Tick", "Verdict", "atomic_write",
-    "box_spec", "case_files", "certificate", "check_plant", "check_scenario", "default_workers", "deviation", "evaluate",
+    "CHECKS", "Case", "DEFAULT_ROOT", "DaskCluster", "Engine", "InProcess", "LocalPool", "Outcome", "PlantReport",
+    "REPLAY_TOLERANCE", "Replay", "SCHEMA", "Scenario", "TICK_SECONDS", "Tick", "Verdict", "atomic_write", "box_spec",
+    "case_files", "certificate", "check_plant", "check_scenario", "default_workers", "deviation", "evaluate",
     "expression_plant_toml", "funnel", "gain_toml", "judge", "judge_scenario", "numerics", "plant_toml", "read_case",
-    "replay",
-    "rtamt_robustness", "rtamt_vars", "same_robustness", "satisfaction", "settle_process", "spec_text",
-    "stored_property",
-    "to_rtamt", "write_case", "zeno",
+    "replay", "rtamt_robustness", "rtamt_vars", "same_robustness", "satisfaction", "settle_process", "spec_text",
+    "stored_property", "to_rtamt", "write_case", "zeno",
 ]
 
 #: modules of this package imported by path, not re-exported (their dependencies are heavy)
-STANDALONE = ('strategies', 'runner', 'pytest_plugin', 'oracles')
+STANDALONE = ('strategies', 'runner', 'pytest_plugin', 'oracles', 'teams')
 
 check_exports(__name__, __all__, ('campaign', 'capture', 'plantcheck', 'rtamt_bridge', 'scenario', 'store',
                                    'verdicts'))
