@@ -294,3 +294,27 @@ def test_the_certifiers_reject_a_search_budget_below_one_by_name():
         certify_path(law, np.zeros(2), 0.0, delta_u=1.0, t_end=1.0, max_pieces=0)
     with pytest.raises(ParameterError, match=r"^max_evals=0: expected at least 1$"):
         certify(law, np.zeros(2), 0.0, delta_u=1.0, max_evals=0)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=law_cases(max_dim=2), pieces=st.sampled_from([1, 8]))
+def test_no_first_order_box_lets_xi_lose_more_than_its_share_of_the_room_to_an_edge(case, pieces):
+    """Each piece's box keeps ``1 + xi >= EDGE_SHARE (1 + xi_i)`` and ``-xi >= EDGE_SHARE
+    (-xi_i)`` (xi_i at the update), checked on an enclosure of xi over the box computed
+    apart from the certifier's own."""
+    from stlverify.certificate.path import EDGE_SHARE
+    from stlverify.certificate.threshold import enclose_law
+    from stlverify.core.intervals import Interval
+
+    try:
+        cert = certify_path(case.law, case.x, case.t, delta_u=case.delta_u, t_end=case.t + 2.0,
+                            noise_bound=case.noise_bound, max_pieces=pieces)
+    except CertificationError as e:
+        assert e.reason in (RefusalReason.NO_BOX, RefusalReason.NOT_FINITE)
+        return
+    xi0 = float(case.law.xi(case.x, case.t))
+    n = case.x.size
+    for p in cert.pieces:
+        enc = enclose_law(case.law, Interval(p.lo[:n], p.hi[:n]), float(p.lo[n]), float(p.hi[n]))
+        assert float(enc.xi.lo) >= -1.0 + EDGE_SHARE * (1.0 + xi0) - 1e-12
+        assert float(enc.xi.hi) <= EDGE_SHARE * xi0 + 1e-12

@@ -50,3 +50,15 @@ def test_a_refusal_for_a_long_formula_names_the_phase_briefly(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "phase 1 (F[0,50] (norm(p1 - [22, 45]) < 10 &" in err and "(143 predicates)" in err
     assert "rho_opt" in err and len(err) < 600
+
+
+def test_twelve_robots_under_the_certified_rule_keep_a_margin_near_the_laws(tmp_path):
+    # without the relative edge guard the first hold lasted until xi was within 1e-9 of the
+    # lower edge: a margin of 3.4e-8 against the law's 0.274 (docs/teams.md)
+    from stlverify.sim.loop import controller_named, simulate
+
+    spec = load_spec(_spec(tmp_path, 12))
+    law = simulate(spec, controller_named("continuous")).phases[0].min_margin[0]
+    rule = simulate(spec, controller_named("etc-path"))
+    assert rule.status.value == "completed"
+    assert rule.phases[0].min_margin[0] >= 0.25 * law

@@ -73,6 +73,15 @@ BOX_PAD = 0.05
 #: counterexamples/certified-etc-path).  With the guard the hold ends first, and the update
 #: there carries an eps of 20 that pushes the state back.
 XI_GUARD = 1e-9
+#: no piece's box may let the state lose more than ``1 - EDGE_SHARE`` of its distance (in xi)
+#: to either funnel edge at the update: ``1 + xi >= EDGE_SHARE (1 + xi_i)`` and ``-xi >=
+#: EDGE_SHARE (-xi_i)`` on the box, and never less than :data:`XI_GUARD`.  Leaving the boxes
+#: ends the hold, so the next update comes while the law still has room to act.  Without it
+#: the hold at the start of a team task (the law's input small, its growth along the hold
+#: below ``delta_u``, the funnel's lower edge closing in) lasted until xi was within 1e-9 of
+#: the edge: a margin of 3.4e-8 against the law's 0.27 with 12 robots.  A box is the
+#: certifier's choice, not a claim, so the guard changes no guarantee (docs/teams.md)
+EDGE_SHARE = 0.25
 #: how often a piece may be shortened before the search gives up: next to a funnel edge the
 #: first piece must be shorter than the time the state takes to cross its distance to the
 #: edge, which can be 1e-10 of a typical piece
@@ -343,13 +352,18 @@ _SAMPLES = 17
 
 def _piece(law: PhaseLaw, predict: Callable[[Array], Array], t: float, s: float, e: float, u_hat: Array,
            pad_abs: Array, noise_bound: float,
-           at: tuple[Array, Array, Array] | None = None) -> tuple[Piece, Array, Array] | NoBox:
+           at: tuple[Array, Array, Array] | None = None,
+           guard: tuple[float, float] = (XI_GUARD, XI_GUARD)) -> tuple[Piece, Array, Array] | NoBox:
     """The piece on ``[t + s, t + e]`` anchored at the predicted state at ``t + s``, with the
     predicted motion on it ``(ts, xs)``; or why its box cannot be certified.  ``at``: the
-    anchor's terms (:func:`_at_anchor`) when already computed for this anchor."""
+    anchor's terms (:func:`_at_anchor`) when already computed for this anchor; ``guard``:
+    how far the box must keep ``xi`` from the lower and the upper edge (``1 + xi`` and
+    ``-xi``; see :data:`EDGE_SHARE`)."""
     ss = linspace(s, e, _SAMPLES)
     xs = predict(ss)
     ts = t + ss
+    if not ts[-1] > ts[0]:  # shortened below an ulp of t: a piece of no length covers nothing
+        return NoBox(BoxFailure.TOO_SHORT, f"a piece from t = {ts[0]!r} of length {e - s:.3g} ends where it starts")
     anchor = np.append(xs[0], ts[0])
     if not np.all(np.isfinite(xs)):  # an unstable drift over a long piece
         return NoBox(BoxFailure.OVERFLOW, f"the predicted motion overflows a double on [{ts[0]:.6g}, {ts[-1]:.6g}]")
@@ -362,8 +376,8 @@ def _piece(law: PhaseLaw, predict: Callable[[Array], Array], t: float, s: float,
     enc = enclose_law(law, Interval(lo, hi), float(ts[0]), float(ts[-1]))
     if isinstance(enc, NoBox):
         return enc
-    if not (float(enc.xi.lo) >= -1.0 + XI_GUARD and float(enc.xi.hi) <= -XI_GUARD):
-        return NoBox(BoxFailure.NEAR_AN_EDGE, f"xi may come within {XI_GUARD:g} of a funnel edge on the box (xi in "
+    if not (float(enc.xi.lo) >= -1.0 + guard[0] and float(enc.xi.hi) <= -guard[1]):
+        return NoBox(BoxFailure.NEAR_AN_EDGE, f"xi may come within {min(guard):.3g} of a funnel edge on the box (xi in "
                      f"[{float(enc.xi.lo):.6g}, {float(enc.xi.hi):.6g}])")
     got = at if at is not None else _at_anchor(law, anchor, u_hat)
     if isinstance(got, NoBox):
@@ -439,10 +453,12 @@ def certify_path(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, t_end
         # box wider than the state's distance to it cannot be certified)
         return noise_bound * e + 16.0 * np.spacing(1.0 + np.abs(xa))
 
+    xi0 = float(law.xi(xa, t))
+    guard = (max(XI_GUARD, EDGE_SHARE * (1.0 + xi0)), max(XI_GUARD, EDGE_SHARE * -xi0))
     if max_pieces == 1:
-        pieces = _single_piece(law, predict, t, u_hat, delta_u, room, length, pad_for, noise_bound, at0)
+        pieces = _single_piece(law, predict, t, u_hat, delta_u, room, length, pad_for, noise_bound, at0, guard)
     else:
-        pieces = _chain(law, predict, t, u_hat, delta_u, room, length, pad_for, max_pieces, noise_bound)
+        pieces = _chain(law, predict, t, u_hat, delta_u, room, length, pad_for, max_pieces, noise_bound, guard)
     if isinstance(pieces, NoBox):
         raise CertificationError(f"no box around the state at t = {t:g} can be certified: {pieces}",
                                  RefusalReason.NO_BOX)
@@ -468,7 +484,7 @@ def _predicted_hold(piece: Piece, ts: Array, xs: Array, threshold: float) -> flo
 
 def _chain(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_hat: Array, delta_u: float, room: float,
            length: float, pad_for: Callable[[float], Array], max_pieces: int,
-           noise_bound: float) -> tuple[list[Piece], float] | NoBox:
+           noise_bound: float, guard: tuple[float, float]) -> tuple[list[Piece], float] | NoBox:
     threshold = delta_u * (1.0 - BOUND_MARGIN)
     pieces: list[Piece] = []
     s = 0.0
@@ -478,7 +494,7 @@ def _chain(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_hat: Ar
         got: tuple[Piece, Array, Array] | NoBox | None = None
         for _ in range(MAX_SHORTENINGS):  # shorten the piece until it is certified and its remainder fits
             e = min(s + length, room)
-            got = _piece(law, predict, t, s, e, u_hat, pad_for(e), noise_bound)
+            got = _piece(law, predict, t, s, e, u_hat, pad_for(e), noise_bound, guard=guard)
             if isinstance(got, NoBox):
                 reason = got
             else:
@@ -507,7 +523,7 @@ def _chain(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_hat: Ar
 
 def _single_piece(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_hat: Array, delta_u: float,
                   room: float, length: float, pad_for: Callable[[float], Array], noise_bound: float,
-                  at: tuple[Array, Array, Array]) -> tuple[list[Piece], float] | NoBox:
+                  at: tuple[Array, Array, Array], guard: tuple[float, float]) -> tuple[list[Piece], float] | NoBox:
     """One box anchored at ``z_i`` (its terms ``at``), its length chosen among ``length 2^k``
     to make the predicted hold (the time its bound stays below ``delta_u`` along the
     prediction) longest: ``length`` is the previous update's, where the best rarely moves, so
@@ -519,7 +535,7 @@ def _single_piece(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_
     def held(factor: float) -> tuple[float, Piece] | None:
         nonlocal reason
         e = min(length * factor, room)
-        got = _piece(law, predict, t, 0.0, e, u_hat, pad_for(e), noise_bound, at)
+        got = _piece(law, predict, t, 0.0, e, u_hat, pad_for(e), noise_bound, at, guard)
         if isinstance(got, NoBox):
             reason = got
             return None

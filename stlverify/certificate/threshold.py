@@ -70,6 +70,7 @@ class BoxFailure(enum.Enum):
     REMAINDER = "the first-order remainder exceeds its share of delta_u"
     DOMAIN = "an expression of the plant or a predicate is not defined on the box"
     OUTSIDE_DOMAIN = "the box leaves the plant's declared domain"
+    TOO_SHORT = "the piece would be shorter than the resolution of time"
 
 
 @dataclass(frozen=True, slots=True)
