@@ -77,7 +77,7 @@ class KernelResult(NamedTuple):
     scalars: np.ndarray  # (12,): lo, hi of xi, gamma, eps, eps', 1 / (1 + xi), gamma' / gamma
     g_lo: np.ndarray  # (n, m): g K
     g_hi: np.ndarray
-    dg_lo: np.ndarray  # (n, m, n)
+    dg_lo: np.ndarray  # (n, m, largest agent): d(g K)_ic / dx_(col_off[c] + q), :func:`_input_map`
     dg_hi: np.ndarray
 
 _K = float(TRANSCENDENTAL_ULPS)
@@ -100,17 +100,49 @@ def _softmin_bound(h: np.ndarray, eta: float, upper: bool) -> float:
 
 
 @njit(cache=True)
+def _supports(n, dims, mats):
+    """Each leaf's support: the coordinates its affine map reads, ``sup[k, :ns[k]]`` in
+    increasing order (a team's predicate reads one robot or two, so the leaves' gradients
+    and Hessians are kept on their supports, not over the whole state)."""
+    nl = dims.size
+    ns = np.zeros(nl, dtype=np.int64)
+    for k in range(nl):
+        for j in range(n):
+            for r in range(dims[k]):
+                if mats[k, r, j] != 0.0:
+                    ns[k] += 1
+                    break
+    width = 1
+    for k in range(nl):
+        width = max(width, ns[k])
+    sup = np.zeros((nl, width), dtype=np.int64)
+    for k in range(nl):
+        q = 0
+        for j in range(n):
+            for r in range(dims[k]):
+                if mats[k, r, j] != 0.0:
+                    sup[k, q] = j
+                    q += 1
+                    break
+    return ns, sup
+
+
+@njit(cache=True)
 def _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params, ex):
-    """Each leaf predicate's value, gradient and Hessian over the box [blo, bhi]; the status
-    is 0, or :attr:`KernelStatus.DOMAIN` where an expression leaf is not defined on the box."""
+    """Each leaf predicate's value, gradient and Hessian over the box [blo, bhi], the last
+    two on the leaf's support (:func:`_supports`): ``g[k, a]`` is the derivative along
+    coordinate ``sup[k, a]``.  The status is 0, or :attr:`KernelStatus.DOMAIN` where an
+    expression leaf is not defined on the box."""
     n = blo.size
     nl = kinds.size
+    ns, sup = _supports(n, dims, mats)
+    width = sup.shape[1]
     h_lo = np.empty(nl)
     h_hi = np.empty(nl)
-    g_lo = np.zeros((nl, n))
-    g_hi = np.zeros((nl, n))
-    H_lo = np.zeros((nl, n, n))
-    H_hi = np.zeros((nl, n, n))
+    g_lo = np.zeros((nl, width))
+    g_hi = np.zeros((nl, width))
+    H_lo = np.zeros((nl, width, width))
+    H_hi = np.zeros((nl, width, width))
     ylo = np.empty(mats.shape[1])
     yhi = np.empty(mats.shape[1])
     dylo = np.empty(mats.shape[1])
@@ -121,7 +153,8 @@ def _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params, ex):
         d = dims[k]
         for r in range(d):
             lo, hi = shifts[k, r], shifts[k, r]
-            for j in range(n):
+            for q in range(ns[k]):
+                j = sup[k, q]
                 a = mats[k, r, j]
                 if a != 0.0:
                     plo, phi = _pmul(a, blo[j], bhi[j])
@@ -134,14 +167,15 @@ def _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params, ex):
         kind = kinds[k]
         if kind == 4:  # an expression of its coordinates y (one-hot rows: y is the box itself)
             for r in range(d):
-                for j in range(n):
+                for q in range(ns[k]):
+                    j = sup[k, q]
                     if mats[k, r, j] != 0.0:
                         ylo[r], yhi[r] = blo[j], bhi[j]
-            width = 1 + d + d * (d + 1) // 2  # its h, dh/dy and the upper triangle of d2h/dy2
-            elo, ehi = np.empty(width), np.empty(width)
+            width_e = 1 + d + d * (d + 1) // 2  # its h, dh/dy and the upper triangle of d2h/dy2
+            elo, ehi = np.empty(width_e), np.empty(width_e)
             status = call_interval(ex[0][k, 1], ylo[:d], yhi[:d], ex[2][k], ex[3][k], elo, ehi)
             if status != 0:
-                return 5, h_lo, h_hi, g_lo, g_hi, H_lo, H_hi
+                return 5, h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, ns, sup
             h_lo[k], h_hi[k] = elo[0], ehi[0]
             q = 1 + d
             for r in range(d):
@@ -197,18 +231,21 @@ def _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params, ex):
                         plo, phi = -phi, -plo
                     qlo, qhi = _mul(plo, phi, rlo, rhi)
                     d2lo[r, s], d2hi[r, s] = -qhi, -qlo
-        # chain rule: grad = M^T dy, hess = M^T D M
-        for j in range(n):
+        # chain rule on the support: grad = M^T dy, hess = M^T D M
+        for q in range(ns[k]):
+            j = sup[k, q]
             lo, hi = 0.0, 0.0
             for r in range(d):
                 a = mats[k, r, j]
                 if a != 0.0:
                     plo, phi = _pmul(a, dylo[r], dyhi[r])
                     lo, hi = _dn(lo + plo), _up(hi + phi)
-            g_lo[k, j], g_hi[k, j] = lo, hi
+            g_lo[k, q], g_hi[k, q] = lo, hi
         if kind != 0:
-            for i in range(n):
-                for j in range(n):
+            for qi in range(ns[k]):
+                i = sup[k, qi]
+                for qj in range(ns[k]):
+                    j = sup[k, qj]
                     lo, hi = 0.0, 0.0
                     for r in range(d):
                         a = mats[k, r, i]
@@ -221,14 +258,17 @@ def _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params, ex):
                             ab = a * b  # rounded: enclose it by one ulp either way
                             plo, phi = _mul(_dn(ab), _up(ab), d2lo[r, s], d2hi[r, s])
                             lo, hi = _dn(lo + plo), _up(hi + phi)
-                    H_lo[k, i, j], H_hi[k, i, j] = lo, hi
-    return 0, h_lo, h_hi, g_lo, g_hi, H_lo, H_hi
+                    H_lo[k, qi, qj], H_hi[k, qi, qj] = lo, hi
+    return 0, h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, ns, sup
 
 
 @njit(cache=True)
-def _softmin(h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, kinds, eta):
-    """rho, grad rho and hess rho of the soft-min over the leaves' bounds."""
-    nl, n = g_lo.shape
+def _softmin(h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, kinds, eta, n, ns, sup):
+    """rho, grad rho and hess rho of the soft-min over the leaves' bounds (gradients and
+    Hessians on the leaves' supports, :func:`_leaf_bounds`).  Each sum runs over the terms
+    that are not exactly zero: a leaf adds to the coordinates it reads, and a pair of leaves
+    to the union of their supports."""
+    nl = g_lo.shape[0]
     # rho range by soft-min monotonicity
     rho_lo = _softmin_bound(h_lo, eta, False)
     rho_hi = _softmin_bound(h_hi, eta, True)
@@ -255,33 +295,56 @@ def _softmin(h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, kinds, eta):
     hs_lo = np.zeros((n, n))
     hs_hi = np.zeros((n, n))
     for i in range(nl):
-        for j in range(n):
-            plo, phi = _mul(w_lo[i], w_hi[i], g_lo[i, j], g_hi[i, j])
+        for qa in range(ns[i]):
+            j = sup[i, qa]
+            plo, phi = _mul(w_lo[i], w_hi[i], g_lo[i, qa], g_hi[i, qa])
             gr_lo[j], gr_hi[j] = _dn(gr_lo[j] + plo), _up(gr_hi[j] + phi)
             if kinds[i] == 0:
                 continue  # affine leaves have no curvature
-            for q in range(n):
-                if H_lo[i, j, q] == 0.0 and H_hi[i, j, q] == 0.0:
+            for qb in range(ns[i]):
+                q = sup[i, qb]
+                if H_lo[i, qa, qb] == 0.0 and H_hi[i, qa, qb] == 0.0:
                     continue
-                plo, phi = _mul(w_lo[i], w_hi[i], H_lo[i, j, q], H_hi[i, j, q])
+                plo, phi = _mul(w_lo[i], w_hi[i], H_lo[i, qa, qb], H_hi[i, qa, qb])
                 hs_lo[j, q], hs_hi[j, q] = _dn(hs_lo[j, q] + plo), _up(hs_hi[j, q] + phi)
-    if nl > 1:  # the covariance term of the soft-min's Hessian
+    if nl > 1:  # the covariance term of the soft-min's Hessian, sum_{i<j} w_i w_j (g_i - g_j)(g_i - g_j)^T
+        width = 2 * sup.shape[1]
+        idx = np.empty(width, dtype=np.int64)  # the union of the pair's supports, in increasing order
+        dlo_ = np.empty(width)
+        dhi_ = np.empty(width)
         for i in range(nl):
             for jj in range(i + 1, nl):
                 wlo, whi = _mul(w_lo[i], w_hi[i], w_lo[jj], w_hi[jj])
                 wlo, whi = _pmul(eta, wlo, whi)
-                for a in range(n):
-                    if g_lo[i, a] == 0.0 and g_hi[i, a] == 0.0 and g_lo[jj, a] == 0.0 and g_hi[jj, a] == 0.0:
+                # merge the two sorted supports; (g_i - g_j)_a on the union
+                u, p, q = 0, 0, 0
+                while p < ns[i] or q < ns[jj]:
+                    if q >= ns[jj] or (p < ns[i] and sup[i, p] < sup[jj, q]):
+                        a = sup[i, p]
+                        gil, gih, gjl, gjh = g_lo[i, p], g_hi[i, p], 0.0, 0.0
+                        p += 1
+                    elif p >= ns[i] or sup[jj, q] < sup[i, p]:
+                        a = sup[jj, q]
+                        gil, gih, gjl, gjh = 0.0, 0.0, g_lo[jj, q], g_hi[jj, q]
+                        q += 1
+                    else:
+                        a = sup[i, p]
+                        gil, gih, gjl, gjh = g_lo[i, p], g_hi[i, p], g_lo[jj, q], g_hi[jj, q]
+                        p += 1
+                        q += 1
+                    if gil == 0.0 and gih == 0.0 and gjl == 0.0 and gjh == 0.0:
                         continue  # (g_i - g_j)_a = 0 exactly: the whole row a vanishes
-                    dalo, dahi = _dn(g_lo[i, a] - g_hi[jj, a]), _up(g_hi[i, a] - g_lo[jj, a])
-                    for b in range(n):
-                        if g_lo[i, b] == 0.0 and g_hi[i, b] == 0.0 and g_lo[jj, b] == 0.0 and g_hi[jj, b] == 0.0:
-                            continue
-                        dblo, dbhi = _dn(g_lo[i, b] - g_hi[jj, b]), _up(g_hi[i, b] - g_lo[jj, b])
-                        if a == b:
-                            plo, phi = _sqr(dalo, dahi)
+                    idx[u] = a
+                    dlo_[u], dhi_[u] = _dn(gil - gjh), _up(gih - gjl)
+                    u += 1
+                for x in range(u):
+                    a = idx[x]
+                    for y in range(u):
+                        b = idx[y]
+                        if x == y:
+                            plo, phi = _sqr(dlo_[x], dhi_[x])
                         else:
-                            plo, phi = _mul(dalo, dahi, dblo, dbhi)
+                            plo, phi = _mul(dlo_[x], dhi_[x], dlo_[y], dhi_[y])
                         plo, phi = _mul(wlo, whi, plo, phi)
                         hs_lo[a, b], hs_hi[a, b] = _dn(hs_lo[a, b] - phi), _up(hs_hi[a, b] - plo)
     return rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi
@@ -338,17 +401,31 @@ def _funnel_factors(rho_lo, rho_hi, t_lo, t_hi, funnel):
 
 @njit(cache=True)
 def _input_map(blo, bhi, blocks):
-    """g K (n, m) and its derivative d(g K)/dx (n, m, n) over the box, block by block; the
-    status is 0, or :attr:`KernelStatus.DOMAIN` where an expression block is not defined there."""
+    """g K (n, m) and its derivative over the box, block by block; the status is 0, or
+    :attr:`KernelStatus.DOMAIN` where an expression block is not defined there.
+
+    Column ``c`` of ``g K`` depends only on its agent's coordinates, from ``col_off[c]``, so
+    the derivative is kept on them: ``D[i, c, q] = d(g K)_ic / dx_(col_off[c] + q)`` with
+    ``q`` below the agent's size (shape (n, m, largest agent), where the whole ``(n, m, n)``
+    would be 382 MB for 96 robots)."""
     bkind, boff, uoff, bn, bm, bmat_lo, bmat_hi, m_total, bex = (blocks[0], blocks[1], blocks[2], blocks[3],
                                                                   blocks[4], blocks[5], blocks[6], blocks[7],
                                                                   blocks[8])
     n = blo.size
     m = m_total
+    width = 1
+    for bi in range(bkind.size):
+        width = max(width, bn[bi])
     G_lo = np.zeros((n, m))
     G_hi = np.zeros((n, m))
-    D_lo = np.zeros((n, m, n))
-    D_hi = np.zeros((n, m, n))
+    D_lo = np.zeros((n, m, width))
+    D_hi = np.zeros((n, m, width))
+    col_off = np.zeros(m, dtype=np.int64)
+    col_n = np.zeros(m, dtype=np.int64)
+    for bi in range(bkind.size):
+        for c in range(bm[bi]):
+            col_off[uoff[bi] + c] = boff[bi]
+            col_n[uoff[bi] + c] = bn[bi]
     for bi in range(bkind.size):
         o, u, nb, mb = boff[bi], uoff[bi], bn[bi], bm[bi]
         if bkind[bi] == 2:  # an expression agent: column c of g K is g times column c of K (:func:`_gu`)
@@ -358,12 +435,12 @@ def _input_map(blo, bhi, blocks):
                     kcol[j] = bex[5][bi, j, c]
                 status = _gu(bex[0][bi, 1], bex[2][bi], bex[3][bi], blo[o:o + nb], bhi[o:o + nb], kcol, elo, ehi)
                 if status != 0:
-                    return 5, G_lo, G_hi, D_lo, D_hi
+                    return 5, G_lo, G_hi, D_lo, D_hi, col_off, col_n
                 for r in range(nb):
                     G_lo[o + r, u + c], G_hi[o + r, u + c] = elo[nb + r], ehi[nb + r]
                     for q in range(nb):
                         e = 2 * nb + nb * nb + r * nb + q
-                        D_lo[o + r, u + c, o + q], D_hi[o + r, u + c, o + q] = elo[e], ehi[e]
+                        D_lo[o + r, u + c, q], D_hi[o + r, u + c, q] = elo[e], ehi[e]
         elif bkind[bi] == 0:
             for r in range(nb):
                 for c in range(mb):
@@ -386,17 +463,19 @@ def _input_map(blo, bhi, blocks):
                 # d/dth: row 0: -s b0 - c b1 ; row 1: c b0 - s b1
                 p1lo, p1hi = _mul(-b0h, -b0l, slo, shi)
                 p2lo, p2hi = _mul(-b1h, -b1l, clo, chi)
-                D_lo[o, u + c, o + 2], D_hi[o, u + c, o + 2] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
+                D_lo[o, u + c, 2], D_hi[o, u + c, 2] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
                 p1lo, p1hi = _mul(b0l, b0h, clo, chi)
                 p2lo, p2hi = _mul(-b1h, -b1l, slo, shi)
-                D_lo[o + 1, u + c, o + 2], D_hi[o + 1, u + c, o + 2] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
-    return 0, G_lo, G_hi, D_lo, D_hi
+                D_lo[o + 1, u + c, 2], D_hi[o + 1, u + c, 2] = _dn(p1lo + p2lo), _up(p1hi + p2hi)
+    return 0, G_lo, G_hi, D_lo, D_hi, col_off, col_n
 
 
 @njit(cache=True)
-def _jacobian(gr_lo, gr_hi, hs_lo, hs_hi, G_lo, G_hi, D_lo, D_hi, scal):
+def _jacobian(gr_lo, gr_hi, hs_lo, hs_hi, G_lo, G_hi, D_lo, D_hi, col_off, col_n, scal):
     """J = du/dz (m, n + 1) from the factors: -(eps'/gamma) v grad^T - eps (g^T H + C), and
-    the time column -(gamma'/gamma) v / (1 + xi)."""
+    the time column -(gamma'/gamma) v / (1 + xi).  Column ``kk`` of ``g K`` is nonzero only
+    on its agent's rows ``col_off[kk] ..`` (the gain is block-diagonal over the agents), so
+    each sum over the state runs over those rows: ``m n`` times the agent's size, not ``m n^2``."""
     n, m = G_lo.shape
     eps_lo, eps_hi, de_lo, de_hi = scal[4], scal[5], scal[6], scal[7]
     in_lo, in_hi, dl_lo, dl_hi = scal[8], scal[9], scal[10], scal[11]
@@ -405,18 +484,20 @@ def _jacobian(gr_lo, gr_hi, hs_lo, hs_hi, G_lo, G_hi, D_lo, D_hi, scal):
     J_hi = np.zeros((m, n + 1))
     a_lo, a_hi = _mul(de_lo, de_hi, rglo, rghi)  # eps'(xi) / gamma
     for kk in range(m):
+        r0, r1 = col_off[kk], col_off[kk] + col_n[kk]
         vlo, vhi = 0.0, 0.0
-        for i in range(n):
+        for i in range(r0, r1):
             plo, phi = _mul(G_lo[i, kk], G_hi[i, kk], gr_lo[i], gr_hi[i])
             vlo, vhi = _dn(vlo + plo), _up(vhi + phi)
         for j in range(n):
             tlo, thi = 0.0, 0.0  # (g^T H + C)_kj
-            for i in range(n):
+            q = j - r0  # j's place in the agent, if it is the agent's
+            for i in range(r0, r1):
                 if G_lo[i, kk] != 0.0 or G_hi[i, kk] != 0.0:
                     plo, phi = _mul(G_lo[i, kk], G_hi[i, kk], hs_lo[i, j], hs_hi[i, j])
                     tlo, thi = _dn(tlo + plo), _up(thi + phi)
-                if D_lo[i, kk, j] != 0.0 or D_hi[i, kk, j] != 0.0:  # the dg/dx term
-                    plo, phi = _mul(D_lo[i, kk, j], D_hi[i, kk, j], gr_lo[i], gr_hi[i])
+                if 0 <= q < col_n[kk] and (D_lo[i, kk, q] != 0.0 or D_hi[i, kk, q] != 0.0):  # the dg/dx term
+                    plo, phi = _mul(D_lo[i, kk, q], D_hi[i, kk, q], gr_lo[i], gr_hi[i])
                     tlo, thi = _dn(tlo + plo), _up(thi + phi)
             p1lo, p1hi = _mul(vlo, vhi, gr_lo[j], gr_hi[j])
             p1lo, p1hi = _mul(a_lo, a_hi, p1lo, p1hi)
@@ -448,11 +529,11 @@ def _kernel(blo, bhi, t_lo, t_hi, leaves, funnel, blocks):
     if outside:
         z = np.zeros(n)
         return 6, 0.0, 0.0, z, z, none2, none2, none2, none2, np.zeros(12), none2, none2, none3, none3
-    status, h_lo, h_hi, g_lo, g_hi, H_lo, H_hi = _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params, ex)
+    status, h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, ns, sup = _leaf_bounds(blo, bhi, kinds, dims, mats, shifts, params, ex)
     if status != 0:
         z = np.zeros(n)
         return status, 0.0, 0.0, z, z, none2, none2, none2, none2, np.zeros(12), none2, none2, none3, none3
-    rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi = _softmin(h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, kinds, eta)
+    rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi = _softmin(h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, kinds, eta, n, ns, sup)
     for a in range(n):
         for b in range(n):
             if not (math.isfinite(hs_lo[a, b]) and math.isfinite(hs_hi[a, b])):
@@ -460,10 +541,10 @@ def _kernel(blo, bhi, t_lo, t_hi, leaves, funnel, blocks):
     status, scal = _funnel_factors(rho_lo, rho_hi, t_lo, t_hi, funnel)
     if status != 0:
         return status, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, none2, none2, scal, none2, none2, none3, none3
-    status, G_lo, G_hi, D_lo, D_hi = _input_map(blo, bhi, blocks)
+    status, G_lo, G_hi, D_lo, D_hi, col_off, col_n = _input_map(blo, bhi, blocks)
     if status != 0:
         return status, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, none2, none2, scal, none2, none2, none3, none3
-    J_lo, J_hi = _jacobian(gr_lo, gr_hi, hs_lo, hs_hi, G_lo, G_hi, D_lo, D_hi, scal)
+    J_lo, J_hi = _jacobian(gr_lo, gr_hi, hs_lo, hs_hi, G_lo, G_hi, D_lo, D_hi, col_off, col_n, scal)
     return 0, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, J_lo, J_hi, scal, G_lo, G_hi, D_lo, D_hi
 
 
@@ -866,6 +947,14 @@ class CompiledLaw:
     def point_map(self) -> tuple[np.ndarray, np.ndarray]:
         """The blocks' constant factors and gains as points, as :func:`_point_law` takes them."""
         return self.pbase, self.pgain
+
+    @property
+    def col_off(self) -> np.ndarray:
+        """Each input's agent's first coordinate (where :func:`_input_map` keeps its derivative)."""
+        out = np.zeros(int(self.m), dtype=np.int64)
+        for o, u, mb in zip(self.boff, self.uoff, self.bm):
+            out[u:u + mb] = o
+        return out
 
 
 _KIND = {Affine: AFFINE, Ball: BALL, SquaredBall: SQUARED_BALL, Band: BAND,

@@ -224,9 +224,26 @@ class LawEnclosure:
     grad_rho: Interval
     hess_rho: Interval
     g: Interval  # the law's input map g K (n, m), which is g itself for the paper's K = I
-    dg: Interval  # its derivative (n, m, n)
+    #: its derivative: the whole (n, m, n), or the kernel's ``(values, col_off)`` with
+    #: ``values`` (n, m, w) on each column's agent's coordinates from ``col_off[c]`` (:attr:`dg`)
+    dg_source: Interval | tuple[Interval, Array]
     jacobian: Interval  # (m, n + 1), last column d/dt
     row_mag: Array  # (m, n + 1): upper bounds of |J_kj| over the box
+
+    @property
+    def dg(self) -> Interval:
+        """``d(g K)/dx`` over the box, shape (n, m, n) (built from the agents' blocks where the
+        kernel kept only those: for a team the whole is mostly zeros)."""
+        if isinstance(self.dg_source, Interval):
+            return self.dg_source
+        values, col_off = self.dg_source
+        n, m, w = values.lo.shape
+        lo, hi = np.zeros((n, m, n)), np.zeros((n, m, n))
+        for c in range(m):
+            k = min(w, n - int(col_off[c]))
+            lo[:, c, col_off[c]:col_off[c] + k] = values.lo[:, c, :k]
+            hi[:, c, col_off[c]:col_off[c] + k] = values.hi[:, c, :k]
+        return Interval._new(lo, hi)
 
     @property
     def lipschitz(self) -> float:
@@ -344,7 +361,8 @@ def _kernel_enclosure(law: PhaseLaw, compiled: Any, box: Interval, t_lo: float, 
     iv, sc = Interval._new, r.scalars
     return LawEnclosure(iv(r.rho_lo, r.rho_hi), iv(sc[0], sc[1]), iv(sc[2], sc[3]), iv(sc[4], sc[5]),
                         iv(sc[6], sc[7]), iv(sc[8], sc[9]), iv(sc[10], sc[11]), iv(r.grad_lo, r.grad_hi),
-                        iv(r.hess_lo, r.hess_hi), iv(r.g_lo, r.g_hi), iv(r.dg_lo, r.dg_hi), jac, mag)
+                        iv(r.hess_lo, r.hess_hi), iv(r.g_lo, r.g_hi), (iv(r.dg_lo, r.dg_hi), compiled.col_off), jac,
+                        mag)
 
 
 _KINK = NoBox(BoxFailure.KINK,
