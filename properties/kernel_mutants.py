@@ -36,9 +36,11 @@ from stlverify.testing.store import atomic_write
 EDITS = {
     "drop the time column": ("        J_lo[kk, n], J_hi[kk, n] = -phi, -plo  # the time column\n",
                              "        J_lo[kk, n], J_hi[kk, n] = 0.0, 0.0\n"),
-    "drop the dg/dx term": ("                if D_lo[i, kk, j] != 0.0 or D_hi[i, kk, j] != 0.0:  # the dg/dx term\n",
+    "drop the dg/dx term": ("                if 0 <= q < col_n[kk] and (D_lo[i, kk, q] != 0.0 or D_hi[i, kk, q] != 0.0):  "
+                            "# the dg/dx term\n",
                             "                if False:\n"),
-    "drop the covariance term of the Hessian": ("    if nl > 1:  # the covariance term of the soft-min's Hessian\n",
+    "drop the covariance term of the Hessian": ("    if nl > 1:  # the covariance term of the soft-min's Hessian, sum_{i<j} w_i w_j "
+                                                "(g_i - g_j)(g_i - g_j)^T\n",
                                                 "    if False:\n"),
     "use eps where eps' belongs": ("    a_lo, a_hi = _mul(de_lo, de_hi, rglo, rghi)  # eps'(xi) / gamma\n",
                                    "    a_lo, a_hi = _mul(eps_lo, eps_hi, rglo, rghi)\n"),

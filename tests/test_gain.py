@@ -194,7 +194,62 @@ th = 0.0
 """
     spec = loads_spec(text)
     assert spec.controller.gain == Balanced(4.0)
+    from stlverify.control.gain import follow_factor
+
     law = phase_law(assess(spec), 1, spec.x0)
     g = spec.plant.g(spec.x0)
-    np.testing.assert_allclose(np.diag(g @ law.gain @ g.T), [4.0 / 0.6**2, 4.0 / 0.8**2, 4.0 / (180 / math.pi) ** 2],
+    # the balanced metric, times the factor that lets the law follow this funnel's edge (about 5 here)
+    factor = law.gain[0, 0] / balanced_gain(spec.plant, law.rho, spec.x0, 4.0)[0, 0]
+    assert factor > 1.0
+    assert factor == pytest.approx(follow_factor(spec.plant, law.rho, law.funnel, law.gain / factor, spec.x0))
+    np.testing.assert_allclose(np.diag(g @ law.gain @ g.T) / factor,
+                               [4.0 / 0.6**2, 4.0 / 0.8**2, 4.0 / (180 / math.pi) ** 2],
                                rtol=1e-12, atol=1e-13)  # atol: the heading entry is 1e4 times smaller than K
+
+
+def _law_rate_and_edge(spec_path, k=1):
+    from stlverify import load_spec
+    from stlverify.control.assessment import assess
+    from stlverify.control.law import phase_law
+
+    spec = load_spec(spec_path)
+    a = assess(spec)
+    law = phase_law(a, k, spec.x0)
+    b = law.plant.g(spec.x0).T @ law.rho.gradient(spec.x0)
+    f = law.funnel
+    return float(b @ law.gain @ b), f.decay * (f.gamma0 - f.gamma_inf), law
+
+
+def test_a_teams_balanced_gain_grows_until_the_law_can_follow_the_funnels_edge(tmp_path):
+    # 24 robots: the soft-min spreads grad rho over 95 predicates and the balanced gain alone
+    # moves rho 17 times slower than the lower edge rises; with the factor the law at
+    # |eps| = EPS_FOLLOW moves rho exactly as fast as the edge
+    from stlverify.control.gain import EPS_FOLLOW, balanced_gain
+    from stlverify.testing.teams import chain_team
+
+    path = tmp_path / "team24.toml"
+    path.write_text(chain_team(24))
+    c, edge, law = _law_rate_and_edge(path)
+    assert EPS_FOLLOW * c == pytest.approx(edge, rel=1e-9)
+    plain = balanced_gain(law.plant, law.rho, _x0(path), 20.0)
+    factor = law.gain[0, 0] / plain[0, 0]
+    np.testing.assert_allclose(law.gain, factor * plain, rtol=1e-12)  # the balanced gain, scaled as a whole
+    assert factor > 3.0
+
+
+def _x0(path):
+    from stlverify import load_spec
+
+    return load_spec(path).x0
+
+
+def test_the_papers_balanced_gain_is_left_as_it_is():
+    # the paper's robots: the law at |eps| = EPS_FOLLOW already outruns the edge, so the factor is 1
+    from pathlib import Path
+
+    from stlverify.control.gain import EPS_FOLLOW, balanced_gain
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "paper_three_robots.toml"
+    c, edge, law = _law_rate_and_edge(path)
+    assert EPS_FOLLOW * c > edge
+    np.testing.assert_array_equal(law.gain, balanced_gain(law.plant, law.rho, _x0(path), 20.0))

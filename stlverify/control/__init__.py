@@ -9,7 +9,7 @@ from .concavity import (BRANCH_BOXES, HESSIAN_BOXES, Bound, Concavity, Proof, dc
     rho_bound)
 from .convex import MUS, Optimum, rho_opt, superlevel_bounds, superlevel_unbounded
 from .funnel import AUTO, Design, Funnel, FunnelChoices, design
-from .gain import Balanced, balanced_gain, gain_json, gain_matrix, gain_text
+from .gain import EPS_FOLLOW, Balanced, balanced_gain, follow_factor, gain_json, gain_matrix, gain_text
 from .law import PhaseLaw, phase_law
 from .plants import (ExpressionPlant, LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle,
     check_assumption1)
@@ -17,11 +17,12 @@ from .spec import ControllerSpec, NoiseSpec, Spec, load_spec, loads_spec
 from ..core.surface import check_exports
 
 __all__ = [
-    "AUTO", "Assessment", "BRANCH_BOXES", "Balanced", "Bound", "Concavity", "ControllerSpec", "Design", "ExpressionPlant",
+    "AUTO", "Assessment", "BRANCH_BOXES", "Balanced", "Bound", "Concavity", "ControllerSpec", "Design", "EPS_FOLLOW",
+    "ExpressionPlant",
     "Funnel", "FunnelChoices", "HESSIAN_BOXES", "LinearDrift",
     "MUS", "NoiseSpec", "Omnidirectional", "Optimum", "PhaseLaw", "PhaseReport", "Plant", "Proof", "SingleIntegrator",
     "Spec", "Stack", "Unicycle", "assess", "balanced_gain", "check_assumption1", "check_domains", "control_formula",
-    "control_psi", "dcp_form", "design", "gain_json", "gain_matrix", "gain_text", "hessian_nsd", "load_spec",
+    "control_psi", "dcp_form", "design", "follow_factor", "gain_json", "gain_matrix", "gain_text", "hessian_nsd", "load_spec",
     "loads_spec", "phase_law", "prove_concave", "rho_bound", "rho_opt", "smooth_equivalent", "superlevel_bounds",
     "superlevel_unbounded",
 ]

@@ -18,7 +18,7 @@ from ..core.errors import SpecError
 from .plants import Plant
 from ..logic.semantics import SoftMin
 
-__all__ = ["Balanced", "gain_matrix", "balanced_gain", "gain_json", "gain_text"]
+__all__ = ["Balanced", "EPS_FOLLOW", "balanced_gain", "follow_factor", "gain_json", "gain_matrix", "gain_text"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -122,6 +122,52 @@ def balanced_gain(plant: Plant, rho: SoftMin, x: ArrayLike, scale: float) -> NDA
     s = np.maximum(grad, SCALE_FLOOR * lip)
     s = np.where(s > 0, s, 1.0)
     return plant.balanced_gain(float(scale) / s**2, xa)
+
+
+#: the largest ``|eps|`` a balanced gain's law should need, at its design state, to move rho as
+#: fast as the funnel's lower edge rises at the phase start; ``|eps| = 3`` is ``xi = -0.95``,
+#: 5 % of the funnel's width above the lower edge (:func:`follow_factor`)
+EPS_FOLLOW = 3.0
+
+
+def follow_factor(plant: Plant, rho: SoftMin, funnel: object, gain: NDArray[np.float64], x: ArrayLike) -> float:
+    """How much a balanced gain must grow (at least 1) for the law to follow the funnel.
+
+    At the design state ``x`` the law moves rho at ``-eps c`` with ``c = grad rho^T g K g^T
+    grad rho``; the funnel's lower edge rises at ``l (gamma0 - gamma_inf)`` at the start.
+    ``eps`` grows as xi nears -1, so the law always catches up, but only at ``|eps| =
+    eps_0 * (edge rate / law rate)``, and ``1 + xi`` shrinks as ``exp(-|eps|)``: a team's
+    soft-min spreads grad rho over its many predicates, ``c`` falls as one over the team's
+    size, and with 24 robots the law needed ``|eps| = 11.7`` (``1 + xi = 8e-6``).  The
+    factor makes the law at ``|eps| = EPS_FOLLOW`` move rho as fast as the edge.  Any
+    constant symmetric positive definite ``K`` keeps the paper's guarantees
+    (docs/gain-matrix.md), so scaling it changes none of them.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+    rho : SoftMin
+        The phase's smooth robustness.
+    funnel : Funnel
+        The phase's funnel (its ``gamma0``, ``gamma_inf`` and ``decay``).
+    gain : ndarray, shape (m, m)
+        The balanced gain at ``x``.
+    x : array_like, shape (n,)
+        The design state (the phase's state at its start, where the funnel's time is 0).
+
+    Returns
+    -------
+    float
+        ``max(1, edge rate / (EPS_FOLLOW c))``; 1 where the edge does not rise or ``c = 0``.
+    """
+    xa = np.asarray(x, dtype=float)
+    b = plant.g(xa).T @ rho.gradient(xa)  # g^T grad rho, shape (m,)
+    c = float(b @ gain @ b)
+    edge = float(funnel.decay * (funnel.gamma0 - funnel.gamma_inf))  # type: ignore[attr-defined]
+    if not (c > 0.0 and edge > 0.0):
+        return 1.0
+    return max(1.0, edge / (EPS_FOLLOW * c))
 
 
 def gain_json(choice: float | NDArray[np.float64] | Balanced) -> object:

@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..core.errors import OutsideFunnelError, StlVerifyError
 from .funnel import Funnel
-from .gain import Balanced, balanced_gain, gain_matrix
+from .gain import Balanced, balanced_gain, follow_factor, gain_matrix
 from ..core.intervals import Interval, point_matmul
 from .plants import Plant
 from ..logic.semantics import SoftMin
@@ -239,5 +239,9 @@ def phase_law(assessment: "Assessment", k: int, x_start: ArrayLike, *, compiled:
                rho_opt=rep.rho_opt, choices=spec.controller.phases[k - 1], where=f"{spec.source}: phase {k}")
     assert d.funnel is not None
     choice = spec.controller.gain
-    gain = balanced_gain(spec.plant, rho, x0, choice.scale) if isinstance(choice, Balanced) else choice
+    if isinstance(choice, Balanced):
+        gain = balanced_gain(spec.plant, rho, x0, choice.scale)
+        gain = gain * follow_factor(spec.plant, rho, d.funnel, gain, x0)  # a team's law must keep up
+    else:
+        gain = choice
     return PhaseLaw(rho, d.funnel, spec.plant, gain, rep.start)
