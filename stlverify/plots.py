@@ -37,6 +37,10 @@ def _pyplot() -> Any:
     return plt
 
 
+#: the most agents the trajectory plot names in a legend (a team's would cover the plot)
+_LEGEND_AGENTS = 8
+
+
 def _agents(plant: Any) -> list[tuple[int, Any]]:
     agents = getattr(plant, "agents", None) or (plant,)
     out, off = [], 0
@@ -65,8 +69,11 @@ def _trajectories(plt: Any, tr: Trace, spec: Any, path: Path) -> None:
     ax.set_aspect("equal", adjustable="box")
     relating, other = _goal_regions(ax, spec)
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    ax.set_title(f"trajectories ({tr.controller}); triangles show the heading", fontsize=10)
+    drawn = sum(1 for _, agent in _agents(spec.plant) if agent.n >= 2)
+    if drawn <= _LEGEND_AGENTS:
+        ax.legend(loc="best", fontsize=8)
+    team = f"{drawn} agents, " if drawn > _LEGEND_AGENTS else ""
+    ax.set_title(f"trajectories ({tr.controller}); {team}triangles show the heading", fontsize=10)
     if relating or other:
         ax.text(0.01, 0.01, f"not drawn: {relating} predicate(s) relating agents, {other} on coordinates off "
                 "the planes", transform=ax.transAxes, fontsize=7, color="0.35")

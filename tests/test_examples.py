@@ -20,3 +20,12 @@ def test_each_worked_example_is_assessed_and_checked(name, tmp_path, capsys):
     assert main(["check", str(path), "--controller", "etc-path", "--max-examples", "2", "--quiet",
                  "--store", str(tmp_path / "cx")]) == 0
     assert "all properties hold" in capsys.readouterr().out
+
+
+def test_the_team_example_is_the_generators_and_is_assessed(capsys):
+    from stlverify.testing.teams import chain_team
+
+    path = EXAMPLES / "chain_team_24.toml"
+    body = "".join(line for line in path.read_text().splitlines(keepends=True) if not line.startswith("#")).lstrip()
+    assert body == chain_team(24)
+    assert main(["spec", str(path)]) == 0
