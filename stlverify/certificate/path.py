@@ -86,6 +86,10 @@ EDGE_SHARE = 0.25
 #: first piece must be shorter than the time the state takes to cross its distance to the
 #: edge, which can be 1e-10 of a typical piece
 MAX_SHORTENINGS = 60
+#: the most matrix entries one batch of :meth:`PathCertificate.bound` gathers (points times
+#: ``m (n + 1)``): a team's trace asked for 4,000 points at once, 2.7 GB per temporary with
+#: 96 robots
+TERMS_CHUNK = 1 << 21
 #: the matrix ``J`` of each piece: the Jacobian at the anchor (``"anchor"``), or the midpoint
 #: of its enclosure over the box (``"box"``), which makes ``W`` the enclosure's half-width
 JACOBIAN = "anchor"
@@ -188,6 +192,11 @@ class PathCertificate:
         # the products are summed by numpy's pairwise sum along a contiguous row, which the
         # compiled look-ahead reproduces (einsum's order depends on the CPU's vector unit)
         st = self._stack
+        m, width = st["j"].shape[1], st["j"].shape[2]
+        step = max(1, TERMS_CHUNK // (m * width))  # points per chunk: each gathers an (m, n + 1) matrix
+        if k.size > step:  # in chunks of points, each point's floats as in one call
+            return np.concatenate([self._terms(k[i:i + step], lo[i:i + step], hi[i:i + step])
+                                   for i in range(0, k.size, step)])
         mid, rad = 0.5 * (lo + hi), 0.5 * (hi - lo)
         jac = st["j"][k]
         centre = (jac * mid[:, None, :]).sum(axis=-1) + 0.5 * (st["dlo"][k] + st["dhi"][k])

@@ -78,7 +78,7 @@ def _u_scale(law: PhaseLaw, z: Array) -> Array:
     with np.errstate(invalid="ignore", divide="ignore"):
         xi = np.clip(law.xi_many(xs, ts), -1.0, 0.0)
         eps = np.abs(np.log1p(xi)) + np.abs(np.log(-xi))
-    return eps[:, None] * np.einsum("kim,ki->km", law.abs_input_map_many(xs), size)
+    return eps[:, None] * law.abs_input_map_times(xs, size)
 
 
 def check_certificate(law: PhaseLaw, cert: Certificate, *, delta_u: float, pairs: int = 10_000,

@@ -33,6 +33,10 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["PhaseLaw", "phase_law"]
 
+#: the most input-map entries :meth:`PhaseLaw.u_many_at_eps` holds at once (rows times
+#: ``n m``): a team's whole trace at once was 2.6 GB with 96 robots
+_MAP_CHUNK = 1 << 21
+
 Array = NDArray[np.float64]
 
 
@@ -99,6 +103,17 @@ class PhaseLaw:
         rounding estimates."""
         return np.abs(self.plant.g_many(np.asarray(xs, dtype=float))) @ np.abs(self.gain)
 
+    def abs_input_map_times(self, xs: ArrayLike, vs: ArrayLike) -> Array:
+        """``(|g| |K|)^T v`` at each row of ``xs`` (N, n) with its ``vs`` (N, n): shape (N, m),
+        as ``einsum("kim,ki->km", abs_input_map_many(xs), vs)`` in chunks of rows (the whole
+        (N, n, m) array of a team's trace is gigabytes)."""
+        xa, va = np.asarray(xs, dtype=float), np.asarray(vs, dtype=float)
+        step = max(1, _MAP_CHUNK // (self.plant.n * self.plant.m))
+        if not len(xa):
+            return np.zeros((0, self.plant.m))
+        return np.concatenate([np.einsum("kim,ki->km", self.abs_input_map_many(xa[i:i + step]), va[i:i + step])
+                               for i in range(0, len(xa), step)])
+
     def enclose_input_map(self, box: Interval) -> tuple[Interval, Interval]:
         """Enclosures of ``g~ = g K`` (n, m) and ``dg~/dx`` (n, m, n) over ``box``
         (:meth:`~stlverify.control.plants.Plant.enclose_input_map`)."""
@@ -135,7 +150,10 @@ class PhaseLaw:
         """``-eps K g^T grad rho`` at each row of ``xs`` (N, n) with its ``eps`` (N,) given, as
         the continuous law's run integrates it (:func:`stlverify.sim.loop.run_phase`)."""
         xa = np.asarray(xs, dtype=float)
-        v = np.einsum("kim,ki->km", self.input_map_many(xa), self.rho.gradient(xa))
+        n, m = self.plant.n, self.plant.m
+        step = max(1, _MAP_CHUNK // (n * m))  # rows per chunk: each row's input map is (n, m)
+        v = np.concatenate([np.einsum("kim,ki->km", self.input_map_many(xa[i:i + step]), self.rho.gradient(xa[i:i + step]))
+                            for i in range(0, max(len(xa), 1), step)]) if len(xa) else np.zeros((0, m))
         return -np.asarray(eps, dtype=float)[:, None] * v
 
     def xi_many(self, xs: ArrayLike, ts: ArrayLike) -> Array:

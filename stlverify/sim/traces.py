@@ -307,7 +307,7 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
     with np.errstate(invalid="ignore"):
         deviation = np.max(np.abs(u - u_hat), axis=1) if t.size else np.zeros(0)
     if np.any(np.isfinite(bound)):  # some hold was certified: judge its claim
-        kv = np.einsum("kim,ki->km", law.abs_input_map_many(x), np.abs(law.rho.gradient(x)))
+        kv = law.abs_input_map_times(x, np.abs(law.rho.gradient(x)))
         claim_excess = _claim_excess(u, u_hat, bound, kv, xi, rho, f.rho_max, gamma)
     else:
         claim_excess = np.full(t.size, np.nan)
