@@ -135,25 +135,30 @@ class PhaseLaw:
             raise _outside(xi, t)
         return -float(Funnel.eps(xi)) * (self.input_map(xa).T @ grad)
 
-    def u_many(self, xs: ArrayLike, ts: ArrayLike) -> Array:
+    def u_many(self, xs: ArrayLike, ts: ArrayLike, grad: ArrayLike | None = None) -> Array:
         """``u`` at each row of ``xs`` (N, n) and time of ``ts`` (N,): shape (N, m).
 
         Rows outside the funnel give NaN (no exception: callers check with :meth:`xi_many`).
+        ``grad``: ``grad rho`` at the rows (N, n), where the caller has it already.
         """
         xa = np.asarray(xs, dtype=float)
         xi = self.xi_many(xa, ts)
         with np.errstate(invalid="ignore", divide="ignore"):
             eps = np.where((xi > -1.0) & (xi < 0.0), Funnel.eps(np.clip(xi, -1.0, 0.0)), np.nan)
-        return self.u_many_at_eps(xa, eps)
+        return self.u_many_at_eps(xa, eps, grad)
 
-    def u_many_at_eps(self, xs: ArrayLike, eps: ArrayLike) -> Array:
+    def u_many_at_eps(self, xs: ArrayLike, eps: ArrayLike, grad: ArrayLike | None = None) -> Array:
         """``-eps K g^T grad rho`` at each row of ``xs`` (N, n) with its ``eps`` (N,) given, as
-        the continuous law's run integrates it (:func:`stlverify.sim.loop.run_phase`)."""
+        the continuous law's run integrates it (:func:`stlverify.sim.loop.run_phase`);
+        ``grad`` as for :meth:`u_many`."""
         xa = np.asarray(xs, dtype=float)
         n, m = self.plant.n, self.plant.m
+        if not len(xa):
+            return np.zeros((0, m))
+        ga = self.rho.gradient(xa) if grad is None else np.asarray(grad, dtype=float)
         step = max(1, _MAP_CHUNK // (n * m))  # rows per chunk: each row's input map is (n, m)
-        v = np.concatenate([np.einsum("kim,ki->km", self.input_map_many(xa[i:i + step]), self.rho.gradient(xa[i:i + step]))
-                            for i in range(0, max(len(xa), 1), step)]) if len(xa) else np.zeros((0, m))
+        v = np.concatenate([np.einsum("kim,ki->km", self.input_map_many(xa[i:i + step]), ga[i:i + step])
+                            for i in range(0, len(xa), step)])
         return -np.asarray(eps, dtype=float)[:, None] * v
 
     def xi_many(self, xs: ArrayLike, ts: ArrayLike) -> Array:

@@ -286,7 +286,8 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
     gamma = f.gamma(tau_f)
     xi = f.xi(rho, tau_f)
     margin = f.margin(rho, tau_f)
-    u = law.u_many(x, t) if t.size else np.zeros((0, m))
+    grad = law.rho.gradient(x) if t.size else np.zeros((0, law.plant.n))  # once, for u and the claims
+    u = law.u_many(x, t, grad) if t.size else np.zeros((0, m))
     near = np.minimum(1.0 + xi, -xi)  # the normalised distance to the nearer edge
     if not ts_l:
         eps = np.zeros(0)
@@ -301,13 +302,13 @@ def _phase_trace(index: int, run: Any, start: float, end: float, dt: float) -> P
         xi[known] = -expit(-e)
         near[known] = np.minimum(expit(e), expit(-e))
         margin[known] = gamma[known] * near[known]
-        u[known] = law.u_many_at_eps(x[known], e)
+        u[known] = law.u_many_at_eps(x[known], e, grad[known])
     if np.all(np.isnan(u_hat)):  # the continuous law: u_hat is u itself
         u_hat = u.copy()
     with np.errstate(invalid="ignore"):
         deviation = np.max(np.abs(u - u_hat), axis=1) if t.size else np.zeros(0)
     if np.any(np.isfinite(bound)):  # some hold was certified: judge its claim
-        kv = law.abs_input_map_times(x, np.abs(law.rho.gradient(x)))
+        kv = law.abs_input_map_times(x, np.abs(grad))
         claim_excess = _claim_excess(u, u_hat, bound, kv, xi, rho, f.rho_max, gamma)
     else:
         claim_excess = np.full(t.size, np.nan)
