@@ -43,7 +43,7 @@ def sign_of_u() -> Iterator[None]:
     # suite's own mutation test caught that.
     u, u_many, u_xi = PhaseLaw.u, PhaseLaw.u_many, PhaseLaw._u
     with _patch(PhaseLaw, "u", lambda self, x, t: -u(self, x, t)), \
-            _patch(PhaseLaw, "u_many", lambda self, xs, ts: -u_many(self, xs, ts)), \
+            _patch(PhaseLaw, "u_many", lambda self, xs, ts, grad=None: -u_many(self, xs, ts, grad)), \
             _patch(PhaseLaw, "_u", lambda self, x, xi: -u_xi(self, x, xi)):
         yield
 
