@@ -14,34 +14,20 @@ are noisy: compare the rules within the run.  Without ``--benchmark-enable`` it 
 from __future__ import annotations
 
 import math
-import os
-import tempfile
-import time
 
 import numpy as np
 import pytest
 
-from benchmarks.team_margins import team_eta
-from stlverify import load_spec
-from stlverify.sim.loop import controller_named, simulate
-from stlverify.testing.teams import chain_team
+from benchmarks.team_margins import run
 
 SIZES = (6, 12, 24, 48)
 RULES = ("continuous", "etc-path")
 
 
 def _run(n: int, rule: str) -> tuple[float, int, float]:
-    with tempfile.NamedTemporaryFile("w", suffix=f"-team{n}.toml", delete=False) as f:
-        f.write(chain_team(n, team_eta(n)))
-    try:
-        spec = load_spec(f.name)
-        t = time.perf_counter()
-        run = simulate(spec, controller_named(rule))
-        seconds = time.perf_counter() - t
-    finally:
-        os.unlink(f.name)
-    assert run.status.value == "completed"
-    return seconds, int(sum(len(p.triggers) for p in run.phases)), float(run.phases[0].min_margin[0])
+    r = run(n, rule)
+    assert r["status"].value == "completed"
+    return r["seconds"], r["updates"], r["margin"]
 
 
 def _exponent(sizes: list[int], seconds: list[float]) -> float:

@@ -931,6 +931,7 @@ class CompiledLaw:
     ex: tuple  # the expression leaves' addresses and numbers (stlverify.logic._softmin.expression_arrays)
     bex: tuple  # the expression agents' (_expression_block_arrays), then the blocks of K (pgain)
     domain: tuple[np.ndarray, np.ndarray]  # the plant's domain (lo, hi), every coordinate
+    col_off: np.ndarray  # each input's agent's first coordinate (where _input_map keeps d(g K)/dx)
 
     @property
     def leaves(self) -> tuple[Any, ...]:
@@ -948,13 +949,6 @@ class CompiledLaw:
         """The blocks' constant factors and gains as points, as :func:`_point_law` takes them."""
         return self.pbase, self.pgain
 
-    @property
-    def col_off(self) -> np.ndarray:
-        """Each input's agent's first coordinate (where :func:`_input_map` keeps its derivative)."""
-        out = np.zeros(int(self.m), dtype=np.int64)
-        for o, u, mb in zip(self.boff, self.uoff, self.bm):
-            out[u:u + mb] = o
-        return out
 
 
 _KIND = {Affine: AFFINE, Ball: BALL, SquaredBall: SQUARED_BALL, Band: BAND,
@@ -1014,11 +1008,15 @@ def compile_law(law: PhaseLaw) -> CompiledLaw | None:
     bex = (*_expression_block_arrays(agents), pgain)
     n = law.plant.n
     domain = law.plant.domain or (np.full(n, -np.inf), np.full(n, np.inf))
+    col_off = np.zeros(law.plant.m, dtype=np.int64)
+    for b in blocks:
+        col_off[b[2]:b[2] + b[4]] = b[1]
     return CompiledLaw(kinds, dims, mats, shifts, params,
                        np.array([b[0] for b in blocks], dtype=np.int64), np.array([b[1] for b in blocks], dtype=np.int64),
                        np.array([b[2] for b in blocks], dtype=np.int64), np.array([b[3] for b in blocks], dtype=np.int64),
                        np.array([b[4] for b in blocks], dtype=np.int64), bmat_lo, bmat_hi, law.plant.m, pbase, pgain,
-                       ex, bex, (np.ascontiguousarray(domain[0], dtype=float), np.ascontiguousarray(domain[1], dtype=float)))
+                       ex, bex, (np.ascontiguousarray(domain[0], dtype=float), np.ascontiguousarray(domain[1], dtype=float)),
+                       col_off)
 
 
 def enclose(law: PhaseLaw, c: CompiledLaw, lo: np.ndarray, hi: np.ndarray, t_lo: float,

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -107,11 +107,15 @@ class PhaseLaw:
         """``(|g| |K|)^T v`` at each row of ``xs`` (N, n) with its ``vs`` (N, n): shape (N, m),
         as ``einsum("kim,ki->km", abs_input_map_many(xs), vs)`` in chunks of rows (the whole
         (N, n, m) array of a team's trace is gigabytes)."""
-        xa, va = np.asarray(xs, dtype=float), np.asarray(vs, dtype=float)
-        step = max(1, _MAP_CHUNK // (self.plant.n * self.plant.m))
+        return self._map_times(self.abs_input_map_many, np.asarray(xs, dtype=float), np.asarray(vs, dtype=float))
+
+    def _map_times(self, input_maps: Callable[[Array], Array], xa: Array, va: Array) -> Array:
+        """``einsum("kim,ki->km", input_maps(xa), va)`` in chunks of rows, each row's floats
+        as in one call: the (N, n, m) maps of a team's whole trace at once are gigabytes."""
         if not len(xa):
             return np.zeros((0, self.plant.m))
-        return np.concatenate([np.einsum("kim,ki->km", self.abs_input_map_many(xa[i:i + step]), va[i:i + step])
+        step = max(1, _MAP_CHUNK // (self.plant.n * self.plant.m))
+        return np.concatenate([np.einsum("kim,ki->km", input_maps(xa[i:i + step]), va[i:i + step])
                                for i in range(0, len(xa), step)])
 
     def enclose_input_map(self, box: Interval) -> tuple[Interval, Interval]:
@@ -152,14 +156,10 @@ class PhaseLaw:
         the continuous law's run integrates it (:func:`stlverify.sim.loop.run_phase`);
         ``grad`` as for :meth:`u_many`."""
         xa = np.asarray(xs, dtype=float)
-        n, m = self.plant.n, self.plant.m
         if not len(xa):
-            return np.zeros((0, m))
+            return np.zeros((0, self.plant.m))
         ga = self.rho.gradient(xa) if grad is None else np.asarray(grad, dtype=float)
-        step = max(1, _MAP_CHUNK // (n * m))  # rows per chunk: each row's input map is (n, m)
-        v = np.concatenate([np.einsum("kim,ki->km", self.input_map_many(xa[i:i + step]), ga[i:i + step])
-                            for i in range(0, len(xa), step)])
-        return -np.asarray(eps, dtype=float)[:, None] * v
+        return -np.asarray(eps, dtype=float)[:, None] * self._map_times(self.input_map_many, xa, ga)
 
     def xi_many(self, xs: ArrayLike, ts: ArrayLike) -> Array:
         xa = np.asarray(xs, dtype=float)

@@ -82,7 +82,7 @@ def _private_temp() -> Path:
             if stat.S_ISDIR(st.st_mode) and (uid is None or st.st_uid == uid) and not st.st_mode & 0o022:
                 return folder
     except OSError:
-        pass
+        pass  # the folder cannot be made or read: a new private one, below
     return Path(tempfile.mkdtemp(prefix="stlverify-"))
 
 
