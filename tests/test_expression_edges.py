@@ -165,3 +165,16 @@ def test_a_huge_exponent_predicate_encloses_its_value():
     # 1 - x^(10^8) on x in [0.5, 0.6]: x^(10^8) underflows, so the value is 1 less a tiny amount
     e = _leaf("1 - x^100000000 > 0").enclose(Interval(np.array([0.5, 0.0]), np.array([0.6, 0.0])))
     assert 1.0 - 1e-15 < e.value.lo < 1.0 <= e.value.hi < 1.0 + 1e-15
+    # the power itself: positive, so its upper end must be too, however far below a double
+    lo, hi = r._ipow(0.5, 0.6, 10 ** 8)
+    assert lo <= 0.0 < hi
+    # and where it does not underflow its enclosure holds the exact ends, tightly:
+    # x in [1 - 1e-7, 1 + 1e-7], n = 10^7 spans about [1/e, e]
+    lo, hi = r._ipow(1.0 - 1e-7, 1.0 + 1e-7, 10 ** 7)
+    with mpmath.workdps(50):
+        true_lo = mpmath.mpf(1.0 - 1e-7) ** (10 ** 7)
+        true_hi = mpmath.mpf(1.0 + 1e-7) ** (10 ** 7)
+    assert lo <= true_lo and true_hi <= hi
+    # each squaring's rounding is raised to the remaining power, so the relative width is
+    # about n ulps (1e7 * 2.2e-16 = 2.2e-9): a few times that, not more
+    assert (float(true_lo) - lo) / float(true_lo) < 4e-9 and (hi - float(true_hi)) / float(true_hi) < 4e-9

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 from stlverify import SingleIntegrator, SoftMin, StateSpace, loads_spec, parse
 from stlverify.core.errors import CertificationError, RefusalReason
@@ -82,11 +82,8 @@ def test_the_first_order_rule_sees_the_sign_of_the_change():
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(case=law_cases(max_dim=2), pieces=st.sampled_from([1, 8]))
 def test_first_order_certificates_are_sound_where_sampled(case, pieces):
-    try:
-        cert = certify_path(case.law, case.x, case.t, delta_u=case.delta_u, t_end=case.t + 2.0,
-                            noise_bound=case.noise_bound, max_pieces=pieces)
-    except CertificationError as e:
-        assert e.reason in (RefusalReason.NO_BOX, RefusalReason.NOT_FINITE)
+    cert = _certified_or_refused(case, pieces)
+    if cert is None:
         return
     r = check_path_certificate(case.law, cert, points=1500)
     assert r.holds, r
@@ -296,25 +293,65 @@ def test_the_certifiers_reject_a_search_budget_below_one_by_name():
         certify(law, np.zeros(2), 0.0, delta_u=1.0, max_evals=0)
 
 
+def _certified_or_refused(case, pieces):
+    """A first-order certificate of the drawn case, or None where the certifier refused it
+    for one of the two reasons a refusal may have (no box next to an edge, a law not finite)."""
+    try:
+        return certify_path(case.law, case.x, case.t, delta_u=case.delta_u, t_end=case.t + 2.0,
+                            noise_bound=case.noise_bound, max_pieces=pieces)
+    except CertificationError as e:
+        assert e.reason in (RefusalReason.NO_BOX, RefusalReason.NOT_FINITE)
+        return None
+
+
+def _assert_every_box_keeps_its_share(law, x, t, cert):
+    # on the numpy engine's enclosure (not the kernel's, which the certifier used) and at
+    # sampled points of each box, evaluated pointwise
+    from stlverify.certificate.path import EDGE_SHARE
+    from stlverify.certificate.threshold import NoBox, enclose_law
+    from stlverify.core.intervals import Interval
+
+    xi0 = float(law.xi(x, t))
+    n = x.size
+    rng = np.random.default_rng(0)
+    for p in cert.pieces:
+        enc = enclose_law(law, Interval(p.lo[:n], p.hi[:n]), float(p.lo[n]), float(p.hi[n]), engine="numpy")
+        assert not isinstance(enc, NoBox), enc
+        assert float(enc.xi.lo) >= -1.0 + EDGE_SHARE * (1.0 + xi0) - 1e-12
+        assert float(enc.xi.hi) <= EDGE_SHARE * xi0 + 1e-12
+        for z in rng.uniform(p.lo, p.hi, (20, n + 1)):
+            xi = law.xi(z[:n], z[n])
+            assert -1.0 + EDGE_SHARE * (1.0 + xi0) <= xi <= EDGE_SHARE * xi0
+
+
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(case=law_cases(max_dim=2), pieces=st.sampled_from([1, 8]))
 def test_no_first_order_box_lets_xi_lose_more_than_its_share_of_the_room_to_an_edge(case, pieces):
     """Each piece's box keeps ``1 + xi >= EDGE_SHARE (1 + xi_i)`` and ``-xi >= EDGE_SHARE
-    (-xi_i)`` (xi_i at the update), checked on an enclosure of xi over the box computed
-    apart from the certifier's own."""
-    from stlverify.certificate.path import EDGE_SHARE
-    from stlverify.certificate.threshold import enclose_law
-    from stlverify.core.intervals import Interval
+    (-xi_i)`` (xi_i at the update).  A refused draw is assumed away, so Hypothesis reports
+    it (as unsatisfiable) if too few draws reach the assertion."""
+    cert = _certified_or_refused(case, pieces)
+    assume(cert is not None)
+    _assert_every_box_keeps_its_share(case.law, case.x, case.t, cert)
 
+
+def test_the_edge_guard_binds_on_a_team_and_every_box_keeps_its_share(tmp_path):
+    # 12 robots at t = 0, where the guard ends the chain (without it the first hold ran to
+    # within 1e-9 of the lower edge): the chain stops on a box the guard refuses
+    from stlverify import assess, load_spec
+    from stlverify.certificate import path as pathcert
+    from stlverify.control.law import phase_law
+    from stlverify.testing.teams import chain_team
+
+    spec_path = tmp_path / "team12.toml"
+    spec_path.write_text(chain_team(12))
+    spec = load_spec(spec_path)
+    law = phase_law(assess(spec), 1, spec.x0, compiled=True)
+    cert = certify_path(law, spec.x0, 0.0, delta_u=spec.controller.delta_u, t_end=40.0)
+    _assert_every_box_keeps_its_share(law, spec.x0, 0.0, cert)
+    share, pathcert.EDGE_SHARE = pathcert.EDGE_SHARE, 0.0
     try:
-        cert = certify_path(case.law, case.x, case.t, delta_u=case.delta_u, t_end=case.t + 2.0,
-                            noise_bound=case.noise_bound, max_pieces=pieces)
-    except CertificationError as e:
-        assert e.reason in (RefusalReason.NO_BOX, RefusalReason.NOT_FINITE)
-        return
-    xi0 = float(case.law.xi(case.x, case.t))
-    n = case.x.size
-    for p in cert.pieces:
-        enc = enclose_law(case.law, Interval(p.lo[:n], p.hi[:n]), float(p.lo[n]), float(p.hi[n]))
-        assert float(enc.xi.lo) >= -1.0 + EDGE_SHARE * (1.0 + xi0) - 1e-12
-        assert float(enc.xi.hi) <= EDGE_SHARE * xi0 + 1e-12
+        unguarded = certify_path(law, spec.x0, 0.0, delta_u=spec.controller.delta_u, t_end=40.0)
+    finally:
+        pathcert.EDGE_SHARE = share
+    assert unguarded.pieces[-1].s1 > cert.pieces[-1].s1  # the guard, not the bound, ended the chain
