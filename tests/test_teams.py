@@ -64,34 +64,52 @@ def test_twelve_robots_under_the_certified_rule_keep_a_margin_near_the_laws(tmp_
     assert rule.phases[0].min_margin[0] >= 0.25 * law
 
 
-def test_a_teams_enclosures_with_light_leaves_contain_the_law_and_lose_nothing_that_counts(tmp_path, monkeypatch):
-    """At the start of a 12-robot chain most leaves weigh below LIGHT_WEIGHT: their pairs in
-    the soft-min Hessian are bounded in aggregate, and the weights come from sums linear in
-    the leaves.  Both stay sound (the exact Hessian and gradient at sampled states lie in the
-    kernel's enclosure) and as tight as the pair-by-pair reference to far below what any
-    certificate resolves."""
+def _pairwise_hessian(law, box):
+    """hess rho over ``box`` with the covariance term summed pair by pair over every pair of
+    leaves, ``sum_{i<j} w_i w_j (g_i - g_j)(g_i - g_j)^T``: the textbook enclosure."""
     from stlverify.certificate import threshold
+
+    h, grads, hess = threshold._leaf_enclosures(law.rho, box)
+    w = threshold._weights(h, law.rho.eta)
+    iu, ju = np.triu_indices(h.shape[0], k=1)
+    d = grads[iu] - grads[ju]
+    pairs = (w[iu] * w[ju])[:, None, None] * (d[:, :, None] * d[:, None, :])
+    return (w[:, None, None] * hess).sum(axis=0) - pairs.sum(axis=0) * law.rho.eta
+
+
+@pytest.mark.parametrize("start", [True, False])
+def test_a_teams_enclosures_contain_the_law_and_are_no_wider_than_the_pair_by_pair_sum(tmp_path, start):
+    """On a 12-robot chain nearly every entry of the soft-min's Hessian has no leaf reading
+    both its coordinates, where the covariance term is one product of gradients (and the
+    Jacobian's entry one product, rank one).  Both engines stay sound (the exact Hessian,
+    gradient and Jacobian at sampled states lie in their enclosures) and no wider than the
+    textbook pair-by-pair sum, at the start (most leaves far from the minimum) and at a
+    state where many weigh alike."""
     from stlverify.certificate.threshold import enclose_law
     from stlverify.control.law import phase_law
     from stlverify.core.intervals import Interval
 
     spec = load_spec(_spec(tmp_path, 12))
     law = phase_law(assess(spec), 1, spec.x0, compiled=True)
-    rho, x = law.rho, spec.x0
-    h = np.array([q.value(x) for q in rho.leaves])
-    w = np.exp(-rho.eta * (h - h.min()))
-    assert np.sum(w / w.sum() < 1e-9) > 10  # light leaves are what this test is about
+    rho = law.rho
+    x, t = spec.x0, 1.0
+    if not start:  # halfway along the law's own run
+        from stlverify.sim.loop import controller_named, simulate
+        p = simulate(spec, controller_named("continuous")).phases[0]
+        x, t = p.x[p.t.size // 2], float(p.t[p.t.size // 2])
     box = Interval(x - 1e-3, x + 1e-3)
-    kernel = enclose_law(law, box, 1.0, 1.001, engine="kernel")
+    support = np.array([q.gradient(x) != 0 for q in rho.leaves]).astype(int)  # (leaves, n)
+    assert np.count_nonzero(support.T @ support == 0) > 0.8 * x.size ** 2  # the rank-one entries to check
+    pairwise = _pairwise_hessian(law, box)
+    size = np.abs(pairwise.hi).max()
     rng = np.random.default_rng(5)
-    for z in box.lo + (box.hi - box.lo) * rng.random((20, x.size)):
-        hz, gz = rho.hessian(z), rho.gradient(z)
-        assert np.all(kernel.hess_rho.lo <= hz) and np.all(hz <= kernel.hess_rho.hi)
-        assert np.all(kernel.grad_rho.lo <= gz) and np.all(gz <= kernel.grad_rho.hi)
-    aggregate = enclose_law(law, box, 1.0, 1.001, engine="numpy")
-    monkeypatch.setattr(threshold, "LIGHT_WEIGHT", -1.0)  # every pair on its own
-    pairwise = enclose_law(law, box, 1.0, 1.001, engine="numpy")
-    size = np.abs(pairwise.hess_rho.hi).max()
-    width = lambda e: e.hess_rho.hi - e.hess_rho.lo  # noqa: E731
-    assert np.all(width(aggregate) <= width(pairwise) + 1e-12 * size)
-    assert np.all(width(kernel) <= width(pairwise) + 1e-12 * size)
+    for engine in ("kernel", "numpy"):
+        enc = enclose_law(law, box, t, t + 1e-3, engine=engine)
+        assert hasattr(enc, "hess_rho"), enc  # an enclosure, not a refusal
+        for z in box.lo + (box.hi - box.lo) * rng.random((20, x.size)):
+            hz, gz, jz = rho.hessian(z), rho.gradient(z), law.jacobian(z, t + 5e-4)
+            assert np.all(enc.hess_rho.lo <= hz) and np.all(hz <= enc.hess_rho.hi), engine
+            assert np.all(enc.grad_rho.lo <= gz) and np.all(gz <= enc.grad_rho.hi), engine
+            assert np.all(enc.jacobian.lo <= jz) and np.all(jz <= enc.jacobian.hi), engine
+        width = enc.hess_rho.hi - enc.hess_rho.lo
+        assert np.all(width <= (pairwise.hi - pairwise.lo) + 1e-12 * size), engine

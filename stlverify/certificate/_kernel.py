@@ -45,7 +45,6 @@ from ..logic._softmin import AFFINE, BALL, BAND, EXPRESSION, SQUARED_BALL, pack
 from ..logic._softmin import evaluate as _rho_at
 from ..logic import semantics as _semantics_module
 from ..logic.predicates import Affine, Ball, Band, ExprPredicate, SquaredBall
-from ..logic.semantics import LIGHT_WEIGHT
 from ..symbolic._calls import call_interval, call_point
 
 __all__ = ["CompiledLaw", "compile_law", "enclose", "search", "certify_point", "FusedCertificate", "ensure_compiled",
@@ -297,56 +296,183 @@ def _weights(h_lo, h_hi, eta, w_lo, w_hi):
 
 
 @njit(cache=True)
-def _light_pairs(w_hi, g_lo, g_hi, n, ns, sup, eta, hs_lo, hs_hi):
-    """Subtract ``eta T`` from ``hs``, ``T`` the pairs of the soft-min's pair term that have
-    a leaf of weight at most ``LIGHT_WEIGHT``, bounded in aggregate: ``|T| <= B = sum_L w_i
-    G_i G_i^T + V S^T + S V^T + w_L Q`` (the numpy reference's
-    :func:`stlverify.certificate.threshold._light_pairs`, each product and sum of non-negative
-    terms rounded up), ``T`` non-negative on the diagonal.  Nothing where no leaf is light."""
-    nl = g_lo.shape[0]
-    wl = 0.0
-    for i in range(nl):
-        if w_hi[i] <= LIGHT_WEIGHT:
-            wl = _up(wl + w_hi[i])
-    if wl == 0.0:
-        return
-    s = np.zeros(n)
-    v = np.zeros(n)
-    b = np.zeros((n, n))  # sum_L w_i G_i G_i^T, then the whole bound
-    q = np.zeros((n, n))
-    for i in range(nl):
-        light = w_hi[i] <= LIGHT_WEIGHT
-        for qa in range(ns[i]):
-            a = sup[i, qa]
-            ga = max(abs(g_lo[i, qa]), abs(g_hi[i, qa]))
-            wa = _up(w_hi[i] * ga)
-            s[a] = _up(s[a] + wa)
-            if light:
-                v[a] = _up(v[a] + wa)
-            for qb in range(ns[i]):
-                c = sup[i, qb]
-                term = _up(wa * max(abs(g_lo[i, qb]), abs(g_hi[i, qb])))
-                q[a, c] = _up(q[a, c] + term)
-                if light:
-                    b[a, c] = _up(b[a, c] + term)
-    for a in range(n):
-        for c in range(n):
-            t = _up(_up(b[a, c] + _up(v[a] * s[c])) + _up(_up(s[a] * v[c]) + _up(wl * q[a, c])))
-            if t == 0.0:
-                continue
-            t = _up(eta * t)
-            hs_lo[a, c] = _dn(hs_lo[a, c] - t)
-            if a != c:
-                hs_hi[a, c] = _up(hs_hi[a, c] + t)
+def _shared(n, ns, sup):
+    """``shared[a, b]``: whether some leaf's support holds both ``a`` and ``b`` (every other
+    entry of the soft-min's Hessian is rank one, :func:`_covariance`)."""
+    shared = np.zeros((n, n), dtype=np.bool_)
+    for k in range(ns.size):
+        for p in range(ns[k]):
+            for q in range(ns[k]):
+                shared[sup[k, p], sup[k, q]] = True
+    return shared
 
 
 @njit(cache=True)
-def _softmin(h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, kinds, eta, n, ns, sup):
+def _readers(g_lo, g_hi, n, ns, sup):
+    """The leaves that read each coordinate: ``leaf[start[a]:start[a + 1]]`` (in increasing
+    order) are those whose gradient along ``a`` is not exactly zero, ``pos`` its place in
+    the leaf's support."""
+    nl = g_lo.shape[0]
+    start = np.zeros(n + 1, dtype=np.int64)
+    for i in range(nl):
+        for q in range(ns[i]):
+            if g_lo[i, q] != 0.0 or g_hi[i, q] != 0.0:
+                start[sup[i, q] + 1] += 1
+    for a in range(n):
+        start[a + 1] += start[a]
+    leaf = np.empty(start[n], dtype=np.int64)
+    pos = np.empty(start[n], dtype=np.int64)
+    fill = start[:n].copy()
+    for i in range(nl):
+        for q in range(ns[i]):
+            if g_lo[i, q] != 0.0 or g_hi[i, q] != 0.0:
+                a = sup[i, q]
+                leaf[fill[a]], pos[fill[a]] = i, q
+                fill[a] += 1
+    return start, leaf, pos
+
+
+@njit(cache=True)
+def _shared_entry(a, b, start, leaf, pos, w_lo, w_hi, g_lo, g_hi, w_all, ids, ga, gb, cls):
+    """Entry ``(a, b)`` of the covariance ``C = sum_{i<j} w_i w_j (g_i - g_j)(g_i - g_j)^T``
+    where some leaf reads both coordinates (:func:`_covariance`), from the leaves that read
+    ``a`` or ``b`` (``U``; every other pair has ``(g_i - g_j)_a (g_i - g_j)_b = 0``).  With
+    ``X`` the leaves of ``U`` that read both, ``Y_a``, ``Y_b`` those that read one, and ``Z``
+    every other leaf, a pair contributes only as:
+
+    - one leaf ``i`` of ``X`` and one of ``Z``: ``w_i w_j g_ia g_ib``, summed as
+      ``w_i g_ia g_ib sum_Z w_j`` (``sum_Z w`` from the ends of the whole sum less ``U``'s);
+    - both in ``U``, one of them in ``X``: ``w_i w_j (g_ia - g_ja)(g_ib - g_jb)``, pair by pair;
+    - one in ``Y_a``, one in ``Y_b``: ``-w_i g_ia w_j g_jb``, summed as
+      ``-(sum_{Y_a} w_i g_ia)(sum_{Y_b} w_j g_jb)``.
+
+    Returns the entry's ``(lo, hi)``; on the diagonal it is a sum of squares, not negative."""
+    # U, merged from the two sorted reader lists; cls: 1 reads a, 2 reads b, 3 both
+    u, p, q = 0, start[a], start[b]
+    pe, qe = start[a + 1], start[b + 1]
+    if a == b:
+        q = qe
+    while p < pe or q < qe:
+        if q >= qe or (p < pe and leaf[p] < leaf[q]):
+            i = leaf[p]
+            ids[u], cls[u] = i, 1
+            ga[u, 0], ga[u, 1], gb[u, 0], gb[u, 1] = g_lo[i, pos[p]], g_hi[i, pos[p]], 0.0, 0.0
+            p += 1
+        elif p >= pe or leaf[q] < leaf[p]:
+            i = leaf[q]
+            ids[u], cls[u] = i, 2
+            ga[u, 0], ga[u, 1], gb[u, 0], gb[u, 1] = 0.0, 0.0, g_lo[i, pos[q]], g_hi[i, pos[q]]
+            q += 1
+        else:
+            i = leaf[p]
+            ids[u], cls[u] = i, 3
+            ga[u, 0], ga[u, 1], gb[u, 0], gb[u, 1] = g_lo[i, pos[p]], g_hi[i, pos[p]], g_lo[i, pos[q]], g_hi[i, pos[q]]
+            p += 1
+            q += 1
+        if a == b:
+            cls[u] = 3
+            gb[u, 0], gb[u, 1] = ga[u, 0], ga[u, 1]
+        u += 1
+    # sum_Z w: the whole sum's ends less U's (U's lower ends rounded up, its upper ends down)
+    ul, uh = 0.0, 0.0
+    for x in range(u):
+        ul, uh = _up(ul + w_lo[ids[x]]), _dn(uh + w_hi[ids[x]])
+    zlo, zhi = max(_dn(w_all[0] - ul), 0.0), max(_up(w_all[1] - uh), 0.0)
+    clo, chi = 0.0, 0.0
+    yalo, yahi, yblo, ybhi = 0.0, 0.0, 0.0, 0.0
+    for x in range(u):
+        i = ids[x]
+        if cls[x] == 3:  # with Z
+            if a == b:
+                plo, phi = _sqr(ga[x, 0], ga[x, 1])
+            else:
+                plo, phi = _mul(ga[x, 0], ga[x, 1], gb[x, 0], gb[x, 1])
+            plo, phi = _mul(plo, phi, w_lo[i], w_hi[i])
+            plo, phi = _mul(plo, phi, zlo, zhi)
+            clo, chi = _dn(clo + plo), _up(chi + phi)
+        elif cls[x] == 1:
+            plo, phi = _mul(w_lo[i], w_hi[i], ga[x, 0], ga[x, 1])
+            yalo, yahi = _dn(yalo + plo), _up(yahi + phi)
+        else:
+            plo, phi = _mul(w_lo[i], w_hi[i], gb[x, 0], gb[x, 1])
+            yblo, ybhi = _dn(yblo + plo), _up(ybhi + phi)
+        for y in range(x + 1, u):  # pairs within U with a leaf of X
+            if cls[x] != 3 and cls[y] != 3:
+                continue
+            j = ids[y]
+            dalo, dahi = _difference(ga[x, 0], ga[x, 1], ga[y, 0], ga[y, 1])
+            if a == b:
+                plo, phi = _sqr(dalo, dahi)
+            else:
+                dblo, dbhi = _difference(gb[x, 0], gb[x, 1], gb[y, 0], gb[y, 1])
+                plo, phi = _mul(dalo, dahi, dblo, dbhi)
+            wlo, whi = _mul(w_lo[i], w_hi[i], w_lo[j], w_hi[j])
+            plo, phi = _mul(wlo, whi, plo, phi)
+            clo, chi = _dn(clo + plo), _up(chi + phi)
+    if a != b and (yalo != 0.0 or yahi != 0.0) and (yblo != 0.0 or ybhi != 0.0):
+        plo, phi = _mul(yalo, yahi, yblo, ybhi)
+        clo, chi = _dn(clo - phi), _up(chi - plo)
+    if a == b:
+        clo = max(clo, 0.0)
+    return clo, chi
+
+
+@njit(cache=True)
+def _difference(alo, ahi, blo, bhi):
+    """``[a] - [b]`` rounded outward, exact where either is exactly zero."""
+    if blo == 0.0 and bhi == 0.0:
+        return alo, ahi
+    if alo == 0.0 and ahi == 0.0:
+        return -bhi, -blo
+    return _dn(alo - bhi), _up(ahi - blo)
+
+
+@njit(cache=True)
+def _covariance(w_lo, w_hi, g_lo, g_hi, gr_lo, gr_hi, eta, n, ns, sup, shared, hs_lo, hs_hi):
+    """Subtract ``eta C`` from ``hs``, ``C = sum_{i<j} w_i w_j (g_i - g_j)(g_i - g_j)^T`` the
+    covariance term of the soft-min's Hessian, entry by entry in time linear in the entries.
+
+    Where no leaf's support holds both ``a`` and ``b`` (``shared``, :func:`_shared`), every pair with ``(g_i - g_j)_a (g_i - g_j)_b
+    != 0`` has one leaf reading ``a`` and the other ``b``, so ``C_ab = -(sum_{i reads a} w_i
+    g_ia)(sum_{j reads b} w_j g_jb) = -(grad rho)_a (grad rho)_b``: one product, and by
+    subdistributivity no wider than the sum of the pairs' products.  On a team nearly every
+    entry is of this kind (a predicate reads one robot or two); the others are
+    :func:`_shared_entry`'s."""
+    nl = g_lo.shape[0]
+    start, leaf, pos = _readers(g_lo, g_hi, n, ns, sup)
+    w_all = np.zeros(2)
+    for i in range(nl):
+        w_all[0], w_all[1] = _dn(w_all[0] + w_lo[i]), _up(w_all[1] + w_hi[i])
+    most = 1
+    for a in range(n):
+        most = max(most, start[a + 1] - start[a])
+    ids, cls = np.empty(2 * most, dtype=np.int64), np.empty(2 * most, dtype=np.int64)
+    ga, gb = np.empty((2 * most, 2)), np.empty((2 * most, 2))
+    for a in range(n):
+        for b in range(a, n):
+            if shared[a, b]:
+                clo, chi = _shared_entry(a, b, start, leaf, pos, w_lo, w_hi, g_lo, g_hi, w_all, ids, ga, gb, cls)
+            else:
+                plo, phi = _mul(gr_lo[a], gr_hi[a], gr_lo[b], gr_hi[b])
+                clo, chi = -phi, -plo
+            if clo == 0.0 and chi == 0.0:
+                continue
+            elo, ehi = _pmul(eta, clo, chi)
+            hs_lo[a, b], hs_hi[a, b] = _dn(hs_lo[a, b] - ehi), _up(hs_hi[a, b] - elo)
+            if b != a:
+                hs_lo[b, a], hs_hi[b, a] = _dn(hs_lo[b, a] - ehi), _up(hs_hi[b, a] - elo)
+
+
+@njit(cache=True)
+def _softmin(h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, kinds, eta, n, ns, sup, shared):
     """rho, grad rho and hess rho of the soft-min over the leaves' bounds (gradients and
     Hessians on the leaves' supports, :func:`_leaf_bounds`).  Each sum runs over the terms
     that are not exactly zero: a leaf adds to the coordinates it reads, and a pair of leaves
-    to the union of their supports."""
+    to the union of their supports.  Also returns ``rank_one``: outside the ``shared``
+    entries, ``hess rho = rank_one grad rho grad rho^T`` (``eta`` with the covariance term,
+    0 for a single leaf), which :func:`_jacobian` uses."""
     nl = g_lo.shape[0]
+    rank_one = 0.0
     # rho range by soft-min monotonicity
     rho_lo = _softmin_bound(h_lo, eta, False)
     rho_hi = _softmin_bound(h_hi, eta, True)
@@ -375,51 +501,9 @@ def _softmin(h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, kinds, eta, n, ns, sup):
                 plo, phi = _mul(w_lo[i], w_hi[i], H_lo[i, qa, qb], H_hi[i, qa, qb])
                 hs_lo[j, q], hs_hi[j, q] = _dn(hs_lo[j, q] + plo), _up(hs_hi[j, q] + phi)
     if nl > 1:  # the covariance term of the soft-min's Hessian, sum_{i<j} w_i w_j (g_i - g_j)(g_i - g_j)^T
-        _light_pairs(w_hi, g_lo, g_hi, n, ns, sup, eta, hs_lo, hs_hi)
-        width = 2 * sup.shape[1]
-        idx = np.empty(width, dtype=np.int64)  # the union of the pair's supports, in increasing order
-        dlo_ = np.empty(width)
-        dhi_ = np.empty(width)
-        for i in range(nl):
-            if w_hi[i] <= LIGHT_WEIGHT:
-                continue  # its pairs are in the aggregate
-            for jj in range(i + 1, nl):
-                if w_hi[jj] <= LIGHT_WEIGHT:
-                    continue
-                wlo, whi = _mul(w_lo[i], w_hi[i], w_lo[jj], w_hi[jj])
-                wlo, whi = _pmul(eta, wlo, whi)
-                # merge the two sorted supports; (g_i - g_j)_a on the union
-                u, p, q = 0, 0, 0
-                while p < ns[i] or q < ns[jj]:
-                    if q >= ns[jj] or (p < ns[i] and sup[i, p] < sup[jj, q]):
-                        a = sup[i, p]
-                        gil, gih, gjl, gjh = g_lo[i, p], g_hi[i, p], 0.0, 0.0
-                        p += 1
-                    elif p >= ns[i] or sup[jj, q] < sup[i, p]:
-                        a = sup[jj, q]
-                        gil, gih, gjl, gjh = 0.0, 0.0, g_lo[jj, q], g_hi[jj, q]
-                        q += 1
-                    else:
-                        a = sup[i, p]
-                        gil, gih, gjl, gjh = g_lo[i, p], g_hi[i, p], g_lo[jj, q], g_hi[jj, q]
-                        p += 1
-                        q += 1
-                    if gil == 0.0 and gih == 0.0 and gjl == 0.0 and gjh == 0.0:
-                        continue  # (g_i - g_j)_a = 0 exactly: the whole row a vanishes
-                    idx[u] = a
-                    dlo_[u], dhi_[u] = _dn(gil - gjh), _up(gih - gjl)
-                    u += 1
-                for x in range(u):
-                    a = idx[x]
-                    for y in range(u):
-                        b = idx[y]
-                        if x == y:
-                            plo, phi = _sqr(dlo_[x], dhi_[x])
-                        else:
-                            plo, phi = _mul(dlo_[x], dhi_[x], dlo_[y], dhi_[y])
-                        plo, phi = _mul(wlo, whi, plo, phi)
-                        hs_lo[a, b], hs_hi[a, b] = _dn(hs_lo[a, b] - phi), _up(hs_hi[a, b] - plo)
-    return rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi
+        _covariance(w_lo, w_hi, g_lo, g_hi, gr_lo, gr_hi, eta, n, ns, sup, shared, hs_lo, hs_hi)
+        rank_one = eta
+    return rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, rank_one
 
 
 @njit(cache=True)
@@ -543,11 +627,16 @@ def _input_map(blo, bhi, blocks):
 
 
 @njit(cache=True)
-def _jacobian(gr_lo, gr_hi, hs_lo, hs_hi, G_lo, G_hi, D_lo, D_hi, col_off, col_n, scal):
+def _jacobian(gr_lo, gr_hi, hs_lo, hs_hi, G_lo, G_hi, D_lo, D_hi, col_off, col_n, scal, shared, rank_one):
     """J = du/dz (m, n + 1) from the factors: -(eps'/gamma) v grad^T - eps (g^T H + C), and
     the time column -(gamma'/gamma) v / (1 + xi).  Column ``kk`` of ``g K`` is nonzero only
     on its agent's rows ``col_off[kk] ..`` (the gain is block-diagonal over the agents), so
-    each sum over the state runs over those rows: ``m n`` times the agent's size, not ``m n^2``."""
+    each sum over the state runs over those rows: ``m n`` times the agent's size, not ``m n^2``.
+
+    Where no leaf's support joins coordinate ``j`` to the agent's (``shared``), ``H`` is
+    ``rank_one grad grad^T`` on the agent's rows (:func:`_softmin`) and ``C`` is zero, so
+    ``J_kj = -(eps'/gamma + rank_one eps) v_k grad_j``: one product, and by subdistributivity
+    no wider than the sum of the terms.  On a team that is nearly every entry."""
     n, m = G_lo.shape
     eps_lo, eps_hi, de_lo, de_hi = scal[4], scal[5], scal[6], scal[7]
     in_lo, in_hi, dl_lo, dl_hi = scal[8], scal[9], scal[10], scal[11]
@@ -555,13 +644,28 @@ def _jacobian(gr_lo, gr_hi, hs_lo, hs_hi, G_lo, G_hi, D_lo, D_hi, col_off, col_n
     J_lo = np.zeros((m, n + 1))
     J_hi = np.zeros((m, n + 1))
     a_lo, a_hi = _mul(de_lo, de_hi, rglo, rghi)  # eps'(xi) / gamma
+    rlo, rhi = _pmul(rank_one, eps_lo, eps_hi)
+    b_lo, b_hi = _dn(a_lo + rlo), _up(a_hi + rhi)  # eps'/gamma + rank_one eps
+    near = np.zeros(n, dtype=np.bool_)  # the coordinates a leaf joins to the agent's
+    agent = -1
     for kk in range(m):
         r0, r1 = col_off[kk], col_off[kk] + col_n[kk]
+        if r0 != agent:
+            agent = r0
+            for j in range(n):
+                near[j] = r0 <= j < r1
+                for i in range(r0, r1):
+                    near[j] = near[j] or shared[i, j]
         vlo, vhi = 0.0, 0.0
         for i in range(r0, r1):
             plo, phi = _mul(G_lo[i, kk], G_hi[i, kk], gr_lo[i], gr_hi[i])
             vlo, vhi = _dn(vlo + plo), _up(vhi + phi)
+        clo, chi = _mul(b_lo, b_hi, vlo, vhi)
         for j in range(n):
+            if not near[j]:
+                plo, phi = _mul(clo, chi, gr_lo[j], gr_hi[j])
+                J_lo[kk, j], J_hi[kk, j] = -phi, -plo
+                continue
             tlo, thi = 0.0, 0.0  # (g^T H + C)_kj
             q = j - r0  # j's place in the agent, if it is the agent's
             for i in range(r0, r1):
@@ -605,7 +709,9 @@ def _kernel(blo, bhi, t_lo, t_hi, leaves, funnel, blocks):
     if status != 0:
         z = np.zeros(n)
         return status, 0.0, 0.0, z, z, none2, none2, none2, none2, np.zeros(12), none2, none2, none3, none3
-    rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi = _softmin(h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, kinds, eta, n, ns, sup)
+    shared = _shared(n, ns, sup)
+    rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, rank_one = _softmin(h_lo, h_hi, g_lo, g_hi, H_lo, H_hi, kinds, eta, n,
+                                                                     ns, sup, shared)
     for a in range(n):
         for b in range(n):
             if not (math.isfinite(hs_lo[a, b]) and math.isfinite(hs_hi[a, b])):
@@ -616,7 +722,7 @@ def _kernel(blo, bhi, t_lo, t_hi, leaves, funnel, blocks):
     status, G_lo, G_hi, D_lo, D_hi, col_off, col_n = _input_map(blo, bhi, blocks)
     if status != 0:
         return status, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, none2, none2, scal, none2, none2, none3, none3
-    J_lo, J_hi = _jacobian(gr_lo, gr_hi, hs_lo, hs_hi, G_lo, G_hi, D_lo, D_hi, col_off, col_n, scal)
+    J_lo, J_hi = _jacobian(gr_lo, gr_hi, hs_lo, hs_hi, G_lo, G_hi, D_lo, D_hi, col_off, col_n, scal, shared, rank_one)
     return 0, rho_lo, rho_hi, gr_lo, gr_hi, hs_lo, hs_hi, J_lo, J_hi, scal, G_lo, G_hi, D_lo, D_hi
 
 

@@ -47,7 +47,7 @@ from ..core.validation import check_count
 from ..core.intervals import (Interval, point_matmul, row_sum_max_up, scalar_add, scalar_div, scalar_down, scalar_exp,
                              scalar_log, scalar_mul, scalar_up)
 from ..logic.predicates import Affine
-from ..logic.semantics import LIGHT_WEIGHT, SoftMin
+from ..logic.semantics import SoftMin
 
 __all__ = ["LawEnclosure", "Certificate", "Verdict", "enclose_law", "certify", "verify",
            "parse_certificate", "speed_bound", "velocity_bound", "zeno_bound", "CERT_SCHEMA", "enclose_refined", "BoxFailure", "NoBox"]
@@ -144,18 +144,27 @@ def _leaf_enclosures(rho: SoftMin, box: Interval) -> tuple[Interval, Interval, I
     return Interval._new(h_lo, h_hi), Interval._new(g_lo, g_hi), Interval._new(hs_lo, hs_hi)
 
 
-def _rho_enclosures(law: PhaseLaw, box: Interval) -> tuple[Interval, Interval, Interval]:
-    """``rho``, ``grad rho`` and ``hess rho`` over ``box``."""
+def _rho_enclosures(law: PhaseLaw, box: Interval) -> tuple[Interval, Interval, Interval, Array, float]:
+    """``rho``, ``grad rho`` and ``hess rho`` over ``box``; ``shared[a, b]``, whether some leaf
+    may depend on both ``a`` and ``b``; and ``rank_one``: outside the shared entries,
+    ``hess rho = rank_one grad rho grad rho^T`` (``eta``, or 0 for a single leaf)."""
     eta = law.rho.eta
     h, grads, hess = _leaf_enclosures(law.rho, box)
     rho = Interval(_softmin_enclosure(h.lo, eta).lo, _softmin_enclosure(h.hi, eta).hi)
     n_leaves = h.shape[0]
+    support = _nonzero(grads) | _nonzero(hess).any(axis=2)  # (N, n)
+    shared = (support.T.astype(np.int64) @ support.astype(np.int64)) > 0
     if n_leaves == 1:
-        return rho, grads[0], hess[0]
+        return rho, grads[0], hess[0], shared, 0.0
     w = _weights(h, eta)
     grad = (w[:, None] * grads).sum(axis=0)
     out = (w[:, None, None] * hess).sum(axis=0)
-    return rho, grad, out - _hessian_covariance(w, grads) * eta
+    return rho, grad, out - _hessian_covariance(w, grads) * eta, shared, float(eta)
+
+
+def _nonzero(iv: Interval) -> Array:
+    """Where an enclosure is not exactly zero."""
+    return (iv.lo != 0.0) | (iv.hi != 0.0)
 
 
 def _weights(h: Interval, eta: float) -> Interval:
@@ -193,41 +202,48 @@ def _rho_range(law: PhaseLaw, box: Interval, rho: Interval, grad: Interval) -> I
 # The terms of J and of hess rho, each a function named after what it is (the mutation
 # tests replace them one at a time, from outside).
 def _hessian_covariance(w: Interval, grads: Interval) -> Interval:
-    """``sum_{i<j} w_i w_j (g_i - g_j)(g_i - g_j)^T``: pair by pair among the leaves whose
-    weight may exceed :data:`LIGHT_WEIGHT`, and every pair with a lighter leaf bounded in
-    aggregate (:func:`_light_pairs`)."""
-    heavy = np.flatnonzero(w.hi > LIGHT_WEIGHT)
-    iu, ju = np.triu_indices(heavy.size, k=1)
-    iu, ju = heavy[iu], heavy[ju]
-    d = grads[iu] - grads[ju]  # (P, n)
-    ww = w[iu] * w[ju]
-    exact = (ww[:, None, None] * (d[:, :, None] * d[:, None, :])).sum(axis=0) if iu.size else \
-        Interval.point(np.zeros((grads.shape[1],) * 2))
-    if heavy.size == w.shape[0]:
-        return exact
-    bound = _light_pairs(w.hi, grads.mag, w.hi <= LIGHT_WEIGHT)
-    diagonal = np.eye(bound.shape[0], dtype=bool)  # (g_i - g_j)_a^2 >= 0
-    return exact + Interval._new(np.where(diagonal, 0.0, -bound), bound)
+    """``C = sum_{i<j} w_i w_j (g_i - g_j)(g_i - g_j)^T``, entry by entry, as the compiled
+    kernel's ``_covariance``.  Where no leaf reads both ``a`` and ``b``, each pair adding to
+    ``C_ab`` has one leaf reading ``a`` and the other ``b``, so ``C_ab = -(grad rho)_a (grad
+    rho)_b`` (one product of sums: by subdistributivity no wider than the pairs' sum); the
+    other entries are :func:`_shared_entry`'s."""
+    reads = _nonzero(grads)  # (N, n)
+    grad = (w[:, None] * grads).sum(axis=0)
+    c = -(grad[:, None] * grad[None, :])
+    lo, hi = c.lo.copy(), c.hi.copy()
+    both = (reads.T.astype(np.int64) @ reads.astype(np.int64)) > 0
+    for a, b in zip(*np.nonzero(np.triu(both))):
+        e = _shared_entry(w, grads, reads, int(a), int(b))
+        lo[a, b] = lo[b, a] = e.lo
+        hi[a, b] = hi[b, a] = e.hi
+    return Interval._new(lo, hi)
 
 
-def _light_pairs(w_hi: Array, mag: Array, light: Array) -> Array:
-    """``B >= |sum w_i w_j (g_i - g_j)(g_i - g_j)^T|`` entrywise over the pairs with a light
-    leaf (``light``), from weight bounds ``w_hi`` and gradient magnitudes ``mag`` (N, n).
-
-    Each such pair is counted from one of its light leaves ``i``: ``|(g_i - g_j)_a| <=
-    G_ia + G_ja``, and summing over every ``j`` (``sum_j w_j = 1``) gives ``W G G^T + V S^T +
-    S V^T + w_L Q`` with ``S = sum_j w_j G_j``, ``Q = sum_j w_j G_j G_j^T``, ``V = sum_L w_i
-    G_i``, ``W G G^T = sum_L w_i G_i G_i^T`` and ``w_L = sum_L w_i``: every term is
-    non-negative, each product and sum rounded up."""
-    up = Interval.point
-    wl = up(w_hi[light])
-    gl = up(mag[light])
-    s = (up(w_hi)[:, None] * up(mag)).sum(axis=0)
-    q = (up(w_hi)[:, None, None] * (up(mag)[:, :, None] * up(mag)[:, None, :])).sum(axis=0)
-    v = (wl[:, None] * gl).sum(axis=0)
-    own = (wl[:, None, None] * (gl[:, :, None] * gl[:, None, :])).sum(axis=0)
-    total = own + v[:, None] * s[None, :] + s[:, None] * v[None, :] + wl.sum() * q
-    return total.hi
+def _shared_entry(w: Interval, grads: Interval, reads: Array, a: int, b: int) -> Interval:
+    """``C_ab`` where some leaf reads both ``a`` and ``b``, from the leaves ``U`` that read
+    either.  With ``X`` those of ``U`` that read both, ``Y_a``, ``Y_b`` those that read one and
+    ``Z`` the rest, a pair adds only as: one of ``X`` and one of ``Z`` (``w_i g_ia g_ib sum_Z
+    w``), both in ``U`` with one in ``X`` (pair by pair), or one of ``Y_a`` and one of ``Y_b``
+    (``-(sum_{Y_a} w g_a)(sum_{Y_b} w g_b)``)."""
+    u = np.flatnonzero(reads[:, a] | reads[:, b])
+    x = reads[u, a] & reads[u, b]
+    ga, gb, wu = grads[u, a], grads[u, b], w[u]
+    rest = np.flatnonzero(~(reads[:, a] | reads[:, b]))
+    z = w[rest].sum() if rest.size else Interval(0.0)
+    own = ga.sqr() if a == b else ga * gb
+    total = (wu[x] * own[x] * z).sum()
+    iu, ju = np.triu_indices(u.size, k=1)
+    keep = x[iu] | x[ju]
+    iu, ju = iu[keep], ju[keep]
+    if iu.size:
+        da = ga[iu] - ga[ju]
+        d = da.sqr() if a == b else da * (gb[iu] - gb[ju])
+        total = total + (wu[iu] * wu[ju] * d).sum()
+    if a != b:
+        ya, yb = reads[u, a] & ~x, reads[u, b] & ~x
+        if ya.any() and yb.any():
+            total = total - (wu[ya] * ga[ya]).sum() * (wu[yb] * gb[yb]).sum()
+    return total.intersect(Interval(0.0, np.inf)) if a == b else total
 
 
 def _dg_term(dg: Interval, grad: Interval) -> Interval:
@@ -468,7 +484,7 @@ def _enclose_law(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, tangent
 
 
 def _enclose_law_in(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, tangent: bool) -> LawEnclosure | NoBox:
-    rho, grad, hess = _rho_enclosures(law, box)
+    rho, grad, hess, shared, rank_one = _rho_enclosures(law, box)
     if tangent:
         rho = _rho_range(law, box, rho, grad)
     sc = _scalar_factors(law, rho, t_lo - law.start, t_hi - law.start)
@@ -482,6 +498,12 @@ def _enclose_law_in(law: PhaseLaw, box: Interval, t_lo: float, t_hi: float, tang
     gth = (g[:, :, None] * hess[:, None, :]).sum(axis=0)  # (m, n)
     c = _dg_term(dg, grad)
     jx = -((deps / gamma) * (v[:, None] * grad[None, :]) + eps * (gth + c))
+    # where no leaf joins coordinate j to the rows of column k's input, H is rank one there
+    # and C zero: J_kj = -(eps'/gamma + rank_one eps) v_k grad_j, as the kernel's _jacobian
+    far = ~((_nonzero(g).T.astype(np.int64) @ shared.astype(np.int64)) > 0) & ~_nonzero(dg).any(axis=0)
+    if far.any():
+        one = -((deps / gamma + eps * rank_one) * (v[:, None] * grad[None, :]))
+        jx = Interval._new(np.where(far, one.lo, jx.lo), np.where(far, one.hi, jx.hi))
     jt = _time_column(dlog, v, inv)
     jac = Interval(np.column_stack([jx.lo, jt.lo]), np.column_stack([jx.hi, jt.hi]))
     mag = jac.mag

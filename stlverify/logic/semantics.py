@@ -274,13 +274,6 @@ def leaves(psi: Formula) -> tuple[Predicate, ...]:
     return tuple(out)
 
 
-#: a leaf whose soft-min weight is at most this on a box enters the enclosure of the soft-min
-#: Hessian's pair term ``sum_{i<j} w_i w_j (g_i - g_j)(g_i - g_j)^T`` in aggregate, not pair
-#: by pair (:func:`stlverify.certificate.threshold._light_pairs`, and the compiled kernel): on
-#: a team most leaves are far from the minimum (at the start of the 48-robot chain 143 of
-#: its 191 leaves weigh below 1e-9), and the pairs were 77 % of an enclosure.  The aggregate
-#: widens the term by at most the light leaves' total weight times the term's size
-LIGHT_WEIGHT = 1e-6
 
 
 class SoftMin:
