@@ -531,8 +531,8 @@ def _with_period(hold: Hold, period: float, *, look_ahead: bool) -> Hold:
 
 
 #: the rule ``simulate`` and ``check`` run, and ``certify`` certifies, when none is named: the
-#: best certified rule on the paper's task (155 updates where the paper's ``etc`` takes
-#: 12,111; docs/paper.md)
+#: best certified rule on the paper's task (151 updates where the paper's ``etc`` takes
+#: 11,407; docs/paper-rules.md)
 DEFAULT_CONTROLLER = "etc-path"
 
 CONTROLLERS = ("continuous", "direct", "etc", "etc-aniso", "etc-linear", "etc-path", "etc-path-agents", "etc-periodic",
