@@ -45,10 +45,10 @@ CHECKER_MUTANTS: dict[str, tuple[str, str, str, str]] = {
         "stlverify/testing/verdicts.py", "NUMERICAL = (RunStatus.NUMERICAL_FAILURE, RunStatus.REFUSED, RunStatus.DESIGN_FAILED)",
         "NUMERICAL = (RunStatus.NUMERICAL_FAILURE, RunStatus.REFUSED)", "tests/test_verdict_thresholds.py"),
     "verify-cert: stored upper bounds not checked": (
-        "stlverify/certificate/threshold.py", '        reasons += _weaker(f"bounds.{name}.hi", hi_s, np.asarray(iv["hi"], dtype=float), "hi")\n',
+        "stlverify/certificate/threshold.py", '        reasons += weaker(f"bounds.{name}.hi", hi_s, np.asarray(iv["hi"], dtype=float), "hi")\n',
         "", "tests/test_cert_tamper.py"),
     "verify-cert: row_mag not checked": (
-        "stlverify/certificate/threshold.py", '    reasons += _weaker("row_mag", cert["row_mag"], mag, "hi")\n', "",
+        "stlverify/certificate/threshold.py", '    reasons += weaker("row_mag", cert["row_mag"], mag, "hi")\n', "",
         "tests/test_cert_tamper.py"),
     "verify-cert: the load check loosened to 2 delta_u": (
         "stlverify/certificate/threshold.py", "    if not load <= delta_u:\n", "    if not load <= 2 * delta_u:\n",

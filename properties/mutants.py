@@ -22,7 +22,7 @@ from typing import Iterator
 
 import numpy as np
 
-import stlverify.certificate.threshold as cert_mod
+import stlverify.certificate.enclosure as cert_mod
 import stlverify.sim.rules as rules_mod
 
 from stlverify.control.law import PhaseLaw

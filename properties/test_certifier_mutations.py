@@ -1,7 +1,7 @@
 """Deliberate faults in the bound must be caught by the soundness property.
 
 Each test plants one fault, by monkeypatching one term of the numpy reference in
-:mod:`stlverify.certificate.threshold` or by swapping in a patched copy of the compiled
+:mod:`stlverify.certificate.enclosure` or by swapping in a patched copy of the compiled
 kernel (:mod:`properties.kernel_mutants`), and runs the same
 property as ``properties/test_certifier_soundness.py`` under a fixed, derandomized budget;
 the property must fail.  A mutant that survives means the property is too weak to guard
@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 
-import stlverify.certificate.threshold as cert_mod
+import stlverify.certificate.enclosure as cert_mod
 from stlverify.core.intervals import Interval
 from stlverify.testing.strategies import law_cases
 

@@ -8,7 +8,8 @@ from hypothesis import assume, HealthCheck, given, settings, strategies as st
 
 from stlverify import Interval, SingleIntegrator, SoftMin, StateSpace, parse
 from stlverify.certificate._mpeval import rho_exact, u_exact_mp, xi_exact
-from stlverify.certificate.threshold import NoBox, certify, enclose_law
+from stlverify.certificate.enclosure import NoBox, enclose_law
+from stlverify.certificate.threshold import certify
 from stlverify.core.errors import CertificationError
 from stlverify.cli import main
 from stlverify.control.law import PhaseLaw

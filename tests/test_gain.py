@@ -9,7 +9,7 @@ from hypothesis import assume, given, settings, strategies as st
 from scipy.integrate import solve_ivp
 
 from stlverify import Interval, LinearDrift, Omnidirectional, SingleIntegrator, SoftMin, Stack, StateSpace, parse
-from stlverify.certificate.threshold import enclose_law
+from stlverify.certificate.enclosure import enclose_law
 from stlverify.control.law import PhaseLaw
 from stlverify.core.errors import PlantError, SpecError
 from stlverify.control.funnel import Funnel

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 from numba import njit
 
-from stlverify.certificate import _kernel, threshold
+from stlverify.certificate import _kernel, enclosure, threshold
 from stlverify.core.errors import CertificationError
 from stlverify.core.intervals import _gamma, row_sum_max_up
 from stlverify.testing.strategies import law_cases
@@ -101,7 +101,7 @@ def test_the_compiled_certificate_is_numpys():
             m.setattr(_kernel, "certify_point", _recording(_kernel.certify_point, fused))
             fast = _certify(case, aniso, hint, max_evals)
             # the comparison is of the fused path, wherever the kernel encloses the law
-            assert (threshold._compiled(case.law) is not None) == bool(fused)
+            assert (enclosure.compiled_law(case.law) is not None) == bool(fused)
             u_hat = fused[0].u_hat if fused and fused[0] is not None else None
             if u_hat is not None:
                 _assert_u_within_two_evaluations(case, u_hat)
@@ -177,7 +177,7 @@ def test_a_jacobian_row_past_numpys_pairwise_block_is_left_to_numpy():
     from .test_rules import _plane_law
 
     law = _plane_law()[0]
-    compiled = threshold._compiled(law)
+    compiled = enclosure.compiled_law(law)
     assert _kernel.search(law, compiled, np.zeros(128), 0.0, np.ones(129), 1.0, 0.5, None, 24, 0.05, 0.0) is None
 
 
@@ -190,6 +190,6 @@ def test_a_compiled_certificate_pickles_with_its_enclosure():
 
     law = _plane_law()[0]
     cert = threshold.certify(law, np.array([-1.0, -0.5]), 0.0, delta_u=0.5)
-    assert not isinstance(cert._enclosure, threshold.LawEnclosure)  # on demand: the fused path made it
+    assert not isinstance(cert._enclosure, enclosure.LawEnclosure)  # on demand: the fused path made it
     copy = pickle.loads(pickle.dumps(cert))
     assert copy.to_json() == cert.to_json()

@@ -272,7 +272,7 @@ def test_a_piece_whose_predicted_motion_overflows_is_refused_with_its_reason():
     not certifiable (its box is not a box), and the chain shortens instead of enclosing
     infinities (the thorough soundness suite met it: the velocity enclosure recursed)."""
     from stlverify.certificate.path import _piece
-    from stlverify.certificate.threshold import BoxFailure, NoBox
+    from stlverify.certificate.enclosure import BoxFailure, NoBox
 
     law, _ = _plane_law()
     overflowed = lambda ss: np.full((len(ss), 2), np.inf)  # noqa: E731 - the prediction of an unstable drift
@@ -308,7 +308,7 @@ def _assert_every_box_keeps_its_share(law, x, t, cert):
     # on the numpy engine's enclosure (not the kernel's, which the certifier used) and at
     # sampled points of each box, evaluated pointwise
     from stlverify.certificate.path import EDGE_SHARE
-    from stlverify.certificate.threshold import NoBox, enclose_law
+    from stlverify.certificate.enclosure import NoBox, enclose_law
     from stlverify.core.intervals import Interval
 
     xi0 = float(law.xi(x, t))

@@ -67,10 +67,10 @@ def test_twelve_robots_under_the_certified_rule_keep_a_margin_near_the_laws(tmp_
 def _pairwise_hessian(law, box):
     """hess rho over ``box`` with the covariance term summed pair by pair over every pair of
     leaves, ``sum_{i<j} w_i w_j (g_i - g_j)(g_i - g_j)^T``: the textbook enclosure."""
-    from stlverify.certificate import threshold
+    from stlverify.certificate import enclosure
 
-    h, grads, hess = threshold._leaf_enclosures(law.rho, box)
-    w = threshold._weights(h, law.rho.eta)
+    h, grads, hess = enclosure._leaf_enclosures(law.rho, box)
+    w = enclosure._weights(h, law.rho.eta)
     iu, ju = np.triu_indices(h.shape[0], k=1)
     d = grads[iu] - grads[ju]
     pairs = (w[iu] * w[ju])[:, None, None] * (d[:, :, None] * d[:, None, :])
@@ -85,7 +85,7 @@ def test_a_teams_enclosures_contain_the_law_and_are_no_wider_than_the_pair_by_pa
     gradient and Jacobian at sampled states lie in their enclosures) and no wider than the
     textbook pair-by-pair sum, at the start (most leaves far from the minimum) and at a
     state where many weigh alike."""
-    from stlverify.certificate.threshold import enclose_law
+    from stlverify.certificate.enclosure import enclose_law
     from stlverify.control.law import phase_law
     from stlverify.core.intervals import Interval
 

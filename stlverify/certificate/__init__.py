@@ -8,16 +8,20 @@ from __future__ import annotations
 from .path import (BOUND_MARGIN, PathCertificate, Piece, REMAINDER_SHARE, RULE, certify_agents, certify_path,
     parse_path_certificate,
     verify_path)
+from .enclosure import (BoxFailure, LawEnclosure, NoBox, compiled_law, enclose_law, enclose_refined, kernel_module,
+                        point_magnitudes, speed_bound, velocity_bound)
 from .recheck import CertificateCheck, PathCheck, check_certificate, check_path_certificate
-from .threshold import (BoxFailure, CERT_SCHEMA, Certificate, LawEnclosure, NoBox, Verdict, certify, enclose_law,
-    enclose_refined, parse_certificate, speed_bound, velocity_bound, verify, zeno_bound)
+from .records import CERT_SCHEMA, Verdict, provenance_reasons, read_matrix, read_number, read_vector, weaker
+from .threshold import Certificate, certify, parse_certificate, verify, zeno_bound
 from ..core.surface import check_exports
 
 __all__ = [
     "BOUND_MARGIN", "BoxFailure", "CERT_SCHEMA", "Certificate", "CertificateCheck", "LawEnclosure", "NoBox",
-    "PathCertificate", "PathCheck", "Piece", "REMAINDER_SHARE", "RULE", "Verdict", "certify", "certify_agents", "certify_path",
-    "check_certificate", "check_path_certificate", "enclose_law", "enclose_refined", "parse_certificate",
-    "parse_path_certificate", "speed_bound", "velocity_bound", "verify", "verify_path", "zeno_bound",
+    "PathCertificate", "PathCheck", "Piece", "REMAINDER_SHARE", "RULE", "Verdict", "certify", "certify_agents",
+    "certify_path", "check_certificate", "check_path_certificate", "compiled_law", "enclose_law", "enclose_refined",
+    "kernel_module", "parse_certificate", "parse_path_certificate", "point_magnitudes", "provenance_reasons",
+    "read_matrix", "read_number", "read_vector", "speed_bound", "velocity_bound", "verify", "verify_path", "weaker",
+    "zeno_bound",
 ]
 
-check_exports(__name__, __all__, ('path', 'recheck', 'threshold'))
+check_exports(__name__, __all__, ('enclosure', 'path', 'recheck', 'records', 'threshold'))

@@ -1,4 +1,4 @@
-"""A compiled (numba) twin of :func:`stlverify.certificate.threshold.enclose_law`.
+"""A compiled (numba) twin of :func:`stlverify.certificate.enclosure.enclose_law`.
 
 The numpy implementation in :mod:`stlverify.certificate.threshold` is the reference: readable, and the
 one every test of the bound was first written against.  This module computes the same
@@ -949,7 +949,7 @@ def _nan_max(a: float, b: float) -> float:
 
 @njit(cache=True)
 def _speed(x, d, u_hat, noise_bound, velocity):
-    """:func:`stlverify.certificate.threshold.speed_bound` over the box ``x +- d``:
+    """:func:`stlverify.certificate.enclosure.speed_bound` over the box ``x +- d``:
     ``|x'|`` enclosed without the noise, plus ``noise_bound``, rounded up."""
     kind, xoff, uoff, nb, mb, drift, inmap, vex = velocity
     n = x.size

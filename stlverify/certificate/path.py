@@ -41,8 +41,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .threshold import (CERT_SCHEMA, BoxFailure, LawEnclosure, NoBox, Verdict, _num as _number,
-                        _provenance_reasons, enclose_law, velocity_bound)
+from .enclosure import BoxFailure, LawEnclosure, NoBox, enclose_law, velocity_bound
+from .records import CERT_SCHEMA, Verdict, provenance_reasons as _provenance_reasons, read_number as _number
 from ..core.errors import CertificationError, ParameterError, RefusalReason, OutsideFunnelError
 from ..core.validation import check_count
 from ..control.law import PhaseLaw

@@ -957,7 +957,7 @@ def _update_arguments(law: PhaseLaw) -> tuple[Any, ...] | None:
     if not law.compiled:  # (and numba stays unloaded)
         return None
     from ..certificate import _kernel
-    from ..certificate.threshold import _compiled
+    from ..certificate.enclosure import compiled_law as _compiled
     from ..control import _flows
     from ..control.plants import Omnidirectional, SingleIntegrator, Stack
 

@@ -44,7 +44,7 @@ from ..certificate.threshold import Certificate, certify
 from ..core.errors import CertificationError, RefusalReason, OutsideFunnelError, StlVerifyError
 from ..control.law import PhaseLaw
 from ..certificate.path import BOUND_MARGIN, PathCertificate, Piece, certify_agents, certify_path
-from ..certificate.threshold import velocity_bound
+from ..certificate.enclosure import velocity_bound
 from ..core.intervals import Interval
 from .outcomes import REFINE_REL, LOCATE_ULPS
 
