@@ -288,7 +288,8 @@ def _print_tail(cert: Any, out: str | None) -> None:
 
 def _certify_first_order(args: argparse.Namespace, spec: Any, a: Assessment, rule: str, phase: int, law: Any,
                          state: np.ndarray, t: float, design_state: np.ndarray) -> int:
-    from .certificate.path import CERT_SCHEMA, certify_agents, certify_path
+    from .certificate.path import certify_agents, certify_path
+    from .certificate.records import CERT_SCHEMA
 
     end = a.phases[phase - 1].end
     kw = dict(delta_u=spec.controller.delta_u, t_end=end, noise_bound=spec.noise.bound,
@@ -356,7 +357,8 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         raise StlVerifyError(f"{args.cert}: no such file") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise StlVerifyError(f"{args.cert}: not a readable JSON certificate ({e})") from None
-    from .certificate.path import RULE, parse_path_certificate, verify_path
+    from .certificate.path import verify_path
+    from .certificate.pieces import RULE, parse_path_certificate
 
     if isinstance(data, dict) and data.get("kind") == AGENT_BUNDLE:
         return _verify_agents(args, spec, data)
@@ -387,7 +389,8 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 def _verify_agents(args: argparse.Namespace, spec: Any, data: dict[str, Any]) -> int:
     """verify-cert on the agents' certificates ``certify --rule etc-path-agents`` writes: each
     is rechecked on its own, and the file holds when every one does."""
-    from .certificate.path import parse_path_certificate, verify_path
+    from .certificate.path import verify_path
+    from .certificate.pieces import parse_path_certificate
     from .core.errors import CertificationError
     from .control.law import phase_law
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from stlverify import load_spec
-from stlverify.certificate.path import (CertificationError, certify_agents, certify_path, parse_path_certificate,
-                                        verify_path)
+from stlverify.certificate.path import CertificationError, certify_agents, certify_path, verify_path
+from stlverify.certificate.pieces import parse_path_certificate
 from stlverify.cli import main
 from stlverify.control.assessment import assess
 from stlverify.control.law import phase_law

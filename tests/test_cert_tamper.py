@@ -19,7 +19,8 @@ from stlverify.control.assessment import assess
 from stlverify.certificate.threshold import parse_certificate, verify
 from stlverify.cli import main
 from stlverify.control.law import phase_law
-from stlverify.certificate.path import parse_path_certificate, verify_path
+from stlverify.certificate.path import verify_path
+from stlverify.certificate.pieces import parse_path_certificate
 from stlverify.control.spec import load_spec
 
 PAPER = Path(__file__).resolve().parents[1] / "examples" / "paper_three_robots.toml"

@@ -61,7 +61,7 @@ def test_the_compiled_look_ahead_says_nothing_is_safe_past_the_horizon():
 def _one_piece(jac, delta_u):
     """A first-order certificate of one piece anchored at 0 on the box [-1, 1]^2 x [0, 1]
     with d = 0 and W = 0: its bound is |J z|."""
-    from stlverify.certificate.path import PathCertificate, Piece
+    from stlverify.certificate.pieces import PathCertificate, Piece
 
     z, jac = np.zeros(3), np.array([jac])
     piece = Piece(0.0, 1.0, z, np.zeros(1), np.zeros(1), jac, np.zeros((1, 3)), np.array([-1.0, -1.0, 0.0]),

@@ -15,7 +15,8 @@ from stlverify.cli import main
 from stlverify.control.law import PhaseLaw
 from stlverify.control.funnel import FunnelChoices, design
 from stlverify.sim.noise import PiecewiseConstant
-from stlverify.certificate.path import certify_path, parse_path_certificate, verify_path
+from stlverify.certificate.path import certify_path, verify_path
+from stlverify.certificate.pieces import parse_path_certificate
 from stlverify.sim.rules import Direct, FirstOrder, Periodic, Refused, Threshold, controller_named
 from stlverify.sim.loop import HoldEnd, RunStatus, run_phase, simulate
 from stlverify.testing.strategies import law_cases

@@ -5,11 +5,10 @@ certificate, and their independent recheck.
 
 from __future__ import annotations
 
-from .path import (BOUND_MARGIN, PathCertificate, Piece, REMAINDER_SHARE, RULE, certify_agents, certify_path,
-    parse_path_certificate,
-    verify_path)
 from .enclosure import (BoxFailure, LawEnclosure, NoBox, compiled_law, enclose_law, enclose_refined, kernel_module,
                         point_magnitudes, speed_bound, velocity_bound)
+from .path import REMAINDER_SHARE, certify_agents, certify_path, verify_path
+from .pieces import BOUND_MARGIN, RULE, PathCertificate, Piece, parse_path_certificate
 from .recheck import CertificateCheck, PathCheck, check_certificate, check_path_certificate
 from .records import CERT_SCHEMA, Verdict, provenance_reasons, read_matrix, read_number, read_vector, weaker
 from .threshold import Certificate, certify, parse_certificate, verify, zeno_bound
@@ -24,4 +23,4 @@ __all__ = [
     "zeno_bound",
 ]
 
-check_exports(__name__, __all__, ('enclosure', 'path', 'recheck', 'records', 'threshold'))
+check_exports(__name__, __all__, ('enclosure', 'path', 'pieces', 'recheck', 'records', 'threshold'))

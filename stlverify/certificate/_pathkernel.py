@@ -1,4 +1,4 @@
-"""A compiled (numba) twin of :meth:`stlverify.certificate.path.PathCertificate.safe`.
+"""A compiled (numba) twin of :meth:`stlverify.certificate.pieces.PathCertificate.safe`.
 
 The closed loop asks a first-order certificate "can the rule fire within ``h`` of this
 measured ``(t, x)``?" at every step of its scan and at 66 look-aheads of the Zeno bound: a
@@ -12,7 +12,7 @@ of the threshold).  No rounding
 mode is involved: ``safe`` compares float terms with the threshold exactly as the numpy
 version does, and the certificate's soundness rests on the enclosures inside its pieces.
 
-The numpy method stays the reference (:meth:`~stlverify.certificate.path.PathCertificate.safe_reference`).
+The numpy method stays the reference (:meth:`~stlverify.certificate.pieces.PathCertificate.safe_reference`).
 """
 
 from __future__ import annotations

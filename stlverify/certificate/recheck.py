@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from .threshold import Certificate
 from ..control.law import PhaseLaw
-from .path import PathCertificate
+from .pieces import PathCertificate
 
 __all__ = ["CertificateCheck", "check_certificate", "PathCheck", "check_path_certificate"]
 

@@ -43,7 +43,8 @@ from numpy.typing import NDArray
 from ..certificate.threshold import Certificate, certify
 from ..core.errors import CertificationError, RefusalReason, OutsideFunnelError, StlVerifyError
 from ..control.law import PhaseLaw
-from ..certificate.path import BOUND_MARGIN, PathCertificate, Piece, certify_agents, certify_path
+from ..certificate.path import certify_agents, certify_path
+from ..certificate.pieces import BOUND_MARGIN, PathCertificate, Piece
 from ..certificate.enclosure import velocity_bound
 from ..core.intervals import Interval
 from .outcomes import REFINE_REL, LOCATE_ULPS
