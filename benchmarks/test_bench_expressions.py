@@ -65,12 +65,12 @@ SCRIPT = textwrap.dedent("""
     import time
     t0 = time.perf_counter()
     from stlverify import StateSpace, parse
-    from stlverify.control.plants import ExpressionPlant
+    from stlverify.control.expression_plant import ExpressionPlant
     import numpy as np
     plant = ExpressionPlant.from_expressions({"x": 2}, inputs=2, f=["0.1*tanh(x[0])", "-0.2*x[1]"],
         g=[["1 + 0.3*sin(x[1])^2", "0"], ["0.1*cos(x[0])", "2"]])
     pred = parse("3 - exp(-x[0]) - x[1]^2 > 0", StateSpace.from_dims({"x": 2}))
-    from stlverify.control.plants import _expression_block_arrays
+    from stlverify.control.expression_plant import _expression_block_arrays
     from stlverify.logic._softmin import expression_arrays
     _expression_block_arrays((plant,)); expression_arrays((pred,))   # every function the kernels call
     plant.held(np.zeros(2), np.ones(2), np.zeros(2))(np.linspace(0, 1, 5))

@@ -14,7 +14,7 @@ import pytest
 from stlverify import ParseError, StateSpace, parse
 from stlverify.control import concavity
 from stlverify.control.concavity import Proof, prove_concave
-from stlverify.control.plants import ExpressionPlant
+from stlverify.control.expression_plant import ExpressionPlant
 from stlverify.core import _rounding as r
 from stlverify.core.errors import DomainError
 from stlverify.core.intervals import Interval

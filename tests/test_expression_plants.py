@@ -11,7 +11,8 @@ import scipy.integrate
 from stlverify import AssumptionError, Interval, PlantError, SpecError, assess, loads_spec
 from stlverify.control._integrator import _A, _B, _C, _E, _P
 from stlverify.control.concavity import Proof, prove_concave
-from stlverify.control.plants import ExpressionPlant, LinearDrift, Omnidirectional, SingleIntegrator, Stack
+from stlverify.control.plants import LinearDrift, Omnidirectional, SingleIntegrator, Stack
+from stlverify.control.expression_plant import ExpressionPlant
 from stlverify.core.errors import PlantCheckFailure
 from stlverify.testing.plantcheck import check_plant
 

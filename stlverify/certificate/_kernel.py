@@ -38,8 +38,8 @@ from ..core import _rounding as _rounding_module
 from ..core._numba_cache import depend_on
 from ..core._rounding import _HUGE, _dn, _exp, _log_pt, _mul, _pmul, _recip, _sqr, _trig, _up
 from ..core.intervals import TRANSCENDENTAL_ULPS, Interval, point_matmul
-from ..control.plants import (ExpressionPlant, LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack,
-                              _expression_block_arrays)
+from ..control.plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack
+from ..control.expression_plant import ExpressionPlant, _expression_block_arrays
 from ..logic import _softmin as _softmin_module
 from ..logic._softmin import AFFINE, BALL, BAND, EXPRESSION, SQUARED_BALL, pack
 from ..logic._softmin import evaluate as _rho_at
@@ -1302,7 +1302,7 @@ class VelocityBlocks:
     mb: np.ndarray
     drift: np.ndarray  # (blocks, size, size)
     inmap: np.ndarray  # (blocks, size, size)
-    expressions: tuple  # the expression agents' (stlverify.control.plants._expression_block_arrays)
+    expressions: tuple  # the expression agents' (stlverify.control.expression_plant._expression_block_arrays)
 
     @property
     def arrays(self) -> tuple[Any, ...]:

@@ -15,7 +15,8 @@ import mpmath
 import numpy as np
 
 from ..control.law import PhaseLaw
-from ..control.plants import ExpressionPlant, LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle
+from ..control.plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle
+from ..control.expression_plant import ExpressionPlant
 from ..logic.predicates import Affine, Ball, Band, ExprPredicate, Predicate, SquaredBall
 from ..symbolic import tree as ex
 

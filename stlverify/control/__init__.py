@@ -12,8 +12,8 @@ from .optimum import Optimum
 from .funnel import AUTO, Design, Funnel, FunnelChoices, design
 from .gain import EPS_FOLLOW, Balanced, balanced_gain, follow_factor, gain_json, gain_matrix, gain_text
 from .law import PhaseLaw, phase_law
-from .plants import (ExpressionPlant, LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle,
-    check_assumption1)
+from .plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle, check_assumption1
+from .expression_plant import ExpressionPlant
 from .spec import ControllerSpec, NoiseSpec, Spec, load_spec, loads_spec
 from ..core.surface import check_exports
 
@@ -28,5 +28,5 @@ __all__ = [
     "superlevel_unbounded",
 ]
 
-check_exports(__name__, __all__, ('assessment', 'concavity', 'convex', 'funnel', 'gain', 'law', 'optimum', 'plants',
-                                  'spec'))
+check_exports(__name__, __all__, ('assessment', 'concavity', 'convex', 'expression_plant', 'funnel', 'gain', 'law',
+                                  'optimum', 'plants', 'spec'))

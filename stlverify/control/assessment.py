@@ -23,7 +23,8 @@ from ..core.errors import AssumptionError, DomainError
 from ..logic.formula import And, Formula, Not, Or, Temporal, Until
 from .funnel import Design, design
 from .gain import gain_json
-from .plants import ExpressionPlant, Plant, Stack, check_assumption1
+from .plants import Plant, Stack, check_assumption1
+from .expression_plant import ExpressionPlant
 from ..logic.predicates import Band, ExprPredicate, Predicate
 from ..logic.semantics import SoftMin, leaves
 from .spec import Spec

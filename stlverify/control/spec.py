@@ -26,7 +26,8 @@ from ..logic.formula import Formula, StateSpace
 from .funnel import AUTO, SIDES, FunnelChoices
 from .gain import Balanced, gain_matrix
 from ..logic.parser import parse, parse_expression
-from .plants import ExpressionPlant, LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle
+from .plants import LinearDrift, Omnidirectional, Plant, SingleIntegrator, Stack, Unicycle
+from .expression_plant import ExpressionPlant
 from ..logic.task import Task, classify
 
 __all__ = ["Spec", "ControllerSpec", "NoiseSpec", "load_spec", "loads_spec"]

@@ -1,7 +1,7 @@
 """A bundle with its numbers and names: the compiled side of one predicate or one agent.
 
 :class:`Model` is what an expression predicate (:class:`~stlverify.logic.predicates.ExprPredicate`)
-and an expression plant's agent (:class:`~stlverify.control.plants.ExpressionPlant`) hold: the
+and an expression plant's agent (:class:`~stlverify.control.expression_plant.ExpressionPlant`) hold: the
 trees, their :class:`~stlverify.symbolic.codegen.Bundle`, the exact values of its number
 slots as floats (for the point functions) and as enclosing pairs of floats (for the
 interval function), and the names of its coordinates for messages.  The compiled

@@ -9,7 +9,7 @@ generated models get in stlverify's own tests:
 * **containment**: on random boxes (small and large, around random centres), the model's
   enclosures contain the exact values at the box's corners, centre and random points.
   "Exact" is the oracle's: python-flint's arb balls of the model's own expressions for an
-  :class:`~stlverify.control.plants.ExpressionPlant` (correctly rounded, with a certified
+  :class:`~stlverify.control.expression_plant.ExpressionPlant` (correctly rounded, with a certified
   radius), else the model's float point methods (``f``, ``g``, ``dg_dx``, ``jac_f``) with a
   slack of a few ulps of their terms for their own rounding;
 * **derivatives**: ``dg_dx`` and ``jac_f`` against central differences of ``g`` and ``f``,
@@ -31,7 +31,8 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control.plants import ExpressionPlant, Plant, Stack
+from ..control.plants import Plant, Stack
+from ..control.expression_plant import ExpressionPlant
 from ..core.errors import DomainError, PlantCheckFailure
 from ..core.intervals import Interval
 from ..core.validation import check_count

@@ -259,7 +259,8 @@ class Scenario:
     def _with_params(self, plant: Any) -> Any:
         from fractions import Fraction
 
-        from ..control.plants import ExpressionPlant, Stack
+        from ..control.plants import Stack
+        from ..control.expression_plant import ExpressionPlant
 
         agents = list(plant.agents) if isinstance(plant, Stack) else [plant]
         for index, name, value in self.params:

@@ -649,7 +649,8 @@ def perturbed_params(spec: Any, *, relative: float = 0.05, digits: int = 6
     """
     from fractions import Fraction
 
-    from ..control.plants import ExpressionPlant, Stack
+    from ..control.plants import Stack
+    from ..control.expression_plant import ExpressionPlant
     from ..symbolic.tree import decimal_text
 
     sp = _spec_of(spec)
@@ -781,7 +782,7 @@ def _expression_plants(max_dim: int) -> st.SearchStrategy[tuple[Any, np.ndarray]
 
 
 def _built_plant(parts: tuple[list[str], list[list[str]], dict[str, list[float]]]) -> st.SearchStrategy[Any]:
-    from ..control.plants import ExpressionPlant
+    from ..control.expression_plant import ExpressionPlant
 
     f, g, domain = parts
     n = len(f)
