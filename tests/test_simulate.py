@@ -210,7 +210,7 @@ def test_holding_eps_matches_its_closed_form_and_says_when_a_double_cannot_give_
     without bound towards the maximiser c where the drift still pushes."""
     from stlverify.control.funnel import EPS_RESOLVABLE
     from stlverify.control.plants import LinearDrift
-    from stlverify.sim.loop import demand
+    from stlverify.sim.diagnosis import demand
 
     sp = StateSpace.from_dims({"x": 1})
     c, k, w = 0.625, 2.0, 0.1
@@ -303,7 +303,7 @@ def test_edge_gap_is_the_larger_of_the_state_s_and_the_hold_point_s_distance_to_
     """The same law as above: at x = 76 c / 77 holding the upper edge needs eps = 19 (without
     noise), i.e. the law's hold point is 1 / (1 + e^19) = 5.6e-9 from the edge in xi."""
     from stlverify.control.plants import LinearDrift
-    from stlverify.sim.loop import STIFF_EDGE_GAP, edge_gap
+    from stlverify.sim.diagnosis import STIFF_EDGE_GAP, edge_gap
 
     sp = StateSpace.from_dims({"x": 1})
     c, k = 0.625, 2.0
@@ -330,7 +330,8 @@ def test_a_budget_stop_at_a_stiff_edge_fails_zeno_but_is_judged_up_to_the_stop_w
     from pathlib import Path
 
     from stlverify.testing.capture import PARTIAL_CHECKS
-    from stlverify.sim.loop import STIFF_EDGE_GAP, RunStatus
+    from stlverify.sim.diagnosis import STIFF_EDGE_GAP
+    from stlverify.sim.loop import RunStatus
     from stlverify.testing.store import read_case
     from stlverify.testing.verdicts import judge
 

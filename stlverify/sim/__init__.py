@@ -4,8 +4,8 @@ in time, and the sampled trace of a run.
 
 from __future__ import annotations
 
-from .loop import (CONTROLLERS, FLOWS, PhaseRun, Segment, TaskRun, controller_named, demand,
-    edge_gap, exit_diagnosis, run_phase, run_task, simulate)
+from .diagnosis import STIFF_EDGE_GAP, cap_diagnosis, demand, edge_gap, exit_diagnosis
+from .loop import CONTROLLERS, FLOWS, PhaseRun, Segment, TaskRun, controller_named, run_phase, run_task, simulate
 from .outcomes import LOCATE_ULPS, REFINE_REL, HoldEnd, RunStatus
 from .noise import Noise, PiecewiseConstant, Sinusoids, WorstCase, ZeroNoise, noise_from_spec
 from .rules import (AgentHolds, BoxClaim, CONTROLLERS, Claim, Condition, Continuous, DEFAULT_CONTROLLER, Direct, FirstOrder, FixedThreshold, Hold,
@@ -18,9 +18,9 @@ __all__ = [
     "AgentHolds", "BoxClaim", "CONTROLLERS", "Claim", "Condition", "Continuous", "DEFAULT_CONTROLLER", "Direct", "EPS_SATURATION",
     "EVENT_TIME_RTOL", "FLOWS", "FirstOrder", "FixedThreshold", "Hold", "HoldEnd", "LOCATE_ULPS", "Noise", "PERIOD",
     "PerAgent", "Periodic", "PhaseRun", "PhaseSummary", "PhaseTrace", "PiecewiseConstant", "REFINE_REL", "Refused", "Robustness",
-    "RunStatus", "Sampled", "Segment", "Sinusoids", "Summary", "TaskRun", "Threshold", "Trace", "TriggerRule",
-    "WorstCase", "ZeroNoise", "controller_named", "demand", "edge_gap", "event_slack", "exit_diagnosis",
+    "RunStatus", "STIFF_EDGE_GAP", "Sampled", "Segment", "Sinusoids", "Summary", "TaskRun", "Threshold", "Trace", "TriggerRule",
+    "WorstCase", "ZeroNoise", "cap_diagnosis", "controller_named", "demand", "edge_gap", "event_slack", "exit_diagnosis",
     "noise_from_spec", "run_phase", "run_task", "simulate", "summary", "trace",
 ]
 
-check_exports(__name__, __all__, ('loop', 'noise', 'outcomes', 'rules', 'traces'))
+check_exports(__name__, __all__, ('diagnosis', 'loop', 'noise', 'outcomes', 'rules', 'traces'))

@@ -143,7 +143,7 @@ class Trace:
     seconds: float  # wall time of the run (integration and certification)
     refusal: RefusalReason | None = None  # why, when the rule refused to certify a hold
     #: at the trigger budget: how close to a funnel edge the law held the state there
-    #: (:func:`stlverify.sim.loop.edge_gap`)
+    #: (:func:`stlverify.sim.diagnosis.edge_gap`)
     edge_gap: float | None = None
 
     @property

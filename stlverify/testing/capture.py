@@ -57,7 +57,7 @@ def judge_scenario(scenario: Scenario, checks: tuple[str, ...] | None = None, *,
         Refusals of the rule to certify a hold that are accepted as the end of the run.
     stiff_edges : bool
         Accept a run that met its trigger budget within
-        :data:`~stlverify.sim.loop.STIFF_EDGE_GAP` of a funnel edge as ended
+        :data:`~stlverify.sim.diagnosis.STIFF_EDGE_GAP` of a funnel edge as ended
         (:func:`check_scenario` says why).
 
     Returns
@@ -69,7 +69,7 @@ def judge_scenario(scenario: Scenario, checks: tuple[str, ...] | None = None, *,
     accepted : bool
         Whether the run ended early in a way ``refusals`` or ``stiff_edges`` accepts.
     """
-    from ..sim.loop import STIFF_EDGE_GAP
+    from ..sim.diagnosis import STIFF_EDGE_GAP
 
     from .scenario import settle_process
 
@@ -108,10 +108,10 @@ def check_scenario(prop: str, scenario: Scenario, checks: tuple[str, ...] | None
         declining to promise what it cannot keep.
     stiff_edges : bool
         Accept the trigger budget met while the law held the state within
-        :data:`~stlverify.sim.loop.STIFF_EDGE_GAP` of a funnel edge, where every certified
+        :data:`~stlverify.sim.diagnosis.STIFF_EDGE_GAP` of a funnel edge, where every certified
         threshold is that many times smaller than mid-funnel: a limit of the law and the
         funnel, which the paper's Zeno bound allows, not of the rule
-        (:func:`~stlverify.sim.loop.edge_gap`).  ``stlverify check`` does not accept it: for
+        (:func:`~stlverify.sim.diagnosis.edge_gap`).  ``stlverify check`` does not accept it: for
         a user's own design it is the finding.
 
     Returns
