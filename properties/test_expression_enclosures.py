@@ -1,6 +1,6 @@
 """The generated code's enclosures contain the exact values: arb balls of the same expressions.
 
-For a random expression ``h`` (:func:`stlverify.testing.strategies.expression_trees`) and
+For a random expression ``h`` (:func:`stlverify.testing.expression_strategies.expression_trees`) and
 random boxes, the generated interval function (``h``, its gradient and its Hessian) must
 contain, at the box's corners, centre and random points inside it, the arb balls
 (:mod:`stlverify.testing.oracles`, 200 bits) of ``h`` and of sympy's derivatives of ``h``
@@ -18,7 +18,7 @@ from hypothesis import given, settings, strategies as st
 from stlverify.logic.predicates import ExprPredicate
 from stlverify.symbolic.tree import number
 from stlverify.testing.oracles import ARB_BITS, arb_sympy, arb_tree, verdict
-from stlverify.testing.strategies import expression_trees
+from stlverify.testing.expression_strategies import expression_trees
 
 TREES = max(8, settings().max_examples // 6)
 BOXES = 30

@@ -1,6 +1,6 @@
 """Closed-loop suites of expression plants and expression predicates.
 
-The strategy (:func:`stlverify.testing.strategies.expression_scenarios`) draws a plant from
+The strategy (:func:`stlverify.testing.expression_strategies.expression_scenarios`) draws a plant from
 three families of fixed shape with random numbers (a scaled integrator with a drift, inputs
 that turn with the state, populations with harvesting on a domain away from 0) and a task
 of expression predicates around a feasible point; the certified rules must keep every
@@ -14,7 +14,7 @@ from __future__ import annotations
 from hypothesis import given, settings
 
 from stlverify.testing.pytest_plugin import check_scenario
-from stlverify.testing.strategies import expression_scenarios
+from stlverify.testing.expression_strategies import expression_scenarios
 
 EXAMPLES = max(10, settings().max_examples // 3)
 

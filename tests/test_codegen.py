@@ -8,29 +8,38 @@ from fractions import Fraction
 import mpmath
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import example, given, strategies as st
 
 from stlverify import StateSpace, parse
 from stlverify.core.errors import DomainError
 from stlverify.core.intervals import Interval
 from stlverify.logic.predicates import ExprPredicate
 from stlverify.symbolic import tree as ex
-from stlverify.testing.strategies import expression_trees
+from stlverify.testing.expression_strategies import expression_trees
 
 XY = StateSpace.from_dims({"x": 1, "y": 1})
 
 
 def _mp_h(pred, point):
-    with mpmath.workdps(50):
-        return ex.evaluate(pred.h, [mpmath.mpf(float(v)) for v in point], ex.mpmath_backend())
+    return ex.evaluate(pred.h, [mpmath.mpf(float(v)) for v in point], ex.mpmath_backend())
 
 
 @given(h=expression_trees(variables=2, max_leaves=7),
        point=st.lists(st.floats(-2.0, 2.0), min_size=2, max_size=2))
+@example(h=ex.call("abs", ex.BinOp("*", ex.Var(0, "y0"), ex.Var(1, "y1"))),
+         point=[4.679621547165373e-50, 9.193911068365569e-116])  # 4.3e-165 from the kink (the dev profile's draw)
 def test_symbolic_gradients_and_hessians_equal_finite_differences(h, point):
     pred = ExprPredicate(h, ex.number(0), True, 2)
     x = np.array(point)
+    # mpmath's difference quotients at 50 digits step about 1e-50: next to a kink of abs they
+    # straddle it and are no derivative (found: abs(y0*y1) at (4.7e-50, 9.2e-116), one entry 3.6e4
+    # against 0), so the reference's precision follows the point's distance to the nearest kink
     with mpmath.workdps(50):
+        gaps = [abs(ex.evaluate(n.arg, [mpmath.mpf(float(v)) for v in x], ex.mpmath_backend()))
+                for n in pred.h.walk() if isinstance(n, ex.Call) and n.fn == "abs"]
+        near = min((g for g in gaps if mpmath.isfinite(g) and g != 0), default=mpmath.mpf(1))
+    digits = 50 + max(0, int(-mpmath.log10(near)) - 30) if near < mpmath.mpf(10) ** -30 else 50
+    with mpmath.workdps(digits):
         value = _mp_h(pred, x)
         if not mpmath.isfinite(value) or mpmath.im(value) != 0:
             return  # outside the expression's domain at this point: nothing to differentiate

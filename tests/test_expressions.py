@@ -14,7 +14,7 @@ from stlverify import ParseError, StateSpace, parse
 from stlverify.logic.predicates import Affine, Ball, Band, ExprPredicate, SquaredBall
 from stlverify.logic.parser import parse_expression
 from stlverify.symbolic import tree as ex
-from stlverify.testing.strategies import expression_trees
+from stlverify.testing.expression_strategies import expression_trees
 
 XY = StateSpace.from_dims({"x": 1, "y": 1})
 Y01 = StateSpace.from_dims({"y0": 1, "y1": 1})

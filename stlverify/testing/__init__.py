@@ -2,7 +2,7 @@
 capture and replay of failures, and the campaign engines.
 
 Modules imported by path, not re-exported here (their dependencies are heavy):
-* ``strategies``: Hypothesis strategies (imports hypothesis);
+* ``strategies``, ``expression_strategies``: Hypothesis strategies (import hypothesis);
 * ``oracles``: arb balls of expressions (imports python-flint, of the test extra);
 * ``runner``: the suite runner of ``stlverify check`` (imports hypothesis);
 * ``pytest_plugin``: the pytest11 entry point (imports pytest);
@@ -31,7 +31,7 @@ __all__ = [
 ]
 
 #: modules of this package imported by path, not re-exported (their dependencies are heavy)
-STANDALONE = ('strategies', 'runner', 'pytest_plugin', 'oracles', 'teams')
+STANDALONE = ('strategies', 'expression_strategies', 'runner', 'pytest_plugin', 'oracles', 'teams')
 
 check_exports(__name__, __all__, ('campaign', 'capture', 'plantcheck', 'rtamt_bridge', 'scenario', 'store',
                                    'verdicts'))
