@@ -21,7 +21,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "stlverify"
 #: the layers, lowest first; a module may import from its own layer and the ones before it
 LAYERS = ("core", "symbolic", "logic", "control", "certificate", "sim", "testing")
 #: the top: the command line and what only it uses, free to import any layer
-TOP = ("__init__", "__main__", "cli", "live", "plots")
+TOP = ("__init__", "__main__", "cli", "cli_certificates", "live", "plots")
 
 
 def _imported(path: Path, package_root: Path) -> list[tuple[int, str]]:
