@@ -13,7 +13,7 @@ from stlverify.core.errors import CertificationError
 from stlverify.logic.formula import AffineExpr, StateSpace, Term
 from stlverify.logic.predicates import Ball
 from stlverify.logic.semantics import SoftMin
-from stlverify.sim import loop
+from stlverify.sim import _march, loop
 from stlverify.sim.rules import _ThresholdCondition
 from stlverify.testing.strategies import law_cases
 
@@ -37,8 +37,8 @@ def test_first_outside_is_numpys(case, seed, spread):
     xs = case.x + spread * rng.standard_normal((65, case.x.size))
     xs[rng.integers(0, 65)] = np.nan if seed % 3 == 0 else xs[0]
     with np.errstate(invalid="ignore"):
-        want = _first(loop._funnel_margin(law, ts, xs) <= 0)
-    assert loop._first_outside(law, ts, xs) == want
+        want = _first(_march._funnel_margin(law, ts, xs) <= 0)
+    assert _march._first_outside(law, ts, xs) == want
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -78,13 +78,13 @@ def test_first_outside_on_a_chunk_with_exits_and_nan():
     xs = np.array([[0.0], [1.0], [np.nan], [3.0]])  # rho 2, 1, nan, -1
     ts = np.zeros(4)
     # funnel rho_max 2.5, gamma 1: xi = -0.5, -1.5 (outside), nan, -3.5
-    assert loop._first_outside(law, ts, xs) == 1 == _first(loop._funnel_margin(law, ts, xs) <= 0)
-    assert loop._first_outside(law, ts[[0, 2]], xs[[0, 2]]) == 1  # NaN is outside
-    assert loop._first_outside(law, ts[:1], xs[:1]) is None
+    assert _march._first_outside(law, ts, xs) == 1 == _first(_march._funnel_margin(law, ts, xs) <= 0)
+    assert _march._first_outside(law, ts[[0, 2]], xs[[0, 2]]) == 1  # NaN is outside
+    assert _march._first_outside(law, ts[:1], xs[:1]) is None
 
 
 def test_a_compiled_chunk_is_the_grid_the_states_and_the_look_ahead_of_the_numpy_scan():
-    """``held_chunk`` (through :func:`loop._compiled_chunk`) gives :func:`loop._grid`'s
+    """``held_chunk`` (through :func:`_march._compiled_chunk`) gives :func:`_march._grid`'s
     points, the hold's states there and the first step the numpy look-ahead
     (``_ThresholdCondition.safe``) cannot prove, all to the bit, on the plants' compiled
     flows (the grid cut at ``stop``, with its repeated points removed).  Most draws must
@@ -107,14 +107,14 @@ def test_a_compiled_chunk_is_the_grid_the_states_and_the_look_ahead_of_the_numpy
         if flow is None or getattr(flow, "data", None) is None:  # the series flow: no compiled chunk
             reached.append(False)
             return
-        traj = loop._Held([flow], np.array([case.t]), case.t, case.x, case.t + 10.0)
-        chunk = loop._compiled_chunk(traj, cond)
+        traj = _march._Held([flow], np.array([case.t]), case.t, case.x, case.t + 10.0)
+        chunk = _march._compiled_chunk(traj, cond)
         assert chunk is not None
         h = float(cert.delta_t) * rng.uniform(0.01, 0.2)
         t0 = case.t + float(cert.delta_t) * rng.uniform(0.0, 0.5)
-        stop = t0 + stop_at * loop._CHUNK * h
+        stop = t0 + stop_at * _march._CHUNK * h
         ts, xs, j = chunk(t0, h, stop)
-        want_ts = loop._grid(t0, h, stop)
+        want_ts = _march._grid(t0, h, stop)
         want_xs = traj(want_ts)
         assert ts.tobytes() == want_ts.tobytes()
         assert xs.tobytes() == want_xs.tobytes()
@@ -129,7 +129,7 @@ def test_a_compiled_chunk_is_the_grid_the_states_and_the_look_ahead_of_the_numpy
 
 
 def test_the_compiled_scan_ends_every_hold_where_the_numpy_scan_does():
-    """:func:`loop._compiled_scan` (the whole scan of a threshold hold in one call) against
+    """:func:`_march._compiled_scan` (the whole scan of a threshold hold in one call) against
     the numpy scan on the same run: every hold ends at the same time for the same cause, so
     the runs are the same to the bit.  A band of 0.3 or 2 (wider than the funnel's half
     width of 0.5) hands chunks, or every chunk, back to the numpy scan mid-hold, which must
@@ -169,9 +169,9 @@ def test_the_compiled_scan_ends_every_hold_where_the_numpy_scan_does():
         with pytest.MonkeyPatch.context() as mp:
             mp.setattr(_scankernel, "locate_held", spy)
             if band is not None:
-                mp.setattr(loop, "WATCH_BAND", band)
+                mp.setattr(_march, "WATCH_BAND", band)
             fast = run()
-            mp.setattr(loop, "_compiled_scan", lambda *args: None)
+            mp.setattr(_march, "_compiled_scan", lambda *args: None)
             ref = run()
         assert statuses or not fast.segments, "a hold was not scanned compiled"  # (a run refused at once has none)
         scanned.append(bool(statuses))
@@ -197,5 +197,5 @@ def test_the_compiled_scan_ends_every_hold_where_the_numpy_scan_does():
 def test_the_loop_reads_the_compiled_scans_statuses_as_the_kernel_numbers_them():
     from stlverify.sim import _scankernel
 
-    assert (loop._STATE_END, loop._TIME_END) == (_scankernel.STATE_END, _scankernel.TIME_END)
-    assert _scankernel.HANDED_OVER not in (loop._STATE_END, loop._TIME_END)
+    assert (_march._STATE_END, _march._TIME_END) == (_scankernel.STATE_END, _scankernel.TIME_END)
+    assert _scankernel.HANDED_OVER not in (_march._STATE_END, _march._TIME_END)

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 
 from stlverify.control.spec import load_spec
 from stlverify.logic.semantics import SoftMin
-from stlverify.sim import loop
+from stlverify.sim import _march, loop
 from stlverify.sim.rules import Threshold
 from stlverify.testing.strategies import law_cases
 
@@ -123,8 +123,8 @@ def test_a_planted_fault_or_a_spy_on_the_general_path_turns_the_fused_update_off
 
     assert loop._general_path_intact()
     for module, name in ((rules, "certify"), (_kernel, "certify_point"), (_kernel, "_certify"),
-                         (_scankernel, "locate_held"), (loop, "_held_segment"), (loop, "_compiled_scan"),
-                         (loop, "_locate"), (loop, "_hold_trajectory"),
+                         (_scankernel, "locate_held"), (loop, "_held_segment"), (_march, "_compiled_scan"),
+                         (_march, "_locate"), (loop, "_hold_trajectory"),
                          (rules.Threshold, "certificate"), (rules.Threshold, "hold")):
         with monkeypatch.context() as mp:
             original = getattr(module, name)

@@ -231,7 +231,7 @@ def first_outside(xs: np.ndarray, gamma: np.ndarray, rho_max: float, kinds: np.n
                   mats: np.ndarray, shifts: np.ndarray, params: np.ndarray, ex: tuple, eta: float) -> int:
     """The first row of ``xs`` (N, n) whose funnel margin ``min(1 + xi, -xi)`` is not a
     positive finite number, ``-1`` if none: the closed loop's scan
-    (:func:`stlverify.sim.loop._first_outside`).  ``xi = (rho - rho_max) / gamma`` with
+    (:func:`stlverify.sim._march._first_outside`).  ``xi = (rho - rho_max) / gamma`` with
     ``gamma`` (N,) the funnel's width at each row's time, computed by the caller with the
     funnel's own numpy :meth:`~stlverify.control.funnel.Funnel.gamma`, and ``rho`` from
     :func:`evaluate`, so the decisions are numpy's ``_funnel_margin``'s to the bit for the

@@ -1,6 +1,6 @@
 """Compiled (numba) twins of the two questions the closed loop's scan asks of every chunk.
 
-:func:`stlverify.sim.loop._locate` marches a hold over chunks of up to 65 grid points and
+:func:`stlverify.sim._march._locate` marches a hold over chunks of up to 65 grid points and
 asks, per chunk: where does the state first leave the funnel (``min(1 + xi, -xi) <= 0``),
 and where can the threshold rule's certified look-ahead first not prove a step safe
 (``|x - x_i| + speed h <= delta`` fails)?  In numpy each answer takes about ten calls on
@@ -15,15 +15,15 @@ order, element by element, so the answers are numpy's to the bit:
 
 :func:`held_chunk` asks the look-ahead's question of a threshold hold under a compiled held
 flow (:class:`~stlverify.control._flows.CompiledFlow`) together with the two steps before
-it, in one call: the chunk's grid (:func:`stlverify.sim.loop._grid`'s floats) and the states
+it, in one call: the chunk's grid (:func:`stlverify.sim._march._grid`'s floats) and the states
 there (:func:`~stlverify.control._flows.held_states`).  It calls ``held_states`` in another
 file, which numba compiles into this file's cache entries: they are keyed by the sources of
 ``control/_flows.py`` and ``logic/_softmin.py`` too
 (:func:`stlverify.core._numba_cache.depend_on`).
 
 :func:`locate_held` runs the whole scan of a threshold hold that way (the march, its
-refinement, the funnel watch), as :func:`stlverify.sim.loop._locate` does, as long as the
-funnel's margin stays above a band (:data:`stlverify.sim.loop.WATCH_BAND`): its width
+refinement, the funnel watch), as :func:`stlverify.sim._march._locate` does, as long as the
+funnel's margin stays above a band (:data:`stlverify.sim._march.WATCH_BAND`): its width
 ``gamma`` comes from the C library's ``exp``, not numpy's (which uses AVX-512 here), so
 the margin can differ from numpy's by a few ulps, and where it comes within the band of an
 edge the scan hands the chunk back to the numpy code, which decides it.  Away from an
@@ -71,7 +71,7 @@ def first_unsafe_box(ts: np.ndarray, xs: np.ndarray, x0: np.ndarray, delta_x: np
 
 @njit(cache=True)
 def _chunk_grid(t: float, h: float, stop: float, steps: int) -> np.ndarray:
-    """:func:`stlverify.sim.loop._grid`: ``min(t + h k, stop)`` for ``k = 0 .. steps``,
+    """:func:`stlverify.sim._march._grid`: ``min(t + h k, stop)`` for ``k = 0 .. steps``,
     without repeated points."""
     ts = np.empty(steps + 1)
     count, last = 0, 0.0
@@ -131,7 +131,7 @@ STATE_END, TIME_END, HANDED_OVER = 0, 1, 2
 
 @njit(cache=True)
 def _tolerance(t: float, t0: float, locate_ulps: float, refine_rel: float) -> float:
-    """:func:`stlverify.sim.loop._tolerance`: ``np.spacing`` of the positive ``|t| + 1`` is
+    """:func:`stlverify.sim._march._tolerance`: ``np.spacing`` of the positive ``|t| + 1`` is
     its distance to the next double."""
     a = abs(t) + 1.0
     x = locate_ulps * (np.nextafter(a, np.inf) - a)
@@ -146,7 +146,7 @@ def locate_held(t0: float, stop: float, h0: float, steps: int, shrink: float, lo
                 delta_x: np.ndarray, speed: np.ndarray, funnel: tuple, kinds: np.ndarray, dims: np.ndarray,
                 mats: np.ndarray, shifts: np.ndarray, params: np.ndarray, ex: tuple, eta: float,
                 band: float) -> tuple[int, float, float, float, float, np.ndarray]:
-    """:func:`stlverify.sim.loop._locate` for a certified threshold hold under a compiled
+    """:func:`stlverify.sim._march._locate` for a certified threshold hold under a compiled
     held flow: chunks of :func:`held_chunk`, the march refined where the look-ahead fails,
     the funnel watched on each chunk's new part.  ``funnel = (gamma0, gamma_inf, decay,
     start, rho_max)``.  Returns ``(status, end, t, h, watched, x_end)``: :data:`STATE_END` at
