@@ -17,7 +17,7 @@ import sys
 import numpy as np
 from scipy.optimize import minimize
 
-from stlverify.certificate.threshold import certify
+from stlverify.certificate.threshold import BoxSearch, certify
 
 from .paper_phase1 import scenario
 
@@ -45,7 +45,7 @@ def measure(splits: int, seed: int = 0, *, tangent: bool = False) -> dict[str, f
     rng = np.random.default_rng(seed)
     ratios, deltas = [], []
     for x, t in zip(states, times):
-        cert = certify(law, x, float(t), delta_u=50.0, splits=splits, tangent=tangent)
+        cert = certify(law, x, float(t), delta_u=50.0, search=BoxSearch(splits=splits, tangent=tangent))
         ratios.append(cert.lipschitz / sampled_sup(law, cert, rng))
         deltas.append(cert.delta)
     r = np.array(ratios)

@@ -12,7 +12,7 @@ of u on the certified box never exceed L_z (and never exceed the row-wise bounds
 import pytest
 from hypothesis import assume, HealthCheck, event, given, settings
 
-from stlverify.certificate.threshold import certify
+from stlverify.certificate.threshold import BoxSearch, certify
 from stlverify.core.errors import CertificationError
 from stlverify.certificate.recheck import check_certificate, check_path_certificate
 from stlverify.certificate.path import certify_path
@@ -22,9 +22,11 @@ PAIRS = 10_000
 
 
 def certificate_holds(case, *, aniso, **tier):
+    """Certify at the case's state with the search settings ``tier`` (:class:`BoxSearch`'s
+    fields) and recheck the certificate by sampling; ``None`` where it refused."""
     try:
         cert = certify(case.law, case.x, case.t, delta_u=case.delta_u, aniso=aniso, noise_bound=case.noise_bound,
-                       **tier)
+                       search=BoxSearch(**tier))
     except CertificationError:
         event("refused")
         assume(False)  # a refusal claims nothing; Hypothesis fails the test if most draws end here

@@ -70,7 +70,7 @@ AGENT_BUNDLE = "stlverify-agent-certificates"
 
 
 def cmd_certify(args: argparse.Namespace) -> int:
-    from .certificate.threshold import certify
+    from .certificate.threshold import BoxSearch, Provenance, certify
 
     spec = load_spec(args.spec)
     a = assess(spec)
@@ -89,8 +89,8 @@ def cmd_certify(args: argparse.Namespace) -> int:
                                  f"to --rule {rule}")
         return _certify_first_order(args, spec, a, rule, phase, law, state, t, design_state)
     cert = certify(law, state, t, delta_u=spec.controller.delta_u, aniso=rule == "etc-aniso",
-                   noise_bound=spec.noise.bound, spec_sha256=spec.digest, phase=phase, design_state=design_state,
-                   splits=args.splits, tangent=args.tangent)
+                   noise_bound=spec.noise.bound, provenance=Provenance(spec.digest, phase, design_state),
+                   search=BoxSearch(splits=args.splits, tangent=args.tangent))
     if args.out:
         try:
             atomic_write(args.out, cert.dumps())

@@ -183,14 +183,14 @@ def test_a_forger_who_grows_every_claim_together_is_caught_by_the_load_check():
     see that the thresholds now let ``sum_j M_kj delta_j`` exceed ``delta_u``.  With it loosened
     to ``2 delta_u`` this certificate would pass (the checker-fault table plants that)."""
     from stlverify.certificate.enclosure import enclose_refined, speed_bound
-    from stlverify.certificate.threshold import certify, zeno_bound
+    from stlverify.certificate.threshold import Provenance, certify, zeno_bound
     from stlverify.core.intervals import Interval, row_sum_max_up
 
     spec = load_spec(str(PAPER))
     state = np.array([float(v) for v in STATE.split(",")])
     law = phase_law(assess(spec), 1, spec.x0)
     data = json.loads(certify(law, state, 2.0, delta_u=spec.controller.delta_u, noise_bound=spec.noise.bound,
-                              spec_sha256=spec.digest, phase=1, design_state=spec.x0).dumps())
+                              provenance=Provenance(spec.digest, 1, spec.x0)).dumps())
     cert = parse_certificate(data, spec.space.dim)
     dx, dt = cert["delta_x"] * 1.3, cert["delta_t"] * 1.3
     x, t = cert["x"], cert["t"]

@@ -59,8 +59,9 @@ def _python_search(monkeypatch, u_hat=None):
     if u_hat is not None:
         monkeypatch.setattr(threshold, "_u_at_the_point", lambda law, x, t: u_hat.copy())
     monkeypatch.setattr(threshold, "_compiled_search",
-                        lambda law, compiled, x, t, weights, c0, delta_u, hint, max_evals, rel_tol, evaluate:
-                        threshold._search_scale(evaluate, weights, c0, delta_u, hint, max_evals, rel_tol))
+                        lambda req, compiled, weights, c0, hint:
+                        threshold._search_scale(lambda c: req.evaluate(c, weights), weights, c0, req.delta_u, hint,
+                                                req.search.max_evals, req.search.rel_tol))
 
 
 def _recording(function, results):
@@ -74,7 +75,8 @@ def _recording(function, results):
 def _certify(case, aniso, hint, max_evals):
     try:
         return threshold.certify(case.law, case.x, case.t, delta_u=case.delta_u, aniso=aniso,
-                                 noise_bound=case.noise_bound, scale_hint=hint, max_evals=max_evals)
+                                 noise_bound=case.noise_bound, scale_hint=hint,
+                                 search=threshold.BoxSearch(max_evals=max_evals))
     except CertificationError as e:
         return str(e)
 

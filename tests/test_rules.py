@@ -284,14 +284,14 @@ def test_a_piece_whose_predicted_motion_overflows_is_refused_with_its_reason():
 def test_the_certifiers_reject_a_search_budget_below_one_by_name():
     # with none, the path search made no piece and failed on unpacking, not with a refusal
     from stlverify.certificate.path import certify_path
-    from stlverify.certificate.threshold import certify
+    from stlverify.certificate.threshold import BoxSearch, certify
     from stlverify.core.errors import ParameterError
 
     law, _ = _plane_law()
     with pytest.raises(ParameterError, match=r"^max_pieces=0: expected at least 1$"):
         certify_path(law, np.zeros(2), 0.0, delta_u=1.0, t_end=1.0, max_pieces=0)
     with pytest.raises(ParameterError, match=r"^max_evals=0: expected at least 1$"):
-        certify(law, np.zeros(2), 0.0, delta_u=1.0, max_evals=0)
+        certify(law, np.zeros(2), 0.0, delta_u=1.0, search=BoxSearch(max_evals=0))
 
 
 def _certified_or_refused(case, pieces):

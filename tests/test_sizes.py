@@ -19,11 +19,6 @@ MODULE_LINES, FUNCTION_LINES, PARAMETERS = 800, 80, 10
 OVER = {
     "testing/runner.py:run_check": (99, 12),
     "cli.py:build_parser": (96, 0),
-    "certificate/threshold.py:certify": (96, 15),
-    "certificate/threshold.py:_certificate": (15, 22),
-    "certificate/threshold.py:_from_fused": (13, 13),
-    "certificate/threshold.py:_compiled_search": (26, 11),
-    "certificate/threshold.py:certificate": (4, 11),
     "certificate/path.py:_certify": (93, 13),
     "certificate/path.py:verify_path": (92, 8),
     "certificate/path.py:_chain": (65, 13),

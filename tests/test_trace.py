@@ -186,7 +186,7 @@ def test_a_failed_solve_that_took_no_step_is_sampled_as_missing_not_a_crash():
     from scipy.integrate import solve_ivp
 
     from stlverify.sim.noise import ZeroNoise
-    from stlverify.sim.loop import _Ode
+    from stlverify.sim._march import _Ode
     from stlverify.sim.traces import _sample_times
 
     t1 = 8.0

@@ -111,7 +111,8 @@ def test_zeno_allows_the_scans_location_floor_where_tau_is_a_few_ulps():
     """Next to a stiff edge tau is 32 ulps of t (the stored two-phase case 9a48f549): the scan
     ends a hold at a step of up to LOCATE_ULPS ulps of |t| + 1 that it cannot prove safe, so
     a gap that much below tau is the scan's resolution; twice that is not."""
-    from stlverify.sim.loop import LOCATE_ULPS, _tolerance
+    from stlverify.sim._march import _tolerance
+    from stlverify.sim.outcomes import LOCATE_ULPS
 
     t0, tau = 0.893991508413011, 3.5472920928248144e-15
     floor = _tolerance(t0 + tau, t0)

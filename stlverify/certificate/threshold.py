@@ -23,7 +23,7 @@ import json
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,7 +36,7 @@ from .enclosure import LawEnclosure, NoBox, compiled_law, enclose_refined, kerne
 from .records import (CERT_SCHEMA, Verdict, provenance_reasons, read_matrix, read_number, read_vector,
                       weaker)
 
-__all__ = ["Certificate", "certify", "verify", "parse_certificate", "zeno_bound"]
+__all__ = ["Certificate", "Provenance", "BoxSearch", "certify", "verify", "parse_certificate", "zeno_bound"]
 
 Array = NDArray[np.float64]
 
@@ -162,11 +162,109 @@ _THRESHOLD_MARGIN = 64 * np.finfo(float).eps
 _MAX_EVALS, _REL_TOL = 24, 0.05
 
 
+@dataclass(frozen=True, slots=True)
+class Provenance:
+    """Where a certificate comes from, as it records it (so that :func:`verify` can tell it
+    was made for the spec it is checked against, and design the same law again).
+
+    Parameters
+    ----------
+    spec_sha256 : str
+        The spec's digest.
+    phase : int
+        The index (from 1) of the phase the law belongs to.
+    design_state : array_like, shape (n,), optional
+        The state the phase's funnel was designed from (the spec's initial state for phase 1,
+        the state at the switch for a later one); the certified state if not given.
+    """
+
+    spec_sha256: str = ""
+    phase: int = 1
+    design_state: ArrayLike | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class BoxSearch:
+    """How :func:`certify` searches the box size and encloses each box.
+
+    Parameters
+    ----------
+    splits : int
+        Bisections of the box per evaluation (the tighter, slower tier; 0 by default, see
+        docs/benchmarks.md for the measured trade-off).
+    max_evals : int
+        The most scales the search evaluates (each one box, enclosed with ``splits``
+        bisections).
+    rel_tol : float
+        The search stops once the best certified scale is within this fraction of the upper
+        end of its bracket.
+    tangent : bool
+        The tangent bound on rho of :func:`~stlverify.certificate.enclosure.enclose_law` for
+        every box (numpy only, so it also sets the engine of the point evaluation to numpy).
+    engine : {"auto", "numpy", "kernel"}
+        The enclosure's implementation, as in :func:`~stlverify.certificate.enclosure.enclose_law`.
+    """
+
+    splits: int = DEFAULT_SPLITS
+    max_evals: int = _MAX_EVALS
+    rel_tol: float = _REL_TOL
+    tangent: bool = False
+    engine: str = "auto"
+
+
+#: the closed loop's certificates: no spec digest, phase 1, the default search
+_LOOP_PROVENANCE, _DEFAULT_SEARCH = Provenance(), BoxSearch()
+
+
+@dataclass(frozen=True, slots=True)
+class _Request:
+    """One certification's inputs, as each of its steps reads them (``started``: when it
+    started, ``time.perf_counter``)."""
+
+    law: PhaseLaw
+    x: Array
+    t: float
+    delta_u: float
+    aniso: bool
+    noise_bound: float
+    provenance: Provenance
+    search: BoxSearch
+    started: float
+
+    def evaluate(self, c: float, weights: Array) -> "tuple[LawEnclosure, Array] | NoBox":
+        """The enclosure of the box ``x +- c w[:n]`` x ``[t, t + c w[n]]`` (the search
+        evaluates its scales with it)."""
+        d = c * weights
+        box = _box(self.x, d[:-1])
+        return enclose_refined(self.law, box.lo, box.hi, self.t, self.t + d[-1], splits=self.search.splits,
+                               weights=weights, tangent=self.search.tangent, engine=self.search.engine)
+
+    def refused(self, reason: NoBox | None) -> CertificationError:
+        return CertificationError(f"no box around the state at t = {self.t:g} can be certified: {reason}",
+                                  RefusalReason.NO_BOX)
+
+
+class _Found(NamedTuple):
+    """A search's certified box, by the names of the compiled call's
+    :class:`~stlverify.certificate._kernel.FusedCertificate` (:func:`_certificate` reads
+    either)."""
+
+    scale: float
+    box_scale: float
+    weights: Array
+    thresholds: Array
+    row_mag: Array
+    speed: Array
+    box_lo: Array
+    box_hi: Array
+    lipschitz: float
+    tau: float
+    u_hat: Array
+
+
 def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: bool = False,
-            noise_bound: float = 0.0, spec_sha256: str = "", phase: int = 1,
-            design_state: ArrayLike | None = None, splits: int = DEFAULT_SPLITS, max_evals: int = _MAX_EVALS,
-            rel_tol: float = _REL_TOL, scale_hint: float | None = None, tangent: bool = False,
-            engine: str = "auto") -> Certificate:
+            noise_bound: float = 0.0, scale_hint: float | None = None, provenance: Provenance = _LOOP_PROVENANCE,
+            search: BoxSearch = _DEFAULT_SEARCH) -> Certificate:
     """The largest certified threshold at ``(x, t)`` that the box search finds.
 
     Parameters
@@ -181,100 +279,75 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
         Per-component thresholds (beyond the paper) instead of the paper's single one.
     noise_bound : float
         ``W`` with ``||w||_inf <= W``, for the Zeno bound.
-    spec_sha256 : str
-        The spec's digest, stored in the certificate so that :func:`verify` can tell it was
-        made for that spec.
-    phase : int
-        The index (from 1) of the phase ``law`` belongs to, stored in the certificate.
-    design_state : array_like, shape (n,), optional
-        The state the phase's funnel was designed from (the spec's initial state for phase 1,
-        the state at the switch for a later one), stored so that a recheck can design the
-        same law again; ``x`` if not given.
-    splits : int
-        Bisections of the box per evaluation (the tighter, slower tier; 0 by default, see
-        docs/benchmarks.md for the measured trade-off).
-    max_evals : int
-        The most scales the search evaluates (each one box, enclosed with ``splits``
-        bisections).
-    rel_tol : float
-        The search stops once the best certified scale is within this fraction of the upper
-        end of its bracket.
     scale_hint : float, optional
         Where to start the box search, e.g. the previous trigger's scale in a closed loop.
-    tangent : bool
-        The tangent bound on rho of :func:`enclose_law` for every box (numpy only, so it
-        also sets the engine of the point evaluation to numpy).
-    engine : {"auto", "numpy", "kernel"}
-        The enclosure's implementation, as in :func:`enclose_law`.
+    provenance : Provenance
+        What the certificate records about where it comes from.
+    search : BoxSearch
+        How the box size is searched and each box enclosed.
 
     Raises
     ------
     CertificationError
         Outside the funnel, or where no positive box can be certified.
     """
+    engine, tangent = search.engine, search.tangent
     law_kernel = compiled_law(law) if engine != "numpy" and not tangent else None
     kernel = kernel_module() if law_kernel is not None else None  # JIT compilation is start-up, not certification
-    check_count("max_evals", max_evals)
-    started = time.perf_counter()
-    xa = np.asarray(x, dtype=float)
-    n = xa.size
-
-    evaluate = functools.partial(_enclose_box, law, xa, t, splits, tangent, engine)
-
-    def refused(reason: NoBox | None) -> CertificationError:
-        return CertificationError(f"no box around the state at t = {t:g} can be certified: {reason}",
-                                  RefusalReason.NO_BOX)
-
-    def certificate(u_hat: Array, scale: float, box_scale: float, weights: Array, thresholds: Array,
-                    box: tuple[Array, Array], mag: Array, speed: Array, lipschitz: float, tau: float,
-                    enclosure: "LawEnclosure | Callable[[], LawEnclosure]") -> Certificate:
-        return _certificate(law, xa, t, spec_sha256, phase, design_state, noise_bound, splits, tangent, aniso, started,
-                            u_hat, scale, box_scale, weights, thresholds, box, mag, speed, lipschitz, tau, enclosure)
-
-    compiled = law_kernel if splits <= 0 else None
+    check_count("max_evals", search.max_evals)
+    req = _Request(law, np.asarray(x, dtype=float), t, delta_u, aniso, noise_bound, provenance, search,
+                   time.perf_counter())
+    compiled = law_kernel if search.splits <= 0 else None
     if compiled is not None:
-        fused = kernel.certify_point(law, compiled, xa, float(t), delta_u, noise_bound, aniso, scale_hint, max_evals,
-                                     rel_tol, _THRESHOLD_MARGIN)
+        fused = kernel.certify_point(law, compiled, req.x, float(t), delta_u, noise_bound, aniso, scale_hint,
+                                     search.max_evals, search.rel_tol, _THRESHOLD_MARGIN)
         if fused is not None:  # the whole certificate in one compiled call; the report's enclosure on demand
             if not fused.found:
-                raise refused(evaluate(fused.failed_at, fused.weights))  # type: ignore[arg-type]
-            return _from_fused(law, xa, t, fused, spec_sha256, phase, design_state, noise_bound, splits, tangent,
-                               aniso, engine, started)
+                raise req.refused(req.evaluate(fused.failed_at, fused.weights))  # type: ignore[arg-type]
+            return _from_fused(req, fused)
+    return _searched(req, compiled, scale_hint)
+
+
+def _searched(req: _Request, compiled: Any, scale_hint: float | None) -> Certificate:
+    """:func:`certify` step by step in Python: ``u_hat``, the point's ``|J|``, the box's
+    shape, the search (compiled where ``compiled`` is the kernel's law), the speed and Zeno
+    bounds."""
+    law, xa, t, n = req.law, req.x, req.t, req.x.size
     u_hat = _u_at_the_point(law, xa, float(t))
-    j0 = point_magnitudes(law, xa, float(t), "numpy" if tangent else engine)
+    j0 = point_magnitudes(law, xa, float(t), "numpy" if req.search.tangent else req.search.engine)
     if not np.all(np.isfinite(j0)):
         raise _not_finite(t)
-    weights, c0 = _search_weights(law, xa, u_hat, j0, delta_u, noise_bound, aniso)
-    at = lambda c: evaluate(c, weights)  # noqa: E731
+    weights, c0 = _search_weights(law, xa, u_hat, j0, req.delta_u, req.noise_bound, req.aniso)
     if compiled is not None:
-        best, reason = _compiled_search(law, compiled, xa, t, weights, c0, delta_u, scale_hint, max_evals, rel_tol, at)
+        best, reason = _compiled_search(req, compiled, weights, c0, scale_hint)
     else:
-        best, reason = _search_scale(at, weights, c0, delta_u, scale_hint, max_evals, rel_tol)
+        best, reason = _search_scale(functools.partial(req.evaluate, weights=weights), weights, c0, req.delta_u,
+                                     scale_hint, req.search.max_evals, req.search.rel_tol)
     if best is None:
-        raise refused(reason)
+        raise req.refused(reason)
     scale, box_scale, enc, mag = best
     thresholds = scale * weights
-    speed = speed_bound(law, _box(xa, thresholds[:n]), u_hat, noise_bound)
+    speed = speed_bound(law, _box(xa, thresholds[:n]), u_hat, req.noise_bound)
     box = _box(xa, (box_scale * weights)[:n])
-    return certificate(u_hat, scale, box_scale, weights, thresholds, (box.lo, box.hi), mag, speed,
-                       row_sum_max_up(mag), zeno_bound(thresholds[:n], float(thresholds[n]), speed), enc)
+    found = _Found(scale, box_scale, weights, thresholds, mag, speed, box.lo, box.hi, row_sum_max_up(mag),
+                   zeno_bound(thresholds[:n], float(thresholds[n]), speed), u_hat)
+    return _certificate(req, found, enc)
 
 
-def _certificate(law: PhaseLaw, xa: Array, t: float, spec_sha256: str, phase: int, design_state: ArrayLike | None,
-                 noise_bound: float, splits: int, tangent: bool, aniso: bool, started: float, u_hat: Array,
-                 scale: float, box_scale: float, weights: Array, thresholds: Array, box: tuple[Array, Array],
-                 mag: Array, speed: Array, lipschitz: float, tau: float,
-                 enclosure: "LawEnclosure | Callable[[], LawEnclosure]") -> Certificate:
-    """The :class:`Certificate` of a search's result at ``(xa, t)``, ``started`` being when
-    its certification started (``time.perf_counter``)."""
-    n = xa.size
+def _certificate(req: _Request, found: Any, enclosure: "LawEnclosure | Callable[[], LawEnclosure]") -> Certificate:
+    """The :class:`Certificate` of a search's result ``found`` (a :class:`_Found`, or the
+    compiled call's :class:`~stlverify.certificate._kernel.FusedCertificate`)."""
+    xa, t, w, th = req.x, req.t, found.weights, found.thresholds
+    n, prov = xa.size, req.provenance
     # positionally, in the order of _CERTIFICATE_FIELDS (keywords cost 2 us more, at every update
     # of a closed loop; tests/test_certify.py holds that tuple to the class's fields)
-    return Certificate(spec_sha256, phase, xa.copy(), float(t), box[0], box[1], float(t + box_scale * weights[n]),
-                       u_hat, lipschitz, float(thresholds.min()) if aniso else float(scale), thresholds[:n].copy(),
-                       float(thresholds[n]), speed, tau, float(noise_bound), time.perf_counter() - started,
-                       dict(_funnel_json(law)), np.asarray(design_state if design_state is not None else xa, dtype=float),
-                       enclosure, mag, splits, tangent, aniso)
+    return Certificate(prov.spec_sha256, prov.phase, xa.copy(), float(t), found.box_lo, found.box_hi,
+                       float(t + found.box_scale * w[n]), found.u_hat, found.lipschitz,
+                       float(th.min()) if req.aniso else float(found.scale), th[:n].copy(), float(th[n]), found.speed,
+                       found.tau, float(req.noise_bound), time.perf_counter() - req.started,
+                       dict(_funnel_json(req.law)),
+                       np.asarray(prov.design_state if prov.design_state is not None else xa, dtype=float),
+                       enclosure, found.row_mag, req.search.splits, req.search.tangent, req.aniso)
 
 
 #: :class:`Certificate`'s fields in the order :func:`_certificate` passes them
@@ -283,17 +356,11 @@ _CERTIFICATE_FIELDS = ("spec_sha256", "phase", "x", "t", "box_lo", "box_hi", "t_
                        "_enclosure", "row_mag", "splits", "tangent", "aniso")
 
 
-def _from_fused(law: PhaseLaw, xa: Array, t: float, fused: Any, spec_sha256: str, phase: int,
-                design_state: ArrayLike | None, noise_bound: float, splits: int, tangent: bool, aniso: bool,
-                engine: str, started: float) -> Certificate:
+def _from_fused(req: _Request, fused: Any) -> Certificate:
     """The certificate from the compiled call's result ``fused`` (a
     :class:`~stlverify.certificate._kernel.FusedCertificate` that found a box); its report's
     enclosure is computed on first use."""
-    w = fused.weights
-    enclosure = functools.partial(_enclosure_at, law, xa, t, splits, tangent, engine, fused.box_scale, w)
-    return _certificate(law, xa, t, spec_sha256, phase, design_state, noise_bound, splits, tangent, aniso, started,
-                        fused.u_hat, fused.scale, fused.box_scale, w, fused.thresholds, (fused.box_lo, fused.box_hi),
-                        fused.row_mag, fused.speed, fused.lipschitz, fused.tau, enclosure)
+    return _certificate(req, fused, functools.partial(_enclosure_at, req, fused.box_scale, fused.weights))
 
 
 def _fused_certificate(law: PhaseLaw, x: Array, t: float, fused: Any, noise_bound: float, aniso: bool,
@@ -302,24 +369,13 @@ def _fused_certificate(law: PhaseLaw, x: Array, t: float, fused: Any, noise_boun
     closed loop's arguments (no spec digest, phase 1, no bisections, the default engine);
     for the closed loop's compiled update (:func:`stlverify.sim.loop._fused_update`), which
     certifies and scans in one call.  Its ``seconds`` include that call's scan."""
-    return _from_fused(law, x, t, fused, "", 1, None, noise_bound, 0, False, aniso, "auto", started)
+    return _from_fused(_Request(law, x, t, math.nan, aniso, noise_bound, _LOOP_PROVENANCE, _DEFAULT_SEARCH, started),
+                       fused)
 
 
-def _enclose_box(law: PhaseLaw, xa: Array, t: float, splits: int, tangent: bool, engine: str, c: float,
-                 weights: Array) -> "tuple[LawEnclosure, Array] | NoBox":
-    """The enclosure of the box ``xa +- c w[:n]`` x ``[t, t + c w[n]]`` (:func:`certify`'s
-    search evaluates its scales with it)."""
-    n = xa.size
-    d = c * weights
-    box = _box(xa, d[:n])
-    return enclose_refined(law, box.lo, box.hi, t, t + d[n], splits=splits, weights=weights, tangent=tangent,
-                           engine=engine)
-
-
-def _enclosure_at(law: PhaseLaw, xa: Array, t: float, splits: int, tangent: bool, engine: str, c: float,
-                  weights: Array) -> LawEnclosure:
+def _enclosure_at(req: _Request, c: float, weights: Array) -> LawEnclosure:
     """The enclosure of the box of scale ``c`` that a compiled certificate certified."""
-    return _enclosed(_enclose_box(law, xa, t, splits, tangent, engine, c, weights))
+    return _enclosed(req.evaluate(c, weights))
 
 
 def _enclosed(got: "tuple[LawEnclosure, Array] | NoBox") -> LawEnclosure:
@@ -366,9 +422,7 @@ def _search_weights(law: PhaseLaw, x: Array, u_hat: Array, j0: Array, delta_u: f
     return weights, delta_u / max(float((np.abs(j0) * weights).sum(axis=1).max()), 1e-300)
 
 
-def _compiled_search(law: PhaseLaw, compiled: Any, x: Array, t: float, weights: Array, c0: float, delta_u: float,
-                     scale_hint: float | None, max_evals: int, rel_tol: float,
-                     evaluate: Callable[[float], "tuple[LawEnclosure, Array] | NoBox"]
+def _compiled_search(req: _Request, compiled: Any, weights: Array, c0: float, scale_hint: float | None
                      ) -> tuple[tuple[float, float, LawEnclosure, Array] | None, NoBox | None]:
     """:func:`_search_scale`'s answer from its compiled twin
     (:func:`stlverify.certificate._kernel.search`), which runs the same search on the
@@ -378,10 +432,11 @@ def _compiled_search(law: PhaseLaw, compiled: Any, x: Array, t: float, weights: 
     compiled search declines (a row of ``J`` longer than numpy's pairwise block)."""
     from . import _kernel
 
-    got = _kernel.search(law, compiled, x, t, weights, c0, delta_u, scale_hint, max_evals, rel_tol,
-                         _THRESHOLD_MARGIN)
+    evaluate = functools.partial(req.evaluate, weights=weights)
+    got = _kernel.search(req.law, compiled, req.x, req.t, weights, c0, req.delta_u, scale_hint, req.search.max_evals,
+                         req.search.rel_tol, _THRESHOLD_MARGIN)
     if got is None:
-        return _search_scale(evaluate, weights, c0, delta_u, scale_hint, max_evals, rel_tol)
+        return _search_scale(evaluate, weights, c0, req.delta_u, scale_hint, req.search.max_evals, req.search.rel_tol)
     found, scale, c, failed_at = got[:4]
     if not found:
         reason = evaluate(failed_at)

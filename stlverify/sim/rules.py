@@ -40,7 +40,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from ..certificate.threshold import Certificate, certify
+from ..certificate.threshold import BoxSearch, Certificate, certify
 from ..core.errors import CertificationError, RefusalReason, OutsideFunnelError, StlVerifyError
 from ..control.law import PhaseLaw
 from ..certificate.path import certify_agents, certify_path
@@ -278,8 +278,8 @@ class Threshold(TriggerRule):
                     previous: Hold | None) -> Certificate:
         hint = previous.certificate.delta_t if previous is not None and isinstance(previous.certificate, Certificate) \
             else None
-        return certify(law, x, t, delta_u=delta_u, aniso=self.aniso, noise_bound=noise_bound, splits=self.splits,
-                       scale_hint=hint)
+        return certify(law, x, t, delta_u=delta_u, aniso=self.aniso, noise_bound=noise_bound, scale_hint=hint,
+                       search=BoxSearch(splits=self.splits))
 
     def hold(self, law: PhaseLaw, x: Array, t: float, t_end: float, *, delta_u: float, noise_bound: float,
              previous: Hold | None) -> Hold | Refused:
