@@ -70,7 +70,8 @@ AGENT_BUNDLE = "stlverify-agent-certificates"
 
 
 def cmd_certify(args: argparse.Namespace) -> int:
-    from .certificate.threshold import BoxSearch, Provenance, certify
+    from .certificate.records import Provenance
+    from .certificate.threshold import BoxSearch, certify
 
     spec = load_spec(args.spec)
     a = assess(spec)
@@ -126,12 +127,11 @@ def _print_tail(cert: Any, out: str | None) -> None:
 def _certify_first_order(args: argparse.Namespace, spec: Any, a: Assessment, rule: str, phase: int, law: Any,
                          state: np.ndarray, t: float, design_state: np.ndarray) -> int:
     from .certificate.path import certify_agents, certify_path
-    from .certificate.records import CERT_SCHEMA
+    from .certificate.records import CERT_SCHEMA, Provenance
 
     end = a.phases[phase - 1].end
     kw = dict(delta_u=spec.controller.delta_u, t_end=end, noise_bound=spec.noise.bound,
-              max_pieces=1 if rule == "etc-linear" else 64, spec_sha256=spec.digest, phase=phase,
-              design_state=design_state)
+              max_pieces=1 if rule == "etc-linear" else 64, provenance=Provenance(spec.digest, phase, design_state))
     if rule == "etc-path-agents":
         certs = certify_agents(law, state, t, None, range(len(law.plant.agent_blocks())), **kw)
         text = json.dumps({"schema": CERT_SCHEMA, "kind": AGENT_BUNDLE, "rule": rule,

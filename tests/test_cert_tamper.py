@@ -183,7 +183,8 @@ def test_a_forger_who_grows_every_claim_together_is_caught_by_the_load_check():
     see that the thresholds now let ``sum_j M_kj delta_j`` exceed ``delta_u``.  With it loosened
     to ``2 delta_u`` this certificate would pass (the checker-fault table plants that)."""
     from stlverify.certificate.enclosure import enclose_refined, speed_bound
-    from stlverify.certificate.threshold import Provenance, certify, zeno_bound
+    from stlverify.certificate.records import Provenance
+    from stlverify.certificate.threshold import certify, zeno_bound
     from stlverify.core.intervals import Interval, row_sum_max_up
 
     spec = load_spec(str(PAPER))

@@ -16,6 +16,7 @@ from stlverify.control.law import PhaseLaw
 from stlverify.control.funnel import FunnelChoices, design
 from stlverify.sim.noise import PiecewiseConstant
 from stlverify.certificate.path import certify_path, verify_path
+from stlverify.certificate.records import Provenance
 from stlverify.certificate.pieces import parse_path_certificate
 from stlverify.sim.rules import Direct, FirstOrder, Periodic, Refused, Threshold, controller_named
 from stlverify.sim.loop import HoldEnd, RunStatus, run_phase, simulate
@@ -127,7 +128,7 @@ def test_the_look_ahead_is_sound_for_any_motion_within_the_velocity_enclosures(c
 
 def test_a_first_order_certificate_round_trips_and_verifies(tmp_path):
     law, x0 = _plane_law()
-    cert = certify_path(law, x0, 0.0, delta_u=0.5, t_end=3.0, noise_bound=0.05, spec_sha256="abc")
+    cert = certify_path(law, x0, 0.0, delta_u=0.5, t_end=3.0, noise_bound=0.05, provenance=Provenance("abc"))
     again = parse_path_certificate(json.loads(cert.dumps()), 2, 2)
     assert again.to_json() == cert.to_json()
     assert verify_path(again, law, delta_u=0.5, spec_sha256="abc").holds
@@ -156,7 +157,7 @@ def _piece_edit(cert, k, **changes):
 ])
 def test_verify_rejects_a_first_order_certificate_whose_claim_was_made_stronger(edit, needle):
     law, x0 = _plane_law()
-    cert = certify_path(law, x0, 0.0, delta_u=0.5, t_end=3.0, spec_sha256="abc")
+    cert = certify_path(law, x0, 0.0, delta_u=0.5, t_end=3.0, provenance=Provenance("abc"))
     assert len(cert.pieces) >= 2
     got = verify_path(edit(cert), law, delta_u=0.5, spec_sha256="abc")
     assert not got.holds and any(needle in r for r in got.reasons), got.reasons
@@ -272,12 +273,13 @@ def test_a_piece_whose_predicted_motion_overflows_is_refused_with_its_reason():
     """An unstable drift predicted over a long piece overflows a double; the piece is then
     not certifiable (its box is not a box), and the chain shortens instead of enclosing
     infinities (the thorough soundness suite met it: the velocity enclosure recursed)."""
-    from stlverify.certificate.path import _piece
+    from stlverify.certificate.path import XI_GUARD, _piece, _Plan
     from stlverify.certificate.enclosure import BoxFailure, NoBox
 
     law, _ = _plane_law()
     overflowed = lambda ss: np.full((len(ss), 2), np.inf)  # noqa: E731 - the prediction of an unstable drift
-    got = _piece(law, overflowed, 0.0, 0.0, 1.0, np.zeros(2), np.zeros(2), 0.0)
+    plan = _Plan(law, 0.0, np.zeros(2), 1.0, 0.0, 1.0, overflowed, lambda e: np.zeros(2), (XI_GUARD, XI_GUARD))
+    got = _piece(plan, 0.0, 1.0)
     assert isinstance(got, NoBox) and got.failure is BoxFailure.OVERFLOW and "overflows a double" in str(got)
 
 

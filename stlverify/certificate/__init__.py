@@ -10,8 +10,8 @@ from .enclosure import (BoxFailure, LawEnclosure, NoBox, compiled_law, enclose_l
 from .path import REMAINDER_SHARE, certify_agents, certify_path, verify_path
 from .pieces import BOUND_MARGIN, RULE, PathCertificate, Piece, parse_path_certificate
 from .recheck import CertificateCheck, PathCheck, check_certificate, check_path_certificate
-from .records import CERT_SCHEMA, Verdict, provenance_reasons, read_matrix, read_number, read_vector, weaker
-from .threshold import BoxSearch, Certificate, Provenance, certify, parse_certificate, verify, zeno_bound
+from .records import CERT_SCHEMA, Provenance, Verdict, provenance_reasons, read_matrix, read_number, read_vector, weaker
+from .threshold import BoxSearch, Certificate, certify, parse_certificate, verify, zeno_bound
 from ..core.surface import check_exports
 
 __all__ = [

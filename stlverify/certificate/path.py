@@ -33,14 +33,14 @@ import dataclasses
 
 import math
 import time
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, NamedTuple, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .enclosure import BoxFailure, LawEnclosure, NoBox, enclose_law, velocity_bound
 from .pieces import BOUND_MARGIN, PathCertificate, Piece
-from .records import Verdict, provenance_reasons as _provenance_reasons
+from .records import Provenance, Verdict, provenance_reasons as _provenance_reasons
 from ..core.errors import CertificationError, ParameterError, RefusalReason, OutsideFunnelError
 from ..core.validation import check_count
 from ..control.law import PhaseLaw
@@ -169,21 +169,40 @@ def _predictor(law: PhaseLaw, x: Array, u_hat: Array) -> Callable[[Array], Array
     return at
 
 
+#: a certificate made for no spec in particular (the closed loop's)
+_NO_PROVENANCE = Provenance()
 #: samples of the predicted motion per piece, for its box and its predicted bound
 _SAMPLES = 17
 
 
-def _piece(law: PhaseLaw, predict: Callable[[Array], Array], t: float, s: float, e: float, u_hat: Array,
-           pad_abs: Array, noise_bound: float,
-           at: tuple[Array, Array, Array] | None = None,
-           guard: tuple[float, float] = (XI_GUARD, XI_GUARD),
+@dataclasses.dataclass(frozen=True, slots=True, eq=False)
+class _Plan:
+    """What every piece of one certification shares: the update ``(t, u_hat)``, the budget
+    ``delta_u``, the noise bound, the time ``room`` left in the phase, the predicted motion
+    ``predict(s)`` (``s`` after ``t``), each piece's box padding ``pad_for(e)`` for a piece
+    ending at ``t + e``, and how far its box must keep ``xi`` from the lower and the upper
+    edge (``guard``: ``1 + xi`` and ``-xi``; see :data:`EDGE_SHARE`)."""
+
+    law: PhaseLaw
+    t: float
+    u_hat: Array
+    delta_u: float
+    noise_bound: float
+    room: float
+    predict: Callable[[Array], Array]
+    pad_for: Callable[[float], Array]
+    guard: tuple[float, float]
+
+
+def _piece(plan: _Plan, s: float, e: float, at: tuple[Array, Array, Array] | None = None,
            hull: tuple[Array, Array, Array] | None = None) -> tuple[Piece, Array, Array, LawEnclosure] | NoBox:
     """The piece on ``[t + s, t + e]`` anchored at the predicted state at ``t + s``, with the
     predicted motion on it ``(ts, xs)`` and the law's enclosure over its box; or why its box
-    cannot be certified.  ``at``: the
-    anchor's terms (:func:`_at_anchor`) when already computed for this anchor; ``guard``:
-    how far the box must keep ``xi`` from the lower and the upper edge (``1 + xi`` and
-    ``-xi``; see :data:`EDGE_SHARE`)."""
+    cannot be certified.  ``at``: the anchor's terms (:func:`_at_anchor`) when already
+    computed for this anchor; ``hull``: the states' range since the update, where the box
+    must hold it (``(lo, hi, which states)``)."""
+    law, predict, t, u_hat, noise_bound, guard = plan.law, plan.predict, plan.t, plan.u_hat, plan.noise_bound, plan.guard
+    pad_abs = plan.pad_for(e)
     ss = linspace(s, e, _SAMPLES)
     xs = predict(ss)
     ts = t + ss
@@ -219,8 +238,8 @@ def _piece(law: PhaseLaw, predict: Callable[[Array], Array], t: float, s: float,
 
 
 def certify_path(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, t_end: float, noise_bound: float = 0.0,
-                 max_pieces: int = 64, scale_hint: float | None = None, spec_sha256: str = "", phase: int = 1,
-                 design_state: ArrayLike | None = None) -> PathCertificate:
+                 max_pieces: int = 64, scale_hint: float | None = None,
+                 provenance: Provenance = _NO_PROVENANCE) -> PathCertificate:
     """A first-order certificate at ``(x, t)`` for a hold that may last until ``t_end``.
 
     Parameters
@@ -242,9 +261,9 @@ def certify_path(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, t_end
         stays below ``delta_u``.
     scale_hint : float, optional
         A typical piece length (the previous certificate's), where the search starts.
-    spec_sha256, phase, design_state
+    provenance : Provenance
         Stored in the certificate, as :func:`stlverify.certificate.threshold.certify` stores
-        them, so that :func:`verify_path` can tell the spec and design the same law again.
+        it, so that :func:`verify_path` can tell the spec and design the same law again.
 
     Raises
     ------
@@ -252,15 +271,13 @@ def certify_path(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, t_end
         Outside the funnel, or where no piece around ``z_i`` can be certified.
     """
     check_count("max_pieces", max_pieces)
-    return _certify(law, x, t, None, None, delta_u=delta_u, t_end=t_end, noise_bound=noise_bound,
-                    max_pieces=max_pieces, scale_hint=scale_hint, spec_sha256=spec_sha256, phase=phase,
-                    design_state=design_state)[0]
+    return _certify(law, x, t, None, _Options(delta_u, t_end, noise_bound, max_pieces, scale_hint, provenance))[0]
 
 
 def certify_agents(law: PhaseLaw, x: ArrayLike, t: float, held: ArrayLike | None, agents: Sequence[int], *,
                    delta_u: float, t_end: float, noise_bound: float = 0.0, max_pieces: int = 64,
-                   scale_hint: float | None = None, spec_sha256: str = "", phase: int = 1,
-                   design_state: ArrayLike | None = None) -> tuple[PathCertificate, ...]:
+                   scale_hint: float | None = None,
+                   provenance: Provenance = _NO_PROVENANCE) -> tuple[PathCertificate, ...]:
     """First-order certificates at ``(x, t)`` for the agents ``agents``, each on its own
     inputs, while the others hold ``held``.
 
@@ -282,7 +299,7 @@ def certify_agents(law: PhaseLaw, x: ArrayLike, t: float, held: ArrayLike | None
 
     Parameters
     ----------
-    law, x, t, delta_u, t_end, noise_bound, max_pieces, scale_hint, spec_sha256, phase, design_state
+    law, x, t, delta_u, t_end, noise_bound, max_pieces, scale_hint, provenance
         As for :func:`certify_path`.
     held : array_like, shape (m,), optional
         The input the other agents hold (only shapes the boxes); ``None``: all agents update.
@@ -303,18 +320,50 @@ def certify_agents(law: PhaseLaw, x: ArrayLike, t: float, held: ArrayLike | None
     blocks = law.plant.agent_blocks()
     if not agents or any(not 0 <= k < len(blocks) for k in agents):
         raise ParameterError("agents", list(agents), f"expected indices of the plant's {len(blocks)} agent(s)")
-    return _certify(law, x, t, None if held is None else np.asarray(held, dtype=float), [int(k) for k in agents],
-                    delta_u=delta_u, t_end=t_end, noise_bound=noise_bound, max_pieces=max_pieces,
-                    scale_hint=scale_hint, spec_sha256=spec_sha256, phase=phase, design_state=design_state)
+    return _certify(law, x, t, [int(k) for k in agents],
+                    _Options(delta_u, t_end, noise_bound, max_pieces, scale_hint, provenance,
+                             None if held is None else np.asarray(held, dtype=float)))
 
 
-def _certify(law: PhaseLaw, x: ArrayLike, t: float, held: Array | None, agents: list[int] | None, *, delta_u: float,
-             t_end: float, noise_bound: float, max_pieces: int, scale_hint: float | None, spec_sha256: str,
-             phase: int, design_state: ArrayLike | None) -> tuple[PathCertificate, ...]:
+class _Options(NamedTuple):
+    """:func:`certify_path`'s and :func:`certify_agents`'s options, as :func:`_certify` takes them."""
+
+    delta_u: float
+    t_end: float
+    noise_bound: float
+    max_pieces: int
+    scale_hint: float | None
+    provenance: Provenance
+    held: Array | None = None  # what the agents not certified hold (certify_agents)
+
+
+def _certify(law: PhaseLaw, x: ArrayLike, t: float, agents: list[int] | None, o: _Options
+             ) -> tuple[PathCertificate, ...]:
     """:func:`certify_path` (``agents`` None: one certificate of the whole input) and
     :func:`certify_agents`."""
     started = time.perf_counter()
     xa = np.asarray(x, dtype=float)
+    plan, at0, length, groups = _start(law, xa, t, agents, o)
+    blocks = law.plant.agent_blocks()
+    if o.max_pieces == 1:
+        got = _single_piece(plan, length, at0)
+        chained = got if isinstance(got, NoBox) else (got[0], [got[1]], [0], [])
+    else:
+        chained = _chain(plan, length, o.max_pieces, groups, keep_enclosures=agents is not None and len(blocks) > 1)
+    if isinstance(chained, NoBox):
+        raise CertificationError(f"no box around the state at t = {t:g} can be certified: {chained}",
+                                 RefusalReason.NO_BOX)
+    certs = _certificates(plan, xa, agents, groups, chained, o)
+    seconds = time.perf_counter() - started
+    for cert in certs:  # the chain's time is shared by the agents it serves
+        object.__setattr__(cert, "seconds", seconds / len(certs))
+    return certs
+
+
+def _start(law: PhaseLaw, xa: Array, t: float, agents: list[int] | None, o: _Options
+           ) -> tuple[_Plan, tuple[Array, Array, Array], float, list[slice]]:
+    """The plan of a certification at ``(xa, t)``, the update's anchor terms, the first
+    piece's length and the groups of inputs certified (one per agent, or all)."""
     try:
         u = law.u(xa, t)
     except OutsideFunnelError as e:
@@ -324,7 +373,7 @@ def _certify(law: PhaseLaw, x: ArrayLike, t: float, held: Array | None, agents: 
         groups, u_hat = [slice(0, u.size)], u
     else:
         groups = [blocks[k][1] for k in agents]
-        u_hat = u.copy() if held is None else held.copy()
+        u_hat = u.copy() if o.held is None else o.held.copy()
         for g in groups:
             u_hat[g] = u[g]
     at0 = _at_anchor(law, np.append(xa, t), u_hat)
@@ -332,47 +381,56 @@ def _certify(law: PhaseLaw, x: ArrayLike, t: float, held: Array | None, agents: 
         raise CertificationError(f"the law or its Jacobian is not finite at t = {t:g} (eps saturated or a kink)",
                                  RefusalReason.NOT_FINITE)
     j0 = at0[0]
-    predict = _predictor(law, xa, u_hat)
-    room = t_end - t
+    room = o.t_end - t
     if not room > 0:
         raise CertificationError(f"no time is left in the phase at t = {t:g}", RefusalReason.NO_BOX)
     # a first guess of a piece's length: the time the first-order term alone takes to use the
     # whole budget at the current rate of change of u
-    speed0 = np.abs(law.plant.f(xa) + law.plant.g(xa) @ u_hat) + noise_bound
+    speed0 = np.abs(law.plant.f(xa) + law.plant.g(xa) @ u_hat) + o.noise_bound
     rows = np.concatenate([np.arange(u.size)[g] for g in groups])
     rate = float(np.abs(j0[rows, :-1] @ speed0 + j0[rows, -1]).max())
-    guess = min(room, delta_u / rate if rate > 0 else room)
-    length = min(room, scale_hint) if scale_hint is not None and scale_hint > 0 else 0.5 * guess
+    guess = min(room, o.delta_u / rate if rate > 0 else room)
+    length = min(room, o.scale_hint) if o.scale_hint is not None and o.scale_hint > 0 else 0.5 * guess
+    others = _others_speed(law, xa, t, agents, o) if OTHERS_ENVELOPE > 0 else np.zeros(xa.size)
 
     def pad_for(e: float) -> Array:
         # the noise moves the state off the prediction by up to W e; a floor of a few ulp
         # keeps a still component's box from being empty (no more: next to a funnel edge a
         # box wider than the state's distance to it cannot be certified)
-        return noise_bound * e + 16.0 * np.spacing(1.0 + np.abs(xa)) + OTHERS_ENVELOPE * e * others
-
-    others = np.zeros(xa.size)  # how fast the other agents' states may move, whatever they hold
-    if agents is not None and len(blocks) > 1 and OTHERS_ENVELOPE > 0:
-        enc0 = enclose_law(law, Interval(xa, xa), float(t), float(t))
-        if not isinstance(enc0, NoBox):
-            vlo, vhi = _any_input_velocity(law, enc0, Interval(xa, xa), delta_u, noise_bound)
-            others = np.maximum(np.abs(vlo), np.abs(vhi))
-        for k in agents:  # their own states move under their new inputs, which the prediction has
-            others[blocks[k][0]] = 0.0
+        return o.noise_bound * e + 16.0 * np.spacing(1.0 + np.abs(xa)) + OTHERS_ENVELOPE * e * others
 
     xi0 = float(law.xi(xa, t))
     guard = (max(XI_GUARD, EDGE_SHARE * (1.0 + xi0)), max(XI_GUARD, EDGE_SHARE * -xi0))
-    if max_pieces == 1:
-        got = _single_piece(law, predict, t, u_hat, delta_u, room, length, pad_for, noise_bound, at0, guard)
-        chained = got if isinstance(got, NoBox) else (got[0], [got[1]], [0], [])
-    else:
-        chained = _chain(law, predict, t, u_hat, delta_u, room, length, pad_for, max_pieces, noise_bound, guard,
-                         groups, keep_enclosures=agents is not None and len(blocks) > 1)
-    if isinstance(chained, NoBox):
-        raise CertificationError(f"no box around the state at t = {t:g} can be certified: {chained}",
-                                 RefusalReason.NO_BOX)
+    plan = _Plan(law, t, u_hat, o.delta_u, o.noise_bound, room, _predictor(law, xa, u_hat), pad_for, guard)
+    return plan, at0, length, groups
+
+
+def _others_speed(law: PhaseLaw, xa: Array, t: float, agents: list[int] | None, o: _Options) -> Array:
+    """How fast the states of the agents not certified may move, whatever they hold (for
+    :data:`OTHERS_ENVELOPE`); zero for the agents certified, whose new inputs the
+    prediction has."""
+    blocks = law.plant.agent_blocks()
+    others = np.zeros(xa.size)
+    if agents is not None and len(blocks) > 1:
+        enc0 = enclose_law(law, Interval(xa, xa), float(t), float(t))
+        if not isinstance(enc0, NoBox):
+            vlo, vhi = _any_input_velocity(law, enc0, Interval(xa, xa), o.delta_u, o.noise_bound)
+            others = np.maximum(np.abs(vlo), np.abs(vhi))
+        for k in agents:
+            others[blocks[k][0]] = 0.0
+    return others
+
+
+def _certificates(plan: _Plan, xa: Array, agents: list[int] | None, groups: list[slice], chained: tuple,
+                  o: _Options) -> tuple[PathCertificate, ...]:
+    """One certificate per group of inputs from the chain of pieces ``chained``, each with
+    its Zeno bound (refused where it is not positive)."""
+    law, t, u_hat, delta_u, noise_bound = plan.law, plan.t, plan.u_hat, plan.delta_u, plan.noise_bound
     pieces, expected, last, encs = chained
-    method = f"first-order-{'single' if max_pieces == 1 else 'path'}"
-    design = np.asarray(design_state if design_state is not None else xa, dtype=float)
+    blocks = law.plant.agent_blocks()
+    method = f"first-order-{'single' if o.max_pieces == 1 else 'path'}"
+    prov = o.provenance
+    design = np.asarray(prov.design_state if prov.design_state is not None else xa, dtype=float)
     g_size = None  # |g| over the hull of the chain's boxes, once: for the agents' velocity enclosures
     if encs:
         g_size = _g_size(law, Interval(np.min([p.lo[:-1] for p in pieces], axis=0),
@@ -387,7 +445,7 @@ def _certify(law: PhaseLaw, x: ArrayLike, t: float, held: Array | None, agents: 
             agent = (k, (su.start, su.stop), (sx.start, sx.stop))
             own = [_agent_piece(law, p, encs[j] if encs else None, g, sx, delta_u, noise_bound, g_size)
                    for j, p in enumerate(own)]
-        cert = PathCertificate(spec_sha256, phase, xa.copy(), float(t), u_hat[g].copy(), float(delta_u),
+        cert = PathCertificate(prov.spec_sha256, prov.phase, xa.copy(), float(t), u_hat[g].copy(), float(delta_u),
                                float(noise_bound), tuple(own), 0.0, law.funnel_json(), design, law.gain.copy(), 0.0,
                                method, expected[i], agent)
         tau = _zeno_bound(cert)
@@ -397,9 +455,6 @@ def _certify(law: PhaseLaw, x: ArrayLike, t: float, held: Array | None, agents: 
                                      "(the state sits on its box's face)", RefusalReason.NO_BOX)
         object.__setattr__(cert, "tau", tau)
         certs.append(cert)
-    seconds = time.perf_counter() - started
-    for cert in certs:  # the chain's time is shared by the agents it serves
-        object.__setattr__(cert, "seconds", seconds / len(certs))
     return tuple(certs)
 
 
@@ -438,9 +493,7 @@ def _predicted_hold(piece: Piece, ts: Array, xs: Array, threshold: float, rows: 
     return None if over.size == 0 else float(ts[max(over[0] - 1, 0)])
 
 
-def _chain(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_hat: Array, delta_u: float, room: float,
-           length: float, pad_for: Callable[[float], Array], max_pieces: int,
-           noise_bound: float, guard: tuple[float, float], groups: list[slice], keep_enclosures: bool = False
+def _chain(plan: _Plan, length: float, max_pieces: int, groups: list[slice], keep_enclosures: bool = False
            ) -> tuple[list[Piece], list[float], list[int], list[LawEnclosure]] | NoBox:
     """Pieces along the predicted motion until every group of inputs (an agent's, or all) is
     predicted to fire: the pieces, each group's predicted firing time (NaN: none within the
@@ -448,6 +501,7 @@ def _chain(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_hat: Ar
     the law's enclosure over each piece's box as well.  A piece is shortened until its
     remainder along the prediction is at most :data:`REMAINDER_SHARE` of ``delta_u`` for
     the groups not yet predicted to fire."""
+    law, u_hat, delta_u, room = plan.law, plan.u_hat, plan.delta_u, plan.room
     threshold = delta_u * (1.0 - BOUND_MARGIN)
     pieces: list[Piece] = []
     encs: list[LawEnclosure] = []
@@ -467,8 +521,7 @@ def _chain(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_hat: Ar
         got: tuple[Piece, Array, Array, LawEnclosure] | NoBox | None = None
         for _ in range(MAX_SHORTENINGS):  # shorten the piece until it is certified and its remainder fits
             e = min(s + length, room)
-            got = _piece(law, predict, t, s, e, u_hat, pad_for(e), noise_bound, guard=guard,
-                         hull=None if hull_mask is None else (hull_lo, hull_hi, hull_mask))
+            got = _piece(plan, s, e, hull=None if hull_mask is None else (hull_lo, hull_hi, hull_mask))
             if isinstance(got, NoBox):
                 reason = got
             else:
@@ -505,21 +558,20 @@ def _chain(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_hat: Ar
     return pieces, fires, [len(pieces) - 1 if end is None else end for end in last], encs
 
 
-def _single_piece(law: PhaseLaw, predict: Callable[[Array], Array], t: float, u_hat: Array, delta_u: float,
-                  room: float, length: float, pad_for: Callable[[float], Array], noise_bound: float,
-                  at: tuple[Array, Array, Array], guard: tuple[float, float]) -> tuple[list[Piece], float] | NoBox:
+def _single_piece(plan: _Plan, length: float, at: tuple[Array, Array, Array]) -> tuple[list[Piece], float] | NoBox:
     """One box anchored at ``z_i`` (its terms ``at``), its length chosen among ``length 2^k``
     to make the predicted hold (the time its bound stays below ``delta_u`` along the
     prediction) longest: ``length`` is the previous update's, where the best rarely moves, so
     the search climbs from it, doubling while the hold grows, else halving while it grows; if
     ``length`` cannot be certified (next to a funnel edge), it halves until one can."""
-    threshold = delta_u * (1.0 - BOUND_MARGIN)
+    t, room = plan.t, plan.room
+    threshold = plan.delta_u * (1.0 - BOUND_MARGIN)
     reason: NoBox | None = None
 
     def held(factor: float) -> tuple[float, Piece] | None:
         nonlocal reason
         e = min(length * factor, room)
-        got = _piece(law, predict, t, 0.0, e, u_hat, pad_for(e), noise_bound, at, guard)
+        got = _piece(plan, 0.0, e, at)
         if isinstance(got, NoBox):
             reason = got
             return None

@@ -9,15 +9,38 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..control.law import PhaseLaw
 from ..core.errors import CertificationError
 
-__all__ = ["CERT_SCHEMA", "Verdict", "read_vector", "read_matrix", "read_number", "weaker", "provenance_reasons"]
+__all__ = ["CERT_SCHEMA", "Provenance", "Verdict", "read_vector", "read_matrix", "read_number", "weaker",
+           "provenance_reasons"]
 
 Array = NDArray[np.float64]
 CERT_SCHEMA = 1
+
+
+@dataclass(frozen=True, slots=True)
+class Provenance:
+    """Where a certificate comes from, as it records it (so that a recheck can tell it was
+    made for the spec it is checked against, and design the same law again); both rules'
+    certificates record it.
+
+    Parameters
+    ----------
+    spec_sha256 : str
+        The spec's digest.
+    phase : int
+        The index (from 1) of the phase the law belongs to.
+    design_state : array_like, shape (n,), optional
+        The state the phase's funnel was designed from (the spec's initial state for phase 1,
+        the state at the switch for a later one); the certified state if not given.
+    """
+
+    spec_sha256: str = ""
+    phase: int = 1
+    design_state: ArrayLike | None = None
 
 
 @dataclass(frozen=True, slots=True)

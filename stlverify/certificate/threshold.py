@@ -33,10 +33,10 @@ from ..core.errors import CertificationError, OutsideFunnelError, RefusalReason
 from ..core.validation import check_count
 from ..core.intervals import Interval, row_sum_max_up
 from .enclosure import LawEnclosure, NoBox, compiled_law, enclose_refined, kernel_module, point_magnitudes, speed_bound
-from .records import (CERT_SCHEMA, Verdict, provenance_reasons, read_matrix, read_number, read_vector,
+from .records import (CERT_SCHEMA, Provenance, Verdict, provenance_reasons, read_matrix, read_number, read_vector,
                       weaker)
 
-__all__ = ["Certificate", "Provenance", "BoxSearch", "certify", "verify", "parse_certificate", "zeno_bound"]
+__all__ = ["Certificate", "BoxSearch", "certify", "verify", "parse_certificate", "zeno_bound"]
 
 Array = NDArray[np.float64]
 
@@ -160,27 +160,6 @@ _THRESHOLD_MARGIN = 64 * np.finfo(float).eps
 #: :func:`certify`'s default search settings (``max_evals``, ``rel_tol``), which the closed
 #: loop's compiled update (:func:`stlverify.sim.loop._fused_update`) uses too
 _MAX_EVALS, _REL_TOL = 24, 0.05
-
-
-@dataclass(frozen=True, slots=True)
-class Provenance:
-    """Where a certificate comes from, as it records it (so that :func:`verify` can tell it
-    was made for the spec it is checked against, and design the same law again).
-
-    Parameters
-    ----------
-    spec_sha256 : str
-        The spec's digest.
-    phase : int
-        The index (from 1) of the phase the law belongs to.
-    design_state : array_like, shape (n,), optional
-        The state the phase's funnel was designed from (the spec's initial state for phase 1,
-        the state at the switch for a later one); the certified state if not given.
-    """
-
-    spec_sha256: str = ""
-    phase: int = 1
-    design_state: ArrayLike | None = None
 
 
 @dataclass(frozen=True, slots=True)
