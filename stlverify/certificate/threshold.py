@@ -36,7 +36,8 @@ from .enclosure import LawEnclosure, NoBox, compiled_law, enclose_refined, kerne
 from .records import (CERT_SCHEMA, Provenance, Verdict, provenance_reasons, read_matrix, read_number, read_vector,
                       weaker)
 
-__all__ = ["Certificate", "BoxSearch", "certify", "verify", "parse_certificate", "zeno_bound"]
+__all__ = ["Certificate", "BoxSearch", "certify", "from_compiled", "verify", "parse_certificate", "zeno_bound",
+           "THRESHOLD_MARGIN"]
 
 Array = NDArray[np.float64]
 
@@ -156,7 +157,9 @@ def _funnel_json(law: PhaseLaw) -> dict[str, float]:
 
 
 DEFAULT_SPLITS = 0
-_THRESHOLD_MARGIN = 64 * np.finfo(float).eps
+#: the search certifies ``delta_u / L (1 - THRESHOLD_MARGIN)``: room for the rounding of the
+#: load's own evaluation
+THRESHOLD_MARGIN = 64 * np.finfo(float).eps
 #: :func:`certify`'s default search settings (``max_evals``, ``rel_tol``), which the closed
 #: loop's compiled update (:func:`stlverify.sim.loop._fused_update`) uses too
 _MAX_EVALS, _REL_TOL = 24, 0.05
@@ -279,7 +282,7 @@ def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: boo
     compiled = law_kernel if search.splits <= 0 else None
     if compiled is not None:
         fused = kernel.certify_point(law, compiled, req.x, float(t), delta_u, noise_bound, aniso, scale_hint,
-                                     search.max_evals, search.rel_tol, _THRESHOLD_MARGIN)
+                                     search.max_evals, search.rel_tol, THRESHOLD_MARGIN)
         if fused is not None:  # the whole certificate in one compiled call; the report's enclosure on demand
             if not fused.found:
                 raise req.refused(req.evaluate(fused.failed_at, fused.weights))  # type: ignore[arg-type]
@@ -342,12 +345,28 @@ def _from_fused(req: _Request, fused: Any) -> Certificate:
     return _certificate(req, fused, functools.partial(_enclosure_at, req, fused.box_scale, fused.weights))
 
 
-def _fused_certificate(law: PhaseLaw, x: Array, t: float, fused: Any, noise_bound: float, aniso: bool,
-                       started: float) -> Certificate:
+def from_compiled(law: PhaseLaw, x: Array, t: float, fused: Any, noise_bound: float, aniso: bool,
+                  started: float) -> Certificate:
     """:func:`certify`'s certificate from the compiled call's result ``fused``, with the
     closed loop's arguments (no spec digest, phase 1, no bisections, the default engine);
     for the closed loop's compiled update (:func:`stlverify.sim.loop._fused_update`), which
-    certifies and scans in one call.  Its ``seconds`` include that call's scan."""
+    certifies and scans in one call.  Its ``seconds`` include that call's scan.
+
+    Parameters
+    ----------
+    law : PhaseLaw
+    x : ndarray, shape (n,)
+    t : float
+        The update's state and absolute time.
+    fused : FusedCertificate
+        The compiled call's result (:class:`stlverify.certificate._kernel.FusedCertificate`),
+        one that found a box.
+    noise_bound : float
+    aniso : bool
+        As for :func:`certify`.
+    started : float
+        When the certification started (``time.perf_counter``).
+    """
     return _from_fused(_Request(law, x, t, math.nan, aniso, noise_bound, _LOOP_PROVENANCE, _DEFAULT_SEARCH, started),
                        fused)
 
@@ -413,7 +432,7 @@ def _compiled_search(req: _Request, compiled: Any, weights: Array, c0: float, sc
 
     evaluate = functools.partial(req.evaluate, weights=weights)
     got = _kernel.search(req.law, compiled, req.x, req.t, weights, c0, req.delta_u, scale_hint, req.search.max_evals,
-                         req.search.rel_tol, _THRESHOLD_MARGIN)
+                         req.search.rel_tol, THRESHOLD_MARGIN)
     if got is None:
         return _search_scale(evaluate, weights, c0, req.delta_u, scale_hint, req.search.max_evals, req.search.rel_tol)
     found, scale, c, failed_at = got[:4]
@@ -457,7 +476,7 @@ def _search_scale(evaluate: Callable[[float], "tuple[LawEnclosure, Array] | NoBo
         load = row_sum_max_up(mag * weights)
         # rounded down, with room for the rounding of the thresholds cap * w_j and of the
         # products M_kj * delta_j when the bound is rechecked
-        cap = math.nextafter(delta_u / load * (1.0 - _THRESHOLD_MARGIN), 0.0)
+        cap = math.nextafter(delta_u / load * (1.0 - THRESHOLD_MARGIN), 0.0)
         lo_b, hi_b = max(lo_b, min(c, cap)), min(hi_b, max(c, cap))
         if best is None or min(c, cap) > best[0]:
             best = (min(c, cap), c, enc, mag)

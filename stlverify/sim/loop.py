@@ -32,9 +32,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..core.errors import ParameterError, RefusalReason, StlVerifyError
 from ..core.validation import check_choice, number_problem
-from ..control.law import PhaseLaw
+from ..certificate.enclosure import compiled_law
+from ..certificate.threshold import BoxSearch, Certificate, THRESHOLD_MARGIN, from_compiled
+from ..control.assessment import assess
+from ..control.law import PhaseLaw, phase_law
 from ..control.funnel import EPS_RESOLVABLE, Funnel
-from .noise import Noise, ZeroNoise
+from ..control.plants import Omnidirectional, SingleIntegrator, Stack
+from .noise import Noise, ZeroNoise, noise_from_spec
 from .outcomes import REFINE_REL, LOCATE_ULPS, HoldEnd, RunStatus
 from . import rules as _rules
 from .rules import CONTROLLERS, Hold, Refused, TriggerRule, controller_named
@@ -141,7 +145,7 @@ def _continuous_segment(law: PhaseLaw, hold: Hold, noise: Noise, t_end: float, r
     test does, a gain too weak for the funnel holds it at eps = -45; the paper's robots with
     gain 1 need eps beyond -34, where LSODA itself stops converging.)  Returns the segment and
     the x-only right-hand side (for the exit's diagnosis)."""
-    from scipy.special import expit
+    from scipy.special import expit  # scipy: loaded by the runs that integrate the continuous law
 
     n = hold.x0.size
     f = law.funnel
@@ -237,10 +241,8 @@ def _update_arguments(law: PhaseLaw) -> tuple[Any, ...] | None:
     integrator and the omnidirectional robots (alone or stacked)."""
     if not law.compiled:  # (and numba stays unloaded)
         return None
-    from ..certificate import _kernel
-    from ..certificate.enclosure import compiled_law as _compiled
+    from ..certificate import _kernel  # numba's modules: loaded on the first compiled update
     from ..control import _flows
-    from ..control.plants import Omnidirectional, SingleIntegrator, Stack
 
     plant = law.plant
     if type(plant) is SingleIntegrator:
@@ -251,7 +253,7 @@ def _update_arguments(law: PhaseLaw) -> tuple[Any, ...] | None:
         kind, bases = _flows.TEAM, plant._robots()
     else:
         return None
-    compiled = _compiled(law)
+    compiled = compiled_law(law)
     certificate = _kernel._fused_arguments(law, compiled) if compiled is not None else None
     scan = _march._scan_arguments(law)
     if certificate is None or scan is None:
@@ -264,9 +266,7 @@ def _fusable(law: PhaseLaw, controller: TriggerRule, noise: Noise, flow: str) ->
     """:func:`_update_arguments` where the run's updates can be compiled whole: the certified
     threshold rule itself (not a subclass) without bisections, closed-form flows and no
     noise; else ``None``."""
-    from .rules import Threshold
-
-    if type(controller) is not Threshold or controller.splits != 0 or flow != "closed" or type(noise) is not ZeroNoise:
+    if type(controller) is not _rules.Threshold or controller.splits != 0 or flow != "closed" or type(noise) is not ZeroNoise:
         return None
     static = _update_arguments(law)
     return static if static is not None and _general_path_intact() else None
@@ -282,7 +282,7 @@ def _general_path_intact() -> bool:
     ``_segment`` need no check: the fused update calls them too.)  Not checked: the helpers
     below these (the first step, the resolution, the plants' flows), which nothing
     replaces, and what :func:`_update_arguments` and :func:`_fused_functions` read once."""
-    from ..certificate import _kernel
+    from ..certificate import _kernel  # numba's modules: loaded when a run may take the fused path
     from . import _scankernel
 
     return (_rules.certify is _GENERAL_PATH["certify"] and _rules.Threshold.hold is _GENERAL_PATH["hold"]
@@ -307,7 +307,8 @@ def _fused_update(law: PhaseLaw, controller: Any, static: tuple[Any, ...], x: Ar
     or ``None`` where the certificate cannot be made there (the general path then says why).
     ``static``: :func:`_fusable`'s."""
     certificate, kind, bases, funnel, packed, eta = static
-    threshold_update, Certificate, FusedCertificate, _fused_certificate, CompiledFlow, search = _fused_functions()
+    threshold_update, FusedCertificate, CompiledFlow = _fused_functions()
+    search = (_SEARCH.max_evals, _SEARCH.rel_tol, THRESHOLD_MARGIN)
     started = time.perf_counter()
     hint = previous.certificate.delta_t if previous is not None and isinstance(previous.certificate, Certificate) \
         else -1.0
@@ -322,7 +323,7 @@ def _fused_update(law: PhaseLaw, controller: Any, static: tuple[Any, ...], x: Ar
         _rules.STATE_ULPS)
     if scan[0] < 0:
         return None
-    hold = _rules._threshold_hold(_fused_certificate(law, x, t, FusedCertificate(*cert[1:]), noise.bound,
+    hold = _rules._threshold_hold(from_compiled(law, x, t, FusedCertificate(*cert[1:]), noise.bound,
                                                      controller.aniso, started), x, t, resolution)
     traj = _march._Held([CompiledFlow(kind, hold.x0, v, w)], np.array([t]), t, hold.x0, stop)
     return hold, _segment(hold, traj, *_march._scanned(law, hold, traj, stop, scan), t_end)
@@ -330,20 +331,18 @@ def _fused_update(law: PhaseLaw, controller: Any, static: tuple[Any, ...], x: Ar
 
 @functools.lru_cache(maxsize=1)
 def _fused_functions() -> tuple[Any, ...]:
-    """What :func:`_fused_update` calls, imported once (numba's modules load on first use; an
-    import statement costs 1.4 us, and there are five), and the search's settings as
-    :func:`~stlverify.certificate.threshold.certify` uses them by default (``max_evals``,
-    ``rel_tol``, the margin)."""
+    """What :func:`_fused_update` calls from the compiled modules, imported once: they load
+    numba, which a run that never takes this path should not (an import statement costs
+    1.4 us, and there are three)."""
     from ..certificate._kernel import FusedCertificate
-    from ..certificate.threshold import (_MAX_EVALS, _REL_TOL, _THRESHOLD_MARGIN, Certificate,
-                                         _fused_certificate)
     from ..control._flows import CompiledFlow
     from ._updatekernel import threshold_update
 
-    return (threshold_update, Certificate, FusedCertificate, _fused_certificate, CompiledFlow,
-            (_MAX_EVALS, _REL_TOL, _THRESHOLD_MARGIN))
+    return threshold_update, FusedCertificate, CompiledFlow
 
 
+#: the search settings of the closed loop's certificates (certify's defaults)
+_SEARCH = BoxSearch()
 _NO_LAMBDA = np.zeros(0, dtype=complex)
 _NO_VECTORS = np.zeros((0, 0), dtype=complex)
 
@@ -505,7 +504,6 @@ def run_task(assessment: Any, *, controller: TriggerRule,
         :func:`run_phase`'s.
     """
     _check_flow(flow)
-    from ..control.law import phase_law
 
     spec = assessment.spec
     x = spec.x0.copy()
@@ -555,8 +553,6 @@ def simulate(spec: Any, controller: TriggerRule, *, dt: float = 0.005, rtol: flo
     if number_problem(dt, positive=True) is not None:
         raise ParameterError("dt", dt, "expected a grid step > 0 in seconds")
     _check_flow(flow)
-    from ..control.assessment import assess
-    from .noise import noise_from_spec
 
     a = assess(spec)
     horizon = a.phases[-1].end
