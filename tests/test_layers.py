@@ -141,3 +141,59 @@ def test_the_layout_tree_names_every_layer_and_module():
         assert missing == [], f"the layout tree's entry for {layer}/ does not name {missing}"
     for name in TOP[2:]:
         assert f"── {name}.py" in tree, name
+
+
+def cycles(package_root: Path) -> list[list[str]]:
+    """Every import cycle among the package's modules, counting imports inside functions (a
+    lazy import hides a cycle from the interpreter, not from a reader).  An import of a
+    package's ``__init__`` from one of its own modules is not counted: the package is the
+    modules' namespace, loaded before them."""
+    modules = {}
+    for path in package_root.rglob("*.py"):
+        parts = list(path.relative_to(package_root.parent).with_suffix("").parts)
+        modules[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    graph: dict[str, set[str]] = {m: set() for m in modules}
+    for name, path in modules.items():
+        for _, target in _imported(path, package_root):
+            while target not in modules and "." in target:  # from a.b import c: the module a.b
+                target = target.rsplit(".", 1)[0]
+            if target in modules and target != name and not name.startswith(target + "."):
+                graph[name].add(target)
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:  # Tarjan's strongly connected components
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while (w := stack.pop()) != v:
+                component.append(w)
+            if component:
+                found.append(sorted(component + [v]))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_no_import_cycle_even_counting_the_imports_inside_functions():
+    assert cycles(PACKAGE) == []
+
+
+def test_the_cycle_check_catches_a_planted_cycle_behind_a_lazy_import(tmp_path):
+    copy = tmp_path / "stlverify"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    target = copy / "sim" / "noise.py"
+    target.write_text(target.read_text() + "\n\ndef _late():\n    from .loop import simulate\n")
+    found = cycles(copy)
+    assert len(found) == 1 and {"stlverify.sim.loop", "stlverify.sim.noise"} <= set(found[0]), found
