@@ -7,7 +7,7 @@ Each benchmark certifies at the state of the paper-phase-1 trajectory at t = 20 
 
 import pytest
 
-from stlverify.certificate.threshold import certify
+from stlverify.certificate.threshold import BoxSearch, certify
 
 from .paper_phase1 import scenario
 
@@ -25,5 +25,5 @@ def test_certify_default_tier(benchmark, aniso):
 @pytest.mark.benchmark(group="certify-9-state")
 def test_certify_bisection_tier(benchmark):
     spec, law, times, states = scenario()
-    cert = benchmark(certify, law, states[STATE], float(times[STATE]), delta_u=50.0, splits=8)
+    cert = benchmark(certify, law, states[STATE], float(times[STATE]), delta_u=50.0, search=BoxSearch(splits=8))
     assert cert.delta > 0
