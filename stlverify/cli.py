@@ -423,6 +423,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action=_Version, help="print the version and exit")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p.commands = {}
+    _add_spec_commands(p, sub)
+    _add_certificate_commands(p, sub, DEFAULT_CONTROLLER)
+    _add_run_commands(p, sub, CONTROLLERS, DEFAULT_CONTROLLER)
+    return p
+
+
+def _add_spec_commands(p: "_Parser", sub: Any) -> None:
+    """``spec`` and ``monitor``: the spec and a trace, judged without running anything."""
     sp = p.add_command(sub, "spec", help="parse a spec, check Assumptions 1-4, report rho_opt and the funnels")
     sp.add_argument("file", help="spec file (TOML)")
     sp.add_argument("--json", action="store_true", help="print the report as JSON")
@@ -435,6 +443,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="print an object with the keys 'verdict' (satisfied, violated, on the boundary or "
                          "undetermined) and 'robustness' (null when undetermined or infinite)")
     mp.set_defaults(run=_cmd_monitor)
+
+
+def _add_certificate_commands(p: "_Parser", sub: Any, default_rule: str) -> None:
+    """``certify`` and ``verify-cert``."""
     cp_ = p.add_command(sub, "certify", help="certify the triggering threshold delta_i at a state and time",
                          description="Certify the triggering threshold delta_i (or a first-order certificate) at a "
                                      "state and time.  Exit codes: 0 certified, 2 bad input, 4 nothing could be "
@@ -444,7 +456,7 @@ def build_parser() -> argparse.ArgumentParser:
     cp_.add_argument("--state", help="comma-separated state (default: the spec's initial state)")
     cp_.add_argument("--time", type=float, default=0.0, help="absolute time t_i (default 0)")
     cp_.add_argument("--phase", type=int, help="phase number (default: the phase running at --time)")
-    cp_.add_argument("--rule", default=DEFAULT_CONTROLLER, choices=CERT_RULES,
+    cp_.add_argument("--rule", default=default_rule, choices=CERT_RULES,
                      help="etc-path: first-order pieces along the predicted motion (default, the best certified "
                           "rule); etc: the paper's threshold; etc-aniso: one per component; etc-linear: the "
                           "first-order bound on one box; etc-path-agents: etc-path's certificate for each agent's "
@@ -462,12 +474,16 @@ def build_parser() -> argparse.ArgumentParser:
     vp.add_argument("--spec", required=True, help="the spec it was made for")
     vp.add_argument("--json", action="store_true")
     vp.set_defaults(run=cmd_verify)
+
+
+def _add_run_commands(p: "_Parser", sub: Any, controllers: Sequence[str], default_rule: str) -> None:
+    """``simulate``, ``replay``, ``inspect`` and ``check``: the commands that run the closed loop."""
     from .testing.verdicts import CHECKS
 
     sm = p.add_command(sub, "simulate", help="run the closed loop and judge it (exit 0: completed and theta satisfied)")
     sm.add_argument("spec", help="spec file (TOML)")
-    sm.add_argument("--controller", default=DEFAULT_CONTROLLER, choices=CONTROLLERS, metavar="RULE",
-                    help=f"the trigger rule, one of {', '.join(CONTROLLERS)} (default {DEFAULT_CONTROLLER}, the "
+    sm.add_argument("--controller", default=default_rule, choices=controllers, metavar="RULE",
+                    help=f"the trigger rule, one of {', '.join(controllers)} (default {default_rule}, the "
                          "best certified rule; the paper's certified threshold is etc; see docs/concepts.md, 'Trigger rules')")
     sm.add_argument("--threshold", type=float, help="the threshold of --controller fixed")
     sm.add_argument("--period", type=float, default=0.01,
@@ -488,8 +504,8 @@ def build_parser() -> argparse.ArgumentParser:
     ip.set_defaults(run=_cmd_inspect)
     ck = p.add_command(sub, "check", help="the property suite of a spec: exit 0 all hold, 1 one failed (its case is stored)")
     ck.add_argument("spec", help="spec file (TOML)")
-    ck.add_argument("--controller", default=DEFAULT_CONTROLLER, choices=CONTROLLERS, metavar="RULE",
-                    help=f"the trigger rule, one of {', '.join(CONTROLLERS)} (default {DEFAULT_CONTROLLER}; the "
+    ck.add_argument("--controller", default=default_rule, choices=controllers, metavar="RULE",
+                    help=f"the trigger rule, one of {', '.join(controllers)} (default {default_rule}; the "
                          "paper's rule is etc)")
     ck.add_argument("--threshold", type=float, help="the threshold of --controller fixed")
     ck.add_argument("--period", type=float, default=0.01,
@@ -509,7 +525,6 @@ def build_parser() -> argparse.ArgumentParser:
     ck.add_argument("--seed", type=int, help="the search's seed for the dev and thorough profiles (printed by each run)")
     ck.add_argument("--json", metavar="OUT", help="also write the report as JSON here")
     ck.set_defaults(run=_cmd_check)
-    return p
 
 
 #: the exit code when the input is valid but nothing could be certified there (the state is

@@ -107,24 +107,7 @@ def check_certificate(law: PhaseLaw, cert: Certificate, *, delta_u: float, pairs
         this many.
     """
     rng = np.random.default_rng(seed)
-    lo = np.append(cert.box_lo, cert.t)
-    hi = np.append(cert.box_hi, cert.t_hi)
-    d = lo.size
-    half = pairs // 2
-    z1 = lo + rng.random((half, d)) * (hi - lo)
-    z2 = lo + rng.random((half, d)) * (hi - lo)
-    # adversarial: z +- h * sign(J_k(z)) for rows k, h up to the box half-width
-    base = lo + rng.random((pairs - half, d)) * (hi - lo)
-    mid = 0.5 * (lo + hi)
-    jac = law.jacobian(mid[:-1], float(mid[-1]))
-    rows = rng.integers(0, jac.shape[0], size=base.shape[0])
-    sign = np.sign(jac[rows])
-    sign[sign == 0] = 1.0
-    h = rng.random((base.shape[0], 1)) * (hi - lo) / 2
-    a1 = np.clip(base - h * sign, lo, hi)
-    a2 = np.clip(base + h * sign, lo, hi)
-    za = np.vstack([z1, a1])
-    zb = np.vstack([z2, a2])
+    za, zb = _pairs(law, cert, rng, pairs)
     ua, ub = _u(law, za), _u(law, zb)
     # u itself is evaluated in floating point, with a relative error of a few ulps; the
     # bounds are about the exact u, so the sampled differences are credited that error.
@@ -146,7 +129,39 @@ def check_certificate(law: PhaseLaw, cert: Certificate, *, delta_u: float, pairs
             break  # a violation of the exact law: the verdict is settled, the rest need not be resolved
     quotient = float((du.max(axis=1)[ok] / dzn[ok]).max()) if ok.any() else 0.0
     excess = float((du - row_bound).max())
-    # the trigger region: |x_j - x_ij| <= delta_x_j, t in [t_i, t_i + delta_t]
+    dev, region = _region_deviation(law, cert, rng, delta_u, max_vertices)
+    return CertificateCheck(int(ok.sum()), quotient, cert.lipschitz, excess, dev, delta_u, region,
+                            int(flagged.size))
+
+
+def _pairs(law: PhaseLaw, cert: Certificate, rng: np.random.Generator, pairs: int) -> tuple[Array, Array]:
+    """The pairs of points of the box :func:`check_certificate` compares: half uniform, half
+    adversarial steps ``z +- h sign(J_k)`` along a row's sign pattern (``h`` up to the box's
+    half-width)."""
+    lo = np.append(cert.box_lo, cert.t)
+    hi = np.append(cert.box_hi, cert.t_hi)
+    d = lo.size
+    half = pairs // 2
+    z1 = lo + rng.random((half, d)) * (hi - lo)
+    z2 = lo + rng.random((half, d)) * (hi - lo)
+    base = lo + rng.random((pairs - half, d)) * (hi - lo)
+    mid = 0.5 * (lo + hi)
+    jac = law.jacobian(mid[:-1], float(mid[-1]))
+    rows = rng.integers(0, jac.shape[0], size=base.shape[0])
+    sign = np.sign(jac[rows])
+    sign[sign == 0] = 1.0
+    h = rng.random((base.shape[0], 1)) * (hi - lo) / 2
+    a1 = np.clip(base - h * sign, lo, hi)
+    a2 = np.clip(base + h * sign, lo, hi)
+    return np.vstack([z1, a1]), np.vstack([z2, a2])
+
+
+def _region_deviation(law: PhaseLaw, cert: Certificate, rng: np.random.Generator, delta_u: float,
+                      max_vertices: int) -> tuple[float, int]:
+    """The largest ``||u(z) - u_hat||_inf`` sampled on the trigger region (``|x_j - x_ij| <=
+    delta_x_j``, ``t`` in ``[t_i, t_i + delta_t]``: 2,000 points and its vertices), exactly
+    where it exceeds ``delta_u`` in floats; and how many points."""
+    d = cert.x.size + 1
     rlo = np.append(cert.x - cert.delta_x, cert.t)
     rhi = np.append(cert.x + cert.delta_x, cert.t + cert.delta_t)
     pts = [rlo + rng.random((2000, d)) * (rhi - rlo)]
@@ -162,9 +177,7 @@ def check_certificate(law: PhaseLaw, cert: Certificate, *, delta_u: float, pairs
         devs[i] = _du_exact(law, region[i], z_i)
         if devs[i].max() > delta_u:
             break
-    dev = float(devs.max())
-    return CertificateCheck(int(ok.sum()), quotient, cert.lipschitz, excess, dev, delta_u, region.shape[0],
-                            int(flagged.size))
+    return float(devs.max()), region.shape[0]
 
 
 @dataclass(frozen=True, slots=True)
