@@ -18,10 +18,8 @@ MODULE_LINES, FUNCTION_LINES, PARAMETERS = 800, 80, 10
 #: ``module:function`` -> (lines, parameters) when the limits were set
 OVER = {
     "testing/runner.py:run_check": (99, 12),
-    "certificate/path.py:verify_path": (92, 8),
     "certificate/path.py:certify_agents": (49, 11),
     "sim/loop.py:run_phase": (92, 12),
-    "testing/strategies.py:scenarios": (90, 8),
 }
 
 

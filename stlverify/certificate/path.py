@@ -680,34 +680,9 @@ def verify_path(cert: PathCertificate, law: PhaseLaw, *, delta_u: float, spec_sh
         if not (p.lo[-1] <= p.s0 and p.hi[-1] >= p.s1 and np.all(p.lo <= p.anchor) and np.all(p.anchor <= p.hi)):
             reasons.append(f"{where}: the anchor or the piece's time span is not inside its box")
             continue
-        enc = enclose_law(law, Interval(p.lo[:-1], p.hi[:-1]), float(p.lo[-1]), float(p.hi[-1]))
-        if isinstance(enc, NoBox):
-            reasons.append(f"{where}.box cannot be certified: {enc}")
-            continue
-        need = _remainder(enc, p.jac, rows)
-        if np.any(p.rem < need):
-            k, j = np.unravel_index(int(np.argmax(need - p.rem)), need.shape)
-            reasons.append(f"{where}.remainder[{k}][{j}] = {p.rem[k, j]:.6g} is below the recomputed bound "
-                           f"{need[k, j]:.6g} of |J - J_anchor| over the box")
-        vel = velocity_bound(law, Interval(p.lo[:-1], p.hi[:-1]), u_hat, cert.noise_bound)
-        if several:  # the other agents' states under any input within delta_u of the law (certify_agents)
-            vel = Interval._new(*_agent_velocity(law, enc, Interval(p.lo[:-1], p.hi[:-1]), (vel.lo, vel.hi), states,
-                                                 cert.delta_u, cert.noise_bound))
-        if np.any(p.vel_lo > vel.lo) or np.any(p.vel_hi < vel.hi):
-            j = int(np.argmax(np.maximum(p.vel_lo - vel.lo, vel.hi - p.vel_hi)))
-            reasons.append(f"{where}.velocity[{j}] = [{p.vel_lo[j]:.6g}, {p.vel_hi[j]:.6g}] does not contain the "
-                           f"recomputed enclosure [{float(vel.lo[j]):.6g}, {float(vel.hi[j]):.6g}] of x_j' over the box")
-        dev = _at_anchor(law, p.anchor, u_hat)
-        if isinstance(dev, NoBox):
-            reasons.append(f"{where}.anchor: {dev}")
-        else:
-            dev = (dev[0], dev[1][rows], dev[2][rows])
-            if np.any(dev[1] < p.d_lo) or np.any(dev[2] > p.d_hi):
-                reasons.append(f"{where}.d does not contain the recomputed enclosure of u(anchor) - u_hat")
-            recomputed.append(dataclasses.replace(p, d_lo=np.asarray(dev[1], dtype=float),
-                                                  d_hi=np.asarray(dev[2], dtype=float), rem=need,
-                                                  vel_lo=np.asarray(vel.lo, dtype=float),
-                                                  vel_hi=np.asarray(vel.hi, dtype=float)))
+        again = _recheck_piece(law, cert, p, where, u_hat, (rows, states, several), reasons)
+        if again is not None:
+            recomputed.append(again)
     if abs(cert.pieces[0].s0 - cert.t) != 0.0:
         reasons.append("pieces[0].t must start at the certificate's time t_i")
     if not reasons:  # tau follows from the recomputed pieces, not the stored ones, once all are sound
@@ -715,3 +690,41 @@ def verify_path(cert: PathCertificate, law: PhaseLaw, *, delta_u: float, spec_sh
         if cert.tau > tau:
             reasons.append(f"claimed tau = {cert.tau:.6g} exceeds the recomputed Zeno bound {tau:.6g}")
     return Verdict(not reasons, tuple(reasons))
+
+
+def _recheck_piece(law: PhaseLaw, cert: PathCertificate, p: Piece, where: str, u_hat: Array,
+                   agent: tuple[slice, slice, bool], reasons: list[str]) -> Piece | None:
+    """:func:`verify_path` on one piece: its remainder, velocity and ``d`` against the ones
+    recomputed over its box, each failure appended to ``reasons``; the piece with the
+    recomputed values (for the Zeno bound), or ``None`` where they cannot be recomputed.
+    ``agent``: the certificate's rows of the input, its agent's states, and whether the
+    plant has other agents."""
+    rows, states, several = agent
+    enc = enclose_law(law, Interval(p.lo[:-1], p.hi[:-1]), float(p.lo[-1]), float(p.hi[-1]))
+    if isinstance(enc, NoBox):
+        reasons.append(f"{where}.box cannot be certified: {enc}")
+        return None
+    need = _remainder(enc, p.jac, rows)
+    if np.any(p.rem < need):
+        k, j = np.unravel_index(int(np.argmax(need - p.rem)), need.shape)
+        reasons.append(f"{where}.remainder[{k}][{j}] = {p.rem[k, j]:.6g} is below the recomputed bound "
+                       f"{need[k, j]:.6g} of |J - J_anchor| over the box")
+    vel = velocity_bound(law, Interval(p.lo[:-1], p.hi[:-1]), u_hat, cert.noise_bound)
+    if several:  # the other agents' states under any input within delta_u of the law (certify_agents)
+        vel = Interval._new(*_agent_velocity(law, enc, Interval(p.lo[:-1], p.hi[:-1]), (vel.lo, vel.hi), states,
+                                             cert.delta_u, cert.noise_bound))
+    if np.any(p.vel_lo > vel.lo) or np.any(p.vel_hi < vel.hi):
+        j = int(np.argmax(np.maximum(p.vel_lo - vel.lo, vel.hi - p.vel_hi)))
+        reasons.append(f"{where}.velocity[{j}] = [{p.vel_lo[j]:.6g}, {p.vel_hi[j]:.6g}] does not contain the "
+                       f"recomputed enclosure [{float(vel.lo[j]):.6g}, {float(vel.hi[j]):.6g}] of x_j' over the box")
+    dev = _at_anchor(law, p.anchor, u_hat)
+    if isinstance(dev, NoBox):
+        reasons.append(f"{where}.anchor: {dev}")
+    else:
+        dev = (dev[0], dev[1][rows], dev[2][rows])
+        if np.any(dev[1] < p.d_lo) or np.any(dev[2] > p.d_hi):
+            reasons.append(f"{where}.d does not contain the recomputed enclosure of u(anchor) - u_hat")
+        return dataclasses.replace(p, d_lo=np.asarray(dev[1], dtype=float), d_hi=np.asarray(dev[2], dtype=float),
+                                   rem=need, vel_lo=np.asarray(vel.lo, dtype=float),
+                                   vel_hi=np.asarray(vel.hi, dtype=float))
+    return None

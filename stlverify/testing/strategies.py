@@ -419,6 +419,18 @@ def scenarios(draw: st.DrawFn, *, controller: str = "etc", threshold: float | No
     # has the scalar gain k's authority on the fastest component (a c of 1 next to a squared
     # ball's slope of 5 is a law 25 times weaker than gain 1, too weak for the funnels drawn
     # here: counterexamples/certified-etc, expected failures)
+    gain, delta_u = draw(_gain_and_budget(plant, rho, x0))
+    bound, times, values = draw(noise_knots(n, horizon)) if noise else (0.0, (), ())
+    task = draw(_task(space, psi, horizon, temporal, eta, max_predicates, kinds))
+    text = spec_text(plant, task, eta=eta, gain=gain, delta_u=delta_u, x0=x0, noise_bound=bound,
+                     rho_max_side=rho_max_side)
+    return Scenario(text, controller, threshold, bound, times, values, source="random scenario")
+
+
+@st.composite
+def _gain_and_budget(draw: st.DrawFn, plant: Plant, rho: SoftMin, x0: np.ndarray) -> tuple[Any, float]:
+    """A scenario's gain (its spec form) and ``delta_u``, scaled to the plant's authority at
+    ``x0`` (:func:`scenarios`)."""
     slope = float(np.max([np.abs(p.gradient(x0)) for p in rho.leaves]))
     # the gain's scale is drawn as an authority: k over the input's least authority at x0,
     # lambda_min(g g^T), where that is below a single integrator's 1.  The omnidirectional
@@ -435,21 +447,26 @@ def scenarios(draw: st.DrawFn, *, controller: str = "etc", threshold: float | No
     g0 = plant.g(x0)
     authority = min(1.0, float(np.linalg.eigvalsh(g0 @ g0.T).min()))
     k = draw(st.sampled_from([1.0, 5.0, 20.0]))
-    gain = draw(spec_gains(plant.m, k / authority, balanced_scale=authority * max(slope, 1.0) ** 2))
-    delta_u = draw(st.sampled_from([0.5, 2.0, 10.0])) / math.sqrt(authority)
-    bound, times, values = draw(noise_knots(n, horizon)) if noise else (0.0, (), ())
+    return draw(spec_gains(plant.m, k / authority, balanced_scale=authority * max(slope, 1.0) ** 2)), \
+        draw(st.sampled_from([0.5, 2.0, 10.0])) / math.sqrt(authority)
+
+
+@st.composite
+def _task(draw: st.DrawFn, space: StateSpace, psi: Formula, horizon: float, temporal: str, eta: float,
+          max_predicates: int, kinds: tuple[str, ...]) -> str:
+    """A scenario's task text: ``psi`` eventually, always, or eventually then always with a
+    second formula around another point (:func:`scenarios`' ``temporal``)."""
+    from ..control.assessment import smooth_equivalent
+
+    n = space.dim
     if temporal == "F":
-        task = f"F[0,{horizon:g}] ({psi})"
-    elif temporal == "G":
-        task = f"G[{horizon / 2:g},{horizon:g}] ({psi})"
-    else:
-        x_two = np.array(draw(st.lists(_coord, min_size=n, max_size=n)))
-        psi2 = draw(formulas_around(space, x_two, max_predicates=max_predicates, kinds=kinds))
-        assume(rho_opt(SoftMin(smooth_equivalent(psi2), eta)).value > 1e-2)
-        task = f"F[0,{horizon / 2:g}] ({psi}) & G[{0.75 * horizon:g},{horizon:g}] ({psi2})"
-    text = spec_text(plant, task, eta=eta, gain=gain, delta_u=delta_u, x0=x0, noise_bound=bound,
-                     rho_max_side=rho_max_side)
-    return Scenario(text, controller, threshold, bound, times, values, source="random scenario")
+        return f"F[0,{horizon:g}] ({psi})"
+    if temporal == "G":
+        return f"G[{horizon / 2:g},{horizon:g}] ({psi})"
+    x_two = np.array(draw(st.lists(_coord, min_size=n, max_size=n)))
+    psi2 = draw(formulas_around(space, x_two, max_predicates=max_predicates, kinds=kinds))
+    assume(rho_opt(SoftMin(smooth_equivalent(psi2), eta)).value > 1e-2)
+    return f"F[0,{horizon / 2:g}] ({psi}) & G[{0.75 * horizon:g},{horizon:g}] ({psi2})"
 
 
 # -- arbitrary formulas and traces, for monitoring tests ------------------------------------
