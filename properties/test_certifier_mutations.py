@@ -45,7 +45,7 @@ MUTANTS = {
     "drop the time column": ("_time_column", lambda f: lambda dlog, v, inv: _zero_like(v)),
     "drop the dg/dx term": ("_dg_term", lambda f: lambda dg, grad: _zero_like(dg.sum(axis=0))),
     "drop the covariance term of the Hessian": (
-        "_hessian_covariance", lambda f: lambda w, grads: _zero_like((grads[0][:, None] * grads[0][None, :]))),
+        "_hessian_covariance", lambda f: lambda w, grads, grad, shared: _zero_like(grad[:, None] * grad[None, :])),
     "use eps where eps' belongs": ("_scalar_factors", _eps_for_deps),
 }
 

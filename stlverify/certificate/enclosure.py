@@ -151,7 +151,7 @@ def _rho_enclosures(law: PhaseLaw, box: Interval) -> tuple[Interval, Interval, I
     w = _weights(h, eta)
     grad = (w[:, None] * grads).sum(axis=0)
     out = (w[:, None, None] * hess).sum(axis=0)
-    return rho, grad, out - _hessian_covariance(w, grads) * eta, shared, float(eta)
+    return rho, grad, out - _hessian_covariance(w, grads, grad, shared) * eta, shared, float(eta)
 
 
 def _nonzero(iv: Interval) -> Array:
@@ -193,18 +193,17 @@ def _rho_range(law: PhaseLaw, box: Interval, rho: Interval, grad: Interval) -> I
 
 # The terms of J and of hess rho, each a function named after what it is (the mutation
 # tests replace them one at a time, from outside).
-def _hessian_covariance(w: Interval, grads: Interval) -> Interval:
+def _hessian_covariance(w: Interval, grads: Interval, grad: Interval, shared: Array) -> Interval:
     """``C = sum_{i<j} w_i w_j (g_i - g_j)(g_i - g_j)^T``, entry by entry, as the compiled
-    kernel's ``_covariance``.  Where no leaf reads both ``a`` and ``b``, each pair adding to
-    ``C_ab`` has one leaf reading ``a`` and the other ``b``, so ``C_ab = -(grad rho)_a (grad
-    rho)_b`` (one product of sums: by subdistributivity no wider than the pairs' sum); the
-    other entries are :func:`_shared_entry`'s."""
+    kernel's ``_covariance``, from the weights, the leaves' gradients, ``grad rho = sum_i w_i
+    g_i`` and ``shared`` (:func:`_rho_enclosures`).  Where no leaf depends on both ``a`` and
+    ``b``, each pair adding to ``C_ab`` has one leaf reading ``a`` and the other ``b``, so
+    ``C_ab = -(grad rho)_a (grad rho)_b`` (one product of sums: by subdistributivity no
+    wider than the pairs' sum); the shared entries are :func:`_shared_entry`'s."""
     reads = _nonzero(grads)  # (N, n)
-    grad = (w[:, None] * grads).sum(axis=0)
     c = -(grad[:, None] * grad[None, :])
     lo, hi = c.lo.copy(), c.hi.copy()
-    both = (reads.T.astype(np.int64) @ reads.astype(np.int64)) > 0
-    for a, b in zip(*np.nonzero(np.triu(both))):
+    for a, b in zip(*np.nonzero(np.triu(shared))):
         e = _shared_entry(w, grads, reads, int(a), int(b))
         lo[a, b] = lo[b, a] = e.lo
         hi[a, b] = hi[b, a] = e.hi
@@ -212,7 +211,7 @@ def _hessian_covariance(w: Interval, grads: Interval) -> Interval:
 
 
 def _shared_entry(w: Interval, grads: Interval, reads: Array, a: int, b: int) -> Interval:
-    """``C_ab`` where some leaf reads both ``a`` and ``b``, from the leaves ``U`` that read
+    """``C_ab`` where some leaf may depend on both ``a`` and ``b``, from the leaves ``U`` that read
     either.  With ``X`` those of ``U`` that read both, ``Y_a``, ``Y_b`` those that read one and
     ``Z`` the rest, a pair adds only as: one of ``X`` and one of ``Z`` (``w_i g_ia g_ib sum_Z
     w``), both in ``U`` with one in ``X`` (pair by pair), or one of ``Y_a`` and one of ``Y_b``

@@ -169,8 +169,6 @@ def _predictor(law: PhaseLaw, x: Array, u_hat: Array) -> Callable[[Array], Array
     return at
 
 
-#: a certificate made for no spec in particular (the closed loop's)
-_NO_PROVENANCE = Provenance()
 #: samples of the predicted motion per piece, for its box and its predicted bound
 _SAMPLES = 17
 
@@ -239,7 +237,7 @@ def _piece(plan: _Plan, s: float, e: float, at: tuple[Array, Array, Array] | Non
 
 def certify_path(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, t_end: float, noise_bound: float = 0.0,
                  max_pieces: int = 64, scale_hint: float | None = None,
-                 provenance: Provenance = _NO_PROVENANCE) -> PathCertificate:
+                 provenance: Provenance = Provenance()) -> PathCertificate:
     """A first-order certificate at ``(x, t)`` for a hold that may last until ``t_end``.
 
     Parameters
@@ -277,7 +275,7 @@ def certify_path(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, t_end
 def certify_agents(law: PhaseLaw, x: ArrayLike, t: float, held: ArrayLike | None, agents: Sequence[int], *,
                    delta_u: float, t_end: float, noise_bound: float = 0.0, max_pieces: int = 64,
                    scale_hint: float | None = None,
-                   provenance: Provenance = _NO_PROVENANCE) -> tuple[PathCertificate, ...]:
+                   provenance: Provenance = Provenance()) -> tuple[PathCertificate, ...]:
     """First-order certificates at ``(x, t)`` for the agents ``agents``, each on its own
     inputs, while the others hold ``held``.
 

@@ -194,10 +194,6 @@ class BoxSearch:
     engine: str = "auto"
 
 
-#: the closed loop's certificates: no spec digest, phase 1, the default search
-_LOOP_PROVENANCE, _DEFAULT_SEARCH = Provenance(), BoxSearch()
-
-
 @dataclass(frozen=True, slots=True)
 class _Request:
     """One certification's inputs, as each of its steps reads them (``started``: when it
@@ -245,8 +241,8 @@ class _Found(NamedTuple):
 
 
 def certify(law: PhaseLaw, x: ArrayLike, t: float, *, delta_u: float, aniso: bool = False,
-            noise_bound: float = 0.0, scale_hint: float | None = None, provenance: Provenance = _LOOP_PROVENANCE,
-            search: BoxSearch = _DEFAULT_SEARCH) -> Certificate:
+            noise_bound: float = 0.0, scale_hint: float | None = None, provenance: Provenance = Provenance(),
+            search: BoxSearch = BoxSearch()) -> Certificate:
     """The largest certified threshold at ``(x, t)`` that the box search finds.
 
     Parameters
@@ -367,8 +363,7 @@ def from_compiled(law: PhaseLaw, x: Array, t: float, fused: Any, noise_bound: fl
     started : float
         When the certification started (``time.perf_counter``).
     """
-    return _from_fused(_Request(law, x, t, math.nan, aniso, noise_bound, _LOOP_PROVENANCE, _DEFAULT_SEARCH, started),
-                       fused)
+    return _from_fused(_Request(law, x, t, math.nan, aniso, noise_bound, Provenance(), BoxSearch(), started), fused)
 
 
 def _enclosure_at(req: _Request, c: float, weights: Array) -> LawEnclosure:
